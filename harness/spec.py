@@ -1,0 +1,127 @@
+"""Typed episode configuration: one place for defaults, validated at the edge, written beside results.
+
+An EpisodeSpec is what `hsb run` flags or a --config YAML file describe; spec.yaml in an episode
+folder is this model dumped, and reloading it re-runs the same episode bit for bit.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+
+PHYSICS_RATE_HZ = 600.0
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+
+
+class CameraConfig(_Strict):
+    width: int = Field(640, gt=0, le=4096)
+    height: int = Field(480, gt=0, le=4096)
+    fovy_deg: float = Field(60.0, gt=10.0, lt=170.0)
+    rate_hz: float = Field(15.0, gt=0.0, description="frames per second; must divide the physics rate")
+    stereo_baseline_m: float = Field(0.08, ge=0.05, le=0.12)
+
+
+class CameraNoiseConfig(_Strict):
+    """Image realism; all on by default with modest values."""
+
+    pixel_noise_std: float = Field(2.0, ge=0.0, description="Gaussian read noise, 8-bit grey levels")
+    exposure_s: float = Field(0.008, ge=0.0, description="exposure time for motion blur; 0 = off")
+    blur_samples: int = Field(3, ge=1, le=16, description="sub-frames averaged across the exposure")
+    depth_noise_coeff: float = Field(
+        0.0012, ge=0.0, description="structured-light depth sigma = coeff * z^2 (m, z in m)"
+    )
+    depth_min_m: float = Field(0.2, gt=0.0)
+    depth_max_m: float = Field(8.0, gt=0.0)
+    depth_dropout_frac: float = Field(0.002, ge=0.0, le=1.0)
+
+
+class ImuConfig(_Strict):
+    rate_hz: float = Field(200.0, gt=0.0)
+    gyro_noise_density: float = Field(1.6968e-4, ge=0.0)
+    gyro_random_walk: float = Field(1.9393e-5, ge=0.0)
+    accel_noise_density: float = Field(2.0e-3, ge=0.0)
+    accel_random_walk: float = Field(3.0e-3, ge=0.0)
+    initial_gyro_bias_std: float = Field(1.0e-3, ge=0.0, description="rad/s, drawn per episode")
+    initial_accel_bias_std: float = Field(2.0e-2, ge=0.0, description="m/s^2, drawn per episode")
+
+
+class CalibrationErrorConfig(_Strict):
+    """What reset(rig) is told versus the truth the renderer uses; zero = perfect calibration."""
+
+    focal_error_frac: float = Field(0.0, ge=0.0, le=0.2)
+    principal_point_error_px: float = Field(0.0, ge=0.0, le=50.0)
+    extrinsic_rot_error_deg: float = Field(0.0, ge=0.0, le=10.0)
+    extrinsic_trans_error_m: float = Field(0.0, ge=0.0, le=0.1)
+    camera_imu_time_offset_s: float = Field(
+        0.0, ge=-0.1, le=0.1, description="camera timestamps = true time + offset"
+    )
+
+
+class RigConfig(_Strict):
+    camera: CameraConfig = CameraConfig()
+    camera_noise: CameraNoiseConfig = CameraNoiseConfig()
+    imu: ImuConfig = ImuConfig()
+    calibration_error: CalibrationErrorConfig = CalibrationErrorConfig()
+
+    @model_validator(mode="after")
+    def _rates_divide_physics(self) -> "RigConfig":
+        for what, rate in (("camera rate", self.camera.rate_hz), ("IMU rate", self.imu.rate_hz)):
+            ratio = PHYSICS_RATE_HZ / rate
+            if abs(ratio - round(ratio)) > 1e-9:
+                raise ValueError(
+                    f"{what} {rate:g} Hz does not divide the physics rate {PHYSICS_RATE_HZ:g} Hz "
+                    f"(use e.g. 15, 30, 100, 200, 300 Hz)"
+                )
+        return self
+
+
+class EpisodeSpec(_Strict):
+    scene: str = "apartment"
+    seed: int = Field(0, ge=0)
+    robot: str = "hsb_humanoid"
+    slam: str = "oracle"
+    loop_closure: bool = True
+    nav: Literal["tour", "ompl"] = "tour"
+    tour_length_m: float = Field(60.0, gt=0.0)
+    goals: int = Field(3, ge=1)
+    success_radius_m: float = Field(0.5, gt=0.0)
+    planner: str = "RRTConnect"
+    dynamic: int = Field(0, ge=0, description="people-like moving obstacles")
+    gait: str = "steady"
+    look_around_dps: float = Field(0.0, ge=0.0, le=90.0)
+    texture_density: float = Field(1.0, ge=0.0, le=4.0)
+    duration_s: float = Field(600.0, gt=0.0, description="cap on sim time; a tour ends earlier")
+    record: bool = False
+    rerun: bool = False
+    rig: RigConfig = RigConfig()
+
+    @field_validator("scene", "robot", "slam", "gait", "planner")
+    @classmethod
+    def _not_empty(cls, v: str) -> str:
+        if not v.strip():
+            raise ValueError("must not be empty")
+        return v
+
+    @property
+    def episode_id(self) -> str:
+        return f"{self.scene}-s{self.seed}-{self.slam}-{self.nav}"
+
+    def to_yaml(self) -> str:
+        import yaml
+
+        return yaml.safe_dump(self.model_dump(mode="json"), sort_keys=False)
+
+    @staticmethod
+    def from_yaml_file(path: Path) -> "EpisodeSpec":
+        import yaml
+
+        text = Path(path).read_text()
+        data = yaml.safe_load(text) or {}
+        if not isinstance(data, dict):
+            raise ValueError(f"{path}: expected a mapping of episode settings, got {type(data).__name__}")
+        return EpisodeSpec.model_validate(data)

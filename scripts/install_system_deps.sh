@@ -1,0 +1,15 @@
+#!/usr/bin/env bash
+# Installs the Debian packages that offscreen rendering needs (Mesa EGL), only where they are missing.
+set -euo pipefail
+need=()
+for pkg in libegl1 libgl1 libegl-mesa0 libgl1-mesa-dri libglib2.0-0; do
+  dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "install ok installed" || need+=("$pkg")
+done
+[ ${#need[@]} -eq 0 ] && exit 0
+if [ "$(id -u)" -ne 0 ]; then
+  echo "missing Debian packages: ${need[*]}; run: sudo apt-get install -y ${need[*]}" >&2
+  exit 1
+fi
+echo "installing Debian packages: ${need[*]}"
+apt-get update -qq
+DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${need[@]}"

@@ -1,0 +1,27 @@
+"""The SLAM system contract: small and stable, like Gymnasium's Env.
+
+A system is told the rig once, then receives IMU samples and frames in time order, answers every frame
+with an estimate, and at the end returns its final (globally optimized) trajectory, one pose per frame.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol, runtime_checkable
+
+from harness.types import Estimate, Frame, ImuSample, RigInfo, Trajectory
+
+
+@runtime_checkable
+class SlamSystem(Protocol):
+    #: Registry name, written into metrics.json as episode.slam.
+    name: str
+    #: The streams this system consumes (a subset of harness.types.ALL_STREAMS); only these are rendered.
+    streams: frozenset[str]
+
+    def reset(self, rig: RigInfo) -> None: ...
+
+    def on_imu(self, sample: ImuSample) -> None: ...
+
+    def on_frame(self, frame: Frame) -> Estimate: ...
+
+    def finish(self) -> Trajectory: ...

@@ -1,0 +1,36 @@
+"""SLAM systems by name: built-in ones, and third-party ones through the `hsb.slam` entry point group."""
+
+from __future__ import annotations
+
+from importlib import import_module
+from importlib.metadata import entry_points
+from typing import Callable
+
+# name -> "module:factory"; imported lazily so listing names costs nothing.
+_BUILTIN: dict[str, str] = {
+    "oracle": "slam.oracle:OracleSlam",
+}
+
+
+def _entry_point_systems() -> dict[str, object]:
+    return {ep.name: ep for ep in entry_points(group="hsb.slam")}
+
+
+def names() -> list[str]:
+    return sorted(set(_BUILTIN) | set(_entry_point_systems()))
+
+
+def is_oracle(name: str) -> bool:
+    return name == "oracle"
+
+
+def create(name: str, **options):
+    """A new system instance by registry name; ValueError naming the valid ones otherwise."""
+    if name in _BUILTIN:
+        module, attr = _BUILTIN[name].split(":")
+        factory: Callable = getattr(import_module(module), attr)
+        return factory(**options)
+    eps = _entry_point_systems()
+    if name in eps:
+        return eps[name].load()(**options)
+    raise ValueError(f"unknown SLAM system {name!r}; valid: {', '.join(names())}")
