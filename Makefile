@@ -31,6 +31,7 @@ test-slow: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) scripts/bench_all.py
+	$(PY) scripts/bench_eval.py
 
 clean:
 	rm -rf $(VENV) build *.egg-info

@@ -1,0 +1,220 @@
+"""The `hsb` command line. `hsb eval` is dispatched before anything heavy is imported, so scoring a pair
+of trajectory files starts in a fraction of evo's time; every other command uses typer."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Optional
+
+DEFAULT_RUNS_DIR = Path("results/runs")
+
+
+class UsageError(Exception):
+    """Bad input from the user: printed as one line, exit code 2."""
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] == "eval":
+        from harness.eval_cli import main as eval_main
+
+        return eval_main(argv[1:])
+    app = _build_app()
+    try:
+        app(args=argv, prog_name="hsb", standalone_mode=False)
+    except UsageError as exc:
+        print(f"hsb: error: {exc}", file=sys.stderr)
+        return 2
+    except _click_exceptions() as exc:  # typer's own usage errors (unknown option, bad type)
+        exc.show()
+        return 2
+    except KeyboardInterrupt:
+        print("hsb: interrupted", file=sys.stderr)
+        return 130
+    except SystemExit as exc:
+        return int(exc.code or 0)
+    return 0 if _exit_code[0] is None else _exit_code[0]
+
+
+_exit_code: list[int | None] = [None]
+
+
+def _click_exceptions():
+    import click
+
+    return (click.UsageError, click.BadParameter, click.exceptions.NoSuchOption)
+
+
+def _validate_names(spec) -> None:
+    """Unknown names get one line that lists the valid ones, before any folder is made."""
+    import robots
+    import scenes
+    import slam.registry
+    from robots.walker import Walker
+
+    checks = (
+        ("scene", spec.scene, scenes.names()),
+        ("robot", spec.robot, robots.names()),
+        ("SLAM system", spec.slam, slam.registry.names()),
+        ("gait", spec.gait, list(Walker.gaits)),
+    )
+    for what, value, valid in checks:
+        if value not in valid:
+            raise UsageError(f"unknown {what} {value!r}; valid: {', '.join(valid)}")
+    if spec.nav != "tour":
+        raise UsageError(f"navigator {spec.nav!r} is not available yet; valid: tour")
+
+
+def _spec_from_options(config: Optional[Path], overrides: dict):
+    from pydantic import ValidationError
+
+    from harness.spec import EpisodeSpec
+
+    try:
+        base = EpisodeSpec.from_yaml_file(config).model_dump() if config else {}
+        base.update({k: v for k, v in overrides.items() if v is not None})
+        return EpisodeSpec.model_validate(base)
+    except FileNotFoundError:
+        raise UsageError(f"config file not found: {config}") from None
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        where = ".".join(str(p) for p in err["loc"]) or "spec"
+        raise UsageError(f"invalid {where}: {err['msg']}") from None
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+
+
+def _print_metrics_table(metrics: dict, episode_dir: Path) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    ep = metrics.get("episode", {})
+    slam_label = ep.get("slam", "?") + (" (oracle)" if ep.get("oracle_slam") else "")
+    nav_label = ep.get("nav", "?") + (" (oracle)" if ep.get("oracle_nav") else "")
+    table = Table(title=f"{ep.get('id')}  slam={slam_label}  nav={nav_label}  status={metrics['status']}")
+    table.add_column("metric")
+    table.add_column("value", justify="right")
+    rows = [
+        ("slam.ate_rmse_m", metrics["slam"].get("ate_rmse_m")),
+        ("slam.ate_rot_rmse_deg", metrics["slam"].get("ate_rot_rmse_deg")),
+        ("slam.rpe_trans_rmse_m", metrics["slam"].get("rpe_trans_rmse_m")),
+        ("slam.rpe_rot_rmse_deg", metrics["slam"].get("rpe_rot_rmse_deg")),
+        ("slam.drift_pct", metrics["slam"].get("drift_pct")),
+        ("slam.tracking_lost_frac", metrics["slam"].get("tracking_lost_frac")),
+        ("robot.falls", metrics["robot"].get("falls")),
+        ("robot.collisions", metrics["robot"].get("collisions")),
+        ("robot.distance_m", metrics["robot"].get("distance_m")),
+        ("robot.step_freq_hz", metrics["robot"].get("step_freq_hz")),
+        ("robot.head_vert_acc_p95_g", metrics["robot"].get("head_vert_acc_p95_g")),
+        ("episode.duration_s", ep.get("duration_s")),
+        ("compute.wall_s", metrics["compute"].get("wall_s")),
+        ("compute.rtf", metrics["compute"].get("rtf")),
+        ("compute.peak_rss_mb", metrics["compute"].get("peak_rss_mb")),
+    ]
+    for name, value in rows:
+        table.add_row(name, "-" if value is None else (f"{value:.4g}" if isinstance(value, float) else str(value)))
+    console = Console()
+    console.print(table)
+    console.print(f"episode folder: {episode_dir}")
+
+
+def _build_app():
+    import typer
+
+    app = typer.Typer(add_completion=False, no_args_is_help=False,
+                      help="humanoid-slam-bench: visual SLAM and navigation on a walking humanoid.")
+
+    @app.command()
+    def run(
+        scene: Optional[str] = typer.Option(None, help="scene family (hsb list scenes)"),
+        seed: Optional[int] = typer.Option(None, help="episode seed: scene, walk, noise"),
+        robot: Optional[str] = typer.Option(None, help="robot model (hsb list robots)"),
+        slam: Optional[str] = typer.Option(None, help="SLAM system (hsb list slam)"),
+        no_loop_closure: bool = typer.Option(False, "--no-loop-closure"),
+        nav: Optional[str] = typer.Option(None, help="tour (oracle route follower) | ompl"),
+        tour_length: Optional[float] = typer.Option(None, help="tour length, m (default 60)"),
+        goals: Optional[int] = typer.Option(None),
+        success_radius: Optional[float] = typer.Option(None),
+        planner: Optional[str] = typer.Option(None),
+        dynamic: Optional[int] = typer.Option(None, help="people-like moving obstacles"),
+        gait: Optional[str] = typer.Option(None, help="steady | human | aggressive"),
+        look_around: Optional[float] = typer.Option(None, help="head sweeps, deg/s (0 = off, max 90)"),
+        texture_density: Optional[float] = typer.Option(None),
+        duration: Optional[float] = typer.Option(None, help="cap on sim time, s"),
+        record: bool = typer.Option(False, "--record", help="write a sensor log for export and replay"),
+        rerun: bool = typer.Option(False, "--rerun"),
+        out: Path = typer.Option(DEFAULT_RUNS_DIR, help="runs folder: the episode goes to OUT/<run-id>/<episode-id>"),
+        config: Optional[Path] = typer.Option(None, help="episode spec YAML; flags override it"),
+    ):
+        """Run one episode and print its scores."""
+        from harness.episode import Episode, EpisodeError, new_run_dir
+
+        if rerun:
+            raise UsageError("--rerun logging is not available yet")
+        spec = _spec_from_options(config, {
+            "scene": scene, "seed": seed, "robot": robot, "slam": slam,
+            "loop_closure": False if no_loop_closure else None, "nav": nav, "tour_length_m": tour_length,
+            "goals": goals, "success_radius_m": success_radius, "planner": planner, "dynamic": dynamic,
+            "gait": gait, "look_around_dps": look_around, "texture_density": texture_density,
+            "duration_s": duration, "record": record or None,
+        })
+        _validate_names(spec)
+        run_dir = new_run_dir(out)
+        episode_dir = run_dir / spec.episode_id
+        try:
+            metrics = Episode(spec, episode_dir, progress=_progress_printer()).run()
+        except EpisodeError as exc:
+            print(f"hsb: error: {exc} (see {episode_dir / 'events.jsonl'})", file=sys.stderr)
+            _exit_code[0] = 1
+            return
+        _print_metrics_table(metrics, episode_dir)
+        _exit_code[0] = 0 if metrics["status"] == "ok" else 1
+
+    @app.command()
+    def export(
+        episode_dir: Path = typer.Argument(..., help="an episode folder that hsb run wrote"),
+        format: str = typer.Option(..., "--format", help="tum-rgbd | euroc"),
+        out: Path = typer.Option(..., help="output folder"),
+    ):
+        """Export an episode's sensor data as a TUM RGB-D or EuRoC dataset."""
+        from harness.export_episode import export_episode
+
+        try:
+            export_episode(episode_dir, format, out)
+        except (FileNotFoundError, ValueError) as exc:
+            raise UsageError(str(exc)) from None
+        print(f"exported {episode_dir} as {format} to {out}")
+
+    @app.command("list")
+    def list_(what: str = typer.Argument(..., help="scenes | robots | slam | nav")):
+        """List the names a flag accepts."""
+        import nav.registry
+        import robots
+        import scenes
+        import slam.registry
+
+        listings = {"scenes": scenes.names, "robots": robots.names, "slam": slam.registry.names,
+                    "nav": nav.registry.names}
+        if what not in listings:
+            raise UsageError(f"cannot list {what!r}; valid: {', '.join(listings)}")
+        for name in listings[what]():
+            print(name)
+
+    return app
+
+
+def _progress_printer():
+    """Progress on stderr, a line every 10 sim-seconds (readable in CI logs as on a terminal)."""
+    state = {"next": 10.0}
+
+    def show(t: float, cap: float) -> None:
+        if t >= state["next"]:
+            state["next"] += 10.0
+            print(f"  sim {t:6.1f} s", file=sys.stderr, flush=True)
+
+    return show
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,442 @@
+"""One benchmark episode, start to finish: build the world, simulate, score, write the episode folder.
+
+`Episode.run()` reads as the story of the job (KISS-ICP's pipeline is the model): each step is one short
+method. The sim loop is the only hot path: physics at 600 Hz, IMU and camera samples at rates that divide
+it, the walker's controller before every physics step, navigation at the camera rate.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import shutil
+import time
+import traceback
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from harness.atomic import write_json_atomic, write_text_atomic
+from harness.spec import PHYSICS_RATE_HZ, EpisodeSpec
+from harness.types import STREAM_IMU, Frame, NavTask, Pose2D, Trajectory, WalkCommand
+
+# Random streams of an episode, each from the episode seed and its own fixed key, so adding a consumer
+# never changes another stream's draws.
+RNG_TOUR = 101
+RNG_GOALS = 102
+
+COLLISION_CHECK_EVERY_STEPS = 6  # 100 Hz
+FALL_CHECK_EVERY_STEPS = 6
+
+
+class EpisodeError(RuntimeError):
+    """An episode that crashed: its metrics.json says status error and events.jsonl has the traceback."""
+
+
+class EventLog:
+    """events.jsonl: one JSON object a line, flushed as it happens so a crash loses nothing."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self._f = open(path, "w", buffering=1)
+
+    def log(self, t: float | None, kind: str, **fields) -> None:
+        self._f.write(json.dumps({"t": t, "type": kind, **fields}, default=_json_default) + "\n")
+
+    def close(self) -> None:
+        self._f.close()
+
+
+def _json_default(o):
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+
+@dataclass
+class _Log:
+    """What the sim loop accumulates for scoring and the episode files."""
+
+    frame_t: list[float] = field(default_factory=list)  # the stamps the SLAM system saw
+    gt_T_world_cam: list[np.ndarray] = field(default_factory=list)
+    est_T: list[np.ndarray] = field(default_factory=list)
+    est_status: list[str] = field(default_factory=list)
+    imu_rows: list[np.ndarray] = field(default_factory=list)
+    head_t: list[float] = field(default_factory=list)
+    head_p: list[np.ndarray] = field(default_factory=list)
+    head_R: list[np.ndarray] = field(default_factory=list)
+    base_xy: list[np.ndarray] = field(default_factory=list)
+    render_ms: list[float] = field(default_factory=list)
+    slam_ms: list[float] = field(default_factory=list)
+    slam_cpu_s: float = 0.0
+    collisions: int = 0
+    status: str = "ok"
+    sim_time_s: float = 0.0
+    loop_wall_s: float = 0.0
+
+
+def yaw_of(R: np.ndarray) -> float:
+    """Heading of a body whose +x points forward: atan2 of its x axis in the world's xy plane."""
+    return math.atan2(R[1, 0], R[0, 0])
+
+
+def to_start_frame(T_world_start: np.ndarray, xy_world: np.ndarray) -> np.ndarray:
+    """World xy points (N,2) into the start frame (x forward, y left at the start)."""
+    c, s = T_world_start[0, 0], T_world_start[1, 0]
+    d = np.asarray(xy_world, dtype=float) - T_world_start[:2, 3]
+    return np.stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]], axis=1)
+
+
+def planar_pose(x: float, y: float, yaw: float) -> np.ndarray:
+    T = np.eye(4)
+    T[:2, :2] = [[math.cos(yaw), -math.sin(yaw)], [math.sin(yaw), math.cos(yaw)]]
+    T[:2, 3] = [x, y]
+    return T
+
+
+class Episode:
+    def __init__(
+        self,
+        spec: EpisodeSpec,
+        episode_dir: Path,
+        progress: Callable[[float, float], None] | None = None,
+        extra_streams: frozenset[str] = frozenset(),
+        frame_hook: Callable[[Frame], None] | None = None,
+    ):
+        """extra_streams: camera streams to render beyond what the consumers ask (benchmarks, tools);
+        frame_hook: called with every frame after the SLAM system has seen it."""
+        self.spec = spec
+        self.dir = Path(episode_dir)
+        self.progress = progress
+        self.extra_streams = frozenset(extra_streams)
+        self.frame_hook = frame_hook
+        self.log = _Log()
+        self._wall_start = time.perf_counter()
+
+    # ------------------------------------------------------------------------------------------
+    def run(self) -> dict:
+        """Run the episode; return metrics (also written to metrics.json). Raises EpisodeError on a crash,
+        after writing metrics.json with status error and the traceback in events.jsonl."""
+        self.dir.mkdir(parents=True, exist_ok=True)
+        self.events = EventLog(self.dir / "events.jsonl")
+        try:
+            self._write_spec()
+            self._build_world()
+            self._save_model()
+            self._make_consumers()
+            self._simulate()
+            metrics = self._score()
+            self._write_trajectories()
+        except Exception as exc:  # noqa: BLE001 - any crash becomes a recorded error episode
+            self.events.log(self.log.sim_time_s, "error", error=f"{type(exc).__name__}: {exc}",
+                            traceback=traceback.format_exc())
+            metrics = self._error_metrics(exc)
+            write_json_atomic(self.dir / "metrics.json", metrics)
+            self.events.close()
+            self._close()
+            raise EpisodeError(f"episode {self.spec.episode_id} failed: {type(exc).__name__}: {exc}") from exc
+        write_json_atomic(self.dir / "metrics.json", metrics)
+        self.events.close()
+        self._close()
+        return metrics
+
+    # ------------------------------------------------------------------------------------------
+    def _write_spec(self) -> None:
+        write_text_atomic(self.dir / "spec.yaml", self.spec.to_yaml())
+
+    def _build_world(self) -> None:
+        import mujoco
+
+        import robots
+        import scenes
+        from harness.sim.rig import mount_rig
+
+        spec = self.spec
+        self.robot = robots.get(spec.robot)
+        self.scene = scenes.generate(
+            spec.scene, spec.seed, asset_dir=self.dir / "assets",
+            texture_density=spec.texture_density, dynamic=spec.dynamic,
+        )
+        x0, y0, yaw0 = self.scene.start
+        self.handle = self.robot.attach_to(self.scene.spec, x0, y0, yaw0)
+        self.mount = mount_rig(self.scene.spec, self.handle.head_body, self.handle.head_mount_pos, spec.rig)
+        self.scene.spec.option.timestep = 1.0 / PHYSICS_RATE_HZ
+        self.model = self.scene.spec.compile()
+        self.data = mujoco.MjData(self.model)
+
+        from robots.walker import Walker
+
+        self.walker = Walker(self.model, self.data, self.handle, gait=spec.gait, seed=spec.seed)
+        self.walker.reset(self.data)
+        self.walker.set_look_around(spec.look_around_dps)
+        mujoco.mj_forward(self.model, self.data)
+
+        self.trunk_id = self.model.body(self.handle.trunk_body).id
+        self.head_id = self.model.body(self.handle.head_body).id
+        R0 = self.data.xmat[self.trunk_id].reshape(3, 3)
+        p0 = self.data.xpos[self.trunk_id]
+        self.T_world_start = planar_pose(p0[0], p0[1], yaw_of(R0))
+        self._collision_geoms = _obstacle_geom_ids(self.model, self.handle)
+        self.events.log(0.0, "start", scene=spec.scene, seed=spec.seed, start=list(self.scene.start))
+
+    def _save_model(self) -> None:
+        """model.xml, reopenable in MuJoCo with the generated textures in assets/ beside it."""
+        xml = self.scene.spec.to_xml()
+        # The scene references textures by an absolute asset folder; make it relative to model.xml.
+        xml = re.sub(r'texturedir="[^"]*"', 'texturedir="assets/"', xml)
+        write_text_atomic(self.dir / "model.xml", xml)
+
+    def _make_consumers(self) -> None:
+        import nav.registry
+        import slam.registry
+        from harness.sim.sensors import SensorSuite
+
+        spec = self.spec
+        self.slam = slam.registry.create(spec.slam)
+        if spec.nav != "tour":
+            raise ValueError(f"navigator {spec.nav!r} is not available yet; valid: tour")
+        self.nav = nav.registry.create(spec.nav)
+
+        streams = set(self.slam.streams) | set(self.nav.streams) | set(self.extra_streams) | {STREAM_IMU}
+        if spec.record:
+            streams |= {"left", "depth"} | ({"right"} if self.slam.streams & {"right"} else set())
+        self.streams = frozenset(streams)
+        self.sensors = SensorSuite(self.model, self.data, self.mount, spec.rig, self.streams, spec.seed)
+        self.camera_streams = self.streams - {STREAM_IMU}
+
+        if getattr(self.slam, "oracle", False):
+            # Ground truth through the SLAM interface: the oracle is given the true pose of each frame.
+            self.slam.attach_ground_truth(lambda i: self.log.gt_T_world_cam[i])
+        self.slam.reset(self.sensors.rig_nominal)
+
+        tour_rng = np.random.default_rng([spec.seed, RNG_TOUR])
+        self.route_world = self.scene.sample_tour(spec.tour_length_m, tour_rng)
+        route_start = to_start_frame(self.T_world_start, self.route_world)
+        self.nav.reset(NavTask(goals=route_start[-1:], success_radius_m=spec.success_radius_m, route=route_start))
+        self.recorder = None
+        if spec.record:
+            from harness.record import SensorLogWriter
+
+            self.recorder = SensorLogWriter(self.dir, self.sensors.rig_true, self.sensors.rig_nominal, self.streams)
+
+    # ------------------------------------------------------------------------------------------
+    def _simulate(self) -> None:
+        import mujoco
+
+        m, d, lg = self.model, self.data, self.log
+        dt = m.opt.timestep
+        max_steps = int(round(self.spec.duration_s * PHYSICS_RATE_HZ))
+        imu_every = self.sensors.imu_every_steps
+        cam_every = self.sensors.camera_every_steps
+        has_dynamic = bool(getattr(self.scene, "dynamic_body_names", None))
+        in_collision = False
+        frame_index = 0
+        wall0 = time.perf_counter()
+        for k in range(1, max_steps + 1):
+            t = k * dt
+            if has_dynamic:
+                self.scene.update_dynamic(m, d, t)
+            self.walker.before_step(d)
+            mujoco.mj_step(m, d)
+            self.sensors.on_physics_step(d)
+
+            if k % imu_every == 0:
+                sample, gt = self.sensors.sample_imu(d, t)
+                self.slam.on_imu(sample)
+                lg.imu_rows.append(np.concatenate([[sample.t], sample.gyro, sample.accel, gt["bg"], gt["ba"]]))
+                lg.head_t.append(t)
+                lg.head_p.append(d.xpos[self.head_id].copy())
+                lg.head_R.append(d.xmat[self.head_id].reshape(3, 3).copy())
+                if self.recorder:
+                    self.recorder.write_imu(sample, gt)
+
+            if k % FALL_CHECK_EVERY_STEPS == 0:
+                lg.base_xy.append(d.xpos[self.trunk_id][:2].copy())
+                if self.walker.fallen(d):
+                    lg.status = "fell"
+                    self.events.log(t, "fall", base_xy=d.xpos[self.trunk_id][:2].tolist())
+                    break
+                touching = _touches_obstacle(d, self._collision_geoms)
+                if touching and not in_collision:
+                    lg.collisions += 1
+                    self.events.log(t, "collision")
+                in_collision = touching
+
+            if k % cam_every == 0:
+                cmd = self._on_camera_tick(d, t, frame_index)
+                frame_index += 1
+                if cmd.stop:
+                    self.events.log(t, "stop", reason="navigator arrived")
+                    break
+                self.walker.set_command(cmd.vx, cmd.vy, cmd.yaw_rate)
+                if self.progress and frame_index % 15 == 0:
+                    self.progress(t, self.spec.duration_s)
+        else:
+            lg.status = "timeout"
+            self.events.log(max_steps * dt, "timeout", duration_s=self.spec.duration_s)
+        lg.sim_time_s = k * dt
+        lg.loop_wall_s = time.perf_counter() - wall0
+        self.events.log(lg.sim_time_s, "end", status=lg.status)
+
+    def _on_camera_tick(self, d, t: float, index: int) -> WalkCommand:
+        lg = self.log
+        r0 = time.perf_counter()
+        frame, gt = self.sensors.capture_frame(d, t, index)
+        lg.render_ms.append(1e3 * (time.perf_counter() - r0))
+        lg.gt_T_world_cam.append(gt["T_world_cam"])
+        lg.frame_t.append(frame.t)
+        if self.recorder:
+            self.recorder.write_frame(frame, gt)
+
+        c0, w0 = time.process_time(), time.perf_counter()
+        est = self.slam.on_frame(frame)
+        lg.slam_ms.append(1e3 * (time.perf_counter() - w0))
+        lg.slam_cpu_s += time.process_time() - c0
+        T = np.asarray(est.T_world_cam, dtype=float)
+        if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+            raise ValueError(f"SLAM system {self.spec.slam!r} returned a non-finite or non-4x4 pose at frame {index}")
+        lg.est_T.append(T)
+        lg.est_status.append(str(getattr(est.status, "value", est.status)))
+        if self.frame_hook:
+            self.frame_hook(frame)
+
+        # The tour follower is an oracle: it steers on the true base pose in the start frame.
+        R = d.xmat[self.trunk_id].reshape(3, 3)
+        p = to_start_frame(self.T_world_start, d.xpos[self.trunk_id][None, :2])[0]
+        pose = Pose2D(float(p[0]), float(p[1]), float(_wrap(yaw_of(R) - yaw_of(self.T_world_start))))
+        return self.nav.step(t, pose, frame if self.nav.streams else None)
+
+    # ------------------------------------------------------------------------------------------
+    def _trajectories(self) -> tuple[Trajectory, Trajectory, Trajectory]:
+        lg = self.log
+        t = np.array(lg.frame_t)
+        gt = Trajectory.from_matrices(t, np.array(lg.gt_T_world_cam).reshape(-1, 4, 4))
+        online = Trajectory.from_matrices(t, np.array(lg.est_T).reshape(-1, 4, 4))
+        final = self.slam.finish()
+        return gt, online, final
+
+    def _score(self) -> dict:
+        from harness.metrics.episode import score_compute, score_slam
+        from robots.head_stats import head_statistics
+
+        lg, spec = self.log, self.spec
+        self.gt, self.est_online, self.est_final = self._trajectories()
+        slam_scores = score_slam(self.gt, self.est_final, self.est_online, lg.est_status,
+                                 monocular="depth" not in self.slam.streams and "right" not in self.slam.streams
+                                 and bool(self.slam.streams))
+        head = head_statistics(np.array(lg.head_t), np.array(lg.head_p), np.array(lg.head_R),
+                               self.walker.touchdown_times)
+        base_xy = np.array(lg.base_xy).reshape(-1, 2)
+        distance = float(np.sum(np.linalg.norm(np.diff(base_xy, axis=0), axis=1))) if len(base_xy) > 1 else 0.0
+        compute = score_compute(
+            wall_s=time.perf_counter() - self._wall_start, sim_s=lg.sim_time_s,
+            render_ms=lg.render_ms, slam_ms=lg.slam_ms, slam_cpu_s=lg.slam_cpu_s,
+        )
+        import scenes
+
+        from harness.versions import versions
+
+        return {
+            "status": lg.status,
+            "versions": versions(scenes.SCENES_VERSION, self.robot.version),
+            "episode": {
+                "id": spec.episode_id, "scene": spec.scene, "seed": spec.seed, "robot": spec.robot,
+                "slam": spec.slam, "nav": spec.nav, "duration_s": lg.sim_time_s,
+                "oracle_slam": bool(getattr(self.slam, "oracle", False)),
+                "oracle_nav": bool(getattr(self.nav, "oracle", False)),
+                "frames": len(lg.frame_t), "tour_length_m": _path_length(self.route_world),
+            },
+            "slam": slam_scores,
+            "nav": _null_nav_metrics() if spec.nav == "tour" else {},
+            "robot": {"falls": int(lg.status == "fell"), "collisions": lg.collisions, "distance_m": distance, **head},
+            "compute": compute,
+        }
+
+    def _write_trajectories(self) -> None:
+        from harness.formats.tum import write_tum
+
+        write_tum(self.dir / "gt.tum", self.gt)
+        write_tum(self.dir / "est_online.tum", self.est_online)
+        write_tum(self.dir / "est_final.tum", self.est_final)
+        header = "t,gyro_x,gyro_y,gyro_z,accel_x,accel_y,accel_z,true_bg_x,true_bg_y,true_bg_z,true_ba_x,true_ba_y,true_ba_z"
+        rows = np.array(self.log.imu_rows).reshape(-1, 13)
+        lines = [header] + [",".join(f"{v:.9g}" for v in r) for r in rows]
+        write_text_atomic(self.dir / "imu.csv", "\n".join(lines) + "\n")
+
+    def _error_metrics(self, exc: BaseException) -> dict:
+        return {
+            "status": "error",
+            "error": f"{type(exc).__name__}: {exc}",
+            "episode": {"id": self.spec.episode_id, "scene": self.spec.scene, "seed": self.spec.seed,
+                        "robot": self.spec.robot, "slam": self.spec.slam, "nav": self.spec.nav,
+                        "duration_s": self.log.sim_time_s},
+        }
+
+    def _close(self) -> None:
+        for name in ("recorder", "sensors"):
+            obj = getattr(self, name, None)
+            if obj is not None:
+                obj.close()
+                setattr(self, name, None)
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def _path_length(xy: np.ndarray) -> float:
+    return float(np.sum(np.linalg.norm(np.diff(np.asarray(xy), axis=0), axis=1)))
+
+
+def _null_nav_metrics() -> dict:
+    keys = ("success", "spl", "soft_spl", "goals_reached", "goals_total", "path_length_m", "shortest_path_m",
+            "final_dist_to_goal_m", "collisions", "plan_ms_p95")
+    return {k: None for k in keys}
+
+
+def _obstacle_geom_ids(model, handle) -> tuple[np.ndarray, np.ndarray]:
+    """(robot geom mask, obstacle geom mask): obstacles are every geom that is neither the robot's nor
+    the floor, so furniture, walls and moving people count as collisions."""
+    import mujoco
+
+    robot_root = model.body(handle.trunk_body).rootid
+    is_robot = model.body_rootid[model.geom_bodyid] == robot_root
+    floor = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
+    is_obstacle = ~is_robot
+    if floor >= 0:
+        is_obstacle[floor] = False
+    return is_robot, is_obstacle
+
+
+def _touches_obstacle(d, masks: tuple[np.ndarray, np.ndarray]) -> bool:
+    if d.ncon == 0:
+        return False
+    is_robot, is_obstacle = masks
+    g1 = d.contact.geom1[: d.ncon]
+    g2 = d.contact.geom2[: d.ncon]
+    return bool(np.any((is_robot[g1] & is_obstacle[g2]) | (is_robot[g2] & is_obstacle[g1])))
+
+
+def new_run_dir(root: Path) -> Path:
+    """results/runs/<timestamp>/ and the `latest` link beside it."""
+    root = Path(root)
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    run_dir = root / stamp
+    n = 1
+    while run_dir.exists():
+        n += 1
+        run_dir = root / f"{stamp}-{n}"
+    run_dir.mkdir(parents=True)
+    latest = root / "latest"
+    if latest.is_symlink() or latest.exists():
+        if latest.is_dir() and not latest.is_symlink():
+            shutil.rmtree(latest)
+        else:
+            latest.unlink()
+    latest.symlink_to(run_dir.name)
+    return run_dir

@@ -1,0 +1,28 @@
+"""What produced a result: written into every metrics.json so `hsb compare` can refuse a mismatch."""
+
+from __future__ import annotations
+
+from importlib.metadata import PackageNotFoundError, version
+
+import harness
+
+KEY_PACKAGES = ("mujoco", "numpy", "scipy", "opencv-python-headless", "gtsam", "ompl", "ruckig", "rerun-sdk")
+
+
+def package_versions() -> dict[str, str | None]:
+    out: dict[str, str | None] = {}
+    for name in KEY_PACKAGES:
+        try:
+            out[name] = version(name)
+        except PackageNotFoundError:
+            out[name] = None
+    return out
+
+
+def versions(scenes_version: str, walker_version: str) -> dict:
+    return {
+        "project": harness.__version__,
+        "scenes": scenes_version,
+        "walker": walker_version,
+        "packages": package_versions(),
+    }

@@ -1,0 +1,78 @@
+"""`--nav tour`: an oracle route follower. It steers on ground truth along a seeded route, so every SLAM
+system sees the same sensor data for the same seed. Labelled oracle in every table.
+
+Pure pursuit with a look-ahead point on the route, yaw-rate limited for the walker; turns in place when
+the heading error is large; says stop after the last waypoint.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from harness.types import Frame, NavTask, Pose2D, WalkCommand
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+class TourFollower:
+    name = "tour"
+    streams: frozenset[str] = frozenset()
+    oracle = True
+
+    def __init__(
+        self,
+        speed_mps: float = 0.45,
+        max_yaw_rate: float = 0.5,
+        lookahead_m: float = 0.6,
+        arrive_radius_m: float = 0.3,
+        turn_in_place_rad: float = 1.0,
+    ) -> None:
+        self.speed_mps = speed_mps
+        self.max_yaw_rate = max_yaw_rate
+        self.lookahead_m = lookahead_m
+        self.arrive_radius_m = arrive_radius_m
+        self.turn_in_place_rad = turn_in_place_rad
+        self._route = np.zeros((0, 2))
+        self._progress = 0  # index of the route segment we are on: the route is followed in order
+        self.done = False
+
+    def reset(self, task: NavTask) -> None:
+        if task.route is None or len(task.route) < 2:
+            raise ValueError("tour navigation needs a route of at least 2 waypoints in the task")
+        self._route = np.asarray(task.route, dtype=float)
+        self._progress = 0
+        self.done = False
+
+    def _advance(self, p: np.ndarray) -> None:
+        # Move the progress index forward past waypoints we are already near or beyond; never back.
+        r = self._route
+        window = min(len(r), self._progress + 12)
+        d = np.linalg.norm(r[self._progress:window] - p, axis=1)
+        self._progress += int(np.argmin(d))
+
+    def _lookahead_point(self, p: np.ndarray) -> np.ndarray:
+        r = self._route
+        for i in range(self._progress, len(r)):
+            if np.linalg.norm(r[i] - p) >= self.lookahead_m:
+                return r[i]
+        return r[-1]
+
+    def step(self, t: float, pose: Pose2D, frame: Frame | None) -> WalkCommand:
+        p = np.array([pose.x, pose.y])
+        self._advance(p)
+        if self._progress >= len(self._route) - 3 and np.linalg.norm(self._route[-1] - p) < self.arrive_radius_m:
+            self.done = True
+            return WalkCommand(stop=True)
+        target = self._lookahead_point(p)
+        dx, dy = target - p
+        heading_err = _wrap(math.atan2(dy, dx) - pose.yaw)
+        yaw_rate = float(np.clip(1.5 * heading_err, -self.max_yaw_rate, self.max_yaw_rate))
+        if abs(heading_err) > self.turn_in_place_rad:
+            return WalkCommand(0.0, 0.0, yaw_rate)
+        # Slow down in turns so the walker's path stays on the route.
+        vx = self.speed_mps * max(0.3, math.cos(heading_err)) * (1.0 - 0.5 * abs(yaw_rate) / self.max_yaw_rate)
+        return WalkCommand(vx, 0.0, yaw_rate)

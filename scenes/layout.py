@@ -1,0 +1,135 @@
+"""A scene as plain data before it becomes MuJoCo: boxes, cylinders, lights and materials.
+
+Family generators (scenes/families/) fill a `Plan`; scenes/build.py turns the same Plan into the MjSpec
+and rasterizes it into the free-space map, so the map and the geometry cannot disagree.
+All lengths in metres, angles in radians, world z up, floor at z = 0.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+# The robot's body occupies this height band above the floor; a geom overlapping it is an obstacle.
+BODY_BAND_M = (0.02, 1.9)
+DOOR_HEIGHT_M = 2.1
+MIN_PASSAGE_M = 1.1  # doors and aisles at least this wide (the issue's requirement)
+
+
+@dataclass(frozen=True)
+class Solid:
+    """One static geom. kind 'box': half = (hx, hy, hz); kind 'cylinder': half = (r, r, hz), yaw unused."""
+
+    name: str
+    center: tuple[float, float, float]
+    half: tuple[float, float, float]
+    material: str
+    kind: str = "box"
+    yaw: float = 0.0
+
+    @property
+    def z_range(self) -> tuple[float, float]:
+        return self.center[2] - self.half[2], self.center[2] + self.half[2]
+
+    @property
+    def is_obstacle(self) -> bool:
+        lo, hi = self.z_range
+        return hi > BODY_BAND_M[0] and lo < BODY_BAND_M[1]
+
+    def footprint(self) -> tuple[float, float, float, float, float]:
+        """(cx, cy, hx, hy, yaw) rectangle covering the solid on the floor plane."""
+        return (self.center[0], self.center[1], self.half[0], self.half[1], self.yaw)
+
+
+@dataclass(frozen=True)
+class Light:
+    """A light without shadows (shadows cost 5-7x render time). kind: 'directional' or 'point'."""
+
+    pos: tuple[float, float, float]
+    dir: tuple[float, float, float]
+    diffuse: tuple[float, float, float]
+    kind: str = "directional"
+
+
+@dataclass(frozen=True)
+class MaterialDef:
+    """texture: key into Plan.textures or None for a flat colour. uniform=True: texture repeats every
+    `tile_m` metres on any face (walls, floors); False: stretched once over each face (posters, labels)."""
+
+    texture: str | None
+    rgba: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)
+    uniform: bool = True
+    tile_m: float = 1.0
+    emission: float = 0.0
+    specular: float = 0.1
+
+
+@dataclass
+class Plan:
+    family: str
+    seed: int
+    interior: tuple[float, float, float, float]  # xmin, ymin, xmax, ymax of walkable building interior
+    wall_height_m: float
+    solids: list[Solid] = field(default_factory=list)
+    lights: list[Light] = field(default_factory=list)
+    materials: dict[str, MaterialDef] = field(default_factory=dict)
+    textures: dict[str, np.ndarray] = field(default_factory=dict)
+    floor_material: str = "floor"
+    ceiling_material: str | None = "ceiling"
+    headlight_ambient: float = 0.3
+    headlight_diffuse: float = 0.4
+
+    def add(self, solid: Solid) -> None:
+        self.solids.append(solid)
+
+    def box(self, name: str, xy0, xy1, z0: float, z1: float, material: str) -> None:
+        """Axis-aligned box from corner xy0 to corner xy1 and heights z0..z1 (any corner order)."""
+        (xa, ya), (xb, yb) = xy0, xy1
+        x0, x1 = sorted((float(xa), float(xb)))
+        y0, y1 = sorted((float(ya), float(yb)))
+        self.add(Solid(name, ((x0 + x1) / 2, (y0 + y1) / 2, (z0 + z1) / 2), ((x1 - x0) / 2, (y1 - y0) / 2, (z1 - z0) / 2), material))
+
+    def unique(self, stem: str) -> str:
+        """A solid name not used yet, stem_0, stem_1, ..."""
+        used = {s.name for s in self.solids}
+        k = 0
+        while f"{stem}_{k}" in used:
+            k += 1
+        return f"{stem}_{k}"
+
+
+def wall_with_doors(plan: Plan, name: str, a: tuple[float, float], b: tuple[float, float], thickness: float,
+                    material: str, doors: list[tuple[float, float]] = ()) -> None:
+    """An axis-aligned wall from a to b (its centre line), with door gaps.
+
+    doors: (centre along the wall from a, width) in metres. Each gap gets a lintel above DOOR_HEIGHT_M,
+    which lies above the body band so the map sees a clear passage of the door's full width.
+    """
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    length = float(np.linalg.norm(b - a))
+    if length <= 0:
+        raise ValueError(f"wall {name} has zero length")
+    u = (b - a) / length
+    if abs(u[0]) > 1e-9 and abs(u[1]) > 1e-9:
+        raise ValueError(f"wall {name} must be axis-aligned, got direction {u}")
+    n = np.array([-u[1], u[0]])
+    cuts = sorted((float(c) - w / 2, float(c) + w / 2) for c, w in doors)
+    spans, s = [], 0.0
+    for lo, hi in cuts:
+        if lo < s - 1e-9 or hi > length + 1e-9:
+            raise ValueError(f"door at {lo:.2f}-{hi:.2f} m does not fit wall {name} of {length:.2f} m")
+        spans.append((s, lo))
+        s = hi
+    spans.append((s, length))
+    h = plan.wall_height_m
+    for k, (lo, hi) in enumerate(spans):
+        if hi - lo < 1e-3:
+            continue
+        p0 = a + u * lo - n * thickness / 2
+        p1 = a + u * hi + n * thickness / 2
+        plan.box(f"{name}_seg{k}", p0, p1, 0.0, h, material)
+    for k, (lo, hi) in enumerate(cuts):
+        p0 = a + u * lo - n * thickness / 2
+        p1 = a + u * hi + n * thickness / 2
+        plan.box(f"{name}_lintel{k}", p0, p1, DOOR_HEIGHT_M, h, material)
