@@ -28,6 +28,7 @@ NECK_HEIGHT_M = 0.58  # neck yaw axis above the pelvis origin
 HEAD_CENTRE_M = (0.0, 0.0, 0.12)  # head body origin above the neck pitch axis... see _add_head
 EYE_OFFSET_M = (0.09, 0.0, 0.02)  # centre between the eyes in the head frame (+x forward)
 STAND_PELVIS_Z_M = ANKLE_HEIGHT_M + THIGH_M + SHANK_M + HIP_DROP_M  # 0.95 m with straight legs
+WALK_PELVIS_Z_M = 0.90  # trunk height standing and walking (knees bent, the IK's nominal height)
 
 LEG_JOINTS = ("hip_yaw", "hip_roll", "hip_pitch", "knee", "ankle_pitch", "ankle_roll")
 NECK_JOINTS = ("neck_yaw", "neck_pitch")
@@ -35,7 +36,7 @@ SIDES = ("left", "right")
 
 # Servo settings. Stiff leg servos mattered (FACTS.md: kp ~8000). Damping lives on the joints, not on
 # the actuators, because MuJoCo's Euler integrator treats joint damping implicitly (stable at 600 Hz).
-_LEG_KP = 8000.0
+_LEG_KP = 20000.0  # Nm/rad; 8000 let the hip and ankle roll sag ~1 deg under load and the walk diverged sideways
 _JOINT_SPEC = {
     # name: (axis, range rad, force limit Nm, damping Nms/rad, armature kg m^2)
     "hip_yaw": ((0, 0, 1), (-0.8, 0.8), 200.0, 60.0, 0.1),
@@ -102,12 +103,13 @@ class RobotModel:
         spec = mujoco.MjSpec()
         spec.modelname = self.name
         spec.option.timestep = 1.0 / 600.0
+        spec.compiler.degree = False  # every angle here is in radians
         skin, cloth, dark = (0.85, 0.7, 0.6, 1), (0.2, 0.35, 0.6, 1), (0.15, 0.15, 0.15, 1)
 
         trunk = spec.worldbody.add_body(name="trunk", pos=[0, 0, STAND_PELVIS_Z_M])
         trunk.add_freejoint(name="root")
-        _box(trunk, "pelvis", (0.10, 0.14, 0.07), (0, 0, 0), 10.0, cloth)
-        _box(trunk, "torso", (0.11, 0.16, 0.22), (0, 0, 0.30), 22.0, cloth)
+        _box(trunk, "pelvis", (0.10, 0.14, 0.07), (0, 0, 0), 12.0, cloth)
+        _box(trunk, "torso", (0.11, 0.16, 0.22), (0, 0, 0.30), 25.0, cloth)
         for side, s in (("left", 1), ("right", -1)):
             _capsule(trunk, f"{side}_arm", (0, s * 0.21, 0.46, 0, s * 0.22, 0.0), 0.04, 3.0, skin)
         trunk.add_site(name="imu_trunk", pos=[0, 0, 0.3])
@@ -128,25 +130,25 @@ class RobotModel:
             hip = parent.add_body(name=f"{side}_hip", pos=[0, s * HIP_HALF_WIDTH_M, -HIP_DROP_M])
             self._joint(hip, f"{side}_hip_yaw", _JOINT_SPEC["hip_yaw"])
             hip.add_geom(name=f"{side}_hip_geom", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.05, 0, 0],
-                         mass=0.5, contype=0, conaffinity=0, rgba=list(dark))
+                         mass=0.3, contype=0, conaffinity=0, rgba=list(dark))
             hip2 = hip.add_body(name=f"{side}_hip2", pos=[0, 0, 0])
             self._joint(hip2, f"{side}_hip_roll", _JOINT_SPEC["hip_roll"])
             hip2.add_geom(name=f"{side}_hip2_geom", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.04, 0, 0],
-                          mass=0.5, contype=0, conaffinity=0, rgba=list(dark))
+                          mass=0.3, contype=0, conaffinity=0, rgba=list(dark))
             thigh = hip2.add_body(name=f"{side}_thigh", pos=[0, 0, 0])
             self._joint(thigh, f"{side}_hip_pitch", _JOINT_SPEC["hip_pitch"])
-            _capsule(thigh, f"{side}_thigh_geom", (0, 0, -0.05, 0, 0, -THIGH_M + 0.05), 0.065, 7.0, cloth)
+            _capsule(thigh, f"{side}_thigh_geom", (0, 0, -0.05, 0, 0, -THIGH_M + 0.05), 0.065, 5.0, cloth)
             shank = thigh.add_body(name=f"{side}_shank", pos=[0, 0, -THIGH_M])
             self._joint(shank, f"{side}_knee", _JOINT_SPEC["knee"])
-            _capsule(shank, f"{side}_shank_geom", (0, 0, -0.04, 0, 0, -SHANK_M + 0.06), 0.05, 3.5, cloth)
+            _capsule(shank, f"{side}_shank_geom", (0, 0, -0.04, 0, 0, -SHANK_M + 0.06), 0.05, 2.5, cloth)
             ankle = shank.add_body(name=f"{side}_ankle", pos=[0, 0, -SHANK_M])
             self._joint(ankle, f"{side}_ankle_pitch", _JOINT_SPEC["ankle_pitch"])
             ankle.add_geom(name=f"{side}_ankle_geom", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.03, 0, 0],
-                           mass=0.3, contype=0, conaffinity=0, rgba=list(dark))
+                           mass=0.2, contype=0, conaffinity=0, rgba=list(dark))
             foot = ankle.add_body(name=f"{side}_foot", pos=[0, 0, 0])
             self._joint(foot, f"{side}_ankle_roll", _JOINT_SPEC["ankle_roll"])
             hx, hy, hz = FOOT_HALF_SIZE_M
-            _box(foot, f"{side}_foot_geom", (hx, hy, hz), (FOOT_X_OFFSET_M, 0, -ANKLE_HEIGHT_M + hz), 1.2, dark)
+            _box(foot, f"{side}_foot_geom", (hx, hy, hz), (FOOT_X_OFFSET_M, 0, -ANKLE_HEIGHT_M + hz), 0.9, dark)
             foot.add_site(name=f"{side}_sole", pos=[0, 0, -ANKLE_HEIGHT_M])
 
         for side in SIDES:
@@ -186,7 +188,7 @@ class RobotModel:
             head_mount_pos=tuple(float(v) for v in EYE_OFFSET_M),
             trunk_body=p + "trunk",
             foot_geoms=tuple(p + f"{s}_foot_geom" for s in SIDES),
-            standing_height_m=float(STAND_PELVIS_Z_M),
+            standing_height_m=float(WALK_PELVIS_Z_M),
             root_joint=p + "root",
             leg_joints={s: tuple(p + f"{s}_{j}" for j in LEG_JOINTS) for s in SIDES},
             neck_joints=tuple(p + j for j in NECK_JOINTS),

@@ -99,10 +99,10 @@ class FreeSpaceMap:
         return dist
 
     def shortest_path(self, a_xy, b_xy, clearance_m: float) -> np.ndarray | None:
-        """(M, 2) world path of cell centres from a to b (both ends included as given), or None when
+        """Shortest (8-connected) path: (M, 2) world path of cell centres from a to b (both ends included as given), or None when
         either end is not traversable at clearance_m or b is unreachable from a."""
         trav = self.traversable(clearance_m)
-        for name, p in (("start", a_xy), ("goal", b_xy)):
+        for p in (a_xy, b_xy):
             r, c = self.world_to_cell(p)
             if not (self.in_bounds(r, c) and trav[r, c]):
                 return None
@@ -110,6 +110,11 @@ class FreeSpaceMap:
         br, bc = self.world_to_cell(b_xy)
         if not np.isfinite(dist[br, bc]):
             return None
+        return self.trace(pred, a_xy, b_xy)
+
+    def trace(self, pred: np.ndarray, a_xy, b_xy) -> np.ndarray:
+        """World path a -> b from a predecessor grid of a Dijkstra run rooted at a (b must be reached)."""
+        br, bc = self.world_to_cell(b_xy)
         w = self.free.shape[1]
         idx = int(br) * w + int(bc)
         cells = []
@@ -133,11 +138,20 @@ class FreeSpaceMap:
         br, bc = self.world_to_cell(b_xy)
         return float(dist[br, bc])
 
-    def _graph(self, clearance_m: float):
-        """CSR graph of 8-connected moves between traversable cells (cached per clearance)."""
-        key = round(float(clearance_m), 6)
+    def _graph(self, clearance_m: float, prefer_clearance_m: float = 0.0):
+        """CSR graph of 8-connected moves between traversable cells (cached per clearance).
+
+        prefer_clearance_m > 0 makes moves through cells nearer than that to an obstacle cost up to 3x
+        their length, so routes keep to the middle of doors and aisles (used for tours; geodesic
+        distances use the plain graph)."""
+        key = (round(float(clearance_m), 6), round(float(prefer_clearance_m), 6))
         if key not in self._graphs:
             trav = self.traversable(clearance_m)
+            if prefer_clearance_m > 0:
+                shortfall = np.clip(1.0 - self.clearance_map() / prefer_clearance_m, 0.0, 1.0)
+                cell_cost = 1.0 + 2.0 * shortfall
+            else:
+                cell_cost = np.ones(trav.shape)
             h, w = trav.shape
             idx = np.arange(h * w).reshape(h, w)
             rows, cols, wts = [], [], []
@@ -153,13 +167,13 @@ class FreeSpaceMap:
                     ok &= trav[sr, dc_] & trav[dr_, sc]
                 rows.append(idx[sr, sc][ok])
                 cols.append(idx[dr_, dc_][ok])
-                wts.append(np.full(int(ok.sum()), step * self.resolution_m))
+                wts.append(step * self.resolution_m * 0.5 * (cell_cost[sr, sc][ok] + cell_cost[dr_, dc_][ok]))
             self._graphs[key] = csr_matrix(
                 (np.concatenate(wts), (np.concatenate(rows), np.concatenate(cols))), shape=(h * w, h * w)
             )
         return self._graphs[key]
 
-    def _dijkstra(self, a_xy, clearance_m: float, target) -> tuple[np.ndarray, np.ndarray]:
+    def _dijkstra(self, a_xy, clearance_m: float, target, prefer_clearance_m: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
         """Dijkstra from a_xy on the traversable grid; returns (dist (H, W) m, predecessor flat index
         (H, W), negative at the source and at unreached cells). `target` is unused by the C solver
         (it finishes the whole field, which is fast enough here) and kept for clarity of callers."""
@@ -167,7 +181,7 @@ class FreeSpaceMap:
         ar, ac = self.world_to_cell(a_xy)
         if not (self.in_bounds(ar, ac) and self.traversable(clearance_m)[ar, ac]):
             return np.full((h, w), np.inf), np.full((h, w), -1, dtype=np.int64)
-        dist, pred = csgraph.dijkstra(self._graph(clearance_m), directed=True, indices=int(ar) * w + int(ac),
+        dist, pred = csgraph.dijkstra(self._graph(clearance_m, prefer_clearance_m), directed=True, indices=int(ar) * w + int(ac),
                                       return_predecessors=True)
         return dist.reshape(h, w), pred.astype(np.int64).reshape(h, w)
 

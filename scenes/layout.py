@@ -27,6 +27,7 @@ class Solid:
     material: str
     kind: str = "box"
     yaw: float = 0.0
+    face: str = "z"  # world axis whose faces show a uniform (tiled) texture undistorted; see build.py
 
     @property
     def z_range(self) -> tuple[float, float]:
@@ -88,7 +89,11 @@ class Plan:
         (xa, ya), (xb, yb) = xy0, xy1
         x0, x1 = sorted((float(xa), float(xb)))
         y0, y1 = sorted((float(ya), float(yb)))
-        self.add(Solid(name, ((x0 + x1) / 2, (y0 + y1) / 2, (z0 + z1) / 2), ((x1 - x0) / 2, (y1 - y0) / 2, (z1 - z0) / 2), material))
+        half = ((x1 - x0) / 2, (y1 - y0) / 2, (z1 - z0) / 2)
+        # Tiled textures look right on the faces across the box's thinnest axis (a wall's two sides,
+        # a floor cover's top); the narrow faces get streaks, which hardly show.
+        face = "xyz"[int(np.argmin(half))]
+        self.add(Solid(name, ((x0 + x1) / 2, (y0 + y1) / 2, (z0 + z1) / 2), half, material, face=face))
 
     def unique(self, stem: str) -> str:
         """A solid name not used yet, stem_0, stem_1, ..."""

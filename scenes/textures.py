@@ -102,7 +102,16 @@ def carpet(rng: np.random.Generator, density: float, size: int = 512) -> Image:
     accent = random_color(rng, sat=(0.3, 0.8), val=(0.3, 0.9)) * 255.0
     for _ in range(int(300 * d)):
         c = (int(rng.integers(0, size)), int(rng.integers(0, size)))
-        cv2.circle(img, c, int(rng.integers(1, 3)), tuple(float(v) for v in accent), -1)
+        cv2.circle(img, c, int(rng.integers(1, 4)), tuple(float(v) for v in accent), -1)
+    # A woven motif every `step` px: coarse enough to survive mipmapping at 2-4 m.
+    if d > 0:
+        step = int(rng.choice([64, 128]))
+        motif = tuple(float(v) for v in (base * 255.0 * rng.uniform(0.45, 0.7)))
+        for y in range(step // 2, size, step):
+            for x in range(step // 2, size, step):
+                r = step // 4
+                pts = np.array([[x, y - r], [x + r, y], [x, y + r], [x - r, y]], np.int32)
+                cv2.polylines(img, [pts], True, motif, max(2, step // 24))
     return img
 
 
@@ -191,7 +200,7 @@ def _random_word(rng: np.random.Generator, n: int) -> str:
     return "".join(letters[int(i)] for i in rng.integers(0, len(letters), size=n))
 
 
-def poster(rng: np.random.Generator, width: int = 256, height: int = 352) -> Image:
+def poster(rng: np.random.Generator, width: int = 320, height: int = 320) -> Image:
     """A poster or sign: coloured background, bold shapes, a headline and lines of small text.
 
     Posters are drawn once per scene into a small pool and hung many times, as real buildings repeat

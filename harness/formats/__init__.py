@@ -1,0 +1,1 @@
+"""Trajectory file formats: TUM, KITTI, EuRoC readers and writers; TrajectoryFileError names file and line."""

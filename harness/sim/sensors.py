@@ -1,0 +1,287 @@
+"""Sensor models of the head rig (IMU, camera noise) and the SensorSuite that the episode loop drives.
+
+Timing convention. mj_step computes kinematics and sensors *before* it integrates, so after mj_step
+everything MuJoCo derived (poses, sensordata, what the renderer draws) describes the state at
+data.time - timestep. The rig carries a MuJoCo clock sensor that reads exactly that state's time, and
+every sample and its ground truth are stamped with it: sensor data and ground truth always come from
+one state, whether or not the caller ran mj_forward in between.
+"""
+
+from __future__ import annotations
+
+import cv2
+import mujoco
+import numpy as np
+from scipy.special import ndtri
+
+from harness.sim.rig import (
+    RigMount,
+    T_world_optical,
+    T_world_site,
+    _obj_id,
+    intrinsics_of,
+    nominal_rig_info,
+    true_rig_info,
+)
+from harness.spec import PHYSICS_RATE_HZ, CameraNoiseConfig, ImuConfig, RigConfig
+from harness.types import (
+    ALL_STREAMS,
+    STREAM_DEPTH,
+    STREAM_IMU,
+    STREAM_LEFT,
+    STREAM_RIGHT,
+    CameraIntrinsics,
+    Frame,
+    ImuSample,
+)
+
+# Fixed per-sensor stream ids: np.random.default_rng([seed, id]). Adding a sensor never shifts another's.
+RNG_IMU, RNG_LEFT, RNG_RIGHT, RNG_DEPTH, RNG_CALIB = 101, 102, 103, 104, 105
+
+
+class ImuModel:
+    """Discrete-time IMU noise as Kalibr/EuRoC define it, at the IMU rate.
+
+    Each sample: measured = true + b_k + sigma_d * n, sigma_d = density * sqrt(rate); then the bias
+    walks: b_{k+1} = b_k + sigma_b * n', sigma_b = random_walk * sqrt(1/rate). Initial biases are drawn
+    once per episode with ImuConfig.initial_*_std. gyro rad/s, accel m/s^2 (specific force).
+    """
+
+    def __init__(self, cfg: ImuConfig, rng: np.random.Generator):
+        self.cfg = cfg
+        self._rng = rng
+        dt = 1.0 / cfg.rate_hz
+        self.sigma_gyro = cfg.gyro_noise_density * np.sqrt(cfg.rate_hz)
+        self.sigma_accel = cfg.accel_noise_density * np.sqrt(cfg.rate_hz)
+        self.sigma_bg = cfg.gyro_random_walk * np.sqrt(dt)
+        self.sigma_ba = cfg.accel_random_walk * np.sqrt(dt)
+        self.bg = rng.normal(0.0, cfg.initial_gyro_bias_std, 3)
+        self.ba = rng.normal(0.0, cfg.initial_accel_bias_std, 3)
+
+    def sample(self, t: float, gyro_true: np.ndarray, accel_true: np.ndarray) -> tuple[ImuSample, dict]:
+        """One noisy reading at time t (s). Returns the sample and its truth:
+        {"gyro_true", "accel_true", "bg", "ba"} (the biases contained in this reading)."""
+        n = self._rng.standard_normal(12)  # one draw of fixed size per sample: a stable stream
+        bg, ba = self.bg.copy(), self.ba.copy()
+        gyro = np.asarray(gyro_true, dtype=np.float64) + bg + self.sigma_gyro * n[0:3]
+        accel = np.asarray(accel_true, dtype=np.float64) + ba + self.sigma_accel * n[3:6]
+        self.bg = bg + self.sigma_bg * n[6:9]
+        self.ba = ba + self.sigma_ba * n[9:12]
+        gt = {"gyro_true": np.array(gyro_true, dtype=np.float64), "accel_true": np.array(accel_true, dtype=np.float64),
+              "bg": bg, "ba": ba}
+        return ImuSample(float(t), gyro, accel), gt
+
+
+def rotation_homography(K: np.ndarray, rotvec_cam: np.ndarray) -> np.ndarray:
+    """H = K R K^-1 with R = exp(rotvec) (rad, optical frame): maps a pixel of the image taken after the
+    camera turned by rotvec to the pixel of the same ray before it (use as an inverse warp map)."""
+    R, _ = cv2.Rodrigues(np.asarray(rotvec_cam, dtype=np.float64).reshape(3, 1))
+    return K @ R @ np.linalg.inv(K)
+
+
+# Standard normal quantiles at the 65536 mid-points of equal probability: a table lookup on 16 random
+# bits gives Gaussian noise about 4x faster than Generator.standard_normal at image sizes (tails cut at
+# 4.3 sigma, std 0.99999). Image noise is the hot path of the rig (FACTS.md: rendering is ~8 ms/frame).
+_STD_NORMAL_U16 = ndtri((np.arange(65536, dtype=np.float64) + 0.5) / 65536.0).astype(np.float32)
+
+
+def standard_normal_fast(rng: np.random.Generator, shape) -> np.ndarray:
+    """float32 standard normal noise of `shape` from rng (16-bit quantile table, deterministic)."""
+    size = int(np.prod(shape))
+    u = np.frombuffer(rng.bytes(2 * size), dtype='<u2')
+    return _STD_NORMAL_U16[u].reshape(shape)
+
+
+class CameraNoiseModel:
+    """Image realism: rotational motion blur across the exposure, Gaussian read noise (8-bit levels),
+    depth noise sigma = coeff * z^2 (m), depth range limits and random dropouts (0 = no return).
+
+    Blur: the mean of the image inversely warped by K R(omega * s) K^-1 at the midpoints s of
+    blur_samples equal slices of the exposure centred on the frame time (the frame's pose is the
+    mid-exposure pose). Translation blur is neglected (0.5 m/s * 8 ms = 4 mm). Depth is not blurred.
+    Each image stream has its own generator and draws a fixed amount per frame.
+    """
+
+    def __init__(self, cfg: CameraNoiseConfig, intrinsics: CameraIntrinsics, rng_left, rng_right, rng_depth):
+        self.cfg = cfg
+        self.K = intrinsics.K
+        self._rng = {STREAM_LEFT: rng_left, STREAM_RIGHT: rng_right, STREAM_DEPTH: rng_depth}
+        w, h = intrinsics.width, intrinsics.height
+        self._r_corner = float(np.hypot(w / 2.0, h / 2.0))
+        self._f = float(max(intrinsics.fx, intrinsics.fy))
+
+    def blur_extent_px(self, omega_cam: np.ndarray) -> float:
+        """Upper bound of the image motion (px) across the exposure for angular rate omega (rad/s)."""
+        w = np.asarray(omega_cam, dtype=np.float64)
+        return float((np.hypot(w[0], w[1]) * self._f * 1.5 + abs(w[2]) * self._r_corner) * self.cfg.exposure_s)
+
+    def _blur(self, img: np.ndarray, omega_cam: np.ndarray) -> tuple[np.ndarray, float]:
+        """(sum of the sub-frames, 1/count) or (img, 1.0) when the motion is below 0.1 px."""
+        n = self.cfg.blur_samples
+        if self.cfg.exposure_s <= 0.0 or n < 2 or self.blur_extent_px(omega_cam) < 0.1:
+            return img, 1.0
+        h, w = img.shape[:2]
+        acc = np.zeros(img.shape, dtype=np.float32)
+        for i in range(n):
+            s = self.cfg.exposure_s * ((i + 0.5) / n - 0.5)
+            if abs(s) < 1e-15:  # the mid-exposure sub-frame is the render itself
+                cv2.accumulate(img, acc)
+                continue
+            H = rotation_homography(self.K, np.asarray(omega_cam) * s)
+            cv2.accumulate(cv2.warpPerspective(
+                img, H, (w, h), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_REPLICATE
+            ), acc)
+        return acc, 1.0 / n
+
+    def _rgb(self, key: str, img: np.ndarray, omega_cam: np.ndarray) -> np.ndarray:
+        acc, scale = self._blur(img, omega_cam)
+        noise = standard_normal_fast(self._rng[key], img.shape)
+        # one pass: round(acc * scale + std * noise), saturated to 0..255 (matches np.rint + clip)
+        return cv2.addWeighted(acc, scale, noise, float(self.cfg.pixel_noise_std), 0.0, dtype=cv2.CV_8U)
+
+    def _depth(self, z: np.ndarray) -> np.ndarray:
+        rng = self._rng[STREAM_DEPTH]
+        n = standard_normal_fast(rng, z.shape)
+        u = np.frombuffer(rng.bytes(2 * z.size), dtype='<u2').reshape(z.shape)
+        c = self.cfg
+        zn = z + np.float32(c.depth_noise_coeff) * z * z * n
+        drop = u < int(round(c.depth_dropout_frac * 65536))
+        valid = (z > 0.0) & (zn >= c.depth_min_m) & (zn <= c.depth_max_m) & ~drop
+        return np.where(valid, zn, np.float32(0.0)).astype(np.float32)
+
+    def apply(self, images: dict, omega_cam: np.ndarray) -> dict:
+        """Noisy copies of the rendered images. omega_cam: angular velocity (rad/s) in the left optical
+        frame (the right camera is rigidly parallel, so the same). Keys absent from images are skipped."""
+        out = {}
+        for key in (STREAM_LEFT, STREAM_RIGHT):
+            if key in images:
+                out[key] = self._rgb(key, images[key], omega_cam)
+        if STREAM_DEPTH in images:
+            out[STREAM_DEPTH] = self._depth(images[STREAM_DEPTH])
+        return out
+
+
+class SensorSuite:
+    """The rig's sensors as the episode loop drives them; owns the renderer, the noise models and their
+    random streams (all derived from `seed`, one per sensor).
+
+    Loop contract: after every mj_step call on_physics_step(data); with step_index = number of mj_step
+    calls so far, sample_imu when imu_due(step_index) and capture_frame when frame_due(step_index).
+    """
+
+    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, mount: RigMount, rig: RigConfig,
+                 streams: frozenset[str], seed: int):
+        streams = frozenset(streams)
+        unknown = streams - ALL_STREAMS
+        if unknown:
+            raise ValueError(f"SensorSuite: unknown streams {sorted(unknown)}; valid: {sorted(ALL_STREAMS)}")
+        dt = float(model.opt.timestep)
+        if abs(dt * PHYSICS_RATE_HZ - 1.0) > 1e-9:
+            raise ValueError(f"model timestep {dt:g} s is not 1/{PHYSICS_RATE_HZ:g} s (PHYSICS_RATE_HZ)")
+        self.model, self.mount, self.rig, self.streams = model, mount, rig, streams
+        self.imu_every_steps = int(round(PHYSICS_RATE_HZ / rig.imu.rate_hz))
+        self.camera_every_steps = int(round(PHYSICS_RATE_HZ / rig.camera.rate_hz))
+
+        def adr(name: str) -> int:
+            return int(model.sensor_adr[_obj_id(model, mujoco.mjtObj.mjOBJ_SENSOR, name)])
+
+        self._gyro_adr, self._accel_adr = adr(mount.gyro_sensor), adr(mount.accel_sensor)
+        self._clock_adr = adr(mount.clock_sensor)
+        self._imu_site = _obj_id(model, mujoco.mjtObj.mjOBJ_SITE, mount.imu_site)
+
+        self.rig_true = true_rig_info(model, mount, rig, streams)
+        self.rig_nominal = nominal_rig_info(self.rig_true, rig.calibration_error, np.random.default_rng([seed, RNG_CALIB]))
+        self.imu = ImuModel(rig.imu, np.random.default_rng([seed, RNG_IMU]))
+        K = intrinsics_of(model, mount.left_cam, rig.camera.width, rig.camera.height)
+        self.noise = CameraNoiseModel(
+            rig.camera_noise, K, *(np.random.default_rng([seed, i]) for i in (RNG_LEFT, RNG_RIGHT, RNG_DEPTH))
+        )
+        self.renderer = None
+        if streams & {STREAM_LEFT, STREAM_RIGHT, STREAM_DEPTH}:
+            from harness.sim.render import RigRenderer
+
+            self.renderer = RigRenderer(model, mount, rig, streams)
+        # R_optical_imu for the blur's angular rate; the true extrinsics, as physics has them.
+        self._R_leftopt_imu = self.rig_true.cameras["left"].T_imu_cam[:3, :3].T
+        self._acc_gyro = np.zeros(3)
+        self._acc_accel = np.zeros(3)
+        self._acc_n = 0
+
+    # -- timing -------------------------------------------------------------------------------------
+    def state_time(self, data: mujoco.MjData) -> float:
+        """Time (s) of the state that data's derived quantities describe (the rig's clock sensor)."""
+        return float(data.sensordata[self._clock_adr])
+
+    def imu_due(self, step_index: int) -> bool:
+        return STREAM_IMU in self.streams and step_index > 0 and step_index % self.imu_every_steps == 0
+
+    def frame_due(self, step_index: int) -> bool:
+        has_cam = self.renderer is not None
+        return has_cam and step_index > 0 and step_index % self.camera_every_steps == 0
+
+    # -- IMU ----------------------------------------------------------------------------------------
+    def on_physics_step(self, data: mujoco.MjData) -> None:
+        """Accumulate the instantaneous gyro and accelerometer of this state: the IMU reports their box
+        average over its interval, as an IMU's internal decimation filter does."""
+        s = data.sensordata
+        self._acc_gyro += s[self._gyro_adr:self._gyro_adr + 3]
+        self._acc_accel += s[self._accel_adr:self._accel_adr + 3]
+        self._acc_n += 1
+
+    def sample_imu(self, data: mujoco.MjData, t: float | None = None) -> tuple[ImuSample, dict]:
+        """The IMU reading for the interval ending now, and its ground truth:
+        {"t": s, "p": IMU position in world (m), "q_wxyz": IMU orientation R_world_imu, "v": IMU linear
+        velocity in world (m/s), "omega": instantaneous angular velocity in the IMU frame (rad/s),
+        "gyro_true", "accel_true": the noise-free box-averaged readings, "bg", "ba": the true biases
+        contained in the reading (rad/s, m/s^2), "n_substeps"}. t: stamp (s), default the state time."""
+        if self._acc_n == 0:
+            raise RuntimeError("sample_imu: no physics step accumulated since the last sample "
+                               "(call on_physics_step after every mj_step)")
+        t = self.state_time(data) if t is None else float(t)
+        gyro_true = self._acc_gyro / self._acc_n
+        accel_true = self._acc_accel / self._acc_n
+        n = self._acc_n
+        self._acc_gyro = np.zeros(3)
+        self._acc_accel = np.zeros(3)
+        self._acc_n = 0
+        sample, gt = self.imu.sample(t, gyro_true, accel_true)
+        T = T_world_site(self.model, data, self.mount.imu_site)
+        q = np.zeros(4)
+        mujoco.mju_mat2Quat(q, T[:3, :3].reshape(9))
+        vel = np.zeros(6)
+        mujoco.mj_objectVelocity(self.model, data, mujoco.mjtObj.mjOBJ_SITE, self._imu_site, vel, 0)
+        s = data.sensordata
+        gt.update({"t": t, "p": T[:3, 3].copy(), "q_wxyz": q, "v": vel[3:].copy(),
+                   "omega": s[self._gyro_adr:self._gyro_adr + 3].copy(), "n_substeps": n})
+        return sample, gt
+
+    # -- cameras ------------------------------------------------------------------------------------
+    def capture_frame(self, data: mujoco.MjData, t: float | None = None, index: int = 0) -> tuple[Frame, dict]:
+        """Render and corrupt the camera streams. Frame.t = true time + the camera-IMU time offset.
+        Ground truth: {"t_true": s, "T_world_left_optical": 4x4, "T_world_imu": 4x4,
+        "omega_cam": angular velocity of the left optical frame (rad/s, that frame) used for blur}."""
+        if self.renderer is None:
+            raise RuntimeError("capture_frame: the suite has no camera stream (streams: %s)" % sorted(self.streams))
+        t_true = self.state_time(data) if t is None else float(t)
+        s = data.sensordata
+        omega_cam = self._R_leftopt_imu @ s[self._gyro_adr:self._gyro_adr + 3]
+        images = self.noise.apply(self.renderer.render(data), omega_cam)
+        frame = Frame(
+            index=int(index),
+            t=t_true + self.rig.calibration_error.camera_imu_time_offset_s,
+            left=images.get(STREAM_LEFT),
+            right=images.get(STREAM_RIGHT),
+            depth=images.get(STREAM_DEPTH),
+        )
+        gt = {
+            "t_true": t_true,
+            "T_world_left_optical": T_world_optical(self.model, data, self.mount.left_cam),
+            "T_world_imu": T_world_site(self.model, data, self.mount.imu_site),
+            "omega_cam": omega_cam,
+        }
+        return frame, gt
+
+    def close(self) -> None:
+        if self.renderer is not None:
+            self.renderer.close()
+            self.renderer = None

@@ -1,0 +1,1 @@
+"""Scene families: each module's generate(rng, seed, density) -> Plan."""

@@ -1,0 +1,106 @@
+"""Pieces every family uses: the material palette, wall decor (posters), lights, furniture placement."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .. import textures as tx
+from ..layout import Light, MaterialDef, Plan, Solid
+
+Rect = tuple[float, float, float, float]  # xmin, ymin, xmax, ymax
+
+
+def add_texture_material(plan: Plan, name: str, img: np.ndarray, tile_m: float = 1.0, uniform: bool = True,
+                         rgba=(1.0, 1.0, 1.0, 1.0), emission: float = 0.0) -> str:
+    plan.textures[name] = img
+    plan.materials[name] = MaterialDef(texture=name, rgba=tuple(rgba), uniform=uniform, tile_m=tile_m, emission=emission)
+    return name
+
+
+def add_flat_material(plan: Plan, name: str, rgb, emission: float = 0.0) -> str:
+    plan.materials[name] = MaterialDef(texture=None, rgba=(float(rgb[0]), float(rgb[1]), float(rgb[2]), 1.0), emission=emission)
+    return name
+
+
+def poster_pool(plan: Plan, rng: np.random.Generator, n: int) -> list[str]:
+    """n poster materials; hung many times each, so the scene repeats them (aliasing on purpose)."""
+    names = []
+    for k in range(n):
+        names.append(add_texture_material(plan, f"poster{k}", tx.poster(rng), uniform=False))
+    return names
+
+
+def overlaps(a: Rect, b: Rect, margin: float = 0.0) -> bool:
+    return a[0] < b[2] + margin and b[0] < a[2] + margin and a[1] < b[3] + margin and b[1] < a[3] + margin
+
+
+def hang_on_wall(plan: Plan, rng: np.random.Generator, stem: str, wall_xy: tuple[float, float], normal: tuple[int, int],
+                 size_wh: tuple[float, float], z_center: float, material: str) -> None:
+    """A thin panel (poster, board, frame) on a wall face. wall_xy: point on the wall face; normal:
+    the axis direction pointing into the room ((1,0), (-1,0), (0,1), (0,-1))."""
+    w, h = size_wh
+    t = 0.01
+    nx, ny = normal
+    cx = wall_xy[0] + nx * t
+    cy = wall_xy[1] + ny * t
+    half = (t, w / 2, h / 2) if nx else (w / 2, t, h / 2)
+    plan.add(Solid(plan.unique(stem), (cx, cy, z_center), half, material))
+
+
+def decorate_walls(plan: Plan, rng: np.random.Generator, room: Rect, posters: list[str], density: float,
+                   keepout: list[Rect], per_m: float = 0.35, z_range=(1.2, 1.8)) -> None:
+    """Posters along a room's four wall faces, about per_m * density per metre of wall, away from doors.
+
+    The posters come from a shared pool, so the same print hangs in several rooms."""
+    if not posters or density <= 0:
+        return
+    x0, y0, x1, y1 = room
+    faces = [((x0, None), (1, 0), (y0, y1)), ((x1, None), (-1, 0), (y0, y1)),
+             ((None, y0), (0, 1), (x0, x1)), ((None, y1), (0, -1), (x0, x1))]
+    for fixed, normal, (a, b) in faces:
+        length = b - a
+        n = int(rng.poisson(per_m * density * length))
+        placed: list[tuple[float, float]] = []
+        for _ in range(n):
+            w = rng.uniform(0.4, 0.9)
+            h = w * rng.uniform(1.1, 1.5)
+            if length < w + 0.4:
+                break
+            c = rng.uniform(a + 0.2 + w / 2, b - 0.2 - w / 2)
+            if any(abs(c - pc) < (w + pw) / 2 + 0.1 for pc, pw in placed):
+                continue
+            px, py = (fixed[0], c) if fixed[0] is not None else (c, fixed[1])
+            foot = (px - w / 2, py - w / 2, px + w / 2, py + w / 2)
+            if any(overlaps(foot, k) for k in keepout):
+                continue
+            zc = float(np.clip(rng.uniform(*z_range), h / 2 + 0.9, plan.wall_height_m - h / 2 - 0.05))
+            hang_on_wall(plan, rng, "poster", (px, py), normal, (w, h), zc, posters[int(rng.integers(len(posters)))])
+            placed.append((c, w))
+
+
+def ceiling_lights(plan: Plan, rng: np.random.Generator, area: Rect, spacing: float, material: str) -> None:
+    """Bright panels on the ceiling: light fixtures are what a camera tilting up sees as corners."""
+    x0, y0, x1, y1 = area
+    nx = max(1, int((x1 - x0) // spacing))
+    ny = max(1, int((y1 - y0) // spacing))
+    z = plan.wall_height_m - 0.02
+    for i in range(nx):
+        for j in range(ny):
+            cx = x0 + (i + 0.5) * (x1 - x0) / nx
+            cy = y0 + (j + 0.5) * (y1 - y0) / ny
+            plan.add(Solid(plan.unique("lamp"), (cx, cy, z), (0.3, 0.3, 0.02), material))
+
+
+def standard_lights(plan: Plan, rng: np.random.Generator, brightness: float = 1.0) -> None:
+    """Seeded, shadowless lighting: two directional lights from above at random angles and tints,
+    plus the headlight the plan already sets. Intensities vary by seed (+-20 %)."""
+    xmin, ymin, xmax, ymax = plan.interior
+    cx, cy = (xmin + xmax) / 2, (ymin + ymax) / 2
+    for _ in range(2):
+        az = rng.uniform(0, 2 * np.pi)
+        el = rng.uniform(np.deg2rad(50), np.deg2rad(80))
+        d = (float(np.cos(az) * np.cos(el)), float(np.sin(az) * np.cos(el)), float(-np.sin(el)))
+        warm = rng.uniform(-0.06, 0.06)
+        lvl = brightness * rng.uniform(0.30, 0.42)
+        plan.lights.append(Light((cx, cy, plan.wall_height_m), d, (lvl * (1 + warm), lvl, lvl * (1 - warm))))
+

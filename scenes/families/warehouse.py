@@ -1,0 +1,133 @@
+"""`warehouse`: a tall hall with back-to-back pallet racks in repetitive rows, aisles 1.8-2.6 m, a
+cross aisle and a perimeter aisle; cartons with a few repeated label designs (aliasing on purpose),
+aisle signs, floor markings, pallets along the walls."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .. import textures as tx
+from ..layout import Plan
+from .common import add_flat_material, add_texture_material, standard_lights
+
+OUTER_T = 0.25
+RACK_D = 1.0  # one rack's depth; racks stand back to back in pairs
+
+
+def generate(rng: np.random.Generator, seed: int, density: float) -> Plan:
+    W, D = float(rng.uniform(24.0, 32.0)), float(rng.uniform(16.0, 22.0))
+    plan = Plan("warehouse", seed, (0.0, 0.0, W, D), wall_height_m=float(rng.uniform(6.0, 7.5)))
+    wall_rgb = tx.random_color(rng, sat=(0.05, 0.3), val=(0.6, 0.85))
+    add_texture_material(plan, "wall", tx.plaster(rng, 1.5 * density, base=wall_rgb), tile_m=2.0)
+    add_texture_material(plan, "floor", tx.concrete(rng, density), tile_m=1.5)
+    add_texture_material(plan, "ceiling", tx.concrete(rng, 0.5 * density), tile_m=3.0)
+    add_texture_material(plan, "pallet", tx.wood_planks(rng, density, 256), tile_m=0.6)
+    upright_rgb = tx.random_color(rng, hue_range=(0.55, 0.7), sat=(0.6, 0.9), val=(0.3, 0.6))
+    beam_rgb = tx.random_color(rng, hue_range=(0.04, 0.12), sat=(0.8, 1.0), val=(0.8, 1.0))
+    add_texture_material(plan, "upright", tx.painted_metal(rng, density, upright_rgb), tile_m=0.5)
+    add_texture_material(plan, "beam", tx.painted_metal(rng, density, beam_rgb), tile_m=0.5)
+    add_flat_material(plan, "deck", (0.45, 0.45, 0.47))
+    add_flat_material(plan, "lamp", (1.0, 1.0, 0.95), emission=0.9)
+    add_flat_material(plan, "lane", (0.95, 0.8, 0.1))
+    add_flat_material(plan, "wrap", (0.85, 0.87, 0.9))
+    n_labels = int(rng.integers(3, 6))
+    cartons = [add_texture_material(plan, f"carton{k}", tx.cardboard(rng, density), uniform=False) for k in range(n_labels)]
+
+    for name, a, b in (("outer_s", (-OUTER_T, -OUTER_T), (W + OUTER_T, 0.0)), ("outer_n", (-OUTER_T, D), (W + OUTER_T, D + OUTER_T)),
+                       ("outer_w", (-OUTER_T, 0.0), (0.0, D)), ("outer_e", (W, 0.0), (W + OUTER_T, D))):
+        plan.box(name, a, b, 0.0, plan.wall_height_m, "wall")
+
+    perim = float(rng.uniform(2.4, 3.0))
+    aisle = float(rng.uniform(1.8, 2.6))
+    cross = float(rng.uniform(2.6, 3.4))
+    seg_len = float(rng.uniform(2.4, 2.8))  # every bay in the hall has this length: repetition
+    levels = int(rng.integers(3, 5))
+    rack_h = float(min(plan.wall_height_m - 1.0, rng.uniform(4.0, 5.2)))
+    pair_d = 2 * RACK_D
+    n_pairs = int((D - 2 * perim + aisle) // (pair_d + aisle))
+    used = n_pairs * pair_d + (n_pairs - 1) * aisle
+    y_first = (D - used) / 2
+    x_mid = W / 2 + float(rng.uniform(-2.0, 2.0))
+    blocks = [(perim, x_mid - cross / 2), (x_mid + cross / 2, W - perim)]
+
+    signs = {}
+    for p in range(n_pairs):
+        yb = y_first + p * (pair_d + aisle)
+        for bi, (bx0, bx1) in enumerate(blocks):
+            n_seg = int((bx1 - bx0) // seg_len)
+            if n_seg < 1:
+                continue
+            x_start = bx1 - n_seg * seg_len if bi == 0 else bx0  # racks meet the cross aisle flush
+            for side in (0, 1):
+                y0 = yb + side * RACK_D
+                for s in range(n_seg):
+                    _bay(plan, rng, x_start + s * seg_len, y0, seg_len, RACK_D, rack_h, levels, cartons, front=-1 if side == 0 else 1)
+            # Aisle signs at the rack ends facing the cross aisle: one design per row, on both blocks.
+            if p not in signs:
+                signs[p] = add_texture_material(plan, f"sign{p}", tx.poster(rng, 160, 160), uniform=False)
+            xe = x_start + n_seg * seg_len if bi == 0 else x_start
+            dx = 0.02 if bi == 0 else -0.02
+            plan.box(plan.unique("sign"), (xe, yb + 0.3), (xe + dx, yb + pair_d - 0.3), 1.6, 2.4, signs[p])
+
+    # Floor markings: lane lines along the aisles (4 mm paint, below the body band).
+    for p in range(n_pairs + 1):
+        y = y_first + p * (pair_d + aisle) - aisle / 2
+        if 0.5 < y < D - 0.5:
+            plan.box(plan.unique("lane"), (0.8, y - 0.05), (W - 0.8, y + 0.05), 0.0, 0.003, "lane")
+    for x in (x_mid - cross / 2 + 0.2, x_mid + cross / 2 - 0.2):
+        plan.box(plan.unique("lane"), (x - 0.05, 0.8), (x + 0.05, D - 0.8), 0.0, 0.003, "lane")
+    # Pallet stacks along the long walls, in the perimeter aisle but leaving >= 1.5 m of it free.
+    for y_wall, sgn in ((0.0, 1), (D, -1)):
+        x = float(rng.uniform(1.0, 3.0))
+        while x < W - 2.5:
+            if abs(x - x_mid) > cross:
+                h = float(rng.uniform(0.3, 1.6))
+                y0 = y_wall + sgn * 0.1
+                y1 = y_wall + sgn * 1.0
+                plan.box(plan.unique("pallet"), (x, y0), (x + 1.2, y1), 0.0, 0.15, "pallet")
+                plan.box(plan.unique("load"), (x + 0.05, y0 + sgn * 0.05), (x + 1.15, y1 - sgn * 0.05), 0.15, 0.15 + h,
+                         cartons[int(rng.integers(len(cartons)))] if rng.random() < 0.6 else "wrap")
+            x += float(rng.uniform(1.6, 4.0))
+    # Rows of high bay lamps and windows strips high on the walls.
+    for x in np.arange(3.0, W - 1.0, 6.0):
+        for y in np.arange(2.5, D - 1.0, 5.0):
+            plan.box(plan.unique("lamp"), (x - 0.6, y - 0.25), (x + 0.6, y + 0.25), plan.wall_height_m - 0.6, plan.wall_height_m - 0.5, "lamp")
+    for x in np.arange(2.0, W - 2.0, 4.0):
+        for y_face, d in ((0.0, 0.01), (D, -0.01)):
+            plan.box(plan.unique("window"), (x, y_face), (x + 2.5, y_face + d), plan.wall_height_m - 2.0, plan.wall_height_m - 1.0, "lamp")
+    standard_lights(plan, rng, brightness=1.15)
+    plan.headlight_ambient = float(rng.uniform(0.35, 0.45))
+    plan.headlight_diffuse = float(rng.uniform(0.35, 0.45))
+    return plan
+
+
+def _bay(plan: Plan, rng, x0: float, y0: float, length: float, depth: float, height: float, levels: int,
+         cartons: list[str], front: int) -> None:
+    """One rack bay: two uprights, a beam and a deck per level, cartons or wrapped loads on the decks.
+    front = -1 when the bay faces -y (its aisle side), +1 when it faces +y."""
+    u = 0.09
+    y1 = y0 + depth
+    for xu in (x0, x0 + length - u):
+        # A frame: front and back posts joined by braces (the see-through sides of real racks).
+        for ya in (y0, y1 - u):
+            plan.box(plan.unique("upright"), (xu, ya), (xu + u, ya + u), 0.0, height, "upright")
+        for zb in np.linspace(0.3, height - 0.4, 4):
+            plan.box(plan.unique("brace"), (xu + 0.02, y0 + u), (xu + u - 0.02, y1 - u), zb, zb + 0.05, "upright")
+    zs = np.linspace(0.15, height - 0.3, levels)
+    yf = y0 if front < 0 else y1 - 0.06
+    for z in zs:
+        plan.box(plan.unique("beam"), (x0 + u, yf), (x0 + length - u, yf + 0.06), z - 0.12, z, "beam")
+        plan.box(plan.unique("deck"), (x0 + u, y0 + 0.06), (x0 + length - u, y1 - 0.06), z - 0.03, z, "deck")
+    for z_lo, z_hi in zip(zs, list(zs[1:]) + [height + 0.6]):
+        xc = x0 + u + 0.05
+        while xc < x0 + length - u - 0.45:
+            w = float(rng.uniform(0.4, 1.1))
+            if xc + w > x0 + length - u - 0.05:
+                break
+            if rng.random() < 0.8:
+                h = float(rng.uniform(0.3, min(1.0, z_hi - z_lo - 0.2)))
+                inset = float(rng.uniform(0.0, 0.15))
+                ya, yb = (y0 + 0.08 + inset, y1 - 0.1) if front < 0 else (y0 + 0.1, y1 - 0.08 - inset)
+                mat = cartons[int(rng.integers(len(cartons)))] if rng.random() < 0.75 else "wrap"
+                plan.box(plan.unique("carton"), (xc, ya), (xc + w, yb), z_lo, z_lo + h, mat)
+            xc += w + float(rng.uniform(0.03, 0.2))

@@ -1,0 +1,49 @@
+"""The Scene: what scenes.generate returns, the MjSpec plus everything sampled on its free-space map."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from . import tours
+from .dynamic import PersonRoute, Walkers
+from .free_space import FreeSpaceMap
+from .layout import Plan
+
+
+@dataclass
+class Scene:
+    """One generated scene (no robot). start = (x, y, yaw) in world metres / radians with >= 0.6 m
+    clearance. Static geoms are named "scene/..." (the floor "floor"); people are mocap bodies named
+    in dynamic_body_names, moved by update_dynamic."""
+
+    family: str
+    seed: int
+    spec: mujoco.MjSpec
+    free_map: FreeSpaceMap
+    start: tuple[float, float, float]
+    texture_density: float = 1.0
+    plan: Plan | None = field(default=None, repr=False)
+    people: list[PersonRoute] = field(default_factory=list, repr=False)
+
+    def __post_init__(self) -> None:
+        self._walkers = Walkers(self.people)
+
+    @property
+    def dynamic_body_names(self) -> list[str]:
+        return [p.body_name for p in self.people]
+
+    def sample_tour(self, length_m: float, rng: np.random.Generator, clearance_m: float = 0.45) -> np.ndarray:
+        """(M, 2) world waypoints every ~0.3 m from the start back to it, about length_m long,
+        obstacle-free at clearance_m (walls and furniture), smoothed for a walker."""
+        return tours.sample_tour(self.free_map, self.start[:2], length_m, rng, clearance_m)
+
+    def sample_goals(self, k: int, rng: np.random.Generator, min_geodesic_m: float = 3.0) -> np.ndarray:
+        """(k, 2) world goals, each >= min_geodesic_m geodesic (0.45 m clearance) from the one before."""
+        return tours.sample_goals(self.free_map, self.start[:2], k, rng, min_geodesic_m)
+
+    def update_dynamic(self, model: mujoco.MjModel, data: mujoco.MjData, t: float) -> None:
+        """Move the people-like mocap bodies to their poses at sim time t (s); no-op without people."""
+        self._walkers.update(model, data, t)

@@ -1,0 +1,146 @@
+"""ORB feature figures of scene families along a tour, seen by a kinematic head camera (for tuning).
+
+The camera moves along a seeded tour at 1.55 m height and 0.45 m/s, 15 Hz, 640x480, fovy 60 deg, with a
+walking head's bob (16 mm peak to peak at 2 Hz) and yaw wobble (10 deg peak to peak at 1 Hz), plus
+2 grey levels of pixel noise. The benchmark later measures the walking robot's real frames with the same
+scenes.features functions.
+
+    MUJOCO_GL=egl .venv/bin/python scripts/scene_features.py --family apartment --seed 0 --frames 120
+    MUJOCO_GL=egl .venv/bin/python scripts/scene_features.py --family all --seed 0 1 2 --json out.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import pathlib
+import sys
+import tempfile
+import time
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import cv2  # noqa: E402
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
+import scenes  # noqa: E402
+from scenes.features import frame_feature_stats, summarize_feature_stats  # noqa: E402
+
+HEIGHT_M, SPEED_MPS, RATE_HZ = 1.55, 0.45, 15.0
+WIDTH, HEIGHT, FOVY = 640, 480, 60.0
+PITCH_DOWN_RAD = np.deg2rad(5.0)
+MAX_YAW_RATE = 0.6
+
+
+def head_poses(tour: np.ndarray, n: int, start_s: float, t0: float = 0.0) -> list[tuple[np.ndarray, np.ndarray]]:
+    """n camera (pos (3,), quat wxyz) poses at RATE_HZ from arc length start_s along the tour.
+    Heading looks 0.6 m ahead along the path, rate-limited to MAX_YAW_RATE, plus walking wobble."""
+    seg = np.linalg.norm(np.diff(tour, axis=0), axis=1)
+    acc = np.concatenate([[0.0], np.cumsum(seg)])
+
+    def at(s):
+        s = np.clip(s, 0, acc[-1])
+        return np.array([np.interp(s, acc, tour[:, 0]), np.interp(s, acc, tour[:, 1])])
+
+    out, yaw = [], None
+    dt = 1.0 / RATE_HZ
+    for k in range(n):
+        t = t0 + k * dt
+        s = start_s + SPEED_MPS * k * dt
+        p, ahead = at(s), at(s + 0.6)
+        want = float(np.arctan2(*(ahead - p)[::-1])) if np.linalg.norm(ahead - p) > 1e-6 else (yaw or 0.0)
+        if yaw is None:
+            yaw = want
+        err = (want - yaw + np.pi) % (2 * np.pi) - np.pi
+        yaw += float(np.clip(err, -MAX_YAW_RATE * dt, MAX_YAW_RATE * dt))
+        wob_yaw = np.deg2rad(5.0) * np.sin(2 * np.pi * 1.0 * t)
+        pitch = PITCH_DOWN_RAD + np.deg2rad(1.0) * np.sin(2 * np.pi * 2.0 * t + 0.5)
+        z = HEIGHT_M + 0.008 * np.sin(2 * np.pi * 2.0 * t)
+        psi = yaw + wob_yaw
+        q_yaw = np.array([np.cos(psi / 2), 0, 0, np.sin(psi / 2)])
+        q_pitch = np.array([np.cos(pitch / 2), 0, np.sin(pitch / 2), 0])
+        q = np.empty(4)
+        mujoco.mju_mulQuat(q, q_yaw, q_pitch)
+        out.append((np.array([p[0], p[1], z]), q))
+    return out
+
+
+def measure(family: str, seed: int, frames: int, segments: int, density: float, tour_m: float,
+            asset_dir: pathlib.Path, save_dir: pathlib.Path | None) -> dict:
+    t_gen = time.perf_counter()
+    scene = scenes.generate(family, seed, asset_dir, texture_density=density)
+    cam_body = scene.spec.worldbody.add_body(name="featcam", mocap=True, pos=[0, 0, HEIGHT_M])
+    # Camera looks along the body's +x, image up = body +z.
+    cam_body.add_camera(name="featcam", fovy=FOVY, xyaxes=[0, -1, 0, 0, 0, 1])
+    model = scene.spec.compile()
+    gen_s = time.perf_counter() - t_gen
+    data = mujoco.MjData(model)
+    mid = int(model.body("featcam").mocapid[0])
+    rng = np.random.default_rng([seed, 99])
+    tour = scene.sample_tour(tour_m, rng)
+    total = float(np.linalg.norm(np.diff(tour, axis=0), axis=1).sum())
+    per = max(2, frames // segments)
+    starts = np.linspace(0.0, max(total - per * SPEED_MPS / RATE_HZ, 0.0), segments)
+    noise_rng = np.random.default_rng([seed, 7])
+    stats, render_s = [], []
+    with mujoco.Renderer(model, HEIGHT, WIDTH) as renderer:
+        for si, s0 in enumerate(starts):
+            seq = []
+            prev = None
+            for k, (pos, quat) in enumerate(head_poses(tour, per, float(s0), t0=si * 3.1)):
+                data.mocap_pos[mid], data.mocap_quat[mid] = pos, quat
+                mujoco.mj_forward(model, data)
+                t = time.perf_counter()
+                renderer.update_scene(data, camera="featcam")
+                rgb = renderer.render()
+                render_s.append(time.perf_counter() - t)
+                gray = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY).astype(np.float32)
+                gray = np.clip(gray + noise_rng.normal(0.0, 2.0, gray.shape), 0, 255).astype(np.uint8)
+                seq.append(frame_feature_stats(prev, gray))
+                if save_dir is not None and k == per // 2:
+                    save_dir.mkdir(parents=True, exist_ok=True)
+                    cv2.imwrite(str(save_dir / f"{family}_s{seed}_seg{si}.png"), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
+                prev = gray
+            stats.extend(seq[1:] if len(stats) else seq)  # each segment's first frame has no predecessor
+    summary = summarize_feature_stats(stats)
+    summary.update(family=family, seed=seed, tour_m=round(total, 1), gen_s=round(gen_s, 2),
+                   render_ms_p50=round(1000 * float(np.median(render_s)), 1), ngeom=int(model.ngeom))
+    return summary
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--family", default="all", help=f"one of {scenes.names()} or 'all'")
+    ap.add_argument("--seed", type=int, nargs="+", default=[0])
+    ap.add_argument("--frames", type=int, default=120, help="frames per scene, split over --segments")
+    ap.add_argument("--segments", type=int, default=4, help="stretches of consecutive frames spread along the tour")
+    ap.add_argument("--texture-density", type=float, default=1.0)
+    ap.add_argument("--tour-length", type=float, default=60.0)
+    ap.add_argument("--save-frames", type=pathlib.Path, default=None, help="folder for one sample frame per segment")
+    ap.add_argument("--json", type=pathlib.Path, default=None)
+    a = ap.parse_args(argv)
+    fams = scenes.names() if a.family == "all" else [a.family]
+    results = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for fam in fams:
+            for seed in a.seed:
+                r = measure(fam, seed, a.frames, a.segments, a.texture_density, a.tour_length, pathlib.Path(tmp), a.save_frames)
+                results.append(r)
+                print(f"{fam:10s} seed {seed:3d}  frac_ok {r['frac_ok']:.3f}  (kp {r['frac_keypoints']:.2f} cells {r['frac_cells']:.2f} "
+                      f"inl {r['frac_inliers']:.2f})  p5: kp {r['keypoints_p5']:.0f} cells {r['cells_p5']:.0f} inl {r['inliers_p5']:.0f}  "
+                      f"render {r['render_ms_p50']} ms  gen {r['gen_s']} s  ngeom {r['ngeom']}  tour {r['tour_m']} m", flush=True)
+    print("per family (all seeds pooled by frame-weighted mean):")
+    for fam in fams:
+        rs = [r for r in results if r["family"] == fam]
+        w = np.array([r["frames"] for r in rs], float)
+        print(f"  {fam:10s} frac_ok {np.average([r['frac_ok'] for r in rs], weights=w):.3f} over {int(w.sum())} frames, {len(rs)} seeds")
+    if a.json:
+        a.json.write_text(json.dumps(results, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

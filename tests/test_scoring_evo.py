@@ -1,0 +1,198 @@
+"""`hsb eval` equals evo (the independent reference, through its Python API) to a relative 1e-9.
+
+Trajectories are generated here (noisy, drifting, in another world frame, scaled, time-shifted,
+with dropped poses and jittered stamps), written to TUM / EuRoC / KITTI files, and both tools read
+the same files. evo runs as evo_ape / evo_rpe do: read, sync (nearest time), align, APE or RPE.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+
+import numpy as np
+import pytest
+
+evo_sync = pytest.importorskip("evo.core.sync")
+from evo.core import metrics as evo_metrics  # noqa: E402
+from evo.main_ape import ape as evo_ape  # noqa: E402
+from evo.main_rpe import rpe as evo_rpe  # noqa: E402
+from evo.tools import file_interface as evo_files  # noqa: E402
+
+from harness import eval_cli  # noqa: E402
+from harness.formats.euroc import write_euroc  # noqa: E402
+from harness.formats.kitti import write_kitti  # noqa: E402
+from harness.formats.tum import write_tum  # noqa: E402
+from harness.metrics import synthetic as syn  # noqa: E402
+
+REL = 1e-9
+# Statistics that are zero by construction (the first pose after origin alignment) are rounding
+# noise in both tools (1e-16 m); they are compared with this absolute floor.
+ABS_FLOOR = 1e-12
+STATS = ("rmse", "mean", "median", "std", "min", "max")
+
+ALIGN_EVO = {
+    "se3": dict(align=True),
+    "sim3": dict(align=True, correct_scale=True),
+    "origin": dict(align_origin=True),
+    "none": {},
+}
+
+
+def ours(capsys, gt_path, est_path, *args) -> dict:
+    code = eval_cli.main([str(gt_path), str(est_path), "--json", *map(str, args)])
+    out = capsys.readouterr()
+    assert code == 0, out.err
+    return json.loads(out.out)
+
+
+def evo_read(fmt: str, gt_path, est_path):
+    if fmt == "tum":
+        return evo_files.read_tum_trajectory_file(str(gt_path)), evo_files.read_tum_trajectory_file(str(est_path))
+    if fmt == "euroc":
+        return evo_files.read_euroc_csv_trajectory(str(gt_path)), evo_files.read_tum_trajectory_file(str(est_path))
+    return evo_files.read_kitti_poses_file(str(gt_path)), evo_files.read_kitti_poses_file(str(est_path))
+
+
+def evo_run(fmt, gt_path, est_path, align, *, n_align=-1, t_max_diff=0.01, t_offset=0.0, rpe=None):
+    """(APE translation, APE angle_deg, RPE translation, RPE angle_deg) evo Results."""
+    ref, est = evo_read(fmt, gt_path, est_path)
+    if fmt != "kitti":
+        ref, est = evo_sync.associate_trajectories(ref, est, max_diff=t_max_diff, offset_2=t_offset)
+    kw = dict(ALIGN_EVO[align])
+    if n_align != -1:
+        kw["n_to_align"] = n_align
+    rel = evo_metrics.PoseRelation
+    out = [evo_ape(copy.deepcopy(ref), copy.deepcopy(est), r, **kw) for r in (rel.translation_part, rel.rotation_angle_deg)]
+    delta, unit, all_pairs = rpe or (1, "f", False)
+    evo_unit = evo_metrics.Unit.frames if unit == "f" else evo_metrics.Unit.meters
+    out += [
+        evo_rpe(copy.deepcopy(ref), copy.deepcopy(est), r, delta=delta, delta_unit=evo_unit, all_pairs=all_pairs, **kw)
+        for r in (rel.translation_part, rel.rotation_angle_deg)
+    ]
+    return out, len(est.positions_xyz)
+
+
+def assert_equal_stats(mine: dict, theirs, what: str):
+    for k in STATS:
+        a, b = mine[k], float(theirs.stats[k])
+        assert abs(a - b) <= REL * abs(b) + ABS_FLOOR, f"{what} {k}: ours {a!r}, evo {b!r}"
+
+
+def assert_matches_evo(result: dict, evo_results, n_matched: int):
+    ape_t, ape_r, rpe_t, rpe_r = evo_results
+    assert result["matched"] == n_matched
+    assert_equal_stats(result["ate"], ape_t, "APE translation")
+    assert_equal_stats(result["ate_rot_deg"], ape_r, "APE angle_deg")
+    assert result["rpe"]["pairs"] == len(rpe_t.np_arrays["error_array"])
+    assert_equal_stats(result["rpe"]["trans"], rpe_t, "RPE translation")
+    assert_equal_stats(result["rpe"]["rot_deg"], rpe_r, "RPE angle_deg")
+
+
+@pytest.fixture(scope="module")
+def walk():
+    return syn.walk(1200, rate_hz=15.0, seed=11, t0=1000.0)
+
+
+def _estimate(gt, **kw):
+    base = dict(seed=12, noise_m=0.02, noise_deg=0.8, T_offset=syn.random_rigid(13), drift_m_per_m=0.01,
+                drop_frac=0.1, jitter_s=0.003, time_shift_s=0.002)
+    base.update(kw)
+    return syn.perturb(gt, **base)
+
+
+RPE_CASES = [(1, "f", False), (7, "f", False), (5, "f", True), (1.0, "m", False), (0.5, "m", True)]
+
+
+@pytest.mark.parametrize("align", ["se3", "sim3", "origin", "none"])
+@pytest.mark.parametrize("rpe", RPE_CASES, ids=lambda r: f"{r[0]}{r[1]}{'-all' if r[2] else ''}")
+def test_tum_align_and_rpe_equal_evo(tmp_path, capsys, walk, align, rpe):
+    est = _estimate(walk, scale=0.6 if align == "sim3" else 1.0)
+    gt_path, est_path = tmp_path / "gt.tum", tmp_path / "est.tum"
+    write_tum(gt_path, walk)
+    write_tum(est_path, est)
+    delta, unit, all_pairs = rpe
+    args = ["--align", align, "--rpe-delta", delta, "--rpe-unit", "frames" if unit == "f" else "m"]
+    if all_pairs:
+        args.append("--rpe-all-pairs")
+    res = ours(capsys, gt_path, est_path, *args)
+    evo_results, n = evo_run("tum", gt_path, est_path, align, rpe=rpe)
+    assert n > 1000
+    assert_matches_evo(res, evo_results, n)
+    if align == "sim3":
+        assert res["scale"] == pytest.approx(1 / 0.6, rel=0.02)
+
+
+def test_n_align_equals_evo(tmp_path, capsys, walk):
+    est = _estimate(walk, scale=1.3)
+    write_tum(tmp_path / "gt.tum", walk)
+    write_tum(tmp_path / "est.tum", est)
+    for align in ("se3", "sim3"):
+        res = ours(capsys, tmp_path / "gt.tum", tmp_path / "est.tum", "--align", align, "--n-align", 150)
+        evo_results, n = evo_run("tum", tmp_path / "gt.tum", tmp_path / "est.tum", align, n_align=150)
+        assert_matches_evo(res, evo_results, n)
+
+
+def test_time_offset_and_max_diff_equal_evo(tmp_path, capsys, walk):
+    # Estimate clock 7.5 s ahead, stamps jittered by up to 12 ms: with --t-max-diff 0.01 some poses
+    # fall out, with 0.02 all match; GT thinned so the estimate is the longer file (the other branch
+    # of evo's association) in the second case.
+    est = _estimate(walk, time_shift_s=7.5, jitter_s=0.012, drop_frac=0.0)
+    write_tum(tmp_path / "gt.tum", walk)
+    write_tum(tmp_path / "est.tum", est)
+    thin = syn.perturb(walk, seed=3, noise_m=0.0, noise_deg=0.0, drop_frac=0.3)
+    write_tum(tmp_path / "gt_thin.tum", thin)
+    counts = []
+    for gt_name, max_diff in (("gt.tum", 0.01), ("gt.tum", 0.02), ("gt_thin.tum", 0.01)):
+        res = ours(capsys, tmp_path / gt_name, tmp_path / "est.tum", "--t-offset", -7.5, "--t-max-diff", max_diff)
+        evo_results, n = evo_run("tum", tmp_path / gt_name, tmp_path / "est.tum", "se3",
+                                 t_max_diff=max_diff, t_offset=-7.5)
+        assert_matches_evo(res, evo_results, n)
+        counts.append(n)
+    assert counts[0] < counts[1] == len(walk)  # the looser tolerance matches more
+    assert counts[2] < len(walk)
+
+
+def test_euroc_gt_equals_evo(tmp_path, capsys):
+    # EuRoC-like: ground truth at 200 Hz in a csv with nanosecond stamps, estimate at 20 Hz in TUM.
+    gt = syn.walk(2400, rate_hz=200.0, speed_mps=0.8, seed=21, t0=1403636579.763555527)
+    est = syn.perturb(gt, seed=22, noise_m=0.01, noise_deg=0.5, T_offset=syn.random_rigid(23), jitter_s=0.001)
+    est_20hz = type(est)(est.t[::10], est.xyz[::10], est.quat_xyzw[::10])
+    write_euroc(tmp_path / "data.csv", gt)
+    write_tum(tmp_path / "est.tum", est_20hz)
+    for align, rpe in (("se3", (1, "f", False)), ("sim3", (0.5, "m", False)), ("origin", (3, "f", True))):
+        unit = "frames" if rpe[1] == "f" else "m"
+        args = ["--format", "euroc", "--align", align, "--rpe-delta", rpe[0], "--rpe-unit", unit]
+        res = ours(capsys, tmp_path / "data.csv", tmp_path / "est.tum", *args, *(["--rpe-all-pairs"] if rpe[2] else []))
+        evo_results, n = evo_run("euroc", tmp_path / "data.csv", tmp_path / "est.tum", align, rpe=rpe)
+        assert n == len(est_20hz)
+        assert_matches_evo(res, evo_results, n)
+
+
+def test_kitti_equals_evo(tmp_path, capsys, walk):
+    est = _estimate(walk, drop_frac=0.0, jitter_s=0.0, scale=2.0)
+    write_kitti(tmp_path / "gt.txt", walk)
+    write_kitti(tmp_path / "est.txt", est)
+    for align, rpe in (("se3", (10, "f", False)), ("sim3", (2.0, "m", False)), ("none", (1.0, "m", True))):
+        unit = "frames" if rpe[1] == "f" else "m"
+        args = ["--format", "kitti", "--align", align, "--rpe-delta", rpe[0], "--rpe-unit", unit]
+        res = ours(capsys, tmp_path / "gt.txt", tmp_path / "est.txt", *args, *(["--rpe-all-pairs"] if rpe[2] else []))
+        evo_results, n = evo_run("kitti", tmp_path / "gt.txt", tmp_path / "est.txt", align, rpe=rpe)
+        assert n == len(walk)
+        assert_matches_evo(res, evo_results, n)
+
+
+def test_pairs_in_metres_equal_evo_with_stops(tmp_path, capsys):
+    # A walker that stands still now and then: runs of equal path distance, where evo's all-pairs
+    # search takes the first of equal candidates.
+    gt = syn.walk(600, seed=31)
+    hold = np.repeat(np.arange(600), np.where(np.arange(600) % 50 == 0, 8, 1))
+    gt = type(gt)(np.arange(len(hold)) / 15.0, gt.xyz[hold], gt.quat_xyzw[hold])
+    est = syn.perturb(gt, seed=32, noise_m=0.0, noise_deg=0.2)
+    write_tum(tmp_path / "gt.tum", gt)
+    write_tum(tmp_path / "est.tum", est)
+    for rpe in ((0.75, "m", True), (0.75, "m", False)):
+        args = ["--align", "none", "--rpe-delta", rpe[0], "--rpe-unit", "m", *(["--rpe-all-pairs"] if rpe[2] else [])]
+        res = ours(capsys, tmp_path / "gt.tum", tmp_path / "est.tum", *args)
+        evo_results, n = evo_run("tum", tmp_path / "gt.tum", tmp_path / "est.tum", "none", rpe=rpe)
+        assert_matches_evo(res, evo_results, n)
