@@ -92,7 +92,8 @@ def _print_metrics_table(metrics: dict, episode_dir: Path) -> None:
     ep = metrics.get("episode", {})
     slam_label = ep.get("slam", "?") + (" (oracle)" if ep.get("oracle_slam") else "")
     nav_label = ep.get("nav", "?") + (" (oracle)" if ep.get("oracle_nav") else "")
-    table = Table(title=f"{ep.get('id')}  slam={slam_label}  nav={nav_label}  status={metrics['status']}")
+    table = Table(title=f"{ep.get('id')}: status {metrics['status']}",
+                  caption=f"slam={slam_label}  nav={nav_label}", min_width=64)
     table.add_column("metric")
     table.add_column("value", justify="right")
     rows = [

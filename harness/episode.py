@@ -28,8 +28,8 @@ from harness.types import STREAM_IMU, Frame, NavTask, Pose2D, Trajectory, WalkCo
 RNG_TOUR = 101
 RNG_GOALS = 102
 
-COLLISION_CHECK_EVERY_STEPS = 6  # 100 Hz
-FALL_CHECK_EVERY_STEPS = 6
+CONTACT_CHECK_EVERY_STEPS = 6  # falls and collisions at 100 Hz
+WALKABLE_PREFIXES = ("scene/floorcover",)
 
 
 class EpisodeError(RuntimeError):
@@ -246,7 +246,7 @@ class Episode:
             self.sensors.on_physics_step(d)
 
             if k % imu_every == 0:
-                sample, gt = self.sensors.sample_imu(d, t)
+                sample, gt = self.sensors.sample_imu(d)  # stamped with the state's own time
                 self.slam.on_imu(sample)
                 lg.imu_rows.append(np.concatenate([[sample.t], sample.gyro, sample.accel, gt["bg"], gt["ba"]]))
                 lg.head_t.append(t)
@@ -255,17 +255,18 @@ class Episode:
                 if self.recorder:
                     self.recorder.write_imu(sample, gt)
 
-            if k % FALL_CHECK_EVERY_STEPS == 0:
+            if k % CONTACT_CHECK_EVERY_STEPS == 0:
                 lg.base_xy.append(d.xpos[self.trunk_id][:2].copy())
                 if self.walker.fallen(d):
                     lg.status = "fell"
                     self.events.log(t, "fall", base_xy=d.xpos[self.trunk_id][:2].tolist())
                     break
-                touching = _touches_obstacle(d, self._collision_geoms)
-                if touching and not in_collision:
+                contact = _obstacle_contact(d, self._collision_geoms)
+                if contact and not in_collision:
                     lg.collisions += 1
-                    self.events.log(t, "collision")
-                in_collision = touching
+                    self.events.log(t, "collision", robot_geom=m.geom(contact[0]).name,
+                                    obstacle_geom=m.geom(contact[1]).name)
+                in_collision = contact is not None
 
             if k % cam_every == 0:
                 cmd = self._on_camera_tick(d, t, frame_index)
@@ -286,7 +287,7 @@ class Episode:
     def _on_camera_tick(self, d, t: float, index: int) -> WalkCommand:
         lg = self.log
         r0 = time.perf_counter()
-        frame, gt = self.sensors.capture_frame(d, t, index)
+        frame, gt = self.sensors.capture_frame(d, index=index)
         lg.render_ms.append(1e3 * (time.perf_counter() - r0))
         lg.gt_T_world_cam.append(gt["T_world_cam"])
         lg.frame_t.append(frame.t)
@@ -321,14 +322,21 @@ class Episode:
         return gt, online, final
 
     def _score(self) -> dict:
-        from harness.metrics.episode import score_compute, score_slam
+        from harness.metrics.episode import SLAM_KEYS, score_compute, score_slam
+        from harness.metrics.errors import ScoringError
+        from harness.metrics.navigation import no_navigation
         from robots.head_stats import head_statistics
 
         lg, spec = self.log, self.spec
         self.gt, self.est_online, self.est_final = self._trajectories()
-        slam_scores = score_slam(self.gt, self.est_final, self.est_online, lg.est_status,
-                                 monocular="depth" not in self.slam.streams and "right" not in self.slam.streams
-                                 and bool(self.slam.streams))
+        monocular = bool(self.slam.streams & {"left"}) and not self.slam.streams & {"depth", "right"}
+        try:
+            slam_scores = score_slam(self.gt, self.est_final, self.est_online, lg.est_status, monocular=monocular)
+        except ScoringError as exc:
+            # Too short to score (a fall in the first metres, say): the keys stay, the values are null.
+            slam_scores = {k: None for k in SLAM_KEYS}
+            slam_scores["unscored_reason"] = str(exc)
+            self.events.log(lg.sim_time_s, "unscored", reason=str(exc))
         head = head_statistics(np.array(lg.head_t), np.array(lg.head_p), np.array(lg.head_R),
                                self.walker.touchdown_times)
         base_xy = np.array(lg.base_xy).reshape(-1, 2)
@@ -352,7 +360,7 @@ class Episode:
                 "frames": len(lg.frame_t), "tour_length_m": _path_length(self.route_world),
             },
             "slam": slam_scores,
-            "nav": _null_nav_metrics() if spec.nav == "tour" else {},
+            "nav": no_navigation(),  # --nav tour is an oracle route follower: nothing to score
             "robot": {"falls": int(lg.status == "fell"), "collisions": lg.collisions, "distance_m": distance, **head},
             "compute": compute,
         }
@@ -393,33 +401,35 @@ def _path_length(xy: np.ndarray) -> float:
     return float(np.sum(np.linalg.norm(np.diff(np.asarray(xy), axis=0), axis=1)))
 
 
-def _null_nav_metrics() -> dict:
-    keys = ("success", "spl", "soft_spl", "goals_reached", "goals_total", "path_length_m", "shortest_path_m",
-            "final_dist_to_goal_m", "collisions", "plan_ms_p95")
-    return {k: None for k in keys}
-
-
 def _obstacle_geom_ids(model, handle) -> tuple[np.ndarray, np.ndarray]:
     """(robot geom mask, obstacle geom mask): obstacles are every geom that is neither the robot's nor
     the floor, so furniture, walls and moving people count as collisions."""
-    import mujoco
-
     robot_root = model.body(handle.trunk_body).rootid
     is_robot = model.body_rootid[model.geom_bodyid] == robot_root
-    floor = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
     is_obstacle = ~is_robot
-    if floor >= 0:
-        is_obstacle[floor] = False
+    for g in range(model.ngeom):
+        if _is_walkable(model.geom(g).name):
+            is_obstacle[g] = False
     return is_robot, is_obstacle
 
 
-def _touches_obstacle(d, masks: tuple[np.ndarray, np.ndarray]) -> bool:
+def _is_walkable(geom_name: str) -> bool:
+    """The floor and the thin floor covers (carpets, tiles) that scenes lay on it."""
+    return geom_name == "floor" or geom_name.startswith(WALKABLE_PREFIXES)
+
+
+def _obstacle_contact(d, masks: tuple[np.ndarray, np.ndarray]) -> tuple[int, int] | None:
+    """(robot geom id, obstacle geom id) of a contact between the robot and an obstacle, or None."""
     if d.ncon == 0:
-        return False
+        return None
     is_robot, is_obstacle = masks
     g1 = d.contact.geom1[: d.ncon]
     g2 = d.contact.geom2[: d.ncon]
-    return bool(np.any((is_robot[g1] & is_obstacle[g2]) | (is_robot[g2] & is_obstacle[g1])))
+    hit = np.flatnonzero((is_robot[g1] & is_obstacle[g2]) | (is_robot[g2] & is_obstacle[g1]))
+    if not len(hit):
+        return None
+    a, b = int(g1[hit[0]]), int(g2[hit[0]])
+    return (a, b) if is_robot[a] else (b, a)
 
 
 def new_run_dir(root: Path) -> Path:

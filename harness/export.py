@@ -6,7 +6,6 @@ Both read <episode_dir>/sensors/ (harness.record). What a SLAM system is told ab
 
 from __future__ import annotations
 
-import shutil
 from pathlib import Path
 
 import cv2
@@ -48,21 +47,15 @@ def export_tum_rgbd(episode_dir, out_dir) -> None:
     (out / "rgb").mkdir(parents=True, exist_ok=True)
     if "depth" in log.streams:
         (out / "depth").mkdir(exist_ok=True)
-    src = Path(episode_dir) / "sensors"
     rgb_lines, depth_lines, gt_lines = [], [], []
-    for frame, gt in log.frames(load_images=False):
+    for frame, gt in log.frames():  # the noisy frames, as the live run saw them
         stamp = _stamp(frame.t)
-        files = gt["files"]
         name = f"rgb/{stamp}.png"
-        if files["left"].endswith(".png"):
-            shutil.copyfile(src / files["left"], out / name)
-        else:  # a JPEG log: re-encode as PNG, which TUM readers expect
-            cv2.imwrite(str(out / name), cv2.imread(str(src / files["left"]), cv2.IMREAD_COLOR))
+        cv2.imwrite(str(out / name), cv2.cvtColor(frame.left, cv2.COLOR_RGB2BGR))
         rgb_lines.append(f"{stamp} {name}")
-        if "depth" in files:
-            mm = log.load_depth_mm(files["depth"])
+        if frame.depth is not None:
             dname = f"depth/{stamp}.png"
-            cv2.imwrite(str(out / dname), depth_m_to_tum_u16(mm.astype(np.float64) * 1e-3))
+            cv2.imwrite(str(out / dname), depth_m_to_tum_u16(frame.depth))
             depth_lines.append(f"{stamp} {dname}")
         gt_lines.append(_stamp(gt["t_true"]) + " " + " ".join(f"{v:.9f}" for v in pose_to_tum(gt["T_world_left_optical"])))
     src_name = str(Path(episode_dir).name)
@@ -105,22 +98,18 @@ def export_euroc(episode_dir, out_dir, grayscale: bool = True) -> None:
     a sensor.yaml per sensor (T_BS = nominal T_imu_cam, pinhole intrinsics, Kalibr noise figures)."""
     log = _open_log(episode_dir)
     mav = Path(out_dir) / "mav0"
-    src = Path(episode_dir) / "sensors"
     rig = log.rig_nominal
     cams = [("cam0", "left")] + ([("cam1", "right")] if "right" in log.streams else [])
     rows: dict[str, list[str]] = {c: [] for c, _ in cams}
     for c, _ in cams:
         (mav / c / "data").mkdir(parents=True, exist_ok=True)
-    for frame, gt in log.frames(load_images=False):
+    for frame, _ in log.frames():  # the noisy frames, as the live run saw them
         ns = _ns(frame.t)
         for c, key in cams:
-            if key not in gt["files"]:
-                continue
-            img = cv2.imread(str(src / gt["files"][key]), cv2.IMREAD_COLOR)
+            img = getattr(frame, key)
             if img is None:
-                raise FileNotFoundError(f"sensor log image missing: {src / gt['files'][key]}")
-            if grayscale:
-                img = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
+                continue
+            img = cv2.cvtColor(img, cv2.COLOR_RGB2GRAY if grayscale else cv2.COLOR_RGB2BGR)
             cv2.imwrite(str(mav / c / "data" / f"{ns}.png"), img)
             rows[c].append(f"{ns},{ns}.png")
     for c, key in cams:

@@ -9,12 +9,9 @@ from pathlib import Path
 FORMATS = ("tum-rgbd", "euroc")
 
 
-def _has_sensor_log(episode_dir: Path) -> bool:
-    return (episode_dir / "sensors").is_dir()
-
-
 def export_episode(episode_dir: Path, fmt: str, out_dir: Path) -> None:
     from harness import export
+    from harness.record import has_sensor_log
 
     episode_dir = Path(episode_dir)
     if fmt not in FORMATS:
@@ -22,7 +19,7 @@ def export_episode(episode_dir: Path, fmt: str, out_dir: Path) -> None:
     if not (episode_dir / "spec.yaml").is_file():
         raise FileNotFoundError(f"{episode_dir}: not an episode folder (no spec.yaml)")
     exporter = export.export_tum_rgbd if fmt == "tum-rgbd" else export.export_euroc
-    if _has_sensor_log(episode_dir):
+    if has_sensor_log(episode_dir):  # a crashed run's unfinished log does not count
         exporter(episode_dir, out_dir)
         return
     with tempfile.TemporaryDirectory(prefix="hsb-resim-") as tmp:

@@ -1,23 +1,31 @@
 """The sensor log of an episode: everything the rig produced, with its ground truth, for replay and export.
 
-Layout of <episode_dir>/sensors/:
-  rig.json     true and nominal RigInfo, streams, counts; written last, at close: its presence marks a
-               complete log
-  imu.csv      one row per IMU sample: t, gyro, accel, then ground truth (IMU position, orientation
-               w,x,y,z, velocity in world, true biases, noise-free readings, instantaneous rate)
-  frames.csv   one row per frame: index, t (camera clock, includes the camera-IMU offset), t_true,
-               T_world_left_optical and T_world_imu as tx ty tz qx qy qz qw
-  left/, right/  <index>.jpg, JPEG q95 RGB (default), or <index>.png, lossless (image_format="png")
-  depth/       <index>.png, uint16 millimetres, 0 = no return (or beyond 65.535 m)
+The log stores the *noise-free* renders plus what re-creates the noise exactly (episode seed, camera
+noise settings, each frame's angular rate for motion blur): SensorLogReader.frames() applies the same
+CameraNoiseModel with the same per-stream generators in the same order, so replay sees the frames the
+live run saw. Why: sensor noise does not compress. A 640x480 noisy depth image is ~340 KB as a PNG,
+the noise-free one 5-60 KB (apartment scene: ~55 KB); RGB as JPEG q95 is ~100-140 KB either way. The same log also
+replays with other noise settings, or none (frames(camera_noise=...)), without rendering again.
 
-Why JPEG q95 by default: a 640x480 frame with read noise is ~125 KB and 1-2 ms to encode as JPEG q95,
-~560 KB and 20-30 ms as PNG (noise does not compress), and a log must stay small enough to keep for
-every seed of a suite. The price: JPEG changes pixels by ~2.8 levels rms (1.4 in grey), about the read
-noise itself, so a replay differs slightly from the live run (every replay of one log is identical to
-every other). Choose image_format="png" where replay must match the live run bit for bit.
-Depth PNGs use zlib's Huffman-only strategy: as small as the default (noisy depth) and ~30 % faster.
-Floats are written with repr(), so they read back bit-exact. Every file is written to a temporary
-name and renamed into place; the CSVs are renamed at close.
+Layout of <episode_dir>/sensors/:
+  rig.json     true and nominal RigInfo, streams, counts, seed and camera noise settings; written last,
+               at close: its presence marks a complete log
+  imu.csv      one row per IMU sample: t, gyro, accel (noisy, as the IMU reported them), then ground
+               truth (IMU position, orientation w,x,y,z, velocity in world, true biases, noise-free
+               readings, instantaneous rate)
+  frames.csv   one row per frame: index, t (camera clock, includes the camera-IMU offset), t_true,
+               T_world_left_optical and T_world_imu as tx ty tz qx qy qz qw, omega_cam (rad/s, left
+               optical frame), image file names
+  left/, right/  <index>.jpg, noise-free RGB as JPEG q95 (default), or <index>.png, lossless
+               (image_format="png")
+  depth/       <index>.png, noise-free depth on the sensor's 1 mm grid as uint16 millimetres,
+               0 = no return (lossless: the re-created depth equals the live depth bit for bit)
+
+RGB as JPEG q95 by default: 1-2 ms to encode instead of 20-30 ms for PNG, several times smaller; the
+price is JPEG's ~1-3 grey levels of change before the read noise is re-applied, so replayed RGB differs
+slightly from the live run's (every replay of one log is identical). image_format="png" makes replay
+equal the live run bit for bit. Floats are written with repr(), so they read back exact. Every file is
+written to a temporary name and renamed into place; the CSVs are renamed at close.
 """
 
 from __future__ import annotations
@@ -33,6 +41,7 @@ import cv2
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from harness.spec import CameraNoiseConfig
 from harness.types import CameraCalib, CameraIntrinsics, Frame, ImuNoise, ImuSample, RigInfo
 
 LOG_DIR = "sensors"
@@ -48,7 +57,7 @@ IMU_COLUMNS = (
 _POSE = ["tx", "ty", "tz", "qx", "qy", "qz", "qw"]
 FRAME_COLUMNS = (
     ["index", "t", "t_true"] + [f"cam_{c}" for c in _POSE] + [f"imu_{c}" for c in _POSE]
-    + ["left", "right", "depth"]
+    + [f"omega_{a}" for a in "xyz"] + ["left", "right", "depth"]
 )
 
 
@@ -109,7 +118,9 @@ def depth_to_mm_u16(depth_m: np.ndarray) -> np.ndarray:
     return np.where((mm > 0) & (mm <= 65535), mm, 0).astype(np.uint16)
 
 
-_DEPTH_PNG = [cv2.IMWRITE_PNG_COMPRESSION, 1, cv2.IMWRITE_PNG_STRATEGY, cv2.IMWRITE_PNG_STRATEGY_HUFFMAN_ONLY]
+# Noise-free depth is smooth: zlib level 3 makes a 640x480 frame 5-60 KB in ~10 ms (level 6: 30 %
+# smaller, twice the time; level 1: 35 % larger, 20 % faster).
+_DEPTH_PNG = [cv2.IMWRITE_PNG_COMPRESSION, 3]
 
 
 def _atomic_write_image(path: Path, img: np.ndarray, params: list[int]) -> None:
@@ -145,6 +156,7 @@ class SensorLogWriter:
         self._frames_f.write(",".join(FRAME_COLUMNS) + "\n")
         self.n_imu = 0
         self.n_frames = 0
+        self._noise_key = None
         self._closed = False
 
     def write_imu(self, sample: ImuSample, gt: dict) -> None:
@@ -155,22 +167,38 @@ class SensorLogWriter:
         self.n_imu += 1
 
     def write_frame(self, frame: Frame, gt: dict) -> None:
-        """One frame and its ground truth (SensorSuite.capture_frame's dict)."""
+        """One frame and its ground truth (SensorSuite.capture_frame's dict, which carries the
+        noise-free renders in gt["clean"], the blur rate gt["omega_cam"] and gt["noise_key"]).
+        Every captured frame must be written, in order (index 0, 1, 2, ...): the reader re-creates the
+        noise of frame k by drawing the noise of frames 0..k-1 first."""
+        if frame.index != self.n_frames:
+            raise ValueError(f"SensorLogWriter: frame index {frame.index} written after {self.n_frames} frames; "
+                             "record every captured frame, in order, from index 0")
+        missing = [k for k in ("clean", "omega_cam", "noise_key") if k not in gt]
+        if missing:
+            raise ValueError(f"SensorLogWriter.write_frame: ground truth lacks {missing}; pass the dict that "
+                             "SensorSuite.capture_frame returned")
+        if self._noise_key is None:
+            self._noise_key = gt["noise_key"]
+        elif gt["noise_key"] != self._noise_key:
+            raise ValueError("SensorLogWriter: frames of one log must share one seed and camera noise setting")
+        clean = gt["clean"]
         names = {}
-        for key, img in (("left", frame.left), ("right", frame.right)):
-            if img is not None:
+        for key in ("left", "right"):
+            if getattr(frame, key) is not None:
                 (self.dir / key).mkdir(exist_ok=True)
                 name = f"{key}/{frame.index:06d}.{self.image_format}"
-                _atomic_write_image(self.dir / name, cv2.cvtColor(img, cv2.COLOR_RGB2BGR), self._img_params)
+                _atomic_write_image(self.dir / name, cv2.cvtColor(clean[key], cv2.COLOR_RGB2BGR), self._img_params)
                 names[key] = name
         if frame.depth is not None:
             (self.dir / "depth").mkdir(exist_ok=True)
             name = f"depth/{frame.index:06d}.png"
-            _atomic_write_image(self.dir / name, depth_to_mm_u16(frame.depth), _DEPTH_PNG)
+            _atomic_write_image(self.dir / name, depth_to_mm_u16(clean["depth"]), _DEPTH_PNG)
             names["depth"] = name
         row = [str(int(frame.index)), _f(frame.t), _f(gt["t_true"])]
         row += [_f(v) for v in pose_to_tum(gt["T_world_left_optical"])]
         row += [_f(v) for v in pose_to_tum(gt["T_world_imu"])]
+        row += [_f(v) for v in gt["omega_cam"]]
         row += [names.get("left", ""), names.get("right", ""), names.get("depth", "")]
         self._frames_f.write(",".join(row) + "\n")
         self.n_frames += 1
@@ -186,6 +214,7 @@ class SensorLogWriter:
             "format": FORMAT, "version": VERSION, "streams": sorted(self.streams),
             "image_format": self.image_format, "n_imu": self.n_imu, "n_frames": self.n_frames,
             "depth_unit_m": 0.001,
+            "noise": self._noise_key,  # None when no frame was written
             "rig_true": rig_to_dict(self.rig_true), "rig_nominal": rig_to_dict(self.rig_nominal),
         }
         tmp = self.dir / "rig.json.tmp"
@@ -202,6 +231,12 @@ class SensorLogWriter:
 
 def has_sensor_log(episode_dir) -> bool:
     return (Path(episode_dir) / LOG_DIR / "rig.json").is_file()
+
+
+def depth_from_mm(mm_u16: np.ndarray) -> np.ndarray:
+    """uint16 millimetres -> float32 metres, bit-identical to the live sensor's 1 mm grid
+    (harness.sim.sensors.depth_on_mm_grid; the same arithmetic, kept here so reading needs no MuJoCo)."""
+    return (np.asarray(mm_u16).astype(np.float64) / 1000.0).astype(np.float32)
 
 
 class SensorLogReader:
@@ -269,22 +304,40 @@ class SensorLogReader:
             raise FileNotFoundError(f"sensor log depth image missing or not 16-bit: {self.dir / name}")
         return img
 
-    def frames(self, load_images: bool = True) -> Iterator[tuple[Frame, dict]]:
-        """(Frame, gt); gt: t_true, T_world_left_optical, T_world_imu, and the image file names.
-        Depth is float32 metres (0 = no return), quantized to 1 mm."""
+    def frames(self, load_images: bool = True, noise: bool = True,
+               camera_noise: CameraNoiseConfig | None = None) -> Iterator[tuple[Frame, dict]]:
+        """(Frame, gt) in order; gt: t_true, T_world_left_optical, T_world_imu, omega_cam, file names.
+
+        noise=True re-creates the live run's noisy frames (same seed, same settings, same draw order);
+        camera_noise overrides the recorded settings (e.g. CameraNoiseConfig(pixel_noise_std=0) for an
+        ablation); noise=False gives the noise-free renders. Depth is float32 metres, 0 = no return."""
+        model = None
+        if load_images and noise and self.meta.get("noise") is not None:
+            from harness.sim.sensors import camera_noise_for
+
+            cfg = camera_noise or CameraNoiseConfig.model_validate(self.meta["noise"]["camera_noise"])
+            model = camera_noise_for(cfg, self.rig_true.cameras["left"].intrinsics, int(self.meta["noise"]["seed"]))
         for r in self._frame_rows():
+            omega = np.array([float(r[f"omega_{a}"]) for a in "xyz"])
             gt = {
                 "t_true": float(r["t_true"]),
                 "T_world_left_optical": pose_from_tum([float(r[f"cam_{c}"]) for c in _POSE]),
                 "T_world_imu": pose_from_tum([float(r[f"imu_{c}"]) for c in _POSE]),
+                "omega_cam": omega,
                 "files": {k: r[k] for k in ("left", "right", "depth") if r[k]},
             }
-            left = right = depth = None
+            images = {}
             if load_images:
-                left, right = self._load_rgb(r["left"]), self._load_rgb(r["right"])
+                for key in ("left", "right"):
+                    if r[key]:
+                        images[key] = self._load_rgb(r[key])
                 if r["depth"]:
-                    depth = self.load_depth_mm(r["depth"]).astype(np.float32) * np.float32(0.001)
-            yield Frame(int(r["index"]), float(r["t"]), left, right, depth), gt
+                    images["depth"] = depth_from_mm(self.load_depth_mm(r["depth"]))
+                if model is not None:
+                    images = model.apply(images, omega)
+            gt["T_world_cam"] = gt["T_world_left_optical"]
+            yield Frame(int(r["index"]), float(r["t"]), images.get("left"), images.get("right"),
+                        images.get("depth")), gt
 
     def events(self) -> Iterator[tuple[str, object]]:
         """("imu", ImuSample) and ("frame", Frame) in time order; ties put the IMU sample first."""

@@ -79,7 +79,10 @@ def tracking_errors(windows: list[dict]) -> dict:
     sp_err = np.linalg.norm(a[:, :2] - c[:, :2], axis=1) / np.maximum(np.linalg.norm(c[:, :2], axis=1), 0.1)
     yaw_err = np.abs(a[:, 2] - c[:, 2])
     ok = (sp_err <= 0.2) & (yaw_err <= 0.1)
+    worst = np.argsort(-np.maximum(sp_err / 0.2, yaw_err / 0.1))[:3]
     return {
+        "worst_windows": [{"cmd": [round(v, 3) for v in c[i]], "achieved": [round(v, 3) for v in a[i]]}
+                          for i in worst],
         "windows": int(len(windows)),
         "vx_track_err_frac": float(vx_err.mean()),
         "vx_track_err_frac_max": float(vx_err.max()),

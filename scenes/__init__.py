@@ -17,6 +17,7 @@ from .build import build_free_map, build_spec
 from .dynamic import add_people_bodies, plan_people
 from .families import apartment, corridor, office, warehouse
 from .free_space import FreeSpaceMap
+from .layout import Streams
 from .scene import Scene
 from .tours import choose_start
 
@@ -47,8 +48,7 @@ def generate(family: str, seed: int, asset_dir: pathlib.Path, texture_density: f
     if int(dynamic) != dynamic or dynamic < 0:
         raise ValueError(f"dynamic must be a non-negative integer number of people, got {dynamic!r}")
     stream = _FAMILY_STREAM[family]
-    rng = np.random.default_rng([stream, int(seed)])
-    plan = _FAMILIES[family].generate(rng, int(seed), float(texture_density))
+    plan = _FAMILIES[family].generate(Streams.for_scene(stream, int(seed)), int(seed), float(texture_density))
     free_map = build_free_map(plan)
     start = choose_start(free_map, np.random.default_rng([stream, int(seed), 1]))
     spec = build_spec(plan, pathlib.Path(asset_dir))

@@ -138,3 +138,17 @@ def wall_with_doors(plan: Plan, name: str, a: tuple[float, float], b: tuple[floa
         p0 = a + u * lo - n * thickness / 2
         p1 = a + u * hi + n * thickness / 2
         plan.box(f"{name}_lintel{k}", p0, p1, DOOR_HEIGHT_M, h, material)
+
+
+@dataclass
+class Streams:
+    """Separate random streams of one scene, so a knob changes only what it is about: texture_density
+    alters textures (texture) and posters (decor) but never walls, furniture or lights (layout)."""
+
+    layout: np.random.Generator
+    texture: np.random.Generator
+    decor: np.random.Generator
+
+    @staticmethod
+    def for_scene(family_stream: int, seed: int) -> "Streams":
+        return Streams(*(np.random.default_rng([family_stream, seed, k]) for k in (0, 3, 4)))

@@ -39,8 +39,10 @@ def _speckle(rng: np.random.Generator, img: np.ndarray, count: int, radius_px: t
     for _ in range(count):
         c = (int(rng.integers(0, w)), int(rng.integers(0, h)))
         r = int(rng.integers(radius_px[0], radius_px[1] + 1))
-        delta = strength * (1.0 if rng.random() < 0.5 else -1.0) * (0.5 + rng.random())
-        col = np.clip(img[c[1], c[0]].astype(np.float32) * (1.0 + delta), 0, 255)
+        # Additive in grey levels, so dark surfaces get marks as visible as light ones (FAST's
+        # threshold is an absolute intensity step).
+        delta = 255.0 * strength * (1.0 if rng.random() < 0.5 else -1.0) * (0.5 + rng.random())
+        col = np.clip(img[c[1], c[0]].astype(np.float32) + delta, 0, 255)
         cv2.circle(img, c, r, tuple(float(v) for v in col), -1, lineType=cv2.LINE_8)
 
 
@@ -58,14 +60,53 @@ def random_color(rng: np.random.Generator, hue_range=(0.0, 1.0), sat=(0.1, 0.5),
     return cv2.cvtColor(hsv, cv2.COLOR_HSV2RGB)[0, 0].astype(np.float32) / 255.0
 
 
-def plaster(rng: np.random.Generator, density: float, size: int = 512, base: np.ndarray | None = None) -> Image:
-    """Painted plaster: broad mottling, fine grain and, with density, stains and pits."""
+def plaster(rng: np.random.Generator, density: float, size: int = 1024, base: np.ndarray | None = None) -> Image:
+    """Painted plaster: broad mottling, pits and stains at several sizes, scuffs and scratches.
+
+    Detail at several scales because walls are seen from 0.5 m (texture magnified: fine marks and
+    scratch ends give corners) to 8 m (mipmapped: only marks of a few cm survive)."""
     base = random_color(rng, sat=(0.05, 0.35), val=(0.6, 0.85)) if base is None else base
     d = min(density, 4.0)
-    gray = 1.0 + (0.05 + 0.05 * d) * _fractal(rng, size)
+    k = (size / 512) ** 2  # counts per area of a 512 image
+    gray = 1.0 + (0.05 + 0.05 * d) * _fractal(rng, size, (4, 16, 64, 256))
     img = _tint(gray, base)
-    _speckle(rng, img, int(250 * d), (1, 3), 0.25)
-    _speckle(rng, img, int(25 * d), (4, 9), 0.12)
+    _speckle(rng, img, int(150 * d * k), (1, 3), 0.3)
+    _speckle(rng, img, int(100 * d * k), (3, 7), 0.35)
+    _speckle(rng, img, int(20 * d * k), (8, 16), 0.2)
+    _scratches(rng, img, int(60 * d * k), (6, 30), 0.3)
+    return img
+
+
+def _scratches(rng: np.random.Generator, img: np.ndarray, count: int, length_px: tuple[int, int], strength: float) -> None:
+    """Short straight marks at random angles, drawn in place: their ends and crossings are corners."""
+    h, w = img.shape[:2]
+    for _ in range(count):
+        x, y = float(rng.uniform(0, w)), float(rng.uniform(0, h))
+        a = rng.uniform(0, np.pi)
+        n = rng.uniform(*length_px)
+        p0 = (int(x), int(y))
+        p1 = (int(x + n * np.cos(a)), int(y + n * np.sin(a)))
+        delta = 255.0 * strength * (1.0 if rng.random() < 0.4 else -1.0) * (0.5 + rng.random())
+        col = np.clip(img[p0[1], p0[0]].astype(np.float32) + delta, 0, 255)
+        cv2.line(img, p0, p1, tuple(float(v) for v in col), int(rng.integers(1, 4)))
+
+
+def metal_panels(rng: np.random.Generator, density: float, size: int = 512) -> Image:
+    """Insulated steel wall panels: four vertical panels per image with dark seams, rows of bolt
+    heads along the seams and scuffs: an industrial wall that still has corners."""
+    d = min(density, 4.0)
+    base = random_color(rng, sat=(0.05, 0.3), val=(0.55, 0.8))
+    img = _tint(1.0 + 0.05 * _fractal(rng, size, (4, 16, 64)), base)
+    seam = tuple(float(v) for v in base * 255.0 * 0.45)
+    bolt = tuple(float(v) for v in base * 255.0 * 0.3)
+    pw = size // 4
+    for k in range(4):
+        x = k * pw
+        cv2.line(img, (x, 0), (x, size - 1), seam, 4)
+        for y in range(pw // 4, size, pw // 2):
+            cv2.circle(img, (x + 12, y), 4, bolt, -1)
+            cv2.circle(img, (x + pw - 12, y), 4, bolt, -1)
+    _speckle(rng, img, int(120 * d), (3, 8), 0.35)
     return img
 
 
@@ -87,7 +128,8 @@ def wood_planks(rng: np.random.Generator, density: float, size: int = 512) -> Im
         for y in rng.integers(0, size, size=2):
             cv2.line(img, (i * pw, int(y)), ((i + 1) * pw - 1, int(y)), tuple(float(v) for v in base * 90), 2)
         cv2.line(img, (i * pw, 0), (i * pw, size - 1), tuple(float(v) for v in base * 70), 3)
-    _speckle(rng, img, int(120 * d), (1, 2), 0.35)
+    _speckle(rng, img, int(60 * d), (1, 2), 0.35)
+    _speckle(rng, img, int(50 * d), (3, 6), 0.3)  # knots
     return img
 
 
@@ -100,9 +142,21 @@ def carpet(rng: np.random.Generator, density: float, size: int = 512) -> Image:
     gray = 1.0 + (0.08 + 0.10 * d) * (fine - 0.5) + 0.1 * _fractal(rng, size, (8, 32))
     img = _tint(gray, base)
     accent = random_color(rng, sat=(0.3, 0.8), val=(0.3, 0.9)) * 255.0
-    for _ in range(int(300 * d)):
+    # Flecks in a muted accent: enough for corners, not so strong that the floor takes all of
+    # ORB's 2000 features from the walls (ORB keeps the strongest corners, wherever they are).
+    accent = 0.5 * accent + 0.5 * base * 255.0
+    for _ in range(int(200 * d)):
         c = (int(rng.integers(0, size)), int(rng.integers(0, size)))
-        cv2.circle(img, c, int(rng.integers(1, 4)), tuple(float(v) for v in accent), -1)
+        cv2.circle(img, c, int(rng.integers(3, 8)), tuple(float(v) for v in accent), -1)
+    _speckle(rng, img, int(100 * d), (3, 7), 0.15)
+    # Carpet tiles, 4 x 4 per image, laid with alternating pile direction: a tone step at each edge.
+    ts = size // 4
+    for i in range(4):
+        for j in range(4):
+            if (i + j) % 2:
+                blk = img[i * ts : (i + 1) * ts, j * ts : (j + 1) * ts].astype(np.float32)
+                img[i * ts : (i + 1) * ts, j * ts : (j + 1) * ts] = np.clip(blk * 0.85, 0, 255).astype(np.uint8)
+    _speckle(rng, img, int(60 * d), (8, 16), 0.15)
     # A woven motif every `step` px: coarse enough to survive mipmapping at 2-4 m.
     if d > 0:
         step = int(rng.choice([64, 128]))
@@ -129,7 +183,7 @@ def tiles(rng: np.random.Generator, density: float, size: int = 512, n: int = 4)
         p = min(k * ts, size - 1)
         cv2.line(img, (0, p), (size - 1, p), tuple(float(v) for v in grout), 4)
         cv2.line(img, (p, 0), (p, size - 1), tuple(float(v) for v in grout), 4)
-    _speckle(rng, img, int(80 * d), (1, 2), 0.3)
+    _speckle(rng, img, int(60 * d), (2, 6), 0.3)
     return img
 
 
@@ -138,7 +192,9 @@ def concrete(rng: np.random.Generator, density: float, size: int = 512) -> Image
     d = min(density, 4.0)
     base = random_color(rng, sat=(0.0, 0.08), val=(0.5, 0.7))
     img = _tint(1.0 + (0.08 + 0.05 * d) * _fractal(rng, size), base)
-    _speckle(rng, img, int(500 * d), (1, 2), 0.35)
+    _speckle(rng, img, int(300 * d), (1, 3), 0.35)
+    _speckle(rng, img, int(220 * d), (4, 9), 0.3)
+    _speckle(rng, img, int(30 * d), (12, 26), 0.2)  # patches and oil stains
     for _ in range(int(3 * d)):
         pts = np.cumsum(rng.normal(0, 12, size=(12, 2)), axis=0) + rng.integers(0, size, size=2)
         cv2.polylines(img, [pts.astype(np.int32)], False, tuple(float(v) for v in base * 110), 1)
@@ -150,7 +206,8 @@ def ceiling_tiles(rng: np.random.Generator, density: float, size: int = 512) -> 
     d = min(density, 4.0)
     base = random_color(rng, sat=(0.0, 0.05), val=(0.8, 0.92))
     img = _tint(1.0 + 0.03 * _fractal(rng, size), base)
-    _speckle(rng, img, int(900 * d), (1, 2), 0.35)
+    _speckle(rng, img, int(500 * d), (1, 3), 0.35)
+    _speckle(rng, img, int(260 * d), (5, 12), 0.4)  # fissures of mineral-fibre tiles
     grid = (0.55 + 0.25 * rng.random()) * 255.0
     half = size // 2
     for p in (0, half, size - 1):

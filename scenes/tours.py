@@ -13,6 +13,7 @@ from .free_space import FreeSpaceMap
 
 WAYPOINT_SPACING_M = 0.3
 LEG_RANGE_M = (3.0, 14.0)
+ROUNDABOUT_R_M = 0.8  # 0.45 m/s on this circle is 0.56 rad/s of turning
 
 
 def choose_start(fm: FreeSpaceMap, rng: np.random.Generator, clearance_m: float = 0.6,
@@ -82,34 +83,45 @@ def sample_tour(fm: FreeSpaceMap, start_xy, length_m: float, rng: np.random.Gene
     prefer = clearance_m + 0.5
     reach = fm.reachable_mask(start, clearance_m)
     clr = fm.clearance_map()
-    pool = np.argwhere(reach & (clr >= clearance_m + 0.15))
+    # Waypoints where a roundabout fits, so the tour can turn back there without a hairpin.
+    pool = np.argwhere(reach & (clr >= clearance_m + ROUNDABOUT_R_M + 0.05))
+    if len(pool) < 1500:  # too few such places (< ~4 m^2) to make a varied tour of
+        pool = np.argwhere(reach & (clr >= clearance_m + 0.15))
     if len(pool) < 10:
         pool = np.argwhere(reach)
     visits = np.zeros(fm.free.shape, np.float32)
     legs: list[np.ndarray] = []
     here, heading, total = start, None, 0.0
-    home_dist, home_pred = fm._dijkstra(start, clearance_m, None, prefer)
+    # Routes follow the wall-shy graph (pred); lengths are budgeted with plain geodesic metres.
+    _, home_pred = fm._dijkstra(start, clearance_m, None, prefer)
+    home_dist = fm.distance_field(start, clearance_m)
     for _ in range(200):
-        dist, pred = fm._dijkstra(here, clearance_m, None, prefer)
+        _, pred = fm._dijkstra(here, clearance_m, None, prefer)
+        dist = fm.distance_field(here, clearance_m)
         remaining = length_m - total
-        cand = pool[rng.integers(len(pool), size=min(60, len(pool)))]
+        cand = pool
         d = dist[cand[:, 0], cand[:, 1]]
         back = home_dist[cand[:, 0], cand[:, 1]]
+        if total > 0 and home_dist[fm.world_to_cell(here)] >= remaining - 1.5:
+            break  # going home now makes up the length
         ok = np.isfinite(d) & (d >= LEG_RANGE_M[0]) & (d <= LEG_RANGE_M[1])
-        if remaining < LEG_RANGE_M[0] * 2 or not ok.any():
-            break
-        # The leg and the way home should roughly fill what is left of the length.
-        ok &= (d + back <= remaining + 2.0) | (total == 0.0)
+        # The leg and the way home should not overshoot what is left of the length.
+        ok &= d + back <= remaining + 1.5
+        if not ok.any():
+            ok = np.isfinite(d) & (d >= 1.0) & (d + back <= remaining + 3.0)
         if not ok.any():
             break
         best, best_score = None, np.inf
-        for i in np.flatnonzero(ok):
+        idx = np.flatnonzero(ok)
+        for i in idx[rng.permutation(len(idx))[:40]]:
             goal = fm.cell_to_world(cand[i])
             leg = fm.trace(pred, here, goal)
             turn = 0.0 if heading is None else float(np.arccos(np.clip(heading @ _direction(leg, False), -1, 1)))
             r, c = fm.world_to_cell(leg)
             seen = float(visits[r, c].mean())
-            score = 3.0 * turn + 1.5 * seen + rng.uniform(0.0, 0.5)
+            # Open goals leave room to turn back on a roundabout instead of a hairpin.
+            cramped = max(0.0, clearance_m + ROUNDABOUT_R_M + 0.05 - float(clr[cand[i][0], cand[i][1]]))
+            score = 3.0 * turn + 1.5 * seen + 4.0 * cramped + rng.uniform(0.0, 0.5)
             if score < best_score:
                 best, best_score = leg, score
         legs.append(best)
@@ -123,9 +135,38 @@ def sample_tour(fm: FreeSpaceMap, start_xy, length_m: float, rng: np.random.Gene
         here = best[-1]
     home = fm.trace(home_pred, start, here)[::-1] if legs else np.array([start])
     legs.append(home)
-    dense = np.concatenate([legs[0]] + [leg[1:] for leg in legs[1:]])
+    dense = legs[0]
+    for leg in legs[1:]:
+        dense = _join(fm, dense, leg, clearance_m)
     smooth = relax_path(fm, dense, clearance_m)
     return resample(fm, smooth, WAYPOINT_SPACING_M, clearance_m)
+
+
+def _join(fm: FreeSpaceMap, a: np.ndarray, b: np.ndarray, clearance_m: float) -> np.ndarray:
+    """Concatenate leg a (ending at P) and leg b (starting at P). Where they meet at a hairpin or a
+    sharp turn (> ~90 deg) and there is room, go round P on a circle instead (a roundabout), the long
+    way: a walker then keeps turning at v / R instead of stopping to turn on the spot."""
+    P = a[-1]
+    if len(a) < 3 or len(b) < 3:
+        return np.concatenate([a, b[1:]])
+    turn = float(np.arccos(np.clip(_direction(a, True) @ _direction(b, False), -1.0, 1.0)))
+    radius = min(ROUNDABOUT_R_M, float(fm.clearance_map()[fm.world_to_cell(P)]) - clearance_m - 0.05)
+    if turn < 1.6 or radius < 0.5:
+        return np.concatenate([a, b[1:]])
+    ia = int(np.flatnonzero(np.linalg.norm(a - P, axis=1) >= radius)[-1]) if np.any(np.linalg.norm(a - P, axis=1) >= radius) else None
+    ib = int(np.flatnonzero(np.linalg.norm(b - P, axis=1) >= radius)[0]) if np.any(np.linalg.norm(b - P, axis=1) >= radius) else None
+    if ia is None or ib is None:
+        return np.concatenate([a, b[1:]])
+    A, B = a[ia] - P, b[ib] - P
+    ta, tb = np.arctan2(A[1], A[0]), np.arctan2(B[1], B[0])
+    short = (tb - ta + np.pi) % (2 * np.pi) - np.pi  # signed short sweep from A to B
+    long_ = short - np.sign(short if short != 0 else 1.0) * 2 * np.pi
+    n = max(8, int(abs(long_) * radius / fm.resolution_m))
+    ang = ta + np.linspace(0.0, long_, n)
+    arc = P + radius * np.stack([np.cos(ang), np.sin(ang)], axis=1)
+    if not np.all(fm.is_free(arc, clearance_m)):
+        return np.concatenate([a, b[1:]])
+    return np.concatenate([a[: ia + 1], arc, b[ib:]])
 
 
 def relax_path(fm: FreeSpaceMap, path: np.ndarray, clearance_m: float, iters: int = 1500, alpha: float = 0.5) -> np.ndarray:

@@ -162,3 +162,46 @@ def test_nominal_calibration_errors_have_the_configured_size(world):
         ang = np.rad2deg(Rotation.from_matrix(Tt[:3, :3].T @ Tn[:3, :3]).magnitude())
         assert ang == pytest.approx(0.5) and np.linalg.norm(Tn[:3, 3] - Tt[:3, 3]) == pytest.approx(0.004)
     assert nom.cameras["left"].T_imu_cam[0, 3] != nom.cameras["right"].T_imu_cam[0, 3]
+
+
+def test_suite_frames_and_their_ground_truth_come_from_one_state():
+    """Under real physics (a swinging, spinning head), consecutive SensorSuite frames reproject with
+    the ground truth capture_frame returns: rendering and poses describe the same instant."""
+    import mujoco as mj
+
+    from harness.sim.sensors import SensorSuite
+
+    rig = RigConfig(camera={"width": W, "height": H, "rate_hz": 30.0}, camera_noise=NOISE_OFF)
+    model, data, mount = build_demo_rig(rig, head="ball", seed=3)
+    data.qpos[:4] = Rotation.from_rotvec([0.25, 0.1, 0.0]).as_quat(scalar_first=True)
+    data.qvel[:3] = [0.0, 0.4, 2.0]
+    mj.mj_forward(model, data)
+    suite = SensorSuite(model, data, mount, rig, frozenset({"left", "depth"}), seed=0)
+    K = suite.rig_true.cameras["left"].intrinsics.K
+    frames = []
+    for k in range(1, 41):
+        mj.mj_step(model, data)
+        suite.on_physics_step(data)
+        if suite.frame_due(k):
+            frames.append(suite.capture_frame(data, index=len(frames)))
+    suite.close()
+    (fa, ga), (fb, gb) = frames[0], frames[1]
+    assert gb["t_true"] - ga["t_true"] == pytest.approx(1 / 30.0, abs=1e-9)
+    # the true extrinsics tie the IMU and camera ground truth together at every frame
+    for _, g in frames:
+        np.testing.assert_allclose(g["T_world_imu"] @ suite.rig_true.cameras["left"].T_imu_cam,
+                                   g["T_world_left_optical"], atol=1e-12)
+    g0, g1 = (cv2.cvtColor(f.left, cv2.COLOR_RGB2GRAY) for f in (fa, fb))
+    pa, pb = _track(g0, g1, _corners(g0))
+    ctr = np.rint(pa)
+    u, v = ctr.astype(int).T
+    z = fa.depth[v, u]
+    keep = z > 0
+    X_a = z[keep, None] * (np.linalg.inv(K) @ np.c_[ctr[keep], np.ones(keep.sum())].T).T
+    T_ba = np.linalg.inv(gb["T_world_left_optical"]) @ ga["T_world_left_optical"]
+    X_b = (T_ba @ np.c_[X_a, np.ones(len(X_a))].T).T[:, :3]
+    proj = (K @ X_b.T).T
+    err = np.linalg.norm(proj[:, :2] / proj[:, 2:3] + (pa[keep] - ctr[keep]) - pb[keep], axis=1)
+    print(f"suite frames: {len(err)} points, median {np.median(err):.3f} px, p90 {np.percentile(err, 90):.3f} px, "
+          f"motion {np.median(np.linalg.norm(pb - pa, axis=1)):.1f} px")
+    assert len(err) > 50 and np.median(err) < 0.5 and np.percentile(err, 90) < 1.0

@@ -131,3 +131,19 @@ def test_same_seed_identical_and_right_camera_leaves_imu_unchanged():
         assert np.array_equal(fa.left, fb.left)
         assert np.array_equal(fa.left, fc.left)  # the left image's noise does not depend on the right
         assert fc.right is not None and fc.depth is not None and fa.right is None
+
+
+def test_suite_refuses_bad_setup_with_a_reason():
+    rig = RigConfig(camera=SMALL_CAM)
+    model, data, mount = build_demo_rig(rig, head="fixed", n_boxes=0)
+    with pytest.raises(ValueError, match="unknown streams"):
+        SensorSuite(model, data, mount, rig, frozenset({"imu", "thermal"}), seed=0)
+    model.opt.timestep = 0.002
+    with pytest.raises(ValueError, match="timestep"):
+        SensorSuite(model, data, mount, rig, frozenset({"imu"}), seed=0)
+    model.opt.timestep = 1 / 600
+    suite = SensorSuite(model, data, mount, rig, frozenset({"imu"}), seed=0)
+    assert (suite.imu_every_steps, suite.camera_every_steps) == (3, 40)
+    assert not suite.frame_due(40)  # no camera stream asked for: nothing rendered
+    with pytest.raises(RuntimeError, match="no physics step"):
+        suite.sample_imu(data)

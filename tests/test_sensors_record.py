@@ -16,8 +16,8 @@ from scipy.spatial.transform import Rotation
 from harness.export import TUM_DEPTH_SCALE, export_euroc, export_tum_rgbd
 from harness.record import SensorLogReader, SensorLogWriter
 from harness.sim.demo_scene import build_demo_rig
-from harness.sim.sensors import SensorSuite
-from harness.spec import RigConfig
+from harness.sim.sensors import SensorSuite, depth_on_mm_grid
+from harness.spec import CameraNoiseConfig, RigConfig
 
 STREAMS = frozenset({"left", "right", "depth", "imu"})
 
@@ -70,7 +70,7 @@ def test_log_round_trip_is_exact(recorded):
         for img, live in ((f.left, lf.left), (f.right, lf.right)):  # JPEG q95: about the read noise
             assert img.shape == live.shape
             assert np.sqrt(np.mean((img.astype(float) - live) ** 2)) < 4.0
-        assert np.abs(f.depth - lf.depth).max() <= 0.0005 + 1e-6  # 1 mm quantization
+        assert np.array_equal(f.depth, lf.depth)  # noise-free depth stored losslessly, noise re-created
         np.testing.assert_allclose(g["T_world_left_optical"], lg["T_world_left_optical"], atol=1e-12)
     ev = list(log.events())
     assert len(ev) == 115
@@ -80,8 +80,10 @@ def test_log_round_trip_is_exact(recorded):
 
 def test_png_log_is_lossless(tmp_path):
     rig = RigConfig(camera={"width": 80, "height": 60})
-    model, data, mount = build_demo_rig(rig, head="fixed", n_boxes=10)
-    suite = SensorSuite(model, data, mount, rig, frozenset({"left", "right"}), seed=0)
+    model, data, mount = build_demo_rig(rig, head="ball", n_boxes=10)
+    data.qvel[:3] = [0.0, 0.5, 3.0]  # turning: the re-created noise includes motion blur
+    mujoco.mj_forward(model, data)
+    suite = SensorSuite(model, data, mount, rig, frozenset({"left", "right", "depth"}), seed=0)
     with SensorLogWriter(tmp_path, suite.rig_true, suite.rig_nominal, suite.streams, image_format="png") as w:
         live = []
         for k in range(1, 81):
@@ -91,10 +93,19 @@ def test_png_log_is_lossless(tmp_path):
                 live.append(suite.capture_frame(data, index=len(live)))
                 w.write_frame(*live[-1])
     suite.close()
-    back = list(SensorLogReader(tmp_path).frames())
+    log = SensorLogReader(tmp_path)
+    back = list(log.frames())
     assert len(back) == len(live) == 2
-    for (f, _), (lf, _) in zip(back, live):
-        assert np.array_equal(f.left, lf.left) and np.array_equal(f.right, lf.right) and f.depth is None
+    assert suite.noise.blur_extent_px(live[1][1]["omega_cam"]) > 0.5
+    for (f, _), (lf, _) in zip(back, live):  # replay equals the live run bit for bit
+        assert np.array_equal(f.left, lf.left) and np.array_equal(f.right, lf.right)
+        assert np.array_equal(f.depth, lf.depth)
+    for (f, _), (_, lg) in zip(log.frames(noise=False), live):  # the noise-free renders
+        assert np.array_equal(f.left, lg["clean"]["left"])
+        assert np.array_equal(f.depth, depth_on_mm_grid(lg["clean"]["depth"]))
+    quiet = CameraNoiseConfig(pixel_noise_std=0.0, exposure_s=0.0, depth_noise_coeff=0.0, depth_dropout_frac=0.0)
+    f0, _ = next(log.frames(camera_noise=quiet))  # the same render replayed with other noise settings
+    assert np.array_equal(f0.right, live[0][1]["clean"]["right"])
 
 
 def test_tum_rgbd_export_round_trip(recorded, tmp_path):

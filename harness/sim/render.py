@@ -62,6 +62,7 @@ class RigRenderer:
         self._ctx.readDepthMap = mujoco.mjtDepthMap.mjDEPTH_ZEROFAR  # reversed Z: float precision far out
         self._scene = mujoco.MjvScene(model, maxgeom=max(1000, 2 * model.ngeom + 100))
         self._opt = mujoco.MjvOption()
+        self._opt.sitegroup[:] = 0  # sites are markers, not things a camera sees (geom groups 3-5 stay hidden too)
         self._scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0  # with the lights' castshadow off: no shadow pass
         self._rect = mujoco.MjrRect(0, 0, self.width, self.height)
         self._cams = {}
@@ -135,7 +136,9 @@ def bench_render(
 ) -> dict:
     """One-core rig frames/s in the textured box room, per stream set, raw and with the noise models.
 
-    Returns {"<streams joined by +>": {"raw_fps": ..., "noisy_fps": ...}, "width":..., "height":...}.
+    Returns {"<streams joined by +>": {"raw_fps": ..., "noisy_fps": ..., "raw_fps_cpu": ...,
+    "noisy_fps_cpu": ...}, "width":..., "height":...}; *_fps are frames per wall-clock second, *_fps_cpu
+    frames per CPU-second of this process (with LP_NUM_THREADS=1: the one-core figure even on a busy host).
     raw: render only; noisy: render plus CameraNoiseModel (read noise, depth noise and dropouts, and
     motion blur at a 1 rad/s head turn). The head turns between frames so every frame differs.
     walls: the closed room (walls and ceiling fill the view, the harder case) or boxes on a floor.
@@ -166,7 +169,7 @@ def bench_render(
         timings = {}
         for label in ("raw", "noisy") if noise else ("raw",):
             renderer.render(data)  # warm-up
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             for i in range(n_frames):
                 yaw = 0.02 * i
                 data.mocap_quat[0] = [np.cos(yaw / 2), 0, 0, np.sin(yaw / 2)]
@@ -176,6 +179,8 @@ def bench_render(
                 if label == "noisy":
                     noise_model.apply(images, omega)
             timings[f"{label}_fps"] = n_frames / (time.perf_counter() - t0)
+            # frames per CPU-second of this process (all its threads): robust to other load on the host
+            timings[f"{label}_fps_cpu"] = n_frames / (time.process_time() - c0)
         renderer.close()
         result["+".join(streams)] = timings
     return result

@@ -79,17 +79,36 @@ def rotation_homography(K: np.ndarray, rotvec_cam: np.ndarray) -> np.ndarray:
     return K @ R @ np.linalg.inv(K)
 
 
-# Standard normal quantiles at the 65536 mid-points of equal probability: a table lookup on 16 random
-# bits gives Gaussian noise about 4x faster than Generator.standard_normal at image sizes (tails cut at
-# 4.3 sigma, std 0.99999). Image noise is the hot path of the rig (FACTS.md: rendering is ~8 ms/frame).
-_STD_NORMAL_U16 = ndtri((np.arange(65536, dtype=np.float64) + 0.5) / 65536.0).astype(np.float32)
+# Gaussian noise from one random byte per value: the standard normal's quantiles at the 256 mid-points
+# of equal probability, rescaled to unit variance, looked up with cv2.LUT. About 2.5x faster than
+# Generator.standard_normal at image sizes (image noise is the rig's hot path, as costly as rendering);
+# the price is tails cut at 2.9 sigma, which no camera model here depends on.
+_Q = ndtri((np.arange(256, dtype=np.float64) + 0.5) / 256.0)
+_STD_NORMAL_U8 = (_Q / _Q.std()).astype(np.float32)
 
 
 def standard_normal_fast(rng: np.random.Generator, shape) -> np.ndarray:
-    """float32 standard normal noise of `shape` from rng (16-bit quantile table, deterministic)."""
+    """float32 noise of `shape`, zero mean and unit variance, near-Gaussian (256 quantile levels),
+    drawn deterministically from rng (one byte per value)."""
     size = int(np.prod(shape))
-    u = np.frombuffer(rng.bytes(2 * size), dtype='<u2')
-    return _STD_NORMAL_U16[u].reshape(shape)
+    u = np.frombuffer(rng.bytes(size), dtype=np.uint8).reshape(shape)
+    return cv2.LUT(u, _STD_NORMAL_U8)
+
+
+def depth_on_mm_grid(z_m: np.ndarray) -> np.ndarray:
+    """Planar depth (m) rounded to whole millimetres, float32; 0 (no return) where z <= 0 or beyond the
+    uint16-millimetre range (65.535 m). harness.record stores exactly these values as uint16 PNGs."""
+    mm = np.rint(np.asarray(z_m, dtype=np.float64) * 1000.0)
+    mm[(mm <= 0) | (mm > 65535)] = 0.0
+    return (mm / 1000.0).astype(np.float32)
+
+
+def camera_noise_for(cfg: CameraNoiseConfig, intrinsics: CameraIntrinsics, seed: int) -> "CameraNoiseModel":
+    """The camera noise model with the rig's own per-stream generators for an episode seed: what
+    SensorSuite uses live and what a sensor-log reader uses to re-create the same noise."""
+    return CameraNoiseModel(
+        cfg, intrinsics, *(np.random.default_rng([seed, i]) for i in (RNG_LEFT, RNG_RIGHT, RNG_DEPTH))
+    )
 
 
 class CameraNoiseModel:
@@ -99,7 +118,9 @@ class CameraNoiseModel:
     Blur: the mean of the image inversely warped by K R(omega * s) K^-1 at the midpoints s of
     blur_samples equal slices of the exposure centred on the frame time (the frame's pose is the
     mid-exposure pose). Translation blur is neglected (0.5 m/s * 8 ms = 4 mm). Depth is not blurred.
-    Each image stream has its own generator and draws a fixed amount per frame.
+    Depth is first put on the sensor's 1 mm grid (depth_on_mm_grid), then corrupted.
+    Each image stream has its own generator and draws a fixed amount per frame, so the noise of frame k
+    is re-created exactly by applying a fresh model (same seed) to frames 0..k in order.
     """
 
     def __init__(self, cfg: CameraNoiseConfig, intrinsics: CameraIntrinsics, rng_left, rng_right, rng_depth):
@@ -140,6 +161,7 @@ class CameraNoiseModel:
         return cv2.addWeighted(acc, scale, noise, float(self.cfg.pixel_noise_std), 0.0, dtype=cv2.CV_8U)
 
     def _depth(self, z: np.ndarray) -> np.ndarray:
+        z = depth_on_mm_grid(z)  # the sensor measures on a 1 mm grid (and the log stores exactly that)
         rng = self._rng[STREAM_DEPTH]
         n = standard_normal_fast(rng, z.shape)
         u = np.frombuffer(rng.bytes(2 * z.size), dtype='<u2').reshape(z.shape)
@@ -166,7 +188,19 @@ class SensorSuite:
     random streams (all derived from `seed`, one per sensor).
 
     Loop contract: after every mj_step call on_physics_step(data); with step_index = number of mj_step
-    calls so far, sample_imu when imu_due(step_index) and capture_frame when frame_due(step_index).
+    calls so far, sample_imu when imu_due(step_index) and capture_frame when frame_due(step_index):
+
+        suite = SensorSuite(model, data, mount, rig, streams, seed)
+        for step in range(1, n_steps + 1):
+            mujoco.mj_step(model, data)
+            suite.on_physics_step(data)
+            if suite.imu_due(step):
+                sample, imu_gt = suite.sample_imu(data)       # sample.t = imu_gt["t"]
+            if suite.frame_due(step):
+                frame, frame_gt = suite.capture_frame(data, index=n_frames)
+
+    Samples are stamped with the time of the state they describe (the clock sensor: data.time - timestep
+    right after mj_step); pass t only to override it. No frame or IMU sample is due at step 0.
     """
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, mount: RigMount, rig: RigConfig,
@@ -193,9 +227,10 @@ class SensorSuite:
         self.rig_nominal = nominal_rig_info(self.rig_true, rig.calibration_error, np.random.default_rng([seed, RNG_CALIB]))
         self.imu = ImuModel(rig.imu, np.random.default_rng([seed, RNG_IMU]))
         K = intrinsics_of(model, mount.left_cam, rig.camera.width, rig.camera.height)
-        self.noise = CameraNoiseModel(
-            rig.camera_noise, K, *(np.random.default_rng([seed, i]) for i in (RNG_LEFT, RNG_RIGHT, RNG_DEPTH))
-        )
+        self.seed = int(seed)
+        self.noise = camera_noise_for(rig.camera_noise, K, seed)
+        # What a sensor log needs to re-create this frame's noise from its noise-free render.
+        self._noise_key = {"seed": self.seed, "camera_noise": rig.camera_noise.model_dump(mode="json")}
         self.renderer = None
         if streams & {STREAM_LEFT, STREAM_RIGHT, STREAM_DEPTH}:
             from harness.sim.render import RigRenderer
@@ -257,15 +292,17 @@ class SensorSuite:
 
     # -- cameras ------------------------------------------------------------------------------------
     def capture_frame(self, data: mujoco.MjData, t: float | None = None, index: int = 0) -> tuple[Frame, dict]:
-        """Render and corrupt the camera streams. Frame.t = true time + the camera-IMU time offset.
-        Ground truth: {"t_true": s, "T_world_left_optical": 4x4, "T_world_imu": 4x4,
-        "omega_cam": angular velocity of the left optical frame (rad/s, that frame) used for blur}."""
-        if self.renderer is None:
-            raise RuntimeError("capture_frame: the suite has no camera stream (streams: %s)" % sorted(self.streams))
+        """Render and corrupt the camera streams (none when the suite has no camera stream). Frame.t = true time + the camera-IMU time offset.
+        Ground truth: {"t_true": s, "T_world_left_optical" (alias "T_world_cam"): 4x4, "T_world_imu": 4x4,
+        "omega_cam": angular velocity of the left optical frame (rad/s, that frame) used for blur,
+        "clean": the noise-free renders, "noise_key": {"seed", "camera_noise"}} (the last three let a
+        sensor log store compact noise-free images and re-create the noise exactly on reading)."""
         t_true = self.state_time(data) if t is None else float(t)
         s = data.sensordata
         omega_cam = self._R_leftopt_imu @ s[self._gyro_adr:self._gyro_adr + 3]
-        images = self.noise.apply(self.renderer.render(data), omega_cam)
+        # With no camera consumer nothing is rendered: the frame carries its time and ground truth only.
+        clean = self.renderer.render(data) if self.renderer is not None else {}
+        images = self.noise.apply(clean, omega_cam) if clean else {}
         frame = Frame(
             index=int(index),
             t=t_true + self.rig.calibration_error.camera_imu_time_offset_s,
@@ -273,11 +310,15 @@ class SensorSuite:
             right=images.get(STREAM_RIGHT),
             depth=images.get(STREAM_DEPTH),
         )
+        T_wc = T_world_optical(self.model, data, self.mount.left_cam)
         gt = {
             "t_true": t_true,
-            "T_world_left_optical": T_world_optical(self.model, data, self.mount.left_cam),
+            "T_world_left_optical": T_wc,
+            "T_world_cam": T_wc,  # the same: the scored camera is the left optical frame
             "T_world_imu": T_world_site(self.model, data, self.mount.imu_site),
             "omega_cam": omega_cam,
+            "clean": clean,
+            "noise_key": self._noise_key,
         }
         return frame, gt
 

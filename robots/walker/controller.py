@@ -5,13 +5,19 @@ targets linearly towards the next tick's (holding them for a whole tick gave acc
 It only ever writes data.ctrl; the only qpos write is reset().
 
 Loop of one control tick (all in the world frame, SI units):
-1. read the measured trunk, CoM and feet;
-2. rate-limit the command (jumps in speed while turning were the prototype's falls);
+1. read the measured trunk orientation, CoM and feet;
+2. rate-limit the command (speed changes while turning were the prototype's falls);
 3. step timing: at each touchdown the plan is re-anchored to the feet as measured;
-4. reference ZMP over the next 1.6 s from the planned footsteps; one preview-control step moves the
-   planned CoM; the swing-foot target is shifted by the capture-point error;
-5. pelvis pose from the planned CoM plus the measured pelvis-CoM offset, with a trunk attitude
-   feedback; both legs by closed-form IK; neck by gaze stabilization and the look-around sweep.
+4. reference ZMP over the next 1.6 s from the planned footsteps, minus the swing leg's own share of the
+   ZMP (the LIPM leaves it out); one preview-control step moves the planned CoM; the swing-foot target is
+   shifted by the capture-point error (measured minus planned divergent component of motion);
+5. pelvis from the planned CoM; both legs by closed-form IK from a pelvis orientation that takes in most
+   of the measured trunk tilt (so the feet stay flat on the floor instead of tipping with the trunk);
+   neck by gaze stabilization plus the look-around sweep.
+
+What mattered (measured on random-command soaks, see scripts/soak_walk.py): leg servos of 20000 Nm/rad
+(8000 sagged and the walk diverged sideways), the swing-leg ZMP term (without it: falls at 0.5 m/s),
+a 1 s double support to start from standing, and the foot-flat IK (without it: falls in fast turns).
 """
 
 from __future__ import annotations
@@ -24,7 +30,7 @@ import numpy as np
 
 from robots import humanoid as H
 from robots.walker.footsteps import LEFT, RIGHT, body_from_foot, foot_from_body, plan_steps, wrap
-from robots.walker.ik import leg_ik, rot_z
+from robots.walker.ik import leg_ik, rot_x, rot_y, rot_z
 from robots.walker.preview import preview_gains, preview_step
 
 PHYSICS_RATE_HZ = 600.0
@@ -68,6 +74,11 @@ _CP_LIMIT_M = 0.10
 _LOOK_AMP_RAD = math.radians(50.0)
 _OFFSET_GAIN = 0.0  # low-pass of the measured pelvis-CoM offset per tick (0: keep the standing one)
 _SWING_ZMP_GAIN = 0.0032  # s^2: ZMP shift per m/s^2 of swing-foot acceleration (see _zmp_reference)
+# Share of the measured trunk roll/pitch the leg IK takes as the pelvis orientation: the feet are then
+# commanded (nearly) flat on the floor even when the trunk has rolled, instead of tipping onto an edge
+# with it. 0 fell within 20 s under fast turns, 0.5-0.8 held, 1.0 (no margin) diverged at once.
+_FOOT_FLAT_GAIN = 0.8
+_REPLAN_EVERY = 2  # control ticks between full rebuilds of the reference ZMP
 _SWING_SPAN = (0.05, 0.85)  # the swing foot moves horizontally from 5 % to 90 % of single support
 
 
@@ -104,6 +115,9 @@ class Walker:
         self._trunk = m.body(handle.trunk_body).id
         self._foot_body = [m.body(handle.foot_bodies["left"]).id, m.body(handle.foot_bodies["right"]).id]
         self._act = np.array([m.actuator(n).id for n in handle.actuators])
+        # attach() keeps the robot's actuators contiguous: a slice write is cheaper than fancy indexing
+        contiguous = np.array_equal(self._act, np.arange(self._act[0], self._act[0] + len(self._act)))
+        self._act_slice = slice(int(self._act[0]), int(self._act[-1]) + 1) if contiguous else self._act
         self._root_qadr = m.jnt_qposadr[m.joint(handle.root_joint).id]
         self._root_vadr = m.jnt_dofadr[m.joint(handle.root_joint).id]
         self._leg_qadr = [np.array([m.jnt_qposadr[m.joint(n).id] for n in handle.leg_joints[s]]) for s in H.SIDES]
@@ -216,7 +230,8 @@ class Walker:
         self._q_from = self._q_to.copy()
         data.ctrl[self._act] = self._q_to
         self._sub = 0
-        self._t_last = float(data.time)
+        self._ticks = 0
+        self._replan = True
         self._ready = True
 
     def before_step(self, data: mujoco.MjData) -> None:
@@ -228,7 +243,7 @@ class Walker:
             self._q_to = self._tick(data)
             self._dq = (self._q_to - self._q_from) * (1.0 / SUBSTEPS)
         self._sub += 1
-        data.ctrl[self._act] = self._q_from + self._dq * self._sub
+        data.ctrl[self._act_slice] = self._q_from + self._dq * self._sub
         if self._sub == SUBSTEPS:
             self._sub = 0
 
@@ -329,9 +344,10 @@ class Walker:
         self._com_prev = com.copy()
         yaw_tr = _yaw_of(R_trunk)
         c, s = math.cos(yaw_tr), math.sin(yaw_tr)
-        d = data.xpos[self._trunk, :2] - com
-        off_now = np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1]])
-        self._pel_off_body += _OFFSET_GAIN * (off_now - self._pel_off_body)
+        if _OFFSET_GAIN > 0.0:
+            d = data.xpos[self._trunk, :2] - com
+            off_now = np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1]])
+            self._pel_off_body += _OFFSET_GAIN * (off_now - self._pel_off_body)
 
         # 2. command rate limits
         tgt = self.command_target
@@ -353,7 +369,15 @@ class Walker:
         # 4. plan: swing target with capture-point adjustment, reference ZMP, preview step
         if self._mode == "walk":
             self._update_swing_target(cmd)
-        p_ref = self._zmp_reference(cmd)
+        # The reference is rebuilt at 50 Hz (and at every touchdown or start/stop); on the ticks in
+        # between the previous one is shifted by a tick, which costs nothing and differs by < 1 mm.
+        self._ticks += 1
+        if self._replan or self._ticks % _REPLAN_EVERY == 0:
+            self._ref = self._zmp_reference(cmd)
+            self._replan = False
+        else:
+            self._ref = np.concatenate([self._ref[1:], self._ref[-1:]])
+        p_ref = self._ref
         self._x, self._err, _ = preview_step(self._pg, self._x, self._err, p_ref)
 
         # 5. pelvis, feet, IK
@@ -377,7 +401,9 @@ class Walker:
         o = self._pel_off_body
         p_pel = np.array([self._x[0, 0] + cp * o[0] - sp * o[1], self._x[0, 1] + sp * o[0] + cp * o[1],
                           g.pelvis_z + self._bob()])
-        R_pel = rot_z(yaw_pel)
+        roll_m = math.atan2(R_trunk[2, 1], R_trunk[2, 2])
+        pitch_m = math.asin(max(-1.0, min(1.0, -R_trunk[2, 0])))
+        R_pel = rot_z(yaw_pel) @ rot_y(_FOOT_FLAT_GAIN * pitch_m) @ rot_x(_FOOT_FLAT_GAIN * roll_m)
         q_legs = self._ik(p_pel, R_pel, feet, foot_z)
         q_neck = self._neck(data, R_trunk, yaw_pel, dt)
         return self._clip(np.concatenate([q_legs[LEFT], q_legs[RIGHT], q_neck]))
@@ -395,6 +421,7 @@ class Walker:
         lead_left = tgt[1] > 0.02 or (abs(tgt[1]) <= 0.02 and tgt[2] > 0.03)
         self._stance = RIGHT if lead_left or (abs(tgt[1]) <= 0.02 and abs(tgt[2]) <= 0.03) else LEFT
         self._mode = "walk"
+        self._replan = True
         self._phase_t = 0.0
         self._ds_len = _START_DS_S
         self._zmp_prev = self._current_stand_zmp()
@@ -410,6 +437,7 @@ class Walker:
     def _touchdown(self, data, t: float, cmd) -> None:
         g = self.gait
         self._touchdowns.append(t)
+        self._replan = True
         sw = 1 - self._stance
         # Re-anchor: the plan takes the feet where they really are.
         self._feet[sw] = self._measured_foot(data, sw)

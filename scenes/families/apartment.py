@@ -9,12 +9,12 @@ from __future__ import annotations
 import numpy as np
 
 from .. import textures as tx
-from ..layout import MIN_PASSAGE_M, Plan, wall_with_doors
+from ..layout import Streams, MIN_PASSAGE_M, Plan, wall_with_doors
 from .common import add_texture_material, decorate_walls, poster_pool, standard_lights
 from .common import add_flat_material
 from .rooms import Blocker, ceiling_fixtures, door_keepouts, floor_patch, furnish_room, make_palette, skirting
 
-MIN_ROOM_M = 2.8
+MIN_ROOM_M = 3.0
 WALL_T = 0.1
 OUTER_T = 0.2
 
@@ -47,17 +47,18 @@ def _split(rng, region, doors, wall_t):
     return None
 
 
-def generate(rng: np.random.Generator, seed: int, density: float) -> Plan:
-    W, D = float(rng.uniform(9.0, 13.0)), float(rng.uniform(7.5, 10.0))
+def generate(streams: Streams, seed: int, density: float) -> Plan:
+    rng, trng, drng = streams.layout, streams.texture, streams.decor
+    W, D = float(rng.uniform(10.0, 14.0)), float(rng.uniform(8.0, 11.0))
     plan = Plan("apartment", seed, (0.0, 0.0, W, D), wall_height_m=float(rng.uniform(2.5, 2.8)))
-    plasters = [add_texture_material(plan, f"plaster{k}", tx.plaster(rng, density), tile_m=1.5) for k in range(3)]
-    add_texture_material(plan, "floor", tx.wood_planks(rng, density), tile_m=1.6)
-    add_texture_material(plan, "ceiling", tx.plaster(rng, 0.6 * density, base=np.array([0.93, 0.93, 0.92])), tile_m=1.5)
-    add_texture_material(plan, "tiles", tx.tiles(rng, density), tile_m=1.2)
-    add_texture_material(plan, "carpet", tx.carpet(rng, density), tile_m=1.0)
-    add_texture_material(plan, "rug", tx.carpet(rng, density), tile_m=0.7)
-    pal = make_palette(plan, rng, density)
-    posters = poster_pool(plan, rng, int(rng.integers(4, 8)))
+    plasters = [add_texture_material(plan, f"plaster{k}", tx.plaster(trng, density), tile_m=1.5) for k in range(3)]
+    add_texture_material(plan, "floor", tx.wood_planks(trng, density), tile_m=1.6)
+    add_texture_material(plan, "ceiling", tx.plaster(trng, 0.6 * density, base=np.array([0.93, 0.93, 0.92])), tile_m=1.5)
+    add_texture_material(plan, "tiles", tx.tiles(trng, density), tile_m=1.2)
+    add_texture_material(plan, "carpet", tx.carpet(trng, density), tile_m=2.0)
+    add_texture_material(plan, "rug", tx.carpet(trng, density), tile_m=1.2)
+    pal = make_palette(plan, trng, density)
+    posters = poster_pool(plan, trng, int(rng.integers(4, 8)))
     add_flat_material(plan, "lamp", (1.0, 0.97, 0.9), emission=0.8)
 
     # Outer shell, outside the interior rectangle.
@@ -98,13 +99,13 @@ def generate(rng: np.random.Generator, seed: int, density: float) -> Plan:
         room = inner[i]
         area = (room[2] - room[0]) * (room[3] - room[1])
         if rank == 0:
-            kinds, table, cover = ["sofa", "tv_stand", "bookshelf", "plant", "cabinet", "bookshelf"], True, "rug"
+            kinds, table, cover = ["sofa", "tv_stand", "bookshelf", "plant", "cabinet"], area > 14.0, "rug"
         elif area < 9.0:
             kinds, table, cover = ["cabinet", "counter", "plant"], False, "tiles"
         elif rank == 1:
-            kinds, table, cover = ["counter", "cabinet", "bookshelf", "plant"], True, "tiles"
+            kinds, table, cover = ["counter", "cabinet", "plant"], area > 12.0, "tiles"
         else:
-            kinds, table, cover = ["bed", "wardrobe", "desk", "bookshelf", "plant"], False, "carpet"
+            kinds, table, cover = ["bed", "wardrobe", "desk", "bookshelf"], False, "carpet"
         if cover == "rug":
             floor_patch(plan, room, "rug", inset=min(room[2] - room[0], room[3] - room[1]) * 0.25)
         else:
@@ -112,9 +113,9 @@ def generate(rng: np.random.Generator, seed: int, density: float) -> Plan:
         skirting(plan, room, "dark", keep)
         ceiling_fixtures(plan, rng, room, "lamp", "light" if rng.random() < 0.5 else "wood")
         furnish_room(plan, rng, room, kinds, pal, keep, blocker, table)
-        decorate_walls(plan, rng, room, posters, density, keep, per_m=0.45)
+        decorate_walls(plan, drng, room, posters, density, keep, per_m=0.45)
 
     standard_lights(plan, rng, brightness=1.0)
-    plan.headlight_ambient = float(rng.uniform(0.35, 0.45))
+    plan.headlight_ambient = float(rng.uniform(0.42, 0.52))
     plan.headlight_diffuse = float(rng.uniform(0.35, 0.45))
     return plan

@@ -98,9 +98,28 @@ def standard_lights(plan: Plan, rng: np.random.Generator, brightness: float = 1.
     cx, cy = (xmin + xmax) / 2, (ymin + ymax) / 2
     for _ in range(2):
         az = rng.uniform(0, 2 * np.pi)
-        el = rng.uniform(np.deg2rad(50), np.deg2rad(80))
+        # Fairly low: steep light leaves walls dark, and walls carry most of the texture.
+        el = rng.uniform(np.deg2rad(25), np.deg2rad(50))
         d = (float(np.cos(az) * np.cos(el)), float(np.sin(az) * np.cos(el)), float(-np.sin(el)))
         warm = rng.uniform(-0.06, 0.06)
         lvl = brightness * rng.uniform(0.30, 0.42)
         plan.lights.append(Light((cx, cy, plan.wall_height_m), d, (lvl * (1 + warm), lvl, lvl * (1 - warm))))
 
+
+
+def ceiling_clutter(plan: Plan, rng: np.random.Generator, area: Rect, per_m2: float, dark: str, light: str) -> None:
+    """Air vents, sprinkler heads and detectors on a suspended ceiling, about per_m2 items per m^2
+    (aligned to 0.6 m tiles): what the top of a head camera's image sees in offices."""
+    x0, y0, x1, y1 = area
+    h = plan.wall_height_m
+    n = int(rng.poisson(per_m2 * (x1 - x0) * (y1 - y0)))
+    for _ in range(n):
+        cx = x0 + 0.3 + 0.6 * int(rng.integers(0, max(1, int((x1 - x0 - 0.3) / 0.6))))
+        cy = y0 + 0.3 + 0.6 * int(rng.integers(0, max(1, int((y1 - y0 - 0.3) / 0.6))))
+        kind = rng.random()
+        if kind < 0.4:  # a square diffuser: dark frame, light core
+            plan.box(plan.unique("vent"), (cx - 0.28, cy - 0.28), (cx + 0.28, cy + 0.28), h - 0.02, h, dark)
+            plan.box(plan.unique("vent_core"), (cx - 0.16, cy - 0.16), (cx + 0.16, cy + 0.16), h - 0.035, h - 0.02, light)
+        else:  # sprinkler head or detector
+            r = 0.03 if kind < 0.8 else 0.06
+            plan.box(plan.unique("sprinkler"), (cx - r, cy - r), (cx + r, cy + r), h - 0.05, h, dark)

@@ -9,27 +9,28 @@ from __future__ import annotations
 import numpy as np
 
 from .. import textures as tx
-from ..layout import Plan
+from ..layout import Streams, Plan
 from .common import add_flat_material, add_texture_material, decorate_walls, poster_pool, standard_lights
 
 OUTER_T, WALL_T = 0.2, 0.15
 TEXTURE_SCALE = 0.3  # the corridor's surfaces carry a third of the usual detail
 
 
-def generate(rng: np.random.Generator, seed: int, density: float) -> Plan:
+def generate(streams: Streams, seed: int, density: float) -> Plan:
+    rng, trng, drng = streams.layout, streams.texture, streams.decor
     L, Wd = float(rng.uniform(26.0, 40.0)), float(rng.uniform(8.0, 14.0))
     cw = float(rng.uniform(1.8, 2.3))
     plan = Plan("corridor", seed, (0.0, 0.0, L, Wd), wall_height_m=float(rng.uniform(2.5, 2.8)))
     d = TEXTURE_SCALE * density
-    base = tx.random_color(rng, sat=(0.02, 0.15), val=(0.75, 0.88))
-    add_texture_material(plan, "wall", tx.plaster(rng, d, base=base), tile_m=2.0)
-    add_texture_material(plan, "floor", tx.plaster(rng, d, base=tx.random_color(rng, sat=(0.05, 0.25), val=(0.45, 0.65))), tile_m=2.0)
-    add_texture_material(plan, "ceiling", tx.plaster(rng, 0.5 * d, base=np.array([0.92, 0.92, 0.92])), tile_m=2.0)
-    add_texture_material(plan, "door", tx.wood_planks(rng, d, 256), tile_m=1.0)
+    base = tx.random_color(trng, sat=(0.02, 0.15), val=(0.75, 0.88))
+    add_texture_material(plan, "wall", tx.plaster(trng, d, base=base), tile_m=2.0)
+    add_texture_material(plan, "floor", tx.plaster(trng, d, base=tx.random_color(trng, sat=(0.05, 0.25), val=(0.45, 0.65))), tile_m=2.0)
+    add_texture_material(plan, "ceiling", tx.plaster(trng, 0.5 * d, base=np.array([0.92, 0.92, 0.92])), tile_m=2.0)
+    add_texture_material(plan, "door", tx.wood_planks(trng, d, 256), tile_m=1.0)
     add_flat_material(plan, "frame", base * 0.8)
     add_flat_material(plan, "lamp", (1.0, 1.0, 0.97), emission=0.7)
     add_flat_material(plan, "red", (0.75, 0.08, 0.06))
-    posters = poster_pool(plan, rng, 2)
+    posters = poster_pool(plan, trng, 2)
 
     for name, a, b in (("outer_s", (-OUTER_T, -OUTER_T), (L + OUTER_T, 0.0)), ("outer_n", (-OUTER_T, Wd), (L + OUTER_T, Wd + OUTER_T)),
                        ("outer_w", (-OUTER_T, 0.0), (0.0, Wd)), ("outer_e", (L, 0.0), (L + OUTER_T, Wd))):
@@ -56,7 +57,7 @@ def generate(rng: np.random.Generator, seed: int, density: float) -> Plan:
                 plan.box(plan.unique("extinguisher"), (x + dw + 0.4, y_face), (x + dw + 0.6, y_face + sgn * 0.18), 0.4, 0.95, "red")
             x += float(rng.uniform(5.0, 12.0))
     for room in ((0.0, 0.0, L, cy0), (0.0, cy1, L, Wd)):
-        decorate_walls(plan, rng, room, posters, density, [], per_m=0.04)
+        decorate_walls(plan, drng, room, posters, density, [], per_m=0.04)
     for x in np.arange(2.0, L - 1.0, float(rng.uniform(4.0, 7.0))):
         for y in (cw / 2, Wd - cw / 2):
             plan.box(plan.unique("lamp"), (x - 0.6, y - 0.15), (x + 0.6, y + 0.15), h - 0.03, h, "lamp")

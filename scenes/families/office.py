@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 
 from .. import textures as tx
-from ..layout import MIN_PASSAGE_M, Plan, wall_with_doors
-from .common import add_flat_material, add_texture_material, decorate_walls, poster_pool, standard_lights
+from ..layout import Streams, MIN_PASSAGE_M, Plan, wall_with_doors
+from .common import add_flat_material, add_texture_material, ceiling_clutter, decorate_walls, poster_pool, standard_lights
 from .furniture import add_item
 from .rooms import Blocker, ceiling_fixtures, connected, door_keepouts, furnish_room, make_palette, skirting
 
@@ -64,17 +64,18 @@ def _cubicles(plan: Plan, rng: np.random.Generator, area, pal, partition: str, p
                         plan.box(plan.unique("pinup"), (u, yy - 0.004), (u + 0.3, yy + 0.004), 0.85, 1.25, posters[int(rng.integers(len(posters)))])
 
 
-def generate(rng: np.random.Generator, seed: int, density: float) -> Plan:
+def generate(streams: Streams, seed: int, density: float) -> Plan:
+    rng, trng, drng = streams.layout, streams.texture, streams.decor
     W, D = float(rng.uniform(16.0, 24.0)), float(rng.uniform(13.0, 17.0))
     plan = Plan("office", seed, (0.0, 0.0, W, D), wall_height_m=float(rng.uniform(2.7, 3.0)))
-    walls = [add_texture_material(plan, f"plaster{k}", tx.plaster(rng, density), tile_m=1.5) for k in range(2)]
-    add_texture_material(plan, "floor", tx.carpet(rng, density), tile_m=1.0)
-    add_texture_material(plan, "ceiling", tx.ceiling_tiles(rng, density), tile_m=1.2)
-    add_texture_material(plan, "partition", tx.fabric(rng, density, 256), tile_m=0.6)
-    add_texture_material(plan, "roomfloor", tx.carpet(rng, density), tile_m=1.0)
+    walls = [add_texture_material(plan, f"plaster{k}", tx.plaster(trng, density), tile_m=1.5) for k in range(2)]
+    add_texture_material(plan, "floor", tx.carpet(trng, density), tile_m=2.0)
+    add_texture_material(plan, "ceiling", tx.ceiling_tiles(trng, density), tile_m=1.2)
+    add_texture_material(plan, "partition", tx.fabric(trng, density, 256), tile_m=0.6)
+    add_texture_material(plan, "roomfloor", tx.carpet(trng, density), tile_m=2.0)
     add_flat_material(plan, "lamp", (1.0, 1.0, 0.97), emission=0.8)
-    pal = make_palette(plan, rng, density)
-    posters = poster_pool(plan, rng, int(rng.integers(3, 6)))
+    pal = make_palette(plan, trng, density)
+    posters = poster_pool(plan, trng, int(rng.integers(3, 6)))
 
     for name, a, b in (("outer_s", (-OUTER_T, -OUTER_T), (W + OUTER_T, 0.0)), ("outer_n", (-OUTER_T, D), (W + OUTER_T, D + OUTER_T)),
                        ("outer_w", (-OUTER_T, 0.0), (0.0, D)), ("outer_e", (W, 0.0), (W + OUTER_T, D))):
@@ -120,17 +121,18 @@ def generate(rng: np.random.Generator, seed: int, density: float) -> Plan:
         furnish_room(plan, rng, room, kinds, pal, keep, blocker, table)
         skirting(plan, room, "dark", keep)
         ceiling_fixtures(plan, rng, room, "lamp", "light")
-        decorate_walls(plan, rng, room, posters, density, keep, per_m=0.45)
+        decorate_walls(plan, drng, room, posters, density, keep, per_m=0.45)
     corridor = (0.0, y_open + WALL_T / 2, W, y_rooms - WALL_T / 2)
-    decorate_walls(plan, rng, corridor, posters, density, keep, per_m=0.3)
+    decorate_walls(plan, drng, corridor, posters, density, keep, per_m=0.3)
     ceiling_fixtures(plan, rng, corridor, "lamp", "light")
     # Light panels over the open plan, in the grid of the ceiling tiles.
     for x in np.arange(1.8, W - 1.0, 3.6):
         for y in np.arange(1.8, y_open - 0.8, 3.6):
             plan.box(plan.unique("panel"), (x - 0.3, y - 0.6), (x + 0.3, y + 0.6), plan.wall_height_m - 0.02, plan.wall_height_m, "lamp")
-    decorate_walls(plan, rng, (0.0, 0.0, W, y_open - WALL_T / 2), posters, density, keep, per_m=0.3)
+    decorate_walls(plan, drng, (0.0, 0.0, W, y_open - WALL_T / 2), posters, density, keep, per_m=0.3)
+    ceiling_clutter(plan, rng, (0.0, 0.0, W, D), 0.35, "dark", "metal")
     standard_lights(plan, rng, brightness=1.05)
-    plan.headlight_ambient = float(rng.uniform(0.35, 0.45))
+    plan.headlight_ambient = float(rng.uniform(0.42, 0.52))
     plan.headlight_diffuse = float(rng.uniform(0.35, 0.45))
     if not connected(Blocker(plan).map.free, 0.05):
         raise RuntimeError(f"office seed {seed}: generated layout is not connected (a generator bug)")

@@ -7,31 +7,33 @@ from __future__ import annotations
 import numpy as np
 
 from .. import textures as tx
-from ..layout import Plan
-from .common import add_flat_material, add_texture_material, standard_lights
+from ..layout import Streams, Plan
+from .common import add_flat_material, add_texture_material, decorate_walls, poster_pool, standard_lights
 
 OUTER_T = 0.25
 RACK_D = 1.0  # one rack's depth; racks stand back to back in pairs
 
 
-def generate(rng: np.random.Generator, seed: int, density: float) -> Plan:
+def generate(streams: Streams, seed: int, density: float) -> Plan:
+    rng, trng, drng = streams.layout, streams.texture, streams.decor
     W, D = float(rng.uniform(24.0, 32.0)), float(rng.uniform(16.0, 22.0))
     plan = Plan("warehouse", seed, (0.0, 0.0, W, D), wall_height_m=float(rng.uniform(6.0, 7.5)))
-    wall_rgb = tx.random_color(rng, sat=(0.05, 0.3), val=(0.6, 0.85))
-    add_texture_material(plan, "wall", tx.plaster(rng, 1.5 * density, base=wall_rgb), tile_m=2.0)
-    add_texture_material(plan, "floor", tx.concrete(rng, density), tile_m=1.5)
-    add_texture_material(plan, "ceiling", tx.concrete(rng, 0.5 * density), tile_m=3.0)
-    add_texture_material(plan, "pallet", tx.wood_planks(rng, density, 256), tile_m=0.6)
-    upright_rgb = tx.random_color(rng, hue_range=(0.55, 0.7), sat=(0.6, 0.9), val=(0.3, 0.6))
-    beam_rgb = tx.random_color(rng, hue_range=(0.04, 0.12), sat=(0.8, 1.0), val=(0.8, 1.0))
-    add_texture_material(plan, "upright", tx.painted_metal(rng, density, upright_rgb), tile_m=0.5)
-    add_texture_material(plan, "beam", tx.painted_metal(rng, density, beam_rgb), tile_m=0.5)
+    wall_rgb = tx.random_color(trng, sat=(0.05, 0.3), val=(0.6, 0.85))
+    del wall_rgb
+    add_texture_material(plan, "wall", tx.metal_panels(trng, density), tile_m=2.0)
+    add_texture_material(plan, "floor", tx.concrete(trng, density), tile_m=1.5)
+    add_texture_material(plan, "ceiling", tx.concrete(trng, 0.5 * density), tile_m=3.0)
+    add_texture_material(plan, "pallet", tx.wood_planks(trng, density, 256), tile_m=0.6)
+    upright_rgb = tx.random_color(trng, hue_range=(0.55, 0.7), sat=(0.6, 0.9), val=(0.3, 0.6))
+    beam_rgb = tx.random_color(trng, hue_range=(0.04, 0.12), sat=(0.8, 1.0), val=(0.8, 1.0))
+    add_texture_material(plan, "upright", tx.painted_metal(trng, density, upright_rgb), tile_m=0.5)
+    add_texture_material(plan, "beam", tx.painted_metal(trng, density, beam_rgb), tile_m=0.5)
     add_flat_material(plan, "deck", (0.45, 0.45, 0.47))
     add_flat_material(plan, "lamp", (1.0, 1.0, 0.95), emission=0.9)
     add_flat_material(plan, "lane", (0.95, 0.8, 0.1))
     add_flat_material(plan, "wrap", (0.85, 0.87, 0.9))
     n_labels = int(rng.integers(3, 6))
-    cartons = [add_texture_material(plan, f"carton{k}", tx.cardboard(rng, density), uniform=False) for k in range(n_labels)]
+    cartons = [add_texture_material(plan, f"carton{k}", tx.cardboard(trng, density), uniform=False) for k in range(n_labels)]
 
     for name, a, b in (("outer_s", (-OUTER_T, -OUTER_T), (W + OUTER_T, 0.0)), ("outer_n", (-OUTER_T, D), (W + OUTER_T, D + OUTER_T)),
                        ("outer_w", (-OUTER_T, 0.0), (0.0, D)), ("outer_e", (W, 0.0), (W + OUTER_T, D))):
@@ -64,7 +66,7 @@ def generate(rng: np.random.Generator, seed: int, density: float) -> Plan:
                     _bay(plan, rng, x_start + s * seg_len, y0, seg_len, RACK_D, rack_h, levels, cartons, front=-1 if side == 0 else 1)
             # Aisle signs at the rack ends facing the cross aisle: one design per row, on both blocks.
             if p not in signs:
-                signs[p] = add_texture_material(plan, f"sign{p}", tx.poster(rng, 160, 160), uniform=False)
+                signs[p] = add_texture_material(plan, f"sign{p}", tx.poster(trng, 160, 160), uniform=False)
             xe = x_start + n_seg * seg_len if bi == 0 else x_start
             dx = 0.02 if bi == 0 else -0.02
             plan.box(plan.unique("sign"), (xe, yb + 0.3), (xe + dx, yb + pair_d - 0.3), 1.6, 2.4, signs[p])
@@ -95,8 +97,25 @@ def generate(rng: np.random.Generator, seed: int, density: float) -> Plan:
     for x in np.arange(2.0, W - 2.0, 4.0):
         for y_face, d in ((0.0, 0.01), (D, -0.01)):
             plan.box(plan.unique("window"), (x, y_face), (x + 2.5, y_face + d), plan.wall_height_m - 2.0, plan.wall_height_m - 1.0, "lamp")
+    # Safety signs and electrical boxes along the walls; the same few signs recur round the hall.
+    safety = poster_pool(plan, trng, 3)
+    decorate_walls(plan, drng, (0.0, 0.0, W, D), safety, density, [], per_m=0.15, z_range=(1.3, 2.2))
+    for _ in range(int(rng.integers(4, 9))):
+        side = int(rng.integers(4))
+        u = float(rng.uniform(1.5, (W if side < 2 else D) - 1.5))
+        wdt, hgt, dep = float(rng.uniform(0.3, 0.8)), float(rng.uniform(0.4, 0.9)), 0.2
+        z0 = float(rng.uniform(0.9, 1.4))
+        if side == 0:
+            a, b = (u, 0.0), (u + wdt, dep)
+        elif side == 1:
+            a, b = (u, D - dep), (u + wdt, D)
+        elif side == 2:
+            a, b = (0.0, u), (dep, u + wdt)
+        else:
+            a, b = (W - dep, u), (W, u + wdt)
+        plan.box(plan.unique("ebox"), a, b, z0, z0 + hgt, "upright" if rng.random() < 0.5 else "deck")
     standard_lights(plan, rng, brightness=1.15)
-    plan.headlight_ambient = float(rng.uniform(0.35, 0.45))
+    plan.headlight_ambient = float(rng.uniform(0.42, 0.52))
     plan.headlight_diffuse = float(rng.uniform(0.35, 0.45))
     return plan
 
