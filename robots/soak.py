@@ -48,17 +48,19 @@ def random_commands(seed: int, duration_s: float) -> list[CommandSegment]:
 def window_velocity(t: np.ndarray, xy: np.ndarray, yaw_unwrapped: np.ndarray) -> tuple[float, float, float]:
     """Mean body-frame velocity (vx, vy m/s) and yaw rate (rad/s) over samples of a trunk path.
 
-    The world-frame velocity between samples is rotated into the heading frame at that time, so a
-    turning walk is measured along its own heading.
+    The world-frame velocity between samples is rotated into the heading frame at that time and
+    integrated; each mean is the least-squares slope of that integral (of the yaw itself for the rate),
+    so the sway and yaw wobble of the last step do not bias a short window the way end points would.
     """
     dt = np.diff(t)
     v_w = np.diff(xy, axis=0) / dt[:, None]
     yaw_mid = 0.5 * (yaw_unwrapped[1:] + yaw_unwrapped[:-1])
     c, s = np.cos(yaw_mid), np.sin(yaw_mid)
-    vx = c * v_w[:, 0] + s * v_w[:, 1]
-    vy = -s * v_w[:, 0] + c * v_w[:, 1]
-    T = t[-1] - t[0]
-    return float(np.sum(vx * dt) / T), float(np.sum(vy * dt) / T), float((yaw_unwrapped[-1] - yaw_unwrapped[0]) / T)
+    sx = np.concatenate([[0.0], np.cumsum((c * v_w[:, 0] + s * v_w[:, 1]) * dt)])
+    sy = np.concatenate([[0.0], np.cumsum((-s * v_w[:, 0] + c * v_w[:, 1]) * dt)])
+    tc = t - t.mean()
+    den = float(tc @ tc)
+    return float(tc @ sx / den), float(tc @ sy / den), float(tc @ yaw_unwrapped / den)
 
 
 def tracking_errors(windows: list[dict]) -> dict:
@@ -94,9 +96,11 @@ def tracking_errors(windows: list[dict]) -> dict:
     }
 
 
-def run_soak(minutes: float, seed: int, gait: str = "steady", look_around_dps: float = 0.0,
+def run_soak(minutes: float, seed: int, gait: str = "steady", look_around_dps: float | None = None,
              progress=None) -> dict:
     """Walk random commands for `minutes` of sim time on a flat floor; re-reset after each fall.
+
+    look_around_dps: head sweep speed (deg/s); None keeps the gait's own default (90 for aggressive).
 
     Returns falls, fall_times_s, distance_m, tracking scores (see tracking_errors), the head statistics
     (head_statistics) and rtf (sim s / wall s). `progress(sim_s, total_s)` is called every sim second.
@@ -109,7 +113,8 @@ def run_soak(minutes: float, seed: int, gait: str = "steady", look_around_dps: f
     data = mujoco.MjData(model)
     walker = Walker(model, data, handle, gait=gait, seed=seed)
     walker.reset(data)
-    walker.set_look_around(look_around_dps)
+    if look_around_dps is not None:
+        walker.set_look_around(look_around_dps)
     trunk = model.body(handle.trunk_body).id
     head = model.body(handle.head_body).id
     mount = np.array(handle.head_mount_pos)
@@ -176,7 +181,7 @@ def run_soak(minutes: float, seed: int, gait: str = "steady", look_around_dps: f
         pts = xy[episode == e][::stride]
         if len(pts) > 1:
             dist += float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
-    out = {"minutes": float(minutes), "seed": int(seed), "gait": gait, "look_around_dps": float(look_around_dps),
+    out = {"minutes": float(minutes), "seed": int(seed), "gait": gait, "look_around_dps": walker.look_around_dps,
            "falls": falls, "fall_times_s": fall_times, "fall_reasons": fall_reasons, "distance_m": dist}
     out.update(tracking_errors(windows))
     out.update(head_statistics(ts, p_head, R_head, walker.touchdown_times))

@@ -138,20 +138,23 @@ class FreeSpaceMap:
         br, bc = self.world_to_cell(b_xy)
         return float(dist[br, bc])
 
-    def _graph(self, clearance_m: float, prefer_clearance_m: float = 0.0):
+    def _graph(self, clearance_m: float, prefer_clearance_m: float = 0.0, cell_cost: np.ndarray | None = None):
         """CSR graph of 8-connected moves between traversable cells (cached per clearance).
 
         prefer_clearance_m > 0 makes moves through cells nearer than that to an obstacle cost up to 3x
         their length, so routes keep to the middle of doors and aisles (used for tours; geodesic
         distances use the plain graph)."""
         key = (round(float(clearance_m), 6), round(float(prefer_clearance_m), 6))
-        if key not in self._graphs:
+        extra = cell_cost
+        if extra is not None or key not in self._graphs:
             trav = self.traversable(clearance_m)
             if prefer_clearance_m > 0:
                 shortfall = np.clip(1.0 - self.clearance_map() / prefer_clearance_m, 0.0, 1.0)
                 cell_cost = 1.0 + 2.0 * shortfall
             else:
                 cell_cost = np.ones(trav.shape)
+            if extra is not None:
+                cell_cost = cell_cost * extra
             h, w = trav.shape
             idx = np.arange(h * w).reshape(h, w)
             rows, cols, wts = [], [], []
@@ -168,12 +171,14 @@ class FreeSpaceMap:
                 rows.append(idx[sr, sc][ok])
                 cols.append(idx[dr_, dc_][ok])
                 wts.append(step * self.resolution_m * 0.5 * (cell_cost[sr, sc][ok] + cell_cost[dr_, dc_][ok]))
-            self._graphs[key] = csr_matrix(
-                (np.concatenate(wts), (np.concatenate(rows), np.concatenate(cols))), shape=(h * w, h * w)
-            )
+            graph = csr_matrix((np.concatenate(wts), (np.concatenate(rows), np.concatenate(cols))), shape=(h * w, h * w))
+            if extra is not None:
+                return graph  # one-off costs are not cached
+            self._graphs[key] = graph
         return self._graphs[key]
 
-    def _dijkstra(self, a_xy, clearance_m: float, target, prefer_clearance_m: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    def _dijkstra(self, a_xy, clearance_m: float, target, prefer_clearance_m: float = 0.0,
+                  cell_cost: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Dijkstra from a_xy on the traversable grid; returns (dist (H, W) m, predecessor flat index
         (H, W), negative at the source and at unreached cells). `target` is unused by the C solver
         (it finishes the whole field, which is fast enough here) and kept for clarity of callers."""
@@ -181,7 +186,7 @@ class FreeSpaceMap:
         ar, ac = self.world_to_cell(a_xy)
         if not (self.in_bounds(ar, ac) and self.traversable(clearance_m)[ar, ac]):
             return np.full((h, w), np.inf), np.full((h, w), -1, dtype=np.int64)
-        dist, pred = csgraph.dijkstra(self._graph(clearance_m, prefer_clearance_m), directed=True, indices=int(ar) * w + int(ac),
+        dist, pred = csgraph.dijkstra(self._graph(clearance_m, prefer_clearance_m, cell_cost), directed=True, indices=int(ar) * w + int(ac),
                                       return_predecessors=True)
         return dist.reshape(h, w), pred.astype(np.int64).reshape(h, w)
 

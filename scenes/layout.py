@@ -28,6 +28,9 @@ class Solid:
     kind: str = "box"
     yaw: float = 0.0
     face: str = "z"  # world axis whose faces show a uniform (tiled) texture undistorted; see build.py
+    # Flat wall decor (posters), at most 2 cm proud of a wall: collides like any geom but is left out
+    # of the free map, so texture_density (which sets how many posters hang) never changes the map.
+    decor: bool = False
 
     @property
     def z_range(self) -> tuple[float, float]:
@@ -36,7 +39,7 @@ class Solid:
     @property
     def is_obstacle(self) -> bool:
         lo, hi = self.z_range
-        return hi > BODY_BAND_M[0] and lo < BODY_BAND_M[1]
+        return not self.decor and hi > BODY_BAND_M[0] and lo < BODY_BAND_M[1]
 
     def footprint(self) -> tuple[float, float, float, float, float]:
         """(cx, cy, hx, hy, yaw) rectangle covering the solid on the floor plane."""

@@ -60,7 +60,8 @@ def random_color(rng: np.random.Generator, hue_range=(0.0, 1.0), sat=(0.1, 0.5),
     return cv2.cvtColor(hsv, cv2.COLOR_HSV2RGB)[0, 0].astype(np.float32) / 255.0
 
 
-def plaster(rng: np.random.Generator, density: float, size: int = 1024, base: np.ndarray | None = None) -> Image:
+def plaster(rng: np.random.Generator, density: float, size: int = 512, base: np.ndarray | None = None,
+            contrast: float = 1.0) -> Image:
     """Painted plaster: broad mottling, pits and stains at several sizes, scuffs and scratches.
 
     Detail at several scales because walls are seen from 0.5 m (texture magnified: fine marks and
@@ -70,10 +71,11 @@ def plaster(rng: np.random.Generator, density: float, size: int = 1024, base: np
     k = (size / 512) ** 2  # counts per area of a 512 image
     gray = 1.0 + (0.05 + 0.05 * d) * _fractal(rng, size, (4, 16, 64, 256))
     img = _tint(gray, base)
-    _speckle(rng, img, int(150 * d * k), (1, 3), 0.3)
-    _speckle(rng, img, int(100 * d * k), (3, 7), 0.35)
-    _speckle(rng, img, int(20 * d * k), (8, 16), 0.2)
-    _scratches(rng, img, int(60 * d * k), (6, 30), 0.3)
+    c = contrast
+    _speckle(rng, img, int(150 * d * k), (1, 3), 0.2 * c)
+    _speckle(rng, img, int(100 * d * k), (3, 7), 0.22 * c)
+    _speckle(rng, img, int(20 * d * k), (8, 16), 0.12 * c)
+    _scratches(rng, img, int(60 * d * k), (6, 30), 0.2 * c)
     return img
 
 
@@ -301,3 +303,24 @@ def write_png(path, img: Image) -> None:
     """Write an RGB image as PNG (OpenCV wants BGR). Raises OSError naming the path on failure."""
     if not cv2.imwrite(str(path), cv2.cvtColor(img, cv2.COLOR_RGB2BGR)):
         raise OSError(f"could not write texture PNG {path}")
+
+
+def book_spines(rng: np.random.Generator, size: int = 256) -> Image:
+    """A row of book spines seen from the front: bands of random width, colour and height, with
+    title bars. Stretched over a whole shelf row (one geom instead of dozens: draw calls are what
+    software rendering pays for per object)."""
+    img = np.full((size, size, 3), 25, np.uint8)  # the dark gap behind and above the books
+    x = 0
+    while x < size:
+        w = int(rng.integers(6, 20))
+        if rng.random() < 0.08:
+            x += w  # a gap
+            continue
+        top = int(rng.integers(0, size // 3))
+        col = tuple(float(v) for v in random_color(rng, sat=(0.3, 0.95), val=(0.15, 0.95)) * 255.0)
+        cv2.rectangle(img, (x, top), (min(x + w - 2, size - 1), size - 1), col, -1)
+        ink = (235.0, 225.0, 200.0) if np.mean(col) < 128 else (20.0, 20.0, 20.0)
+        for yb in rng.integers(top + 8, size - 10, size=int(rng.integers(1, 3))):
+            cv2.rectangle(img, (x + 2, int(yb)), (min(x + w - 4, size - 1), int(yb) + 4), ink, -1)
+        x += w
+    return img

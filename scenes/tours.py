@@ -134,6 +134,13 @@ def sample_tour(fm: FreeSpaceMap, start_xy, length_m: float, rng: np.random.Gene
         heading = _direction(best, True)
         here = best[-1]
     home = fm.trace(home_pred, start, here)[::-1] if legs else np.array([start])
+    if legs:
+        # Prefer coming home by a way not yet walked (round a loop rather than back along the way
+        # out: better for loop closure, and no turn-back), if it still fits the length.
+        _, pred_new = fm._dijkstra(here, clearance_m, None, prefer, cell_cost=1.0 + 4.0 * visits)
+        fresh = fm.trace(pred_new, here, start)
+        if total + path_length(fresh) <= length_m + 3.0:
+            home = fresh
     legs.append(home)
     dense = legs[0]
     for leg in legs[1:]:
@@ -169,9 +176,9 @@ def _join(fm: FreeSpaceMap, a: np.ndarray, b: np.ndarray, clearance_m: float) ->
     return np.concatenate([a[: ia + 1], arc, b[ib:]])
 
 
-def relax_path(fm: FreeSpaceMap, path: np.ndarray, clearance_m: float, iters: int = 1500, alpha: float = 0.5) -> np.ndarray:
+def relax_path(fm: FreeSpaceMap, path: np.ndarray, clearance_m: float, iters: int = 800, alpha: float = 0.5) -> np.ndarray:
     """Laplacian smoothing with fixed ends: each point moves toward its neighbours' midpoint unless that
-    would bring it within clearance_m of an obstacle. Rounds grid zigzags and corners (~1 m radius)."""
+    would bring it within clearance_m (+3 cm) of an obstacle. Rounds grid zigzags and corners (~1 m radius)."""
     p = _densify(path, fm.resolution_m)
     for _ in range(iters):
         mid = 0.5 * (p[:-2] + p[2:])

@@ -25,12 +25,13 @@ def main(argv=None) -> int:
     ap.add_argument("--minutes", type=float, default=12.0, help="sim minutes")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--gait", default="steady", choices=list(GAITS))
-    ap.add_argument("--look-around", type=float, default=0.0, help="head sweep speed, deg/s (0-90)")
+    ap.add_argument("--look-around", type=float, default=None,
+                    help="head sweep speed, deg/s (0-90); default: the gait's own (0, or 90 for aggressive)")
     ap.add_argument("--json", action="store_true", help="print one JSON object only")
     a = ap.parse_args(argv)
     if a.minutes <= 0:
         ap.error("--minutes must be > 0")
-    if not 0.0 <= a.look_around <= 90.0:
+    if a.look_around is not None and not 0.0 <= a.look_around <= 90.0:
         ap.error("--look-around must be within 0-90 deg/s")
 
     def progress(t, total):

@@ -114,7 +114,11 @@ def test_free_map_marks_every_body_band_geom_as_not_free(generated, fam):
     boxes = _geom_boxes(model, data)
     assert len(boxes) > 20
     rng = np.random.default_rng(0)
+    decor = {f"scene/{s.name}" for s in sc.plan.solids if s.decor}
+    assert all(n.startswith("scene/poster") for n in decor)  # only flat wall posters are left out
     for c, ext, name in boxes:
+        if name in decor:
+            continue
         pts = c + (rng.uniform(-1, 1, size=(20, 2)) * ext)
         assert not sc.free_map.is_free(pts).any(), f"{name} stands on free cells"
 
@@ -171,6 +175,11 @@ def test_doors_are_at_least_1_1_m_wide_and_free(generated, fam):
 def test_texture_density_changes_detail_not_layout(tmp_path):
     lo = scenes.generate("office", 2, tmp_path / "lo", texture_density=0.0)
     hi = scenes.generate("office", 2, tmp_path / "hi", texture_density=3.0)
+    assert np.array_equal(lo.free_map.free, hi.free_map.free) and lo.start == hi.start
+    rng = np.random.default_rng(0)
+    assert np.array_equal(lo.sample_tour(20.0, rng), hi.sample_tour(20.0, np.random.default_rng(0)))
+    layout = lambda sc: [(s.name, s.center, s.half) for s in sc.plan.solids if not s.decor]  # noqa: E731
+    assert layout(lo) == layout(hi)
     n_post = lambda sc: sum(s.name.startswith("poster") for s in sc.plan.solids)  # noqa: E731
     assert n_post(lo) == 0 and n_post(hi) > 5
     # Texture images differ in detail: the high-density plaster has far more local contrast.

@@ -29,7 +29,7 @@ import mujoco
 import numpy as np
 
 from robots import humanoid as H
-from robots.walker.footsteps import LEFT, RIGHT, body_from_foot, foot_from_body, plan_steps, wrap
+from robots.walker.footsteps import LEFT, RIGHT, foot_from_body, plan_steps, wrap
 from robots.walker.ik import leg_ik, rot_x, rot_y, rot_z
 from robots.walker.preview import preview_gains, preview_step
 
@@ -56,14 +56,17 @@ class GaitProfile:
 
 GAITS: dict[str, GaitProfile] = {
     "steady": GaitProfile(),
-    # Body height modulated with the step like a person's (highest at mid-stance), ~1.9 Hz steps.
-    "human": GaitProfile(t_single=0.40, t_double=0.12, bob_amp=0.02, step_height=0.06),
-    "aggressive": GaitProfile(t_single=0.32, t_double=0.08, acc_v=0.8, acc_w=1.5, look_around_dps=90.0,
-                              bob_amp=0.01),
+    # Body height modulated with the step like a person's (highest at mid-stance), 1.8 Hz steps; a
+    # 0.12 s double support fell once in 8 random-command minutes where 0.15 s did not.
+    "human": GaitProfile(t_single=0.40, t_double=0.15, bob_amp=0.02, step_height=0.06),
+    # Brisker steps (2.4 Hz), twice the command accelerations, and the head sweeping at 90 deg/s.
+    "aggressive": GaitProfile(t_single=0.32, t_double=0.10, acc_v=0.8, acc_w=1.5, look_around_dps=90.0),
 }
 
-_STEP_LIMITS = dict(min_width_m=0.15, max_width_m=0.36, max_forward_m=0.36, max_backward_m=0.24,
-                    max_splay_rad=0.35)
+# Step limits in the stance foot's frame. Turning 0.6 rad/s with 0.52 s steps needs 0.31 rad between
+# the feet at every step, toe-in included (a 0.175 rad toe-in limit left turns 0.13 rad/s short).
+_STEP_LIMITS = dict(min_width_m=0.13, max_width_m=0.36, max_forward_m=0.36, max_backward_m=0.24,
+                    max_splay_rad=0.45, max_toe_in_rad=0.35)
 _START_DS_S = 1.0  # first double support when starting from standing (0.45-0.6 s tipped it over)
 _STOP_DS_S = 0.35  # ZMP back to the middle when stopping
 _ZMP_FWD_M = 0.02  # reference ZMP ahead of the ankle point (the foot's centre is 2.5 cm ahead)
@@ -78,6 +81,7 @@ _SWING_ZMP_GAIN = 0.0032  # s^2: ZMP shift per m/s^2 of swing-foot acceleration 
 # commanded (nearly) flat on the floor even when the trunk has rolled, instead of tipping onto an edge
 # with it. 0 fell within 20 s under fast turns, 0.5-0.8 held, 1.0 (no margin) diverged at once.
 _FOOT_FLAT_GAIN = 0.8
+_HEADING_ERR_MAX = 0.15  # rad of heading error the heading hold keeps (and pays back)
 _REPLAN_EVERY = 2  # control ticks between full rebuilds of the reference ZMP
 _SWING_SPAN = (0.05, 0.85)  # the swing foot moves horizontally from 5 % to 90 % of single support
 
@@ -119,7 +123,6 @@ class Walker:
         contiguous = np.array_equal(self._act, np.arange(self._act[0], self._act[0] + len(self._act)))
         self._act_slice = slice(int(self._act[0]), int(self._act[-1]) + 1) if contiguous else self._act
         self._root_qadr = m.jnt_qposadr[m.joint(handle.root_joint).id]
-        self._root_vadr = m.jnt_dofadr[m.joint(handle.root_joint).id]
         self._leg_qadr = [np.array([m.jnt_qposadr[m.joint(n).id] for n in handle.leg_joints[s]]) for s in H.SIDES]
         self._neck_qadr = np.array([m.jnt_qposadr[m.joint(n).id] for n in handle.neck_joints])
         self._ctrl_lo = m.actuator_ctrlrange[self._act, 0].copy()
@@ -196,8 +199,7 @@ class Walker:
         for s in (LEFT, RIGHT):
             data.qpos[self._leg_qadr[s]] = q_legs[s]
         data.qpos[self._neck_qadr] = 0.0
-        data.qvel[:] = 0.0
-        data.act[:] = 0.0
+        data.qvel[self._robot_dofs] = 0.0  # only the robot's: the scene may have moving parts of its own
         mujoco.mj_forward(self.model, data)
         com = data.subtree_com[self._trunk]
         p_pel = data.xpos[self._trunk]
@@ -222,6 +224,8 @@ class Walker:
         self._swing_target = self._feet[LEFT].copy()
         self._final_step = False
         self._gaze_yaw = yaw
+        self._bob_env = 0.0
+        self._bob_phase = 0.0
         self._look_phase = 0.0
         self._look_pos = 0.0
         self._look_vel = 0.0
@@ -280,6 +284,7 @@ class Walker:
                 r = m.body_parentid[r]
             in_robot[b] = r == self._trunk
         geom_in_robot = in_robot[m.geom_bodyid]
+        self._robot_dofs = np.flatnonzero(in_robot[m.dof_bodyid])
         feet = np.zeros(m.ngeom, dtype=bool)
         for n in handle.foot_geoms:
             feet[m.geom(n).id] = True
@@ -355,7 +360,10 @@ class Walker:
         self._cmd[1] = _rate_limit(self._cmd[1], tgt[1], g.acc_v * dt)
         self._cmd[2] = _rate_limit(self._cmd[2], tgt[2], g.acc_w * dt)
         cmd = tuple(self._cmd)
-        self._heading_ref = wrap(self._heading_ref + cmd[2] * dt)
+        if self._mode == "walk" and (self._ds_len == g.t_double or self._phase_t >= self._ds_len):
+            self._heading_ref = wrap(self._heading_ref + cmd[2] * dt)
+        else:  # not stepping (standing, or the first double support): nothing to turn with yet
+            self._heading_ref = self._feet[LEFT][2] + 0.5 * wrap(self._feet[RIGHT][2] - self._feet[LEFT][2])
 
         # 3. step timing and mode changes
         if self._mode == "stand":
@@ -367,12 +375,12 @@ class Walker:
             if self._phase_t >= self._ds_len + g.t_single - 1e-9:
                 self._touchdown(data, t, cmd)
         # 4. plan: swing target with capture-point adjustment, reference ZMP, preview step
-        if self._mode == "walk":
-            self._update_swing_target(cmd)
-        # The reference is rebuilt at 50 Hz (and at every touchdown or start/stop); on the ticks in
-        # between the previous one is shifted by a tick, which costs nothing and differs by < 1 mm.
+        # The swing target and the reference are rebuilt at 50 Hz (and at every touchdown or start/stop);
+        # on the ticks in between the previous reference is shifted by a tick (differs by < 1 mm).
         self._ticks += 1
         if self._replan or self._ticks % _REPLAN_EVERY == 0:
+            if self._mode == "walk":
+                self._update_swing_target(cmd)
             self._ref = self._zmp_reference(cmd)
             self._replan = False
         else:
@@ -400,7 +408,7 @@ class Walker:
         cp, sp = math.cos(yaw_pel), math.sin(yaw_pel)
         o = self._pel_off_body
         p_pel = np.array([self._x[0, 0] + cp * o[0] - sp * o[1], self._x[0, 1] + sp * o[0] + cp * o[1],
-                          g.pelvis_z + self._bob()])
+                          g.pelvis_z + self._bob(dt)])
         roll_m = math.atan2(R_trunk[2, 1], R_trunk[2, 2])
         pitch_m = math.asin(max(-1.0, min(1.0, -R_trunk[2, 0])))
         R_pel = rot_z(yaw_pel) @ rot_y(_FOOT_FLAT_GAIN * pitch_m) @ rot_x(_FOOT_FLAT_GAIN * roll_m)
@@ -408,13 +416,19 @@ class Walker:
         q_neck = self._neck(data, R_trunk, yaw_pel, dt)
         return self._clip(np.concatenate([q_legs[LEFT], q_legs[RIGHT], q_neck]))
 
-    def _bob(self) -> float:
+    def _bob(self, dt: float) -> float:
+        """Pelvis height offset (m) of gaits that move the body like a person's: highest at mid single
+        support, lowest in double support. The phase runs on the nominal step period so it is continuous
+        across touchdowns; an envelope fades it in once stepping has begun and out when standing."""
         g = self.gait
-        if g.bob_amp == 0.0 or self._mode != "walk":
+        if g.bob_amp == 0.0:
             return 0.0
-        T = self._ds_len + g.t_single
-        tau_mid = self._ds_len + 0.5 * g.t_single
-        return g.bob_amp * math.cos(2.0 * math.pi * (self._phase_t - tau_mid) / T) - 0.0
+        stepping = self._mode == "walk" and (self._ds_len == g.t_double or self._phase_t >= self._ds_len)
+        self._bob_env = _rate_limit(self._bob_env, 1.0 if stepping else 0.0, 2.0 * dt)
+        if self._mode == "walk":
+            T = g.t_double + g.t_single
+            self._bob_phase = 2.0 * math.pi * (self._phase_t - self._ds_len - 0.5 * g.t_single) / T
+        return self._bob_env * g.bob_amp * math.cos(self._bob_phase)
 
     def _start_walking(self, tgt) -> None:
         # Step first with the foot on the side we are going to (sideways or turning).
@@ -460,10 +474,16 @@ class Walker:
     def _plan(self, cmd, n: int):
         g = self.gait
         st = self._feet[self._stance]
-        herr = wrap(self._heading_ref - st[2])
-        if abs(herr) > 0.5:  # far off (after a push or a reset): follow the feet instead of snapping
-            self._heading_ref = wrap(st[2] + math.copysign(0.5, herr))
-            herr = wrap(self._heading_ref - st[2])
+        # The stance foot was placed at its touchdown, so compare it with the reference heading of
+        # that moment (the reference has turned on since; comparing with it now would over-turn).
+        since_td = self._phase_t if self._ds_len == g.t_double else 0.0
+        href_td = self._heading_ref - cmd[2] * since_td
+        herr = wrap(href_td - st[2])
+        if abs(herr) > _HEADING_ERR_MAX:
+            # Far off (a turn rate the feet could not follow, a reset): drag the reference along rather
+            # than paying the error back later as a yaw rate the command never asked for.
+            self._heading_ref = wrap(self._heading_ref + math.copysign(_HEADING_ERR_MAX, herr) - herr)
+            herr = math.copysign(_HEADING_ERR_MAX, herr)
         return plan_steps(st, self._stance, cmd, n, g.t_double + g.t_single, g.half_width,
                           heading_err_rad=herr, **_STEP_LIMITS)
 
@@ -485,7 +505,8 @@ class Walker:
         self._final_step = zero
 
     def _zmp_reference(self, cmd) -> np.ndarray:
-        """Reference ZMP (N,2) at the next N control ticks."""
+        """Reference ZMP (N,2) at the next N control ticks (piecewise linear through the footsteps),
+        less the swing legs' share of the ZMP."""
         g = self.gait
         n = len(self._pg.G_d)
         dt = 1.0 / CONTROL_RATE_HZ
@@ -494,57 +515,53 @@ class Walker:
             a = np.minimum(tq / _STOP_DS_S, 1.0)[:, None]
             return self._stand_from + (self._mid_zmp() - self._stand_from) * a
         T = g.t_double + g.t_single
-        tb = [0.0]
-        pb = [self._zmp_prev]
         st = self._feet[self._stance]
-        tcur = self._ds_len
-        tb.append(tcur)
-        pb.append(self._zmp_of(st, self._stance))
-        tcur += g.t_single
-        tb.append(tcur)
-        pb.append(pb[-1])
-        # the swing foot's target, then further steps at the current command
-        nxt = [(self._swing_target, 1 - self._stance)]
+        z_st = self._zmp_of(st, self._stance)
+        t_end = self._ds_len + g.t_single  # end of the current step, from its start
+        tb = [0.0, self._ds_len, t_end]
+        pb = [self._zmp_prev, z_st, z_st]
+        horizon_end = self._phase_t + n * dt
+        swings = [(self._swing_start, self._swing_target, self._ds_len)]
         if self._final_step:
-            mid = 0.5 * (self._zmp_of(st, self._stance) + self._zmp_of(self._swing_target, 1 - self._stance))
-            tb.append(tcur + _STOP_DS_S)
-            pb.append(mid)
+            tb.append(t_end + _STOP_DS_S)
+            pb.append(0.5 * (z_st + self._zmp_of(self._swing_target, 1 - self._stance)))
         else:
-            steps_ahead = int(math.ceil((n * dt) / T)) + 1
-            more = plan_steps(self._swing_target, 1 - self._stance, cmd, steps_ahead, T, g.half_width,
-                              **_STEP_LIMITS)
-            for f, sd in nxt + more:
+            # only the steps that begin inside the preview horizon
+            k = max(1, int(math.ceil((horizon_end - t_end) / T)))
+            steps = [(self._swing_target, 1 - self._stance)]
+            if k > 1:
+                steps += plan_steps(self._swing_target, 1 - self._stance, cmd, k - 1, T, g.half_width,
+                                    **_STEP_LIMITS)
+            tcur = t_end
+            prev = st
+            for j, (f, sd) in enumerate(steps):
                 z = self._zmp_of(f, sd)
-                tb.append(tcur + g.t_double)
-                pb.append(z)
+                tb += [tcur + g.t_double, tcur + T]
+                pb += [z, z]
+                if j + 1 < len(steps):  # the foot leaving f's predecessor swings to the step after f
+                    swings.append((prev, steps[j + 1][0], tcur + g.t_double))
+                prev = f
                 tcur += T
-                tb.append(tcur)
-                pb.append(z)
         tb = np.asarray(tb)
         pb = np.asarray(pb)
         tq = self._phase_t + dt * np.arange(1, n + 1)
-        ref = np.stack([np.interp(tq, tb, pb[:, 0]), np.interp(tq, tb, pb[:, 1])], axis=1)
-        if _SWING_ZMP_GAIN > 0.0:
-            # The LIPM leaves out the swing leg: accelerating it forward below the CoM moves the real
-            # ZMP forward by about K * a_foot (K = sum m_i (z_c - z_i) share_i / (M g), ~3 mm per m/s^2
-            # here). Plan the CoM against the reference minus that, so the whole body meets the reference.
-            swings = [(self._swing_start, self._swing_target, self._ds_len)]
-            if not self._final_step:
-                prev, cur = st, self._swing_target
-                t_a = self._ds_len + g.t_single + g.t_double
-                for f, _sd in more[:steps_ahead]:
-                    swings.append((prev, f, t_a))
-                    prev, cur = cur, f
-                    t_a += T
-            span = _SWING_SPAN[1] * g.t_single
-            for a0, a1, t_a in swings:
-                v = (tq - t_a - _SWING_SPAN[0] * g.t_single) / span
-                inside = (v > 0.0) & (v < 1.0)
-                if not inside.any():
-                    continue
-                vv = v[inside]
-                acc = (60.0 * vv - 180.0 * vv * vv + 120.0 * vv * vv * vv) / (span * span)
-                ref[inside] -= _SWING_ZMP_GAIN * np.outer(acc, a1[:2] - a0[:2])
+        ref = np.empty((n, 2))
+        ref[:, 0] = np.interp(tq, tb, pb[:, 0])
+        ref[:, 1] = np.interp(tq, tb, pb[:, 1])
+        # The LIPM leaves out the swing leg: accelerating it forward below the CoM moves the real ZMP
+        # forward by about K * a_foot (K = sum m_i (z_c - z_i) share_i / (M g), ~3 mm per m/s^2 here).
+        # Plan the CoM against the reference minus that, so the whole body meets the reference.
+        span = _SWING_SPAN[1] * g.t_single
+        for a0, a1, t_a in swings:
+            t0 = t_a + _SWING_SPAN[0] * g.t_single
+            lo = max(0, int(math.ceil((t0 - self._phase_t) / dt)) - 1)
+            hi = min(n, int((t0 + span - self._phase_t) / dt))
+            if hi <= lo:
+                continue
+            v = np.clip((tq[lo:hi] - t0) / span, 0.0, 1.0)
+            acc = (60.0 * v - 180.0 * v * v + 120.0 * v * v * v) * (_SWING_ZMP_GAIN / (span * span))
+            ref[lo:hi, 0] -= acc * (a1[0] - a0[0])
+            ref[lo:hi, 1] -= acc * (a1[1] - a0[1])
         return ref
 
     # ------------------------------------------------------------------ neck

@@ -47,12 +47,13 @@ def advance_body(body: np.ndarray, vx: float, vy: float, dyaw: float, period_s: 
 
 
 def clamp_step(stance: np.ndarray, stance_side: int, target: np.ndarray, min_width_m: float,
-               max_width_m: float, max_forward_m: float, max_backward_m: float, max_splay_rad: float
-               ) -> np.ndarray:
+               max_width_m: float, max_forward_m: float, max_backward_m: float, max_splay_rad: float,
+               max_toe_in_rad: float) -> np.ndarray:
     """Keep the swing foot's landing pose reachable and clear of the stance foot.
 
     Limits, in the stance foot's frame: lateral distance in [min_width, max_width] on the swing side,
-    forward/backward reach, and the yaw difference between the feet (splay) within +-max_splay_rad.
+    forward/backward reach, and the yaw difference between the feet: up to max_splay_rad with the toes
+    apart, up to max_toe_in_rad with the toes turned towards each other.
     """
     c, s = math.cos(stance[2]), math.sin(stance[2])
     dx, dy = target[0] - stance[0], target[1] - stance[1]
@@ -62,9 +63,8 @@ def clamp_step(stance: np.ndarray, stance_side: int, target: np.ndarray, min_wid
     lx = min(max(lx, -max_backward_m), max_forward_m)
     ly = sgn * ly_side
     dyaw = wrap(target[2] - stance[2])
-    # Turning away from the stance foot opens the feet (allowed to the limit); turning towards it
-    # would cross the toes, so it gets half the limit.
-    lim_open, lim_close = max_splay_rad, 0.5 * max_splay_rad
+    # Turning away from the stance foot opens the feet; turning towards it brings the toes together.
+    lim_open, lim_close = max_splay_rad, max_toe_in_rad
     if sgn > 0:  # swing foot is the left one: positive yaw opens
         dyaw = min(max(dyaw, -lim_close), lim_open)
     else:
@@ -74,11 +74,12 @@ def clamp_step(stance: np.ndarray, stance_side: int, target: np.ndarray, min_wid
 
 def plan_steps(stance: np.ndarray, stance_side: int, cmd: tuple[float, float, float], n: int,
                period_s: float, half_width_m: float, heading_err_rad: float = 0.0,
-               heading_gain: float = 0.3, **limits) -> list[tuple[np.ndarray, int]]:
+               heading_gain: float = 0.5, **limits) -> list[tuple[np.ndarray, int]]:
     """The next `n` footsteps [(pose, side), ...] from a stance foot, for command (vx, vy, yaw_rate).
 
     heading_err_rad (reference heading minus the stance foot's heading) is fed back into the first
-    step's yaw change so that the walked heading follows the integrated yaw-rate command.
+    step's yaw change (gain heading_gain, at most 0.1 rad a step; the caller bounds the error it keeps)
+    so that the walked heading follows the integrated yaw-rate command.
     """
     vx, vy, wz = cmd
     steps = []

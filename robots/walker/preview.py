@@ -51,6 +51,17 @@ def preview_gains(dt: float, z_c: float, horizon_s: float = 1.6, q_e: float = 1.
     for j in range(1, n):
         G_d[j] = float(B_a.ravel() @ X) / S
         X = A_cl.T @ X
+    # Past the horizon the reference is taken to stay at its last value, so the gains beyond it belong
+    # to that last sample. Cutting them off instead leaves sum(G_d) != -G_x[0]: the law then reacts to
+    # where the robot is, not only to the reference (a walk 18 m from the origin tipped over at once).
+    tail = 0.0
+    for _ in range(20 * n):
+        g_j = float(B_a.ravel() @ X) / S
+        tail += g_j
+        X = A_cl.T @ X
+        if abs(g_j) < 1e-12 * abs(G_d[0]):
+            break
+    G_d[-1] += tail
     return PreviewGains(dt, z_c, A, B, C, float(K[0]), K[1:].copy(), G_d)
 
 

@@ -1,4 +1,4 @@
-"""`apartment`: a flat of 4-7 rooms split by binary space partition, doors between them, furniture.
+"""`apartment`: a flat of 4-9 rooms split by binary space partition, doors between them, furniture.
 
 Every split wall gets one door, so the partition tree makes every room reachable; later walls keep
 clear of earlier doors so no wall ends inside a doorway.

@@ -35,7 +35,7 @@ def overlaps(a: Rect, b: Rect, margin: float = 0.0) -> bool:
 
 
 def hang_on_wall(plan: Plan, rng: np.random.Generator, stem: str, wall_xy: tuple[float, float], normal: tuple[int, int],
-                 size_wh: tuple[float, float], z_center: float, material: str) -> None:
+                 size_wh: tuple[float, float], z_center: float, material: str, decor: bool = True) -> None:
     """A thin panel (poster, board, frame) on a wall face. wall_xy: point on the wall face; normal:
     the axis direction pointing into the room ((1,0), (-1,0), (0,1), (0,-1))."""
     w, h = size_wh
@@ -44,7 +44,7 @@ def hang_on_wall(plan: Plan, rng: np.random.Generator, stem: str, wall_xy: tuple
     cx = wall_xy[0] + nx * t
     cy = wall_xy[1] + ny * t
     half = (t, w / 2, h / 2) if nx else (w / 2, t, h / 2)
-    plan.add(Solid(plan.unique(stem), (cx, cy, z_center), half, material))
+    plan.add(Solid(plan.unique(stem), (cx, cy, z_center), half, material, decor=decor))
 
 
 def decorate_walls(plan: Plan, rng: np.random.Generator, room: Rect, posters: list[str], density: float,

@@ -1,4 +1,4 @@
-"""`corridor`: a long ring corridor (1.8-2.3 m wide, 60-110 m round) with plain walls, a uniform floor,
+"""`corridor`: a ring corridor (1.8-2.3 m wide, 45-65 m round, straights of 20-26 m) with plain walls, a uniform floor,
 closed doors and very few posters: deliberately poor in texture and hard for visual tracking.
 
 The ring gives tours a loop to close; its core is a walled block, filled below the walls' top so the
@@ -13,19 +13,22 @@ from ..layout import Streams, Plan
 from .common import add_flat_material, add_texture_material, decorate_walls, poster_pool, standard_lights
 
 OUTER_T, WALL_T = 0.2, 0.15
-TEXTURE_SCALE = 0.3  # the corridor's surfaces carry a third of the usual detail
+TEXTURE_SCALE = 0.5  # the corridor's surfaces carry half the usual marks...
+TEXTURE_CONTRAST = 0.45  # ...at under half their contrast
 
 
 def generate(streams: Streams, seed: int, density: float) -> Plan:
     rng, trng, drng = streams.layout, streams.texture, streams.decor
-    L, Wd = float(rng.uniform(26.0, 40.0)), float(rng.uniform(8.0, 14.0))
+    L, Wd = float(rng.uniform(20.0, 26.0)), float(rng.uniform(7.0, 10.0))
     cw = float(rng.uniform(1.8, 2.3))
     plan = Plan("corridor", seed, (0.0, 0.0, L, Wd), wall_height_m=float(rng.uniform(2.5, 2.8)))
-    d = TEXTURE_SCALE * density
+    # Fresh paint and sealed linoleum: the same generator as other families' plaster, with a
+    # fraction of its marks at a fraction of their contrast.
+    d, c = TEXTURE_SCALE * density, TEXTURE_CONTRAST
     base = tx.random_color(trng, sat=(0.02, 0.15), val=(0.75, 0.88))
-    add_texture_material(plan, "wall", tx.plaster(trng, d, base=base), tile_m=2.0)
-    add_texture_material(plan, "floor", tx.plaster(trng, d, base=tx.random_color(trng, sat=(0.05, 0.25), val=(0.45, 0.65))), tile_m=2.0)
-    add_texture_material(plan, "ceiling", tx.plaster(trng, 0.5 * d, base=np.array([0.92, 0.92, 0.92])), tile_m=2.0)
+    add_texture_material(plan, "wall", tx.plaster(trng, d, base=base, contrast=c), tile_m=2.0)
+    add_texture_material(plan, "floor", tx.plaster(trng, d, base=tx.random_color(trng, sat=(0.05, 0.25), val=(0.45, 0.65)), contrast=c), tile_m=2.0)
+    add_texture_material(plan, "ceiling", tx.plaster(trng, 0.5 * d, base=np.array([0.92, 0.92, 0.92]), contrast=c), tile_m=2.0)
     add_texture_material(plan, "door", tx.wood_planks(trng, d, 256), tile_m=1.0)
     add_flat_material(plan, "frame", base * 0.8)
     add_flat_material(plan, "lamp", (1.0, 1.0, 0.97), emission=0.7)

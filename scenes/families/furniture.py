@@ -39,6 +39,7 @@ class Palette:
     light: str
     metal: str
     screen: list[str]
+    books: list[str]  # book-row pictures, one geom per shelf
 
 
 class _Frame:
@@ -93,15 +94,12 @@ def add_item(plan: Plan, rng: np.random.Generator, kind: str, rect: Rect, facing
         for z in levels:
             f.box(plan, "shelf", t, W - t, 0, D, z, z + t, pal.wood)
         for z_lo, z_hi in zip(levels[:-1], levels[1:]):
-            u = t + 0.01
-            while u < W - t - 0.05:
-                bw = rng.uniform(0.02, 0.06)
-                if rng.random() < 0.15:  # gaps between books
-                    u += rng.uniform(0.05, 0.2)
-                    continue
-                bh = (z_hi - z_lo - t) * rng.uniform(0.55, 0.92)
-                f.box(plan, "book", u, min(u + bw, W - t), 0.02, D * rng.uniform(0.6, 0.95), z_lo + t, z_lo + t + bh, _pick(rng, pal.flats))
-                u += bw + 0.003
+            # One row of books per shelf, drawn by its texture; now and then a box file beside it.
+            u_end = W - t - (rng.uniform(0.1, 0.3) if rng.random() < 0.4 else 0.005)
+            bh = (z_hi - z_lo - t) * rng.uniform(0.75, 0.95)
+            f.box(plan, "books", t + 0.005, u_end, 0.02, D * rng.uniform(0.7, 0.95), z_lo + t, z_lo + t + bh, _pick(rng, pal.books))
+            if u_end < W - t - 0.08:
+                f.box(plan, "boxfile", u_end + 0.01, W - t - 0.01, 0.02, D * 0.8, z_lo + t, z_lo + t + bh * 0.8, _pick(rng, pal.flats))
     elif kind == "wardrobe":
         H = rng.uniform(1.9, 2.2)
         f.box(plan, "wardrobe", 0, W, 0, D - 0.02, 0, H, pal.wood)

@@ -26,7 +26,8 @@ def make_palette(plan: Plan, rng: np.random.Generator, density: float) -> Palett
     add_flat_material(plan, "light", tx.random_color(rng, sat=(0.0, 0.15), val=(0.8, 0.95)))
     add_flat_material(plan, "metal", (0.55, 0.56, 0.58))
     screens = [add_texture_material(plan, f"screen{k}", tx.poster(rng), uniform=False) for k in range(2)]
-    return Palette(wood="wood", fabric=fabrics, flats=flats, dark="dark", light="light", metal="metal", screen=screens)
+    books = [add_texture_material(plan, f"books{k}", tx.book_spines(rng), uniform=False) for k in range(3)]
+    return Palette(wood="wood", fabric=fabrics, flats=flats, dark="dark", light="light", metal="metal", screen=screens, books=books)
 
 
 class Blocker:

@@ -60,6 +60,9 @@ def generate(streams: Streams, seed: int, density: float) -> Plan:
             if n_seg < 1:
                 continue
             x_start = bx1 - n_seg * seg_len if bi == 0 else bx0  # racks meet the cross aisle flush
+            # Frames (posts and braces) at every bay boundary, spanning both racks of the pair.
+            for s in range(n_seg + 1):
+                _frame(plan, x_start + s * seg_len - (0.09 if s == n_seg else 0.0), yb, pair_d, rack_h)
             for side in (0, 1):
                 y0 = yb + side * RACK_D
                 for s in range(n_seg):
@@ -120,18 +123,22 @@ def generate(streams: Streams, seed: int, density: float) -> Plan:
     return plan
 
 
+def _frame(plan: Plan, x: float, y0: float, depth: float, height: float) -> None:
+    """A rack frame at x: front, middle and back posts (the pair's two racks share it) joined by
+    braces, see-through as real racks are."""
+    u = 0.09
+    for ya in (y0, y0 + depth / 2 - u / 2, y0 + depth - u):
+        plan.box(plan.unique("upright"), (x, ya), (x + u, ya + u), 0.0, height, "upright")
+    for zb in (0.35, height * 0.5):
+        plan.box(plan.unique("brace"), (x + 0.02, y0 + u), (x + u - 0.02, y0 + depth - u), zb, zb + 0.05, "upright")
+
+
 def _bay(plan: Plan, rng, x0: float, y0: float, length: float, depth: float, height: float, levels: int,
          cartons: list[str], front: int) -> None:
     """One rack bay: two uprights, a beam and a deck per level, cartons or wrapped loads on the decks.
     front = -1 when the bay faces -y (its aisle side), +1 when it faces +y."""
     u = 0.09
     y1 = y0 + depth
-    for xu in (x0, x0 + length - u):
-        # A frame: front and back posts joined by braces (the see-through sides of real racks).
-        for ya in (y0, y1 - u):
-            plan.box(plan.unique("upright"), (xu, ya), (xu + u, ya + u), 0.0, height, "upright")
-        for zb in np.linspace(0.3, height - 0.4, 4):
-            plan.box(plan.unique("brace"), (xu + 0.02, y0 + u), (xu + u - 0.02, y1 - u), zb, zb + 0.05, "upright")
     zs = np.linspace(0.15, height - 0.3, levels)
     yf = y0 if front < 0 else y1 - 0.06
     for z in zs:
@@ -140,7 +147,7 @@ def _bay(plan: Plan, rng, x0: float, y0: float, length: float, depth: float, hei
     for z_lo, z_hi in zip(zs, list(zs[1:]) + [height + 0.6]):
         xc = x0 + u + 0.05
         while xc < x0 + length - u - 0.45:
-            w = float(rng.uniform(0.4, 1.1))
+            w = float(rng.uniform(0.6, 1.2))
             if xc + w > x0 + length - u - 0.05:
                 break
             if rng.random() < 0.8:

@@ -1,0 +1,36 @@
+"""Long random-command soaks (slow: `make test-slow`); scripts/soak_walk.py runs the full 12-minute ones."""
+
+import pytest
+
+from robots.soak import random_commands, run_soak, tracking_errors, window_velocity
+
+
+def test_random_commands_are_seeded_and_in_range():
+    a, b = random_commands(5, 120.0), random_commands(5, 120.0)
+    assert a == b and a != random_commands(6, 120.0)
+    for seg in a[1:]:
+        assert -0.2 <= seg.cmd[0] <= 0.6 and -0.1 <= seg.cmd[1] <= 0.1 and -0.6 <= seg.cmd[2] <= 0.6
+        assert seg.t1 - seg.t0 <= 6.0
+
+
+def test_window_velocity_and_tracking_scores_on_a_known_path():
+    import numpy as np
+
+    t = np.linspace(0.0, 4.0, 401)
+    yaw = 0.3 * t  # turning 0.3 rad/s while moving 0.5 m/s forward along the heading
+    xy = np.cumsum(np.stack([0.5 * np.cos(yaw), 0.5 * np.sin(yaw)], axis=1) * 0.01, axis=0)
+    vx, vy, wz = window_velocity(t, xy, yaw)
+    assert vx == pytest.approx(0.5, rel=0.01) and abs(vy) < 0.01 and wz == pytest.approx(0.3)
+    s = tracking_errors([{"cmd": (0.5, 0.0, 0.3), "achieved": (vx, vy, wz)},
+                         {"cmd": (0.2, 0.0, 0.0), "achieved": (0.3, 0.0, 0.15)}])
+    assert s["windows_within_spec_frac"] == 0.5
+    assert s["vx_track_err_frac_max"] == pytest.approx(0.5)
+    assert s["yaw_track_err_rad_s_max"] == pytest.approx(0.15)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("gait", ["steady", "human"])
+def test_three_minute_soak_without_a_fall(gait):
+    r = run_soak(3.0, seed=11, gait=gait)
+    assert r["falls"] == 0, r["fall_reasons"]
+    assert r["speed_track_err_frac"] < 0.2 and r["yaw_track_err_rad_s"] < 0.1
