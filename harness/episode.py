@@ -28,7 +28,8 @@ from harness.types import STREAM_IMU, Frame, NavTask, Pose2D, Trajectory, WalkCo
 RNG_TOUR = 101
 RNG_GOALS = 102
 
-CONTACT_CHECK_EVERY_STEPS = 6  # falls and collisions at 100 Hz
+CONTACT_CHECK_EVERY_STEPS = 6  # falls and collisions (and the base path) at 100 Hz
+CONTACT_CHECK_PERIOD_S = CONTACT_CHECK_EVERY_STEPS / PHYSICS_RATE_HZ
 WALKABLE_PREFIXES = ("scene/floorcover",)
 
 
@@ -339,8 +340,7 @@ class Episode:
             self.events.log(lg.sim_time_s, "unscored", reason=str(exc))
         head = head_statistics(np.array(lg.head_t), np.array(lg.head_p), np.array(lg.head_R),
                                self.walker.touchdown_times)
-        base_xy = np.array(lg.base_xy).reshape(-1, 2)
-        distance = float(np.sum(np.linalg.norm(np.diff(base_xy, axis=0), axis=1))) if len(base_xy) > 1 else 0.0
+        distance = walked_distance(np.array(lg.base_xy).reshape(-1, 2), 1.0 / CONTACT_CHECK_PERIOD_S)
         compute = score_compute(
             wall_s=time.perf_counter() - self._wall_start, sim_s=lg.sim_time_s,
             render_ms=lg.render_ms, slam_ms=lg.slam_ms, slam_cpu_s=lg.slam_cpu_s,
@@ -395,6 +395,17 @@ class Episode:
 
 def _wrap(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def walked_distance(base_xy: np.ndarray, rate_hz: float, window_s: float = 1.0) -> float:
+    """Path length of the base (m), after a moving average over about one stride: the trunk's sideways
+    sway with every step is not distance walked (it would add some 20 % at 0.45 m/s)."""
+    n = max(1, int(round(window_s * rate_hz)))
+    if len(base_xy) <= n:
+        return _path_length(base_xy) if len(base_xy) > 1 else 0.0
+    kernel = np.ones(n) / n
+    smooth = np.stack([np.convolve(base_xy[:, i], kernel, mode="valid") for i in range(2)], axis=1)
+    return _path_length(smooth)
 
 
 def _path_length(xy: np.ndarray) -> float:

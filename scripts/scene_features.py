@@ -122,6 +122,8 @@ def main(argv=None) -> int:
     ap.add_argument("--save-frames", type=pathlib.Path, default=None, help="folder for one sample frame per segment")
     ap.add_argument("--json", type=pathlib.Path, default=None)
     a = ap.parse_args(argv)
+    if a.family != "all" and a.family not in scenes.names():
+        ap.error(f"unknown family {a.family!r}; valid: {', '.join(scenes.names())} or all")
     fams = scenes.names() if a.family == "all" else [a.family]
     results = []
     with tempfile.TemporaryDirectory() as tmp:

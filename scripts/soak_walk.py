@@ -36,7 +36,7 @@ def main(argv=None) -> int:
 
     def progress(t, total):
         if not a.json and int(t) % 60 == 0:
-            print(f"  sim {t / 60:.0f}/{total / 60:.0f} min", file=sys.stderr, flush=True)
+            print(f"  sim {t / 60:.0f}/{total / 60:.1f} min", file=sys.stderr, flush=True)
 
     r = run_soak(a.minutes, a.seed, gait=a.gait, look_around_dps=a.look_around, progress=progress)
     if a.json:

@@ -106,3 +106,19 @@ def test_walker_rejects_unknown_gait_and_lists_the_valid_ones():
     m = spec.compile()
     with pytest.raises(ValueError, match="steady.*human"):
         Walker(m, mujoco.MjData(m), handle, gait="moonwalk")
+
+
+def test_preview_law_depends_on_the_reference_not_on_where_the_robot_is():
+    # Shifting the CoM state and the whole reference by the same offset must not change the jerk.
+    from robots.walker.preview import preview_gains, preview_step
+
+    g = preview_gains(0.01, 0.92)
+    x = np.array([[0.05, -0.02], [0.3, 0.1], [0.5, -0.4]])
+    ref = np.stack([np.linspace(0.0, 0.4, len(g.G_d)), 0.1 * np.sin(np.linspace(0, 6, len(g.G_d)))], axis=1)
+    off = np.array([18.0, -25.0])
+    x1, _, _ = preview_step(g, x, np.zeros(2), ref)
+    x_shift = x.copy()
+    x_shift[0] += off
+    x2, _, _ = preview_step(g, x_shift, np.zeros(2), ref + off)
+    np.testing.assert_allclose(x2[1:], x1[1:], atol=1e-6)
+    np.testing.assert_allclose(x2[0] - off, x1[0], atol=1e-9)

@@ -11,13 +11,16 @@ Loop of one control tick (all in the world frame, SI units):
 4. reference ZMP over the next 1.6 s from the planned footsteps, minus the swing leg's own share of the
    ZMP (the LIPM leaves it out); one preview-control step moves the planned CoM; the swing-foot target is
    shifted by the capture-point error (measured minus planned divergent component of motion);
-5. pelvis from the planned CoM; both legs by closed-form IK from a pelvis orientation that takes in most
-   of the measured trunk tilt (so the feet stay flat on the floor instead of tipping with the trunk);
-   neck by gaze stabilization plus the look-around sweep.
+5. pelvis from the planned CoM; both legs by closed-form IK from a pelvis orientation that takes in
+   most of the measured trunk tilt (so the feet stay flat on the floor instead of tipping with the
+   trunk); neck by gaze stabilization plus the look-around sweep.
 
 What mattered (measured on random-command soaks, see scripts/soak_walk.py): leg servos of 20000 Nm/rad
 (8000 sagged and the walk diverged sideways), the swing-leg ZMP term (without it: falls at 0.5 m/s),
-a 1 s double support to start from standing, and the foot-flat IK (without it: falls in fast turns).
+a 1 s double support to start from standing, preview gains whose tail is folded into the last sample
+(preview.py: truncated, the law reacted to the distance from the world origin), the foot-flat IK (the
+human gait fell without it), and heading feedback that compares the stance foot with the reference of its
+own touchdown (else turns over-ran by 8 %).
 """
 
 from __future__ import annotations
@@ -52,6 +55,13 @@ class GaitProfile:
     acc_v: float = 0.4  # command rate limits: m/s^2 for vx, vy
     acc_w: float = 0.8  # rad/s^2
     look_around_dps: float = 0.0  # default sweep speed
+    # Share of the measured trunk roll/pitch that the leg IK takes as the pelvis orientation: the feet
+    # are then commanded (nearly) flat on the floor when the trunk rolls instead of tipping onto an edge
+    # with it, and the trunk attitude turns compliant. Without it the human and aggressive gaits fell
+    # within 20-90 s of random commands, and the steady gait stood its trunk stiffer (tilt < 2 deg) but
+    # shook the head twice as hard (vertical acceleration p95 0.33 g against 0.18 g). 1.0 leaves no
+    # attitude stiffness and diverges at once.
+    foot_flat_gain: float = 0.8
 
 
 GAITS: dict[str, GaitProfile] = {
@@ -77,11 +87,11 @@ _CP_LIMIT_M = 0.10
 _LOOK_AMP_RAD = math.radians(50.0)
 _OFFSET_GAIN = 0.0  # low-pass of the measured pelvis-CoM offset per tick (0: keep the standing one)
 _SWING_ZMP_GAIN = 0.0032  # s^2: ZMP shift per m/s^2 of swing-foot acceleration (see _zmp_reference)
-# Share of the measured trunk roll/pitch the leg IK takes as the pelvis orientation: the feet are then
-# commanded (nearly) flat on the floor even when the trunk has rolled, instead of tipping onto an edge
-# with it. 0 fell within 20 s under fast turns, 0.5-0.8 held, 1.0 (no margin) diverged at once.
-_FOOT_FLAT_GAIN = 0.8
 _HEADING_ERR_MAX = 0.15  # rad of heading error the heading hold keeps (and pays back)
+# s: trunk tilt rate subtracted from the tilt the IK takes in, to damp the rocking that the compliant
+# attitude allows (human gait: worst tilt over 8 random-command runs 11 -> 8 deg). Sharp limit:
+# 0.02 still held, 0.025-0.03 made the loop (10-20 ms of delay) unstable within seconds.
+_ATT_DAMP = 0.01
 _REPLAN_EVERY = 2  # control ticks between full rebuilds of the reference ZMP
 _SWING_SPAN = (0.05, 0.85)  # the swing foot moves horizontally from 5 % to 90 % of single support
 
@@ -123,6 +133,7 @@ class Walker:
         contiguous = np.array_equal(self._act, np.arange(self._act[0], self._act[0] + len(self._act)))
         self._act_slice = slice(int(self._act[0]), int(self._act[-1]) + 1) if contiguous else self._act
         self._root_qadr = m.jnt_qposadr[m.joint(handle.root_joint).id]
+        self._root_dof = int(m.jnt_dofadr[m.joint(handle.root_joint).id])
         self._leg_qadr = [np.array([m.jnt_qposadr[m.joint(n).id] for n in handle.leg_joints[s]]) for s in H.SIDES]
         self._neck_qadr = np.array([m.jnt_qposadr[m.joint(n).id] for n in handle.neck_joints])
         self._ctrl_lo = m.actuator_ctrlrange[self._act, 0].copy()
@@ -411,7 +422,15 @@ class Walker:
                           g.pelvis_z + self._bob(dt)])
         roll_m = math.atan2(R_trunk[2, 1], R_trunk[2, 2])
         pitch_m = math.asin(max(-1.0, min(1.0, -R_trunk[2, 0])))
-        R_pel = rot_z(yaw_pel) @ rot_y(_FOOT_FLAT_GAIN * pitch_m) @ rot_x(_FOOT_FLAT_GAIN * roll_m)
+        if _ATT_DAMP > 0.0:
+            # trunk roll/pitch rates (yaw frame) damp the compliant attitude's rocking
+            w_world = R_trunk @ data.qvel[self._root_dof + 3:self._root_dof + 6]
+            cy, sy = math.cos(yaw_tr), math.sin(yaw_tr)
+            roll_rate = cy * w_world[0] + sy * w_world[1]
+            pitch_rate = -sy * w_world[0] + cy * w_world[1]
+            roll_m -= _ATT_DAMP * roll_rate
+            pitch_m -= _ATT_DAMP * pitch_rate
+        R_pel = rot_z(yaw_pel) @ rot_y(g.foot_flat_gain * pitch_m) @ rot_x(g.foot_flat_gain * roll_m)
         q_legs = self._ik(p_pel, R_pel, feet, foot_z)
         q_neck = self._neck(data, R_trunk, yaw_pel, dt)
         return self._clip(np.concatenate([q_legs[LEFT], q_legs[RIGHT], q_neck]))

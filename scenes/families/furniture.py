@@ -143,15 +143,14 @@ def add_item(plan: Plan, rng: np.random.Generator, kind: str, rect: Rect, facing
     elif kind == "desk":
         top_d = D * 0.6
         f.box(plan, "desk_top", 0, W, 0, top_d, 0.72, 0.75, pal.wood)
-        for u in (0.02, W - 0.06):
-            f.box(plan, "desk_leg", u, u + 0.04, 0.02, top_d - 0.02, 0.0, 0.72, pal.metal)
+        f.box(plan, "desk_panel", 0.02, W - 0.02, 0.02, 0.05, 0.0, 0.72, pal.metal)  # modesty panel, one geom
         mw = min(0.6, W * 0.45)
         uc = W / 2 + rng.uniform(-0.15, 0.15)
         f.box(plan, "monitor", uc - mw / 2, uc + mw / 2, 0.10, 0.13, 0.90, 1.25, pal.dark)
         f.box(plan, "screen", uc - mw / 2 + 0.02, uc + mw / 2 - 0.02, 0.13, 0.135, 0.92, 1.23, _pick(rng, pal.screen))
         f.box(plan, "monitor_stand", uc - 0.03, uc + 0.03, 0.08, 0.14, 0.75, 0.90, pal.dark)
         f.box(plan, "keyboard", uc - 0.22, uc + 0.22, 0.25, 0.40, 0.75, 0.77, pal.dark)
-        for _ in range(int(rng.integers(1, 4))):  # clutter: binders, a mug, papers
+        for _ in range(int(rng.integers(0, 3))):  # clutter: binders, a mug, papers
             u = rng.uniform(0.05, W - 0.2)
             f.box(plan, "clutter", u, u + rng.uniform(0.05, 0.15), 0.05, 0.2, 0.75, 0.75 + rng.uniform(0.02, 0.3), _pick(rng, pal.flats))
         _chair(f, plan, rng, W / 2, top_d + 0.3, pal)

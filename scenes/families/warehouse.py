@@ -135,15 +135,15 @@ def _frame(plan: Plan, x: float, y0: float, depth: float, height: float) -> None
 
 def _bay(plan: Plan, rng, x0: float, y0: float, length: float, depth: float, height: float, levels: int,
          cartons: list[str], front: int) -> None:
-    """One rack bay: two uprights, a beam and a deck per level, cartons or wrapped loads on the decks.
+    """One rack bay between two frames: a beam-and-deck slab per level, cartons or wrapped loads on them.
     front = -1 when the bay faces -y (its aisle side), +1 when it faces +y."""
     u = 0.09
     y1 = y0 + depth
     zs = np.linspace(0.15, height - 0.3, levels)
-    yf = y0 if front < 0 else y1 - 0.06
     for z in zs:
-        plan.box(plan.unique("beam"), (x0 + u, yf), (x0 + length - u, yf + 0.06), z - 0.12, z, "beam")
-        plan.box(plan.unique("deck"), (x0 + u, y0 + 0.06), (x0 + length - u, y1 - 0.06), z - 0.03, z, "deck")
+        # Beams and deck as one slab: one geom per level instead of two (software rendering pays
+        # per geom), its painted front face reading as the beam.
+        plan.box(plan.unique("beam"), (x0 + u, y0), (x0 + length - u, y1), z - 0.12, z, "beam")
     for z_lo, z_hi in zip(zs, list(zs[1:]) + [height + 0.6]):
         xc = x0 + u + 0.05
         while xc < x0 + length - u - 0.45:
