@@ -4,6 +4,8 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 export MUJOCO_GL ?= egl
 export PYOPENGL_PLATFORM ?= egl
+# an episode is single-threaded by design; idle BLAS workers would only spin
+export OPENBLAS_NUM_THREADS ?= 1
 
 .PHONY: install run test test-slow bench system-deps clean
 

@@ -3,6 +3,7 @@ of trajectory files starts in a fraction of evo's time; every other command uses
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 from typing import Optional
@@ -15,6 +16,9 @@ class UsageError(Exception):
 
 
 def main(argv: list[str] | None = None) -> int:
+    # One BLAS thread: an episode is single-threaded by design (suites run one per core), and idle BLAS
+    # workers spinning would be billed to compute.* figures. Must be set before numpy loads.
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv and argv[0] == "eval":
         from harness.eval_cli import main as eval_main

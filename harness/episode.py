@@ -174,7 +174,8 @@ class Episode:
 
         self.walker = Walker(self.model, self.data, self.handle, gait=spec.gait, seed=spec.seed)
         self.walker.reset(self.data)
-        self.walker.set_look_around(spec.look_around_dps)
+        if spec.look_around_dps > 0 or spec.gait != "aggressive":  # aggressive sweeps by its own default
+            self.walker.set_look_around(spec.look_around_dps)
         mujoco.mj_forward(self.model, self.data)
 
         self.trunk_id = self.model.body(self.handle.trunk_body).id

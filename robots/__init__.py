@@ -1,8 +1,15 @@
 """Humanoid models, their walking controller and the support scan.
 
     robots.names() -> ["hsb_humanoid"]
-    robots.get("hsb_humanoid") -> RobotModel (build_spec, attach_to -> RobotHandle)
-    robots.walker.Walker(model, data, handle, gait="steady", seed=0)
+    robots.get("hsb_humanoid") -> RobotModel (build_spec, attach_to -> RobotHandle, handle(prefix))
+    robots.walker.Walker(model, data, handle, gait="steady"|"human"|"aggressive", seed=0)
+        reset(data), set_command(vx, vy, yaw_rate), set_neck_target(yaw, pitch), set_look_around(dps),
+        before_step(data) before every mj_step, fallen(data), fall_reason(data), touchdown_times
+    robots.scan.scan_model_for_support(model, handle) -> [] when nothing holds the robot up
+    robots.head_stats.head_statistics(t, p_world_head, R_world_head, touchdown_times) -> dict
+    robots.soak.run_soak(minutes, seed, gait, look_around_dps) -> dict   (scripts/soak_walk.py)
+    robots.bench.bench_walker(seconds) -> {"rtf_walker": ...}
+    robots.testing.flat_floor_spec() -> MjSpec with a "floor" plane and the 1/600 s timestep
 """
 
 from __future__ import annotations

@@ -48,6 +48,16 @@ def test_episode_folder_holds_what_design_lists(oracle_episode):
     for key in ("wall_s", "rtf", "render_ms_p50", "slam_ms_p50", "slam_ms_p95", "slam_cpu_s_per_sim_s", "peak_rss_mb"):
         assert key in metrics["compute"]
     assert all(v is None for v in metrics["nav"].values())
+    # DESIGN.md's names are a contract that users' scripts read: every one is present.
+    from harness.metrics.episode import SLAM_KEYS
+    from harness.metrics.navigation import NAV_KEYS
+
+    assert set(SLAM_KEYS) <= set(metrics["slam"]) and set(NAV_KEYS) <= set(metrics["nav"])
+    for key in ("falls", "distance_m", "head_bob_p2p_m", "head_pitch_rate_p95_dps", "head_yaw_rate_p95_dps",
+                "head_vert_acc_p95_g", "step_freq_hz"):
+        assert metrics["robot"][key] is not None, key
+    for key in ("id", "scene", "seed", "robot", "slam", "nav", "duration_s"):
+        assert key in ep, key
 
 
 def test_gt_is_the_left_optical_frame_at_the_head(oracle_episode):
