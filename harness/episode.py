@@ -30,7 +30,6 @@ RNG_GOALS = 102
 
 CONTACT_CHECK_EVERY_STEPS = 6  # falls and collisions (and the base path) at 100 Hz
 CONTACT_CHECK_PERIOD_S = CONTACT_CHECK_EVERY_STEPS / PHYSICS_RATE_HZ
-WALKABLE_PREFIXES = ("scene/floorcover",)
 
 
 class EpisodeError(RuntimeError):
@@ -261,7 +260,8 @@ class Episode:
                 lg.base_xy.append(d.xpos[self.trunk_id][:2].copy())
                 if self.walker.fallen(d):
                     lg.status = "fell"
-                    self.events.log(t, "fall", base_xy=d.xpos[self.trunk_id][:2].tolist())
+                    self.events.log(t, "fall", reason=self.walker.fall_reason(d),
+                                    base_xy=d.xpos[self.trunk_id][:2].tolist())
                     break
                 contact = _obstacle_contact(d, self._collision_geoms)
                 if contact and not in_collision:
@@ -419,15 +419,9 @@ def _obstacle_geom_ids(model, handle) -> tuple[np.ndarray, np.ndarray]:
     robot_root = model.body(handle.trunk_body).rootid
     is_robot = model.body_rootid[model.geom_bodyid] == robot_root
     is_obstacle = ~is_robot
-    for g in range(model.ngeom):
-        if _is_walkable(model.geom(g).name):
-            is_obstacle[g] = False
+    floor = model.geom("floor").id
+    is_obstacle[floor] = False
     return is_robot, is_obstacle
-
-
-def _is_walkable(geom_name: str) -> bool:
-    """The floor and the thin floor covers (carpets, tiles) that scenes lay on it."""
-    return geom_name == "floor" or geom_name.startswith(WALKABLE_PREFIXES)
 
 
 def _obstacle_contact(d, masks: tuple[np.ndarray, np.ndarray]) -> tuple[int, int] | None:

@@ -13,7 +13,7 @@ import mujoco
 import numpy as np
 
 from .free_space import FreeSpaceMap, rasterize_boxes
-from .layout import Plan
+from .layout import BODY_BAND_M, Plan
 from .textures import write_png
 
 MAP_RESOLUTION_M = 0.05
@@ -78,6 +78,11 @@ def build_spec(plan: Plan, asset_dir: pathlib.Path) -> mujoco.MjSpec:
         if s.material not in plan.materials:
             raise ValueError(f"solid {s.name} uses material {s.material}, which the plan does not define")
         g = wb.add_geom(name=f"scene/{s.name}", pos=list(s.center), material=s.material)
+        if s.z_range[1] <= BODY_BAND_M[0]:
+            # Floor covers and lane paint are painted on the floor: seen, not felt, so a foot neither trips
+            # on a 4 mm edge nor counts touching them as a collision.
+            g.contype = 0
+            g.conaffinity = 0
         if s.kind == "box":
             g.type = mujoco.mjtGeom.mjGEOM_BOX
             hx, hy, hz = s.half

@@ -51,12 +51,13 @@ def main() -> int:
             row = {"family": family, "seed": seed, "status": m["status"], "sim_s": m["episode"]["duration_s"],
                    "falls": m["robot"]["falls"], "collisions": m["robot"]["collisions"],
                    "distance_m": m["robot"]["distance_m"], "rtf": m["compute"]["rtf"],
-                   "collision_geoms": [e.get("obstacle_geom") for e in events if e["type"] == "collision"]}
+                   "collision_geoms": [e.get("obstacle_geom") for e in events if e["type"] == "collision"],
+                   "fall": next((e for e in events if e["type"] == "fall"), None)}
             rows.append(row)
             if not args.json:
                 print(f"{family:<10} seed {seed}: {row['status']:<8} {row['sim_s']:6.1f} s  {row['distance_m']:6.1f} m  "
                       f"falls {row['falls']}  collisions {row['collisions']} {row['collision_geoms'] or ''}  "
-                      f"rtf {row['rtf']:.1f}", flush=True)
+                      f"rtf {row['rtf']:.1f} {row['fall'] or ''}", flush=True)
     total = {"episodes": len(rows), "falls": sum(r.get("falls", 0) or 0 for r in rows),
              "collisions": sum(r.get("collisions", 0) or 0 for r in rows),
              "errors": sum(r["status"] == "error" for r in rows),
