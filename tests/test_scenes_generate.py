@@ -56,7 +56,11 @@ def test_family_compiles_with_speed_settings_and_named_geoms(generated, fam):
     names = [model.geom(i).name for i in range(model.ngeom)]
     assert "floor" in names
     assert all(n == "floor" or n.startswith("scene/") for n in names), "every static geom is floor or scene/*"
-    assert (model.geom_contype == 1).all() and (model.geom_conaffinity == 1).all()
+    # Everything that stands up collides; only what lies flat on the floor (covers, paint) is visual.
+    top = model.geom_pos[:, 2] + model.geom_size[:, 2]
+    flat = (top <= 0.02) & (np.arange(model.ngeom) != model.geom("floor").id)
+    assert (model.geom_contype[~flat] == 1).all() and (model.geom_conaffinity[~flat] == 1).all()
+    assert (model.geom_contype[flat] == 0).all() and (model.geom_conaffinity[flat] == 0).all()
     # Textures are PNG files in asset_dir, referenced by bare name, and reopen from a saved model.
     assert sc.spec.compiler.texturedir == str(asset_dir)
     pngs = list(asset_dir.glob("*.png"))
