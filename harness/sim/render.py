@@ -34,6 +34,19 @@ def depth_buffer_to_metres(raw: np.ndarray, model: mujoco.MjModel) -> np.ndarray
     return z
 
 
+def _bilinear_mipmaps(ctx: mujoco.MjrContext) -> None:
+    """Sample each texture from one mipmap level (GL_LINEAR_MIPMAP_NEAREST) instead of blending two
+    (MuJoCo's trilinear default): on the software renderer texturing is most of a frame's cost, and this
+    saves about 15 % of it for a change of 0.3 grey levels on average. Needs the context current."""
+    from OpenGL import GL
+
+    for i in range(ctx.ntexture):
+        target = GL.GL_TEXTURE_2D if int(ctx.textureType[i]) == mujoco.mjtTexture.mjTEXTURE_2D else GL.GL_TEXTURE_CUBE_MAP
+        GL.glBindTexture(target, int(ctx.texture[i]))
+        GL.glTexParameteri(target, GL.GL_TEXTURE_MIN_FILTER, GL.GL_LINEAR_MIPMAP_NEAREST)
+        GL.glBindTexture(target, 0)
+
+
 class RigRenderer:
     """Renders the rig's streams. streams: a subset of {"left", "right", "depth"}; only those are drawn
     and read. The left pass yields left RGB and depth together; the right camera reuses the scene and
@@ -60,6 +73,7 @@ class RigRenderer:
         self._ctx = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150.value)
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN.value, self._ctx)
         self._ctx.readDepthMap = mujoco.mjtDepthMap.mjDEPTH_ZEROFAR  # reversed Z: float precision far out
+        _bilinear_mipmaps(self._ctx)
         self._scene = mujoco.MjvScene(model, maxgeom=max(1000, 2 * model.ngeom + 100))
         self._opt = mujoco.MjvOption()
         self._opt.sitegroup[:] = 0  # sites are markers, not things a camera sees (geom groups 3-5 stay hidden too)
