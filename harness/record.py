@@ -41,6 +41,7 @@ import cv2
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from harness.atomic import write_json_atomic
 from harness.spec import CameraNoiseConfig
 from harness.types import CameraCalib, CameraIntrinsics, Frame, ImuNoise, ImuSample, RigInfo
 
@@ -217,9 +218,7 @@ class SensorLogWriter:
             "noise": self._noise_key,  # None when no frame was written
             "rig_true": rig_to_dict(self.rig_true), "rig_nominal": rig_to_dict(self.rig_nominal),
         }
-        tmp = self.dir / "rig.json.tmp"
-        tmp.write_text(json.dumps(meta, indent=1))
-        os.replace(tmp, self.dir / "rig.json")
+        write_json_atomic(self.dir / "rig.json", meta)
         self._closed = True
 
     def __enter__(self) -> "SensorLogWriter":
