@@ -263,7 +263,7 @@ class Walker:
             self._sub = 0
 
     def fallen(self, data: mujoco.MjData) -> bool:
-        """True if a non-foot robot geom touches the scene, the trunk is below 60 % of its standing
+        """True if a non-foot robot geom touches the static scene, the trunk is below 60 % of its standing
         height, or the trunk is tilted more than 45 degrees."""
         return bool(self.fall_reason(data))
 
@@ -300,7 +300,9 @@ class Walker:
         for n in handle.foot_geoms:
             feet[m.geom(n).id] = True
         self._robot_body_geom = geom_in_robot & ~feet
-        self._scene_geom = ~geom_in_robot
+        # The static scene (world-body geoms: floor, walls, furniture). A moving person who bumps the
+        # robot is a collision that the harness counts; it is a fall only if it knocks the robot over.
+        self._scene_geom = ~geom_in_robot & (m.geom_bodyid == 0)
 
     def _standing_com_height(self) -> float:
         """CoM height (m) of the compiled model in the nominal walking pose (not a hand-made guess)."""
