@@ -136,3 +136,18 @@ def test_a_crash_leaves_error_metrics_and_the_traceback(tmp_path, monkeypatch):
     events = [json.loads(l) for l in (tmp_path / "ep" / "events.jsonl").read_text().splitlines()]
     errors = [e for e in events if e["type"] == "error"]
     assert errors and "Traceback" in errors[0]["traceback"] and "on_frame" in errors[0]["traceback"]
+
+
+def test_export_without_a_log_re_simulates_the_same_episode(oracle_episode, tmp_path):
+    """An episode run without --record still exports: the spec re-simulates it, and the exported ground
+    truth is the episode's own gt.tum (same seed, same walk)."""
+    from harness.export_episode import export_episode
+
+    d, metrics = oracle_episode
+    assert not (d / "sensors").exists()
+    export_episode(d, "tum-rgbd", tmp_path / "tum")
+    exported = np.loadtxt(tmp_path / "tum" / "groundtruth.txt")
+    gt = np.loadtxt(d / "gt.tum")
+    assert exported.shape == gt.shape == (metrics["episode"]["frames"], 8)
+    np.testing.assert_allclose(exported[:, 1:4], gt[:, 1:4], atol=1e-6)
+    assert len(list((tmp_path / "tum" / "rgb").iterdir())) == metrics["episode"]["frames"]
