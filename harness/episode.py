@@ -24,9 +24,8 @@ from harness.spec import PHYSICS_RATE_HZ, EpisodeSpec
 from harness.types import STREAM_IMU, Frame, NavTask, Pose2D, Trajectory, WalkCommand
 
 # Random streams of an episode, each from the episode seed and its own fixed key, so adding a consumer
-# never changes another stream's draws.
-RNG_TOUR = 101
-RNG_GOALS = 102
+# never changes another stream's draws. The sensors own keys 101-105 (harness/sim/sensors.py).
+RNG_TOUR = 201
 
 CONTACT_CHECK_EVERY_STEPS = 6  # falls and collisions (and the base path) at 100 Hz
 CONTACT_CHECK_PERIOD_S = CONTACT_CHECK_EVERY_STEPS / PHYSICS_RATE_HZ
