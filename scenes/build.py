@@ -69,11 +69,12 @@ def build_spec(plan: Plan, asset_dir: pathlib.Path) -> mujoco.MjSpec:
     cx, cy = (xmin + xmax) / 2, (ymin + ymax) / 2
     hx, hy = (xmax - xmin) / 2 + 1.0, (ymax - ymin) / 2 + 1.0
     wb = spec.worldbody
-    # The software renderer shades every fragment that passes the depth test, and MuJoCo draws opaque
-    # geoms in model order: so small things first, then walls, and floor and ceiling last, which lets the
-    # depth test reject hidden wall, floor and ceiling pixels before they are textured (measured: 6
-    # textured walls drawn far-first cost 3x near-first).
-    for s in sorted(plan.solids, key=_largest_face_area):
+    wb.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, pos=[cx, cy, 0.0], size=[hx, hy, 0.1],
+                material=plan.floor_material)
+    if plan.ceiling_material is not None:
+        wb.add_geom(name="scene/ceiling", type=mujoco.mjtGeom.mjGEOM_BOX, pos=[cx, cy, plan.wall_height_m + 0.05],
+                    size=[hx, hy, 0.05], material=plan.ceiling_material)
+    for s in plan.solids:
         if s.material not in plan.materials:
             raise ValueError(f"solid {s.name} uses material {s.material}, which the plan does not define")
         g = wb.add_geom(name=f"scene/{s.name}", pos=list(s.center), material=s.material)
@@ -102,11 +103,6 @@ def build_spec(plan: Plan, asset_dir: pathlib.Path) -> mujoco.MjSpec:
             g.size = [s.half[0], s.half[2], 0.0]
         else:
             raise ValueError(f"solid {s.name} has unknown kind {s.kind!r} (box or cylinder)")
-    if plan.ceiling_material is not None:
-        wb.add_geom(name="scene/ceiling", type=mujoco.mjtGeom.mjGEOM_BOX, pos=[cx, cy, plan.wall_height_m + 0.05],
-                    size=[hx, hy, 0.05], material=plan.ceiling_material)
-    wb.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, pos=[cx, cy, 0.0], size=[hx, hy, 0.1],
-                material=plan.floor_material)
     for k, li in enumerate(plan.lights):
         light = wb.add_light(name=f"scene/light_{k}", pos=list(li.pos), dir=list(li.dir), diffuse=list(li.diffuse))
         light.type = (mujoco.mjtLightType.mjLIGHT_DIRECTIONAL if li.kind == "directional" else mujoco.mjtLightType.mjLIGHT_POINT)
@@ -116,11 +112,6 @@ def build_spec(plan: Plan, asset_dir: pathlib.Path) -> mujoco.MjSpec:
         if li.kind == "point":
             light.attenuation = [1.0, 0.0, 0.0]
     return spec
-
-
-def _largest_face_area(s) -> float:
-    hx, hy, hz = s.half
-    return 4.0 * max(hx * hy, hx * hz, hy * hz)
 
 
 def _visual_for_speed(spec: mujoco.MjSpec, plan: Plan) -> None:
