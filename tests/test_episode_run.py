@@ -82,7 +82,7 @@ def test_model_xml_reopens_with_textures_and_nothing_holds_the_robot(oracle_epis
 
     spec = EpisodeSpec.from_yaml_file(d / "spec.yaml")
     robot = robots.get(spec.robot)
-    handle = robot.attach_to(mujoco.MjSpec(), 0.0, 0.0, 0.0)  # names only
+    handle = robot.handle("robot/")  # the names the episode attached it under
     assert scan_model_for_support(model, handle) == []
 
 
