@@ -26,7 +26,7 @@ def main(argv: list[str] | None = None) -> int:
         return eval_main(argv[1:])
     app = _build_app()
     try:
-        app(args=argv, prog_name="hsb", standalone_mode=False)
+        rc = app(args=argv, prog_name="hsb", standalone_mode=False)  # the command's return value
     except UsageError as exc:
         print(f"hsb: error: {exc}", file=sys.stderr)
         return 2
@@ -38,10 +38,7 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     except SystemExit as exc:
         return int(exc.code or 0)
-    return 0 if _exit_code[0] is None else _exit_code[0]
-
-
-_exit_code: list[int | None] = [None]
+    return rc if isinstance(rc, int) else 0
 
 
 def _click_exceptions():
@@ -171,10 +168,9 @@ def _build_app():
             metrics = Episode(spec, episode_dir, progress=_progress_printer()).run()
         except EpisodeError as exc:
             print(f"hsb: error: {exc} (see {episode_dir / 'events.jsonl'})", file=sys.stderr)
-            _exit_code[0] = 1
-            return
+            return 1
         _print_metrics_table(metrics, episode_dir)
-        _exit_code[0] = 0 if metrics["status"] == "ok" else 1
+        return 0 if metrics["status"] == "ok" else 1  # a fall or a timeout fails a nightly job
 
     @app.command()
     def export(

@@ -21,7 +21,7 @@ import numpy as np
 
 from harness.atomic import write_json_atomic, write_text_atomic
 from harness.spec import PHYSICS_RATE_HZ, EpisodeSpec
-from harness.types import STREAM_IMU, Frame, NavTask, Pose2D, Trajectory, WalkCommand
+from harness.types import STREAM_IMU, Frame, NavTask, Pose2D, Trajectory, WalkCommand, wrap_angle
 
 # Random streams of an episode, each from the episode seed and its own fixed key, so adding a consumer
 # never changes another stream's draws. The sensors own keys 101-105 (harness/sim/sensors.py).
@@ -310,7 +310,7 @@ class Episode:
         # The tour follower is an oracle: it steers on the true base pose in the start frame.
         R = d.xmat[self.trunk_id].reshape(3, 3)
         p = to_start_frame(self.T_world_start, d.xpos[self.trunk_id][None, :2])[0]
-        pose = Pose2D(float(p[0]), float(p[1]), float(_wrap(yaw_of(R) - yaw_of(self.T_world_start))))
+        pose = Pose2D(float(p[0]), float(p[1]), float(wrap_angle(yaw_of(R) - yaw_of(self.T_world_start))))
         return self.nav.step(t, pose, frame if self.nav.streams else None)
 
     # ------------------------------------------------------------------------------------------
@@ -391,10 +391,6 @@ class Episode:
             if obj is not None:
                 obj.close()
                 setattr(self, name, None)
-
-
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def walked_distance(base_xy: np.ndarray, rate_hz: float, window_s: float = 1.0) -> float:

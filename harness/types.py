@@ -195,6 +195,11 @@ class Trajectory:
 # ----------------------------------------------------------------------------------------------
 
 
+def wrap_angle(a: float) -> float:
+    """An angle in radians wrapped to [-pi, pi), the range of Pose2D.yaw."""
+    return (a + np.pi) % (2.0 * np.pi) - np.pi
+
+
 @dataclass(frozen=True)
 class Pose2D:
     """The robot base on the floor plane: x, y metres and yaw radians, in the start frame

@@ -11,11 +11,7 @@ import math
 
 import numpy as np
 
-from harness.types import Frame, NavTask, Pose2D, WalkCommand
-
-
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
+from harness.types import Frame, NavTask, Pose2D, WalkCommand, wrap_angle
 
 
 class TourFollower:
@@ -69,7 +65,7 @@ class TourFollower:
             return WalkCommand(stop=True)
         target = self._lookahead_point(p)
         dx, dy = target - p
-        heading_err = _wrap(math.atan2(dy, dx) - pose.yaw)
+        heading_err = wrap_angle(math.atan2(dy, dx) - pose.yaw)
         yaw_rate = float(np.clip(1.5 * heading_err, -self.max_yaw_rate, self.max_yaw_rate))
         if abs(heading_err) > self.turn_in_place_rad:
             return WalkCommand(0.0, 0.0, yaw_rate)
