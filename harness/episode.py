@@ -231,7 +231,6 @@ class Episode:
         m, d, lg = self.model, self.data, self.log
         dt = m.opt.timestep
         max_steps = int(round(self.spec.duration_s * PHYSICS_RATE_HZ))
-        imu_every = self.sensors.imu_every_steps
         cam_every = self.sensors.camera_every_steps
         has_dynamic = bool(getattr(self.scene, "dynamic_body_names", None))
         in_collision = False
@@ -245,11 +244,11 @@ class Episode:
             mujoco.mj_step(m, d)
             self.sensors.on_physics_step(d)
 
-            if k % imu_every == 0:
+            if self.sensors.imu_due(k):
                 sample, gt = self.sensors.sample_imu(d)  # stamped with the state's own time
                 self.slam.on_imu(sample)
                 lg.imu_rows.append(np.concatenate([[sample.t], sample.gyro, sample.accel, gt["bg"], gt["ba"]]))
-                lg.head_t.append(t)
+                lg.head_t.append(sample.t)  # d.xpos is the same state
                 lg.head_p.append(d.xpos[self.head_id].copy())
                 lg.head_R.append(d.xmat[self.head_id].reshape(3, 3).copy())
                 if self.recorder:
@@ -257,10 +256,10 @@ class Episode:
 
             if k % CONTACT_CHECK_EVERY_STEPS == 0:
                 lg.base_xy.append(d.xpos[self.trunk_id][:2].copy())
-                if self.walker.fallen(d):
+                fall = self.walker.fall_reason(d)
+                if fall:
                     lg.status = "fell"
-                    self.events.log(t, "fall", reason=self.walker.fall_reason(d),
-                                    base_xy=d.xpos[self.trunk_id][:2].tolist())
+                    self.events.log(t, "fall", reason=fall, base_xy=d.xpos[self.trunk_id][:2].tolist())
                     break
                 contact = _obstacle_contact(d, self._collision_geoms)
                 if contact and not in_collision:
@@ -269,7 +268,7 @@ class Episode:
                                     obstacle_geom=m.geom(contact[1]).name)
                 in_collision = contact is not None
 
-            if k % cam_every == 0:
+            if k % cam_every == 0:  # a camera tick even when nothing is rendered (frame_due is render-only)
                 cmd = self._on_camera_tick(d, t, frame_index)
                 frame_index += 1
                 if cmd.stop:

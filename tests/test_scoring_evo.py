@@ -153,6 +153,17 @@ def test_time_offset_and_max_diff_equal_evo(tmp_path, capsys, walk):
     assert counts[2] < len(walk)
 
 
+def _assert_all_match_evo(capsys, fmt, gt_path, est_path, cases, n_expected):
+    """For each (align, (rpe delta, "f"|"m", all_pairs)) case: hsb eval equals evo on the same files."""
+    for align, rpe in cases:
+        unit = "frames" if rpe[1] == "f" else "m"
+        args = ["--format", fmt, "--align", align, "--rpe-delta", rpe[0], "--rpe-unit", unit]
+        res = ours(capsys, gt_path, est_path, *args, *(["--rpe-all-pairs"] if rpe[2] else []))
+        evo_results, n = evo_run(fmt, gt_path, est_path, align, rpe=rpe)
+        assert n == n_expected
+        assert_matches_evo(res, evo_results, n)
+
+
 def test_euroc_gt_equals_evo(tmp_path, capsys):
     # EuRoC-like: ground truth at 200 Hz in a csv with nanosecond stamps, estimate at 20 Hz in TUM.
     gt = syn.walk(2400, rate_hz=200.0, speed_mps=0.8, seed=21, t0=1403636579.763555527)
@@ -160,26 +171,16 @@ def test_euroc_gt_equals_evo(tmp_path, capsys):
     est_20hz = type(est)(est.t[::10], est.xyz[::10], est.quat_xyzw[::10])
     write_euroc(tmp_path / "data.csv", gt)
     write_tum(tmp_path / "est.tum", est_20hz)
-    for align, rpe in (("se3", (1, "f", False)), ("sim3", (0.5, "m", False)), ("origin", (3, "f", True))):
-        unit = "frames" if rpe[1] == "f" else "m"
-        args = ["--format", "euroc", "--align", align, "--rpe-delta", rpe[0], "--rpe-unit", unit]
-        res = ours(capsys, tmp_path / "data.csv", tmp_path / "est.tum", *args, *(["--rpe-all-pairs"] if rpe[2] else []))
-        evo_results, n = evo_run("euroc", tmp_path / "data.csv", tmp_path / "est.tum", align, rpe=rpe)
-        assert n == len(est_20hz)
-        assert_matches_evo(res, evo_results, n)
+    cases = (("se3", (1, "f", False)), ("sim3", (0.5, "m", False)), ("origin", (3, "f", True)))
+    _assert_all_match_evo(capsys, "euroc", tmp_path / "data.csv", tmp_path / "est.tum", cases, len(est_20hz))
 
 
 def test_kitti_equals_evo(tmp_path, capsys, walk):
     est = _estimate(walk, drop_frac=0.0, jitter_s=0.0, scale=2.0)
     write_kitti(tmp_path / "gt.txt", walk)
     write_kitti(tmp_path / "est.txt", est)
-    for align, rpe in (("se3", (10, "f", False)), ("sim3", (2.0, "m", False)), ("none", (1.0, "m", True))):
-        unit = "frames" if rpe[1] == "f" else "m"
-        args = ["--format", "kitti", "--align", align, "--rpe-delta", rpe[0], "--rpe-unit", unit]
-        res = ours(capsys, tmp_path / "gt.txt", tmp_path / "est.txt", *args, *(["--rpe-all-pairs"] if rpe[2] else []))
-        evo_results, n = evo_run("kitti", tmp_path / "gt.txt", tmp_path / "est.txt", align, rpe=rpe)
-        assert n == len(walk)
-        assert_matches_evo(res, evo_results, n)
+    cases = (("se3", (10, "f", False)), ("sim3", (2.0, "m", False)), ("none", (1.0, "m", True)))
+    _assert_all_match_evo(capsys, "kitti", tmp_path / "gt.txt", tmp_path / "est.txt", cases, len(walk))
 
 
 def test_pairs_in_metres_equal_evo_with_stops(tmp_path, capsys):

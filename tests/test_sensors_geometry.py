@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from harness.sim.demo_scene import build_demo_rig
+from harness.sim.demo_scene import build_demo_rig, run_suite
 from harness.sim.render import RigRenderer
 from harness.sim.rig import T_world_optical, true_rig_info
 from harness.spec import RigConfig
@@ -178,12 +178,7 @@ def test_suite_frames_and_their_ground_truth_come_from_one_state():
     mj.mj_forward(model, data)
     suite = SensorSuite(model, data, mount, rig, frozenset({"left", "depth"}), seed=0)
     K = suite.rig_true.cameras["left"].intrinsics.K
-    frames = []
-    for k in range(1, 41):
-        mj.mj_step(model, data)
-        suite.on_physics_step(data)
-        if suite.frame_due(k):
-            frames.append(suite.capture_frame(data, index=len(frames)))
+    _, frames = run_suite(model, data, suite, 40)
     suite.close()
     (fa, ga), (fb, gb) = frames[0], frames[1]
     assert gb["t_true"] - ga["t_true"] == pytest.approx(1 / 30.0, abs=1e-9)

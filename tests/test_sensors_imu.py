@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from harness.sim.demo_scene import build_demo_rig
+from harness.sim.demo_scene import build_demo_rig, run_suite
 from harness.sim.sensors import ImuModel, SensorSuite
 from harness.spec import ImuConfig, RigConfig
 
@@ -25,17 +25,9 @@ def _swing(rig, streams, seed, seconds=2.0, with_frames=False):
     data.qvel[:3] = [0.0, 0.5, 2.0]
     mujoco.mj_forward(model, data)
     suite = SensorSuite(model, data, mount, rig, frozenset(streams), seed=seed)
-    samples, gts, frames = [], [], []
-    for k in range(1, int(round(seconds * 600)) + 1):
-        mujoco.mj_step(model, data)
-        suite.on_physics_step(data)
-        if suite.imu_due(k):
-            s, g = suite.sample_imu(data)
-            samples.append(s)
-            gts.append(g)
-        if with_frames and suite.frame_due(k):
-            frames.append(suite.capture_frame(data, index=len(frames)))
+    imu, frames = run_suite(model, data, suite, int(round(seconds * 600)), frames=with_frames)
     suite.close()
+    samples, gts = [s for s, _ in imu], [g for _, g in imu]
     return model, suite, samples, gts, frames
 
 

@@ -15,7 +15,7 @@ from scipy.spatial.transform import Rotation
 
 from harness.export import TUM_DEPTH_SCALE, export_euroc, export_tum_rgbd
 from harness.record import SensorLogReader, SensorLogWriter
-from harness.sim.demo_scene import build_demo_rig
+from harness.sim.demo_scene import build_demo_rig, run_suite
 from harness.sim.sensors import SensorSuite, depth_on_mm_grid
 from harness.spec import CameraNoiseConfig, RigConfig
 
@@ -85,13 +85,9 @@ def test_png_log_is_lossless(tmp_path):
     mujoco.mj_forward(model, data)
     suite = SensorSuite(model, data, mount, rig, frozenset({"left", "right", "depth"}), seed=0)
     with SensorLogWriter(tmp_path, suite.rig_true, suite.rig_nominal, suite.streams, image_format="png") as w:
-        live = []
-        for k in range(1, 81):
-            mujoco.mj_step(model, data)
-            suite.on_physics_step(data)
-            if suite.frame_due(k):
-                live.append(suite.capture_frame(data, index=len(live)))
-                w.write_frame(*live[-1])
+        _, live = run_suite(model, data, suite, 80)
+        for frame, gt in live:
+            w.write_frame(frame, gt)
     suite.close()
     log = SensorLogReader(tmp_path)
     back = list(log.frames())

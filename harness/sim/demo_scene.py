@@ -115,3 +115,17 @@ def build_demo_rig(rig, head: str = "mocap", n_boxes: int = 30, seed: int = 0,
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
     return model, data, mount
+
+
+def run_suite(model, data, suite, n_steps: int, frames: bool = True) -> tuple[list, list]:
+    """Step physics n_steps times driving `suite` as the episode loop does; returns
+    (imu: [(ImuSample, gt)], frames: [(Frame, gt)]) in time order (frames only if `frames`)."""
+    imu, captured = [], []
+    for k in range(1, n_steps + 1):
+        mujoco.mj_step(model, data)
+        suite.on_physics_step(data)
+        if suite.imu_due(k):
+            imu.append(suite.sample_imu(data))
+        if frames and suite.frame_due(k):
+            captured.append(suite.capture_frame(data, index=len(captured)))
+    return imu, captured
