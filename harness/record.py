@@ -42,6 +42,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from harness.atomic import write_json_atomic
+from harness.depth_grid import depth_from_mm, depth_to_mm_u16
 from harness.spec import CameraNoiseConfig
 from harness.types import CameraCalib, CameraIntrinsics, Frame, ImuNoise, ImuSample, RigInfo
 
@@ -111,12 +112,6 @@ def pose_from_tum(v) -> np.ndarray:
     T[:3, :3] = Rotation.from_quat(np.asarray(v[3:7], dtype=float)).as_matrix()
     T[:3, 3] = np.asarray(v[:3], dtype=float)
     return T
-
-
-def depth_to_mm_u16(depth_m: np.ndarray) -> np.ndarray:
-    """Float metres -> uint16 millimetres; 0 where no return or beyond 65.535 m."""
-    mm = np.rint(np.asarray(depth_m, dtype=np.float64) * 1000.0)
-    return np.where((mm > 0) & (mm <= 65535), mm, 0).astype(np.uint16)
 
 
 # Noise-free depth is smooth: zlib level 3 makes a 640x480 frame 5-60 KB in ~10 ms (level 6: 30 %
@@ -230,12 +225,6 @@ class SensorLogWriter:
 
 def has_sensor_log(episode_dir) -> bool:
     return (Path(episode_dir) / LOG_DIR / "rig.json").is_file()
-
-
-def depth_from_mm(mm_u16: np.ndarray) -> np.ndarray:
-    """uint16 millimetres -> float32 metres, bit-identical to the live sensor's 1 mm grid
-    (harness.sim.sensors.depth_on_mm_grid; the same arithmetic, kept here so reading needs no MuJoCo)."""
-    return (np.asarray(mm_u16).astype(np.float64) / 1000.0).astype(np.float32)
 
 
 class SensorLogReader:

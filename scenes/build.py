@@ -69,7 +69,8 @@ def build_spec(plan: Plan, asset_dir: pathlib.Path) -> mujoco.MjSpec:
     cx, cy = (xmin + xmax) / 2, (ymin + ymax) / 2
     hx, hy = (xmax - xmin) / 2 + 1.0, (ymax - ymin) / 2 + 1.0
     wb = spec.worldbody
-    wb.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, pos=[cx, cy, 0.0], size=[hx, hy, 0.1],
+    # size[2] is only the grid of the plane's drawing: coarse, as per-vertex lighting is flat (render.py)
+    wb.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, pos=[cx, cy, 0.0], size=[hx, hy, 2.0],
                 material=plan.floor_material)
     if plan.ceiling_material is not None:
         wb.add_geom(name="scene/ceiling", type=mujoco.mjtGeom.mjGEOM_BOX, pos=[cx, cy, plan.wall_height_m + 0.05],

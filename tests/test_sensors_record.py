@@ -16,7 +16,8 @@ from scipy.spatial.transform import Rotation
 from harness.export import TUM_DEPTH_SCALE, export_euroc, export_tum_rgbd
 from harness.record import SensorLogReader, SensorLogWriter
 from harness.sim.demo_scene import build_demo_rig, run_suite
-from harness.sim.sensors import SensorSuite, depth_on_mm_grid
+from harness.depth_grid import depth_on_mm_grid
+from harness.sim.sensors import SensorSuite
 from harness.spec import CameraNoiseConfig, RigConfig
 
 STREAMS = frozenset({"left", "right", "depth", "imu"})

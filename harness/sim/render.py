@@ -15,10 +15,11 @@ from harness.types import STREAM_DEPTH, STREAM_LEFT, STREAM_RIGHT
 CAMERA_STREAMS = frozenset({STREAM_LEFT, STREAM_RIGHT, STREAM_DEPTH})
 
 
-def depth_buffer_to_metres(raw: np.ndarray, model: mujoco.MjModel) -> np.ndarray:
+def depth_buffer_to_metres(raw: np.ndarray, model: mujoco.MjModel, out: np.ndarray | None = None) -> np.ndarray:
     """Reversed-Z depth buffer (1 at znear, 0 at zfar, MuJoCo's mjDEPTH_ZEROFAR) -> planar z-depth in
-    metres, as mujoco.Renderer converts it (znear/zfar scaled by the model extent, float32 projection
-    constants, float64 arithmetic). The far plane (nothing hit) becomes 0 = no return."""
+    metres, float32, as mujoco.Renderer converts it (znear/zfar scaled by the model extent, float32
+    projection constants). The far plane (nothing hit) becomes 0 = no return. out: optional float32
+    buffer of raw's shape to write into (raw may be a flipped view)."""
     extent = model.stat.extent
     znear = np.float32(model.vis.map.znear * extent)
     zfar = np.float32(model.vis.map.zfar * extent)
@@ -26,12 +27,18 @@ def depth_buffer_to_metres(raw: np.ndarray, model: mujoco.MjModel) -> np.ndarray
     d = -(np.float32(2) * zfar * znear) / (zfar - znear)
     c = np.float32(-0.5) * c - np.float32(0.5)
     d = np.float32(-0.5) * d
-    raw64 = raw.astype(np.float64)
+    z = np.empty(raw.shape, dtype=np.float32) if out is None else out
+    # float32 throughout: 1e-7 relative (0.5 um at 5 m), far below the sensor's 1 mm grid, and 3x faster
+    np.add(raw, c, out=z)
     with np.errstate(divide="ignore"):
-        z = d / (raw64 + c)
-    z = z.astype(np.float32)
+        np.divide(d, z, out=z)
     z[raw <= 0.0] = 0.0  # far plane: no return
     return z
+
+
+def all_lights_directional(model: mujoco.MjModel) -> bool:
+    """True when every model light is directional (the headlight always is)."""
+    return bool(np.all(model.light_type == mujoco.mjtLightType.mjLIGHT_DIRECTIONAL))
 
 
 def _bilinear_mipmaps(ctx: mujoco.MjrContext) -> None:
@@ -45,6 +52,89 @@ def _bilinear_mipmaps(ctx: mujoco.MjrContext) -> None:
         GL.glBindTexture(target, int(ctx.texture[i]))
         GL.glTexParameteri(target, GL.GL_TEXTURE_MIN_FILTER, GL.GL_LINEAR_MIPMAP_NEAREST)
         GL.glBindTexture(target, 0)
+
+
+class GeomBuffer:
+    """The mjvScene's geom array as raw memory, to cull and order geoms between mjv_updateScene and
+    mjr_render (the bindings expose the geoms only one wrapper at a time, far too slow per frame).
+
+    Why: llvmpipe pays per vertex for every geom sent, visible or not, and per fragment for every
+    surface drawn, hidden or not. MuJoCo draws opaque geoms in buffer order, so dropping geoms outside
+    the view and drawing near ones first (the depth test then rejects what they hide before shading)
+    saves both. The result is the same image up to which of two coplanar faces wins the depth test.
+
+    The layout (mjvGeom, MuJoCo 3.x/4.x) is checked against the bindings at construction; where it
+    does not match, `ok` is False and render() draws the scene as MuJoCo built it.
+    """
+
+    RECORD = 256  # sizeof(mjvGeom)
+    TYPE, SIZE, POS, MAT, MODELRBOUND = 0, 40, 52, 64, 248  # byte offsets of the fields used
+
+    def __init__(self, scene: mujoco.MjvScene):
+        import ctypes
+
+        self.ok = False
+        self._scene = scene
+        if scene.maxgeom < 2:
+            return
+        g0, g1 = scene.geoms[0], scene.geoms[1]
+        base = g0.pos.ctypes.data - self.POS
+        layout_ok = (
+            g1.pos.ctypes.data - g0.pos.ctypes.data == self.RECORD
+            and g0.size.ctypes.data == base + self.SIZE
+            and g0.mat.ctypes.data == base + self.MAT
+        )
+        if not layout_ok:
+            return
+        buf = (ctypes.c_uint8 * (self.RECORD * scene.maxgeom)).from_address(base)
+        self._raw = np.ctypeslib.as_array(buf).reshape(scene.maxgeom, self.RECORD)
+        # Scalar fields have no address in the bindings: check them by writing through the wrapper.
+        saved = (g0.type, g0.modelrbound)
+        g0.type, g0.modelrbound = 7, 1234.5
+        self.ok = (int(self._raw[0, :4].view(np.int32)[0]) == 7
+                   and float(self._raw[0, self.MODELRBOUND:self.MODELRBOUND + 4].view(np.float32)[0]) == 1234.5)
+        g0.type, g0.modelrbound = saved
+        self._f32 = self._raw.view(np.float32)  # (maxgeom, 64) float32 words
+
+    def cull_and_sort(self, forward: np.ndarray, up: np.ndarray, pos: np.ndarray, tan_half_h: float,
+                      tan_half_v: float, margin_m: float) -> int:
+        """Keep the geoms whose bounding sphere (the model's rbound, grown by margin_m) meets the view
+        frustum of a camera at pos looking along forward; order them near to far. Geoms without a
+        model rbound (planes, decor) are always kept. Returns the number of geoms kept."""
+        n = self._scene.ngeom
+        if not self.ok or n == 0:
+            return n
+        f = self._f32[:n]
+        gpos = f[:, self.POS // 4:self.POS // 4 + 3].astype(np.float64)
+        rbound = f[:, self.MODELRBOUND // 4].astype(np.float64)
+        right = np.cross(forward, up)
+        # inward normals of the four side planes through the camera centre
+        normals = np.array([
+            forward * tan_half_h + right, forward * tan_half_h - right,
+            forward * tan_half_v + up, forward * tan_half_v - up,
+        ])
+        normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+        rel = gpos - pos
+        reach = rbound + margin_m
+        inside = np.all(rel @ normals.T > -reach[:, None], axis=1) & (rel @ forward > -reach)
+        keep = inside | (rbound <= 0.0)
+        idx = np.flatnonzero(keep)
+        # near to far: by the distance to the box for boxes (walls are long: a sphere says little),
+        # to the bounding sphere for other geoms, to the centre for planes (rbound 0)
+        rel_k = -rel[idx]  # camera relative to each kept geom
+        dist = np.sqrt(np.einsum("ij,ij->i", rel_k, rel_k)) - rbound[idx]
+        box = self._raw[idx, :4].view(np.int32)[:, 0] == int(mujoco.mjtGeom.mjGEOM_BOX)
+        if box.any():
+            rows = idx[box]
+            mat = self._f32[rows, self.MAT // 4:self.MAT // 4 + 9].reshape(-1, 3, 3)
+            half = np.abs(self._f32[rows, self.SIZE // 4:self.SIZE // 4 + 3])
+            local = np.einsum("nji,nj->ni", mat, rel_k[box])  # mat maps geom-local to world
+            outside = local - np.clip(local, -half, half)
+            dist[box] = np.sqrt(np.einsum("ij,ij->i", outside, outside))
+        idx = idx[np.argsort(dist, kind="stable")]
+        self._raw[:idx.size] = self._raw[idx]
+        self._scene.ngeom = int(idx.size)
+        return int(idx.size)
 
 
 class RigRenderer:
@@ -65,6 +155,12 @@ class RigRenderer:
         self.width, self.height = rig.camera.width, rig.camera.height
         model.light_castshadow[:] = 0
         model.vis.quality.offsamples = 0
+        if all_lights_directional(model):
+            # Box faces are subdivided numquads^2 times so fixed-function per-vertex lighting looks smooth
+            # under spot and point lights; under directional lights a flat face is lit the same at every
+            # vertex, so subdividing only adds vertex work (x2.3 of the frame in the warehouse). Must be
+            # set before the MjrContext builds its display lists.
+            model.vis.quality.numquads = 1
         model.vis.global_.offwidth = max(model.vis.global_.offwidth, self.width)
         model.vis.global_.offheight = max(model.vis.global_.offheight, self.height)
 
@@ -87,6 +183,16 @@ class RigRenderer:
             self._cams[key] = cam
         self._rgb = np.empty((self.height, self.width, 3), dtype=np.uint8)
         self._raw_depth = np.empty((self.height, self.width), dtype=np.float32)
+        self._geoms = GeomBuffer(self._scene)
+        left_id = self._cams["left"].fixedcamid
+        self._tan_half_v = float(np.tan(np.radians(model.cam_fovy[left_id]) / 2.0))
+        self._tan_half_h = self._tan_half_v * self.width / self.height
+        # Cull once for both passes: a geom outside the left frustum by less than the baseline may be
+        # inside the right one (same orientation, centre moved by the baseline).
+        right_id = self._cams["right"].fixedcamid
+        self._cull_margin_m = (float(np.linalg.norm(model.cam_pos[left_id] - model.cam_pos[right_id]))
+                               if STREAM_RIGHT in streams else 0.0)
+        self.geoms_drawn: int = 0  # after the last render(): how many geoms were sent to GL
 
     def render(self, data: mujoco.MjData) -> dict[str, np.ndarray]:
         """{"left": HxWx3 uint8 RGB, "right": ..., "depth": HxW float32 planar depth in metres, 0 where
@@ -99,6 +205,14 @@ class RigRenderer:
         mujoco.mjv_updateScene(
             self.model, data, self._opt, None, self._cams["left" if want_left_pass else "right"],
             mujoco.mjtCatBit.mjCAT_ALL.value, self._scene,
+        )
+        cam0, cam1 = self._scene.camera[0], self._scene.camera[1]  # equal for a mono view
+        forward = np.add(cam0.forward, cam1.forward, dtype=np.float64)
+        up = np.add(cam0.up, cam1.up, dtype=np.float64)
+        self.geoms_drawn = self._geoms.cull_and_sort(
+            forward / np.linalg.norm(forward), up / np.linalg.norm(up),
+            np.add(cam0.pos, cam1.pos, dtype=np.float64) / 2.0,
+            self._tan_half_h, self._tan_half_v, self._cull_margin_m,
         )
         if want_left_pass:
             mujoco.mjr_render(self._rect, self._scene, self._ctx)

@@ -12,8 +12,8 @@ from __future__ import annotations
 import cv2
 import mujoco
 import numpy as np
-from scipy.special import ndtri
 
+from harness.depth_grid import depth_on_mm_grid
 from harness.sim.rig import (
     RigMount,
     T_world_optical,
@@ -79,28 +79,27 @@ def rotation_homography(K: np.ndarray, rotvec_cam: np.ndarray) -> np.ndarray:
     return K @ R @ np.linalg.inv(K)
 
 
-# Gaussian noise from one random byte per value: the standard normal's quantiles at the 256 mid-points
-# of equal probability, rescaled to unit variance, looked up with cv2.LUT. About 2.5x faster than
-# Generator.standard_normal at image sizes (image noise is the rig's hot path, as costly as rendering);
-# the price is tails cut at 2.9 sigma, which no camera model here depends on.
-_Q = ndtri((np.arange(256, dtype=np.float64) + 0.5) / 256.0)
-_STD_NORMAL_U8 = (_Q / _Q.std()).astype(np.float32)
+class NoisePool:
+    """Gaussian noise for whole images, cheaply: one pool of standard normals drawn once per episode
+    from the stream's generator, and per frame a window of it at a random offset (one draw per frame).
 
+    Drawing a fresh normal per pixel cost more than rendering the frame. A window of the pool is
+    independent of the image content and, at a random offset, of the previous frames' windows unless
+    two offsets coincide (1 in `spare` per pair); what it gives up is that two frames' noise can be
+    shifted copies of each other, which no camera model here or SLAM system can use.
+    """
 
-def standard_normal_fast(rng: np.random.Generator, shape) -> np.ndarray:
-    """float32 noise of `shape`, zero mean and unit variance, near-Gaussian (256 quantile levels),
-    drawn deterministically from rng (one byte per value)."""
-    size = int(np.prod(shape))
-    u = np.frombuffer(rng.bytes(size), dtype=np.uint8).reshape(shape)
-    return cv2.LUT(u, _STD_NORMAL_U8)
+    def __init__(self, rng: np.random.Generator, size: int, spare: int):
+        self.size, self.spare = int(size), int(spare)
+        self._rng = rng
+        self._pool = rng.standard_normal(self.size + self.spare, dtype=np.float32)
 
-
-def depth_on_mm_grid(z_m: np.ndarray) -> np.ndarray:
-    """Planar depth (m) rounded to whole millimetres, float32; 0 (no return) where z <= 0 or beyond the
-    uint16-millimetre range (65.535 m). harness.record stores exactly these values as uint16 PNGs."""
-    mm = np.rint(np.asarray(z_m, dtype=np.float64) * 1000.0)
-    mm[(mm <= 0) | (mm > 65535)] = 0.0
-    return (mm / 1000.0).astype(np.float32)
+    def window(self, shape) -> np.ndarray:
+        """A read-only float32 view of `shape` (prod(shape) == size), standard normal values."""
+        off = int(self._rng.integers(0, self.spare + 1))
+        w = self._pool[off:off + self.size].reshape(shape)
+        w.flags.writeable = False
+        return w
 
 
 def camera_noise_for(cfg: CameraNoiseConfig, intrinsics: CameraIntrinsics, seed: int) -> "CameraNoiseModel":
@@ -118,15 +117,21 @@ class CameraNoiseModel:
     Blur: the mean of the image inversely warped by K R(omega * s) K^-1 at the midpoints s of
     blur_samples equal slices of the exposure centred on the frame time (the frame's pose is the
     mid-exposure pose). Translation blur is neglected (0.5 m/s * 8 ms = 4 mm). Depth is not blurred.
-    Depth is first put on the sensor's 1 mm grid (depth_on_mm_grid), then corrupted.
+    Depth is first put on the sensor's 1 mm grid (depth_on_mm_grid), then corrupted; dropouts are
+    round(depth_dropout_frac * pixels) pixels drawn per frame (with repeats, so slightly fewer).
+    Gaussian noise comes from a NoisePool per stream, built on the stream's first frame.
     Each image stream has its own generator and draws a fixed amount per frame, so the noise of frame k
     is re-created exactly by applying a fresh model (same seed) to frames 0..k in order.
     """
+
+    POOL_SPARE_FRAMES = 3  # pool = (1 + this) frames of noise per stream
 
     def __init__(self, cfg: CameraNoiseConfig, intrinsics: CameraIntrinsics, rng_left, rng_right, rng_depth):
         self.cfg = cfg
         self.K = intrinsics.K
         self._rng = {STREAM_LEFT: rng_left, STREAM_RIGHT: rng_right, STREAM_DEPTH: rng_depth}
+        self._pools: dict[str, NoisePool] = {}
+        self._acc: dict[tuple, np.ndarray] = {}  # scratch buffers by (use, shape, dtype)
         w, h = intrinsics.width, intrinsics.height
         self._r_corner = float(np.hypot(w / 2.0, h / 2.0))
         self._f = float(max(intrinsics.fx, intrinsics.fy))
@@ -136,40 +141,65 @@ class CameraNoiseModel:
         w = np.asarray(omega_cam, dtype=np.float64)
         return float((np.hypot(w[0], w[1]) * self._f * 1.5 + abs(w[2]) * self._r_corner) * self.cfg.exposure_s)
 
+    def _scratch(self, use: str, shape, dtype) -> np.ndarray:
+        key = (use, tuple(shape), np.dtype(dtype).str)
+        buf = self._acc.get(key)
+        if buf is None:  # reused frame after frame: fresh multi-MB arrays cost page faults every frame
+            buf = self._acc[key] = np.empty(shape, dtype=dtype)
+        return buf
+
+    def _noise(self, key: str, shape) -> np.ndarray:
+        size = int(np.prod(shape))
+        pool = self._pools.get(key)
+        if pool is None or pool.size != size:
+            pool = self._pools[key] = NoisePool(self._rng[key], size, self.POOL_SPARE_FRAMES * size)
+        return pool.window(shape)
+
     def _blur(self, img: np.ndarray, omega_cam: np.ndarray) -> tuple[np.ndarray, float]:
-        """(sum of the sub-frames, 1/count) or (img, 1.0) when the motion is below 0.1 px."""
+        """(sum of the sub-frames as float32, 1/count) or (img, 1.0) when the motion is below 0.1 px."""
         n = self.cfg.blur_samples
         if self.cfg.exposure_s <= 0.0 or n < 2 or self.blur_extent_px(omega_cam) < 0.1:
             return img, 1.0
         h, w = img.shape[:2]
-        acc = np.zeros(img.shape, dtype=np.float32)
+        acc = self._scratch("acc", img.shape, np.float32)
+        warped = self._scratch("warp", img.shape, np.uint8)
+        first = True
         for i in range(n):
             s = self.cfg.exposure_s * ((i + 0.5) / n - 0.5)
             if abs(s) < 1e-15:  # the mid-exposure sub-frame is the render itself
-                cv2.accumulate(img, acc)
-                continue
-            H = rotation_homography(self.K, np.asarray(omega_cam) * s)
-            cv2.accumulate(cv2.warpPerspective(
-                img, H, (w, h), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_REPLICATE
-            ), acc)
+                sub = img
+            else:
+                H = rotation_homography(self.K, np.asarray(omega_cam) * s)
+                sub = cv2.warpPerspective(img, H, (w, h), dst=warped, flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                                          borderMode=cv2.BORDER_REPLICATE)
+            if first:
+                np.copyto(acc, sub)
+                first = False
+            else:
+                cv2.accumulate(sub, acc)
         return acc, 1.0 / n
 
     def _rgb(self, key: str, img: np.ndarray, omega_cam: np.ndarray) -> np.ndarray:
         acc, scale = self._blur(img, omega_cam)
-        noise = standard_normal_fast(self._rng[key], img.shape)
+        noise = self._noise(key, img.shape)
         # one pass: round(acc * scale + std * noise), saturated to 0..255 (matches np.rint + clip)
         return cv2.addWeighted(acc, scale, noise, float(self.cfg.pixel_noise_std), 0.0, dtype=cv2.CV_8U)
 
     def _depth(self, z: np.ndarray) -> np.ndarray:
-        z = depth_on_mm_grid(z)  # the sensor measures on a 1 mm grid (and the log stores exactly that)
-        rng = self._rng[STREAM_DEPTH]
-        n = standard_normal_fast(rng, z.shape)
-        u = np.frombuffer(rng.bytes(2 * z.size), dtype='<u2').reshape(z.shape)
         c = self.cfg
-        zn = z + np.float32(c.depth_noise_coeff) * z * z * n
-        drop = u < int(round(c.depth_dropout_frac * 65536))
-        valid = (z > 0.0) & (zn >= c.depth_min_m) & (zn <= c.depth_max_m) & ~drop
-        return np.where(valid, zn, np.float32(0.0)).astype(np.float32)
+        zg = depth_on_mm_grid(z)  # the sensor measures on a 1 mm grid (and the log stores exactly that)
+        n = self._noise(STREAM_DEPTH, zg.shape)
+        n_drop = int(round(c.depth_dropout_frac * zg.size))
+        drop = self._rng[STREAM_DEPTH].integers(0, zg.size, n_drop) if n_drop else None
+        zn = zg * zg
+        zn *= np.float32(c.depth_noise_coeff)
+        zn *= n
+        zn += zg
+        valid = (zg > 0.0) & (zn >= c.depth_min_m) & (zn <= c.depth_max_m)
+        zn[~valid] = 0.0
+        if drop is not None:
+            zn.reshape(-1)[drop] = 0.0
+        return zn
 
     def apply(self, images: dict, omega_cam: np.ndarray) -> dict:
         """Noisy copies of the rendered images. omega_cam: angular velocity (rad/s) in the left optical
