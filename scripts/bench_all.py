@@ -34,17 +34,25 @@ def pin_one_core() -> None:
     cv2.setNumThreads(1)
 
 
-def episode_rtf(streams: frozenset[str], sim_seconds: float, scene: str = "apartment", seed: int = 0) -> dict:
-    """Real-time factor of the episode loop (physics, walker, IMU, rendering and noise of `streams`)."""
+def episode_rtf(streams: frozenset[str], sim_seconds: float, scene: str = "apartment", seed: int = 0,
+                repeats: int = 3) -> dict:
+    """Real-time factor of the episode loop (physics, walker, IMU, rendering and noise of `streams`):
+    the median of `repeats` runs (this VM's timings vary by 10-15 % from run to run)."""
     from harness.episode import Episode
     from harness.spec import EpisodeSpec
 
-    spec = EpisodeSpec(scene=scene, seed=seed, duration_s=sim_seconds, tour_length_m=200.0)
-    with tempfile.TemporaryDirectory(prefix="hsb-bench-") as tmp:
-        ep = Episode(spec, Path(tmp) / "ep", extra_streams=streams)
-        m = ep.run()
-    return {"rtf": ep.log.sim_time_s / ep.log.loop_wall_s, "sim_s": ep.log.sim_time_s,
-            "render_ms_p50": m["compute"]["render_ms_p50"], "status": m["status"]}
+    runs = []
+    for _ in range(max(1, repeats)):
+        spec = EpisodeSpec(scene=scene, seed=seed, duration_s=sim_seconds, tour_length_m=200.0)
+        with tempfile.TemporaryDirectory(prefix="hsb-bench-") as tmp:
+            ep = Episode(spec, Path(tmp) / "ep", extra_streams=streams)
+            m = ep.run()
+        runs.append({"rtf": ep.log.sim_time_s / ep.log.loop_wall_s, "sim_s": ep.log.sim_time_s,
+                     "render_ms_p50": m["compute"]["render_ms_p50"], "status": m["status"]})
+    runs.sort(key=lambda r: r["rtf"])
+    out = dict(runs[len(runs) // 2])
+    out["rtf_runs"] = [round(r["rtf"], 3) for r in runs]
+    return out
 
 
 def family_features(family: str, seeds: list[int], sim_seconds: float) -> dict:
@@ -77,6 +85,7 @@ def main() -> int:
     ap.add_argument("--feature-seconds", type=float, default=40.0, help="sim time per family and seed")
     ap.add_argument("--feature-seeds", type=int, nargs="+", default=[0, 1])
     ap.add_argument("--out", type=Path, default=ROOT / "results" / "bench.json")
+    ap.add_argument("--repeats", type=int, default=3, help="episode RTF runs per figure (median reported)")
     ap.add_argument("--skip-features", action="store_true")
     args = ap.parse_args()
     pin_one_core()
@@ -87,13 +96,15 @@ def main() -> int:
     results: dict = {"measured_at": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "cores": 1}
     results["rtf_walker"] = bench_walker(args.sim_seconds)["rtf_walker"]
     print(f"rtf_walker  {results['rtf_walker']:6.1f}x   (target >= 20x)", flush=True)
-    rgbd = episode_rtf(frozenset({"left", "depth"}), args.sim_seconds)
+    rgbd = episode_rtf(frozenset({"left", "depth"}), args.sim_seconds, repeats=args.repeats)
     results["rtf_rgbd"] = rgbd["rtf"]
     print(f"rtf_rgbd    {rgbd['rtf']:6.1f}x   (target >= 5x; render+noise {rgbd['render_ms_p50']:.1f} ms p50)", flush=True)
-    stereo = episode_rtf(frozenset({"left", "depth", "right"}), args.sim_seconds)
+    stereo = episode_rtf(frozenset({"left", "depth", "right"}), args.sim_seconds, repeats=args.repeats)
     results["rtf_stereo"] = stereo["rtf"]
     print(f"rtf_stereo  {stereo['rtf']:6.1f}x   (target >= 4x; render+noise {stereo['render_ms_p50']:.1f} ms p50)", flush=True)
     results["episode_status"] = {"rgbd": rgbd["status"], "stereo": stereo["status"]}
+    results["rtf_runs"] = {"rgbd": rgbd["rtf_runs"], "stereo": stereo["rtf_runs"]}
+    results["render_ms_p50"] = {"rgbd": rgbd["render_ms_p50"], "stereo": stereo["render_ms_p50"]}
 
     if not args.skip_features:
         results["features"] = {}

@@ -37,3 +37,33 @@ def test_head_camera_sees_floor_walls_and_ceiling(family, tmp_path):
             # the camera looks at a room: both the floor (below the horizon) and something above it
             z = img["depth"][img["depth"] > 0]
             assert 0.2 < np.median(z) < 30.0
+
+
+@pytest.mark.parametrize("family", ["apartment", "warehouse"])
+def test_culling_and_ordering_change_nothing_visible(family, tmp_path):
+    """Geoms culled outside the view and drawn near to far give the image MuJoCo's own order gives, in
+    both cameras (the right one is culled with the left frustum grown by the baseline)."""
+    sc = scenes.generate(family, 0, tmp_path)
+    handle = robots.get("hsb_humanoid").attach_to(sc.spec, *sc.start)
+    rig = RigConfig.model_validate({"camera": {"width": 160, "height": 120}})
+    mount = mount_rig(sc.spec, handle.head_body, handle.head_mount_pos, rig)
+    model = sc.spec.compile()
+    data = mujoco.MjData(model)
+    free = model.joint(handle.root_joint).qposadr[0]
+    streams = frozenset({"left", "right", "depth"})
+    with RigRenderer(model, mount, rig, streams) as fast, RigRenderer(model, mount, rig, streams) as plain:
+        assert fast._geoms.ok, "the mjvGeom layout check failed: culling is off (slower, still correct)"
+        plain._geoms.ok = False  # MuJoCo's order, nothing culled
+        drawn = []
+        for yaw in np.linspace(0.0, 2.0 * np.pi, 6, endpoint=False):
+            data.qpos[free + 3:free + 7] = [np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)]
+            mujoco.mj_forward(model, data)
+            a, b = fast.render(data), plain.render(data)
+            drawn.append(fast.geoms_drawn / plain.geoms_drawn)
+            for key in ("left", "right"):
+                differ = np.abs(a[key].astype(int) - b[key].astype(int)).max(axis=2) > 8
+                # only where two coplanar faces meet may the other one win the depth test
+                assert differ.mean() < 0.005, f"{family} yaw {yaw:.2f} {key}: {differ.mean():.2%} of pixels differ"
+            depth_differ = np.abs(a["depth"] - b["depth"]) > 0.01
+            assert depth_differ.mean() < 0.005
+    assert np.mean(drawn) < 0.7  # culling does drop what is out of view

@@ -41,16 +41,19 @@ def all_lights_directional(model: mujoco.MjModel) -> bool:
     return bool(np.all(model.light_type == mujoco.mjtLightType.mjLIGHT_DIRECTIONAL))
 
 
-def _bilinear_mipmaps(ctx: mujoco.MjrContext) -> None:
-    """Sample each texture from one mipmap level (GL_LINEAR_MIPMAP_NEAREST) instead of blending two
-    (MuJoCo's trilinear default): on the software renderer texturing is most of a frame's cost, and this
-    saves about 15 % of it for a change of 0.3 grey levels on average. Needs the context current."""
+def _fast_texture_filtering(ctx: mujoco.MjrContext) -> None:
+    """Minify textures from the nearest texel of the nearest mipmap level (GL_NEAREST_MIPMAP_NEAREST)
+    instead of MuJoCo's trilinear; magnification stays bilinear, so walls seen up close stay smooth. On
+    the software renderer texturing is most of a frame's cost: measured on walking-tour frames, trilinear
+    10.3 ms, bilinear-in-one-level 9.0 ms, this 7.8 ms (apartment, RGB + depth, 640x480). Where a texel
+    is about a pixel (what mipmapping chooses) the nearest texel differs from the filtered value only in
+    fine detail. Needs the context current."""
     from OpenGL import GL
 
     for i in range(ctx.ntexture):
         target = GL.GL_TEXTURE_2D if int(ctx.textureType[i]) == mujoco.mjtTexture.mjTEXTURE_2D else GL.GL_TEXTURE_CUBE_MAP
         GL.glBindTexture(target, int(ctx.texture[i]))
-        GL.glTexParameteri(target, GL.GL_TEXTURE_MIN_FILTER, GL.GL_LINEAR_MIPMAP_NEAREST)
+        GL.glTexParameteri(target, GL.GL_TEXTURE_MIN_FILTER, GL.GL_NEAREST_MIPMAP_NEAREST)
         GL.glBindTexture(target, 0)
 
 
@@ -69,6 +72,7 @@ class GeomBuffer:
 
     RECORD = 256  # sizeof(mjvGeom)
     TYPE, SIZE, POS, MAT, MODELRBOUND = 0, 40, 52, 64, 248  # byte offsets of the fields used
+    LAST = 1.0e6  # sort key of geoms drawn after all others
 
     def __init__(self, scene: mujoco.MjvScene):
         import ctypes
@@ -119,10 +123,13 @@ class GeomBuffer:
         inside = np.all(rel @ normals.T > -reach[:, None], axis=1) & (rel @ forward > -reach)
         keep = inside | (rbound <= 0.0)
         idx = np.flatnonzero(keep)
-        # near to far: by the distance to the box for boxes (walls are long: a sphere says little),
-        # to the bounding sphere for other geoms, to the centre for planes (rbound 0)
+        # Near to far: by the distance to the box for boxes (walls are long: a sphere says little), to
+        # the bounding sphere for other geoms. Last: planes and boxes the camera stands over or under
+        # (floor, ceiling, rugs): they are near but seen only where nothing else is (1.34 -> 1.1
+        # fragments shaded per pixel in the apartment).
         rel_k = -rel[idx]  # camera relative to each kept geom
         dist = np.sqrt(np.einsum("ij,ij->i", rel_k, rel_k)) - rbound[idx]
+        dist[rbound[idx] <= 0.0] = self.LAST
         box = self._raw[idx, :4].view(np.int32)[:, 0] == int(mujoco.mjtGeom.mjGEOM_BOX)
         if box.any():
             rows = idx[box]
@@ -130,7 +137,9 @@ class GeomBuffer:
             half = np.abs(self._f32[rows, self.SIZE // 4:self.SIZE // 4 + 3])
             local = np.einsum("nji,nj->ni", mat, rel_k[box])  # mat maps geom-local to world
             outside = local - np.clip(local, -half, half)
-            dist[box] = np.sqrt(np.einsum("ij,ij->i", outside, outside))
+            d_box = np.sqrt(np.einsum("ij,ij->i", outside, outside))
+            over = (outside[:, 0] == 0.0) & (outside[:, 1] == 0.0) & (half[:, 2] < half[:, 0]) & (half[:, 2] < half[:, 1])
+            dist[box] = np.where(over, self.LAST + d_box, d_box)
         idx = idx[np.argsort(dist, kind="stable")]
         self._raw[:idx.size] = self._raw[idx]
         self._scene.ngeom = int(idx.size)
@@ -169,7 +178,7 @@ class RigRenderer:
         self._ctx = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150.value)
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN.value, self._ctx)
         self._ctx.readDepthMap = mujoco.mjtDepthMap.mjDEPTH_ZEROFAR  # reversed Z: float precision far out
-        _bilinear_mipmaps(self._ctx)
+        _fast_texture_filtering(self._ctx)
         self._scene = mujoco.MjvScene(model, maxgeom=max(1000, 2 * model.ngeom + 100))
         self._opt = mujoco.MjvOption()
         self._opt.sitegroup[:] = 0  # sites are markers, not things a camera sees (geom groups 3-5 stay hidden too)
