@@ -6,10 +6,6 @@ from __future__ import annotations
 
 import numpy as np
 
-# Metres for every whole millimetre of the uint16 range (float64 division, then float32).
-_MM_TO_M = (np.arange(65536, dtype=np.float64) / 1000.0).astype(np.float32)
-
-
 def depth_to_mm_u16(z_m: np.ndarray) -> np.ndarray:
     """Planar depth (m) -> uint16 whole millimetres (round half to even); 0 (no return) where z <= 0,
     z is NaN or beyond the uint16 range (65.535 m)."""
@@ -20,8 +16,9 @@ def depth_to_mm_u16(z_m: np.ndarray) -> np.ndarray:
 
 
 def depth_from_mm(mm_u16: np.ndarray) -> np.ndarray:
-    """uint16 millimetres -> float32 metres on the grid."""
-    return np.take(_MM_TO_M, np.asarray(mm_u16, dtype=np.uint16))  # np.take: twice as fast as indexing
+    """uint16 millimetres -> float32 metres on the grid: mm / 1000 in float32, which equals the float64
+    quotient rounded to float32 for every uint16 value (tests/test_sensors_record.py checks all 65536)."""
+    return np.asarray(mm_u16, dtype=np.uint16).astype(np.float32) / np.float32(1000.0)
 
 
 def depth_on_mm_grid(z_m: np.ndarray) -> np.ndarray:

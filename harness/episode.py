@@ -77,6 +77,7 @@ class _Log:
     status: str = "ok"
     sim_time_s: float = 0.0
     loop_wall_s: float = 0.0
+    loop_cpu_s: float = 0.0  # CPU seconds of this process (all threads, the renderer's included)
 
 
 def yaw_of(R: np.ndarray) -> float:
@@ -235,7 +236,7 @@ class Episode:
         has_dynamic = bool(getattr(self.scene, "dynamic_body_names", None))
         in_collision = False
         frame_index = 0
-        wall0 = time.perf_counter()
+        wall0, cpu0 = time.perf_counter(), time.process_time()
         for k in range(1, max_steps + 1):
             t = k * dt
             if has_dynamic:
@@ -282,6 +283,7 @@ class Episode:
             self.events.log(max_steps * dt, "timeout", duration_s=self.spec.duration_s)
         lg.sim_time_s = k * dt
         lg.loop_wall_s = time.perf_counter() - wall0
+        lg.loop_cpu_s = time.process_time() - cpu0
         self.events.log(lg.sim_time_s, "end", status=lg.status)
 
     def _on_camera_tick(self, d, t: float, index: int) -> WalkCommand:

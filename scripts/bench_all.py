@@ -48,10 +48,14 @@ def episode_rtf(streams: frozenset[str], sim_seconds: float, scene: str = "apart
             ep = Episode(spec, Path(tmp) / "ep", extra_streams=streams)
             m = ep.run()
         runs.append({"rtf": ep.log.sim_time_s / ep.log.loop_wall_s, "sim_s": ep.log.sim_time_s,
+                     "rtf_cpu": ep.log.sim_time_s / ep.log.loop_cpu_s,
                      "render_ms_p50": m["compute"]["render_ms_p50"], "status": m["status"]})
     runs.sort(key=lambda r: r["rtf"])
     out = dict(runs[len(runs) // 2])
     out["rtf_runs"] = [round(r["rtf"], 3) for r in runs]
+    # sim seconds per CPU second of the process: what the episode costs, less the VM's noise (other
+    # guests' load shows in wall-clock time, not in this process's CPU time)
+    out["rtf_cpu_runs"] = sorted(round(r["rtf_cpu"], 3) for r in runs)
     return out
 
 
@@ -98,12 +102,15 @@ def main() -> int:
     print(f"rtf_walker  {results['rtf_walker']:6.1f}x   (target >= 20x)", flush=True)
     rgbd = episode_rtf(frozenset({"left", "depth"}), args.sim_seconds, repeats=args.repeats)
     results["rtf_rgbd"] = rgbd["rtf"]
-    print(f"rtf_rgbd    {rgbd['rtf']:6.1f}x   (target >= 5x; render+noise {rgbd['render_ms_p50']:.1f} ms p50)", flush=True)
+    print(f"rtf_rgbd    {rgbd['rtf']:6.1f}x   (target >= 5x; render+noise {rgbd['render_ms_p50']:.1f} ms p50;"
+          f" per CPU second {rgbd['rtf_cpu_runs'][1 if len(rgbd['rtf_cpu_runs']) > 1 else 0]:.1f}x)", flush=True)
     stereo = episode_rtf(frozenset({"left", "depth", "right"}), args.sim_seconds, repeats=args.repeats)
     results["rtf_stereo"] = stereo["rtf"]
-    print(f"rtf_stereo  {stereo['rtf']:6.1f}x   (target >= 4x; render+noise {stereo['render_ms_p50']:.1f} ms p50)", flush=True)
+    print(f"rtf_stereo  {stereo['rtf']:6.1f}x   (target >= 4x; render+noise {stereo['render_ms_p50']:.1f} ms p50;"
+          f" per CPU second {stereo['rtf_cpu_runs'][1 if len(stereo['rtf_cpu_runs']) > 1 else 0]:.1f}x)", flush=True)
     results["episode_status"] = {"rgbd": rgbd["status"], "stereo": stereo["status"]}
     results["rtf_runs"] = {"rgbd": rgbd["rtf_runs"], "stereo": stereo["rtf_runs"]}
+    results["rtf_cpu_runs"] = {"rgbd": rgbd["rtf_cpu_runs"], "stereo": stereo["rtf_cpu_runs"]}
     results["render_ms_p50"] = {"rgbd": rgbd["render_ms_p50"], "stereo": stereo["render_ms_p50"]}
 
     if not args.skip_features:

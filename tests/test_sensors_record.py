@@ -168,3 +168,12 @@ def test_export_without_log_names_the_problem(tmp_path):
         export_tum_rgbd(tmp_path, tmp_path / "out")
     with pytest.raises(FileNotFoundError, match="--record"):
         SensorLogReader(tmp_path)
+
+
+def test_depth_grid_float32_quotient_equals_float64_rounding():
+    """depth_from_mm divides in float32; for every uint16 value that equals the float64 quotient
+    rounded to float32 (what earlier logs and the TUM/EuRoC tools compute)."""
+    from harness.depth_grid import depth_from_mm
+
+    mm = np.arange(65536, dtype=np.uint16)
+    assert np.array_equal(depth_from_mm(mm), (mm.astype(np.float64) / 1000.0).astype(np.float32))

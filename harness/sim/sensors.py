@@ -163,18 +163,17 @@ class CameraNoiseModel:
         h, w = img.shape[:2]
         acc = self._scratch("acc", img.shape, np.float32)
         warped = self._scratch("warp", img.shape, np.uint8)
-        first = True
+        mid = (n - 1) // 2 if n % 2 else None  # odd n: the mid-exposure sub-frame is the render itself
         for i in range(n):
+            if i == mid:
+                continue
             s = self.cfg.exposure_s * ((i + 0.5) / n - 0.5)
-            if abs(s) < 1e-15:  # the mid-exposure sub-frame is the render itself
-                sub = img
-            else:
-                H = rotation_homography(self.K, np.asarray(omega_cam) * s)
-                sub = cv2.warpPerspective(img, H, (w, h), dst=warped, flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
-                                          borderMode=cv2.BORDER_REPLICATE)
-            if first:
-                np.copyto(acc, sub)
-                first = False
+            H = rotation_homography(self.K, np.asarray(omega_cam) * s)
+            sub = cv2.warpPerspective(img, H, (w, h), dst=warped, flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                                      borderMode=cv2.BORDER_REPLICATE)
+            if i == 0:
+                base = img if mid is not None else np.zeros_like(img)
+                cv2.add(base, sub, dst=acc, dtype=cv2.CV_32F)  # starts the sum: one pass, no separate copy
             else:
                 cv2.accumulate(sub, acc)
         return acc, 1.0 / n
