@@ -20,9 +20,12 @@ def package_versions() -> dict[str, str | None]:
 
 
 def versions(scenes_version: str, walker_version: str) -> dict:
+    from harness.sim import SENSORS_VERSION
+
     return {
         "project": harness.__version__,
         "scenes": scenes_version,
         "walker": walker_version,
+        "sensors": SENSORS_VERSION,
         "packages": package_versions(),
     }

@@ -35,7 +35,7 @@ def pin_one_core() -> None:
 
 
 def episode_rtf(streams: frozenset[str], sim_seconds: float, scene: str = "apartment", seed: int = 0,
-                repeats: int = 3) -> dict:
+                repeats: int = 3, camera: tuple[int, int] = (640, 480)) -> dict:
     """Real-time factor of the episode loop (physics, walker, IMU, rendering and noise of `streams`):
     the median of `repeats` runs (this VM's timings vary by 10-15 % from run to run)."""
     from harness.episode import Episode
@@ -43,7 +43,8 @@ def episode_rtf(streams: frozenset[str], sim_seconds: float, scene: str = "apart
 
     runs = []
     for _ in range(max(1, repeats)):
-        spec = EpisodeSpec(scene=scene, seed=seed, duration_s=sim_seconds, tour_length_m=200.0)
+        spec = EpisodeSpec(scene=scene, seed=seed, duration_s=sim_seconds, tour_length_m=200.0,
+                           rig={"camera": {"width": camera[0], "height": camera[1]}})
         with tempfile.TemporaryDirectory(prefix="hsb-bench-") as tmp:
             ep = Episode(spec, Path(tmp) / "ep", extra_streams=streams)
             m = ep.run()
@@ -90,21 +91,31 @@ def main() -> int:
     ap.add_argument("--feature-seeds", type=int, nargs="+", default=[0, 1])
     ap.add_argument("--out", type=Path, default=ROOT / "results" / "bench.json")
     ap.add_argument("--repeats", type=int, default=3, help="episode RTF runs per figure (median reported)")
+    ap.add_argument("--camera", default="640x480", help="WIDTHxHEIGHT of the RTF episodes (the targets are for 640x480)")
+    ap.add_argument("--all-cores", action="store_true", help="do not pin to one core (the targets are per core)")
     ap.add_argument("--skip-features", action="store_true")
     args = ap.parse_args()
-    pin_one_core()
+    try:
+        camera = tuple(int(v) for v in args.camera.lower().split("x"))
+        assert len(camera) == 2 and min(camera) > 0
+    except (ValueError, AssertionError):
+        ap.error(f"--camera must be WIDTHxHEIGHT, e.g. 640x480, got {args.camera!r}")
+    if not args.all_cores:
+        pin_one_core()
 
     import scenes
     from robots.bench import bench_walker
 
-    results: dict = {"measured_at": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "cores": 1}
+    results: dict = {"measured_at": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+                     "cores": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count(),
+                     "camera": list(camera)}
     results["rtf_walker"] = bench_walker(args.sim_seconds)["rtf_walker"]
     print(f"rtf_walker  {results['rtf_walker']:6.1f}x   (target >= 20x)", flush=True)
-    rgbd = episode_rtf(frozenset({"left", "depth"}), args.sim_seconds, repeats=args.repeats)
+    rgbd = episode_rtf(frozenset({"left", "depth"}), args.sim_seconds, repeats=args.repeats, camera=camera)
     results["rtf_rgbd"] = rgbd["rtf"]
     print(f"rtf_rgbd    {rgbd['rtf']:6.1f}x   (target >= 5x; render+noise {rgbd['render_ms_p50']:.1f} ms p50;"
           f" per CPU second {rgbd['rtf_cpu_runs'][1 if len(rgbd['rtf_cpu_runs']) > 1 else 0]:.1f}x)", flush=True)
-    stereo = episode_rtf(frozenset({"left", "depth", "right"}), args.sim_seconds, repeats=args.repeats)
+    stereo = episode_rtf(frozenset({"left", "depth", "right"}), args.sim_seconds, repeats=args.repeats, camera=camera)
     results["rtf_stereo"] = stereo["rtf"]
     print(f"rtf_stereo  {stereo['rtf']:6.1f}x   (target >= 4x; render+noise {stereo['render_ms_p50']:.1f} ms p50;"
           f" per CPU second {stereo['rtf_cpu_runs'][1 if len(stereo['rtf_cpu_runs']) > 1 else 0]:.1f}x)", flush=True)

@@ -36,7 +36,7 @@ def test_episode_folder_holds_what_design_lists(oracle_episode):
     on_disk = json.loads((d / "metrics.json").read_text())
     assert on_disk == json.loads(json.dumps(metrics))
     assert metrics["status"] == "ok", metrics["status"]
-    for key in ("project", "scenes", "walker", "packages"):
+    for key in ("project", "scenes", "walker", "sensors", "packages"):
         assert metrics["versions"][key]
     ep = metrics["episode"]
     assert ep["oracle_slam"] and ep["oracle_nav"] and ep["frames"] > 100

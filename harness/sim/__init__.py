@@ -2,3 +2,8 @@
 the SensorSuite the episode loop drives (sensors), and a small test world (demo_scene).
 
 Import the submodules directly; this package imports nothing so that light commands stay fast."""
+
+# Bump on any change that alters what the sensors deliver for the same state and seed (rendering,
+# noise models, their random draws). Recorded as versions.sensors in metrics.json.
+# 0.2.0: noise pools, fixed-count depth dropouts, float32 depth grid, nearest-mip texture minification.
+SENSORS_VERSION = "0.2.0"
