@@ -96,7 +96,7 @@ class RobotModel:
     """The hsb humanoid. `version` changes whenever the model or the walking controller changes."""
 
     name = "hsb_humanoid"
-    version = "0.2.1"
+    version = "0.2.2"
 
     def build_spec(self) -> mujoco.MjSpec:
         """The robot alone: root body 'trunk' with a free joint, standing on z = 0 with straight legs."""

@@ -45,6 +45,27 @@ def random_commands(seed: int, duration_s: float) -> list[CommandSegment]:
     return segs
 
 
+def stop_and_go_commands(seed: int, duration_s: float) -> list[CommandSegment]:
+    """Walk (vx 0.2-0.5 m/s, yaw rate within +-0.5 rad/s) for 1-4 s, stop for 0.3-3 s, and again, as a
+    navigator does at goals and when someone is in its way; all drawn from `seed`; the first 1 s stands."""
+    rng = np.random.default_rng([seed, 1])
+    segs = [CommandSegment(0.0, 1.0, (0.0, 0.0, 0.0))]
+    t, walking = 1.0, True
+    while t < duration_s:
+        if walking:
+            hold = float(rng.uniform(1.0, 4.0))
+            cmd = (float(rng.uniform(0.2, 0.5)), 0.0, float(rng.uniform(-0.5, 0.5)))
+        else:
+            hold, cmd = float(rng.uniform(0.3, 3.0)), (0.0, 0.0, 0.0)
+        segs.append(CommandSegment(t, min(t + hold, duration_s), cmd))
+        t += hold
+        walking = not walking
+    return segs
+
+
+COMMAND_SCRIPTS = {"random": random_commands, "stop-and-go": stop_and_go_commands}
+
+
 def window_velocity(t: np.ndarray, xy: np.ndarray, yaw_unwrapped: np.ndarray) -> tuple[float, float, float]:
     """Mean body-frame velocity (vx, vy m/s) and yaw rate (rad/s) over samples of a trunk path.
 
@@ -97,9 +118,10 @@ def tracking_errors(windows: list[dict]) -> dict:
 
 
 def run_soak(minutes: float, seed: int, gait: str = "steady", look_around_dps: float | None = None,
-             progress=None) -> dict:
+             progress=None, commands: str = "random") -> dict:
     """Walk random commands for `minutes` of sim time on a flat floor; re-reset after each fall.
 
+    commands: "random" (random_commands) or "stop-and-go" (stop_and_go_commands).
     look_around_dps: head sweep speed (deg/s); None keeps the gait's own default (90 for aggressive).
 
     Returns falls, fall_times_s, distance_m, tracking scores (see tracking_errors), the head statistics
@@ -118,7 +140,9 @@ def run_soak(minutes: float, seed: int, gait: str = "steady", look_around_dps: f
     trunk = model.body(handle.trunk_body).id
     head = model.body(handle.head_body).id
     mount = np.array(handle.head_mount_pos)
-    segs = random_commands(seed, duration)
+    if commands not in COMMAND_SCRIPTS:
+        raise ValueError(f"unknown command script {commands!r}; valid: {sorted(COMMAND_SCRIPTS)}")
+    segs = COMMAND_SCRIPTS[commands](seed, duration)
     sub = int(round(600.0 / CONTROL_RATE_HZ))
     n_samples = int(duration * CONTROL_RATE_HZ) + 1
     ts = np.zeros(n_samples)
@@ -181,7 +205,8 @@ def run_soak(minutes: float, seed: int, gait: str = "steady", look_around_dps: f
         pts = xy[episode == e][::stride]
         if len(pts) > 1:
             dist += float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
-    out = {"minutes": float(minutes), "seed": int(seed), "gait": gait, "look_around_dps": walker.look_around_dps,
+    out = {"minutes": float(minutes), "seed": int(seed), "gait": gait, "commands": commands,
+           "look_around_dps": walker.look_around_dps,
            "falls": falls, "fall_times_s": fall_times, "fall_reasons": fall_reasons, "distance_m": dist}
     out.update(tracking_errors(windows))
     out.update(head_statistics(ts, p_head, R_head, walker.touchdown_times))

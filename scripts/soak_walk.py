@@ -1,9 +1,11 @@
 """Soak the walker under random commands: falls, distance, command tracking and head statistics.
 
-    python scripts/soak_walk.py --minutes 12 --seed 0 [--gait steady|human|aggressive] [--look-around 60] [--json]
+    python scripts/soak_walk.py --minutes 12 --seed 0 [--gait steady|human|aggressive] [--look-around 60]
+                                [--stop-and-go] [--json]
 
 Commands: vx in [-0.2, 0.6] m/s, vy in [-0.1, 0.1] m/s, yaw rate in [-0.6, 0.6] rad/s, a new one every
-2-6 s, all drawn from --seed. Minutes are sim minutes. A fall is counted, the robot re-reset where it
+2-6 s, all drawn from --seed; with --stop-and-go, walks of 1-4 s (vx 0.2-0.5, yaw rate +-0.5) and stops
+of 0.3-3 s in turn. Minutes are sim minutes. A fall is counted, the robot re-reset where it
 lay, and the soak goes on.
 """
 
@@ -27,6 +29,7 @@ def main(argv=None) -> int:
     ap.add_argument("--gait", default="steady", choices=list(GAITS))
     ap.add_argument("--look-around", type=float, default=None,
                     help="head sweep speed, deg/s (0-90); default: the gait's own (0, or 90 for aggressive)")
+    ap.add_argument("--stop-and-go", action="store_true", help="alternate walks and stops (as a navigator does)")
     ap.add_argument("--json", action="store_true", help="print one JSON object only")
     a = ap.parse_args(argv)
     if a.minutes <= 0:
@@ -38,7 +41,8 @@ def main(argv=None) -> int:
         if not a.json and int(t) % 60 == 0:
             print(f"  sim {t / 60:.0f}/{total / 60:.1f} min", file=sys.stderr, flush=True)
 
-    r = run_soak(a.minutes, a.seed, gait=a.gait, look_around_dps=a.look_around, progress=progress)
+    r = run_soak(a.minutes, a.seed, gait=a.gait, look_around_dps=a.look_around, progress=progress,
+                 commands="stop-and-go" if a.stop_and_go else "random")
     if a.json:
         print(json.dumps(r))
     else:

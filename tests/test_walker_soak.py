@@ -2,7 +2,7 @@
 
 import pytest
 
-from robots.soak import random_commands, run_soak, tracking_errors, window_velocity
+from robots.soak import random_commands, run_soak, stop_and_go_commands, tracking_errors, window_velocity
 
 
 def test_random_commands_are_seeded_and_in_range():
@@ -34,3 +34,19 @@ def test_three_minute_soak_without_a_fall(gait):
     r = run_soak(3.0, seed=11, gait=gait)
     assert r["falls"] == 0, r["fall_reasons"]
     assert r["speed_track_err_frac"] < 0.2 and r["yaw_track_err_rad_s"] < 0.1
+
+
+def test_stop_and_go_without_a_fall():
+    """Stopping and stepping off again, as a navigator does: seed 1 fell at 31 s when a new walk began
+    within 0.1 s of standing (before the walker stood at least _MIN_STAND_S)."""
+    r = run_soak(0.75, seed=1, commands="stop-and-go")
+    assert r["falls"] == 0, r["fall_reasons"]
+    assert r["distance_m"] > 8.0
+
+
+def test_stop_and_go_commands_alternate_walks_and_stops():
+    segs = stop_and_go_commands(4, 60.0)
+    assert segs == stop_and_go_commands(4, 60.0) and segs[0].cmd == (0.0, 0.0, 0.0)
+    walks, stops = segs[1::2], segs[2::2]
+    assert all(0.2 <= s.cmd[0] <= 0.5 and abs(s.cmd[2]) <= 0.5 for s in walks)
+    assert all(s.cmd == (0.0, 0.0, 0.0) for s in stops) and segs[-1].t1 == 60.0

@@ -79,6 +79,9 @@ _STEP_LIMITS = dict(min_width_m=0.13, max_width_m=0.36, max_forward_m=0.36, max_
                     max_splay_rad=0.45, max_toe_in_rad=0.35)
 _START_DS_S = 1.0  # first double support when starting from standing (0.45-0.6 s tipped it over)
 _STOP_DS_S = 0.35  # ZMP back to the middle when stopping
+# Once stopped, stand at least this long before stepping off again: restarting while the ZMP was still
+# moving to the middle (0.01-0.12 s after the stop) fell about once per 2.5 min of stop-and-go walking.
+_MIN_STAND_S = 0.6
 _ZMP_FWD_M = 0.02  # reference ZMP ahead of the ankle point (the foot's centre is 2.5 cm ahead)
 _ZMP_IN_M = 0.01  # and a little inboard, which trims the sideways sway
 _LAND_DEPTH_M = 0.003  # swing foot lands this far into the floor so both feet carry load
@@ -381,7 +384,7 @@ class Walker:
         # 3. step timing and mode changes
         if self._mode == "stand":
             self._stand_t += dt
-            if not self._cmd_is_zero(tgt):
+            if not self._cmd_is_zero(tgt) and self._stand_t >= _MIN_STAND_S:
                 self._start_walking(tgt)
         else:
             self._phase_t += dt
