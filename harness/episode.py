@@ -215,6 +215,10 @@ class Episode:
             self.slam.attach_ground_truth(lambda i: self.log.gt_T_world_cam[i])
         self.slam.reset(self.sensors.rig_nominal)
 
+        if getattr(self.nav, "oracle", False) and hasattr(self.nav, "attach_ground_truth_obstacles") \
+                and self.scene.dynamic_body_names:
+            # The oracle route follower waits for people in its way; it is told where they truly are.
+            self.nav.attach_ground_truth_obstacles(lambda: to_start_frame(self.T_world_start, self.scene.people_xy()))
         tour_rng = np.random.default_rng([spec.seed, RNG_TOUR])
         self.route_world = self.scene.sample_tour(spec.tour_length_m, tour_rng)
         route_start = to_start_frame(self.T_world_start, self.route_world)
@@ -239,8 +243,8 @@ class Episode:
         wall0, cpu0 = time.perf_counter(), time.process_time()
         for k in range(1, max_steps + 1):
             t = k * dt
-            if has_dynamic:
-                self.scene.update_dynamic(m, d, t)
+            if has_dynamic:  # people give way to the robot (its trunk's position)
+                self.scene.update_dynamic(m, d, t, d.xpos[self.trunk_id][None, :2])
             self.walker.before_step(d)
             mujoco.mj_step(m, d)
             self.sensors.on_physics_step(d)
@@ -312,7 +316,11 @@ class Episode:
         R = d.xmat[self.trunk_id].reshape(3, 3)
         p = to_start_frame(self.T_world_start, d.xpos[self.trunk_id][None, :2])[0]
         pose = Pose2D(float(p[0]), float(p[1]), float(wrap_angle(yaw_of(R) - yaw_of(self.T_world_start))))
-        return self.nav.step(t, pose, frame if self.nav.streams else None)
+        waits = getattr(self.nav, "waits", 0)
+        cmd = self.nav.step(t, pose, frame if self.nav.streams else None)
+        if getattr(self.nav, "waits", 0) > waits:
+            self.events.log(t, "wait", reason="someone in the way")
+        return cmd
 
     # ------------------------------------------------------------------------------------------
     def _trajectories(self) -> tuple[Trajectory, Trajectory, Trajectory]:

@@ -2,7 +2,11 @@
 system sees the same sensor data for the same seed. Labelled oracle in every table.
 
 Pure pursuit with a look-ahead point on the route, yaw-rate limited for the walker; turns in place when
-the heading error is large; says stop after the last waypoint.
+the heading error is large; says stop after the last waypoint. With people in the scene the harness
+attaches their true positions (attach_ground_truth_obstacles): the follower stands and waits while a
+person is just ahead on its way, as people in the scene do for it; after waiting `backoff_after_s` it
+steps back for `backoff_s` to give them room (a person never walks closer than 0.8 m to it, so one it
+came close to can be hemmed in until it does).
 """
 
 from __future__ import annotations
@@ -26,6 +30,11 @@ class TourFollower:
         lookahead_m: float = 0.6,
         arrive_radius_m: float = 0.3,
         turn_in_place_rad: float = 1.0,
+        wait_ahead_m: float = 1.4,
+        wait_half_width_m: float = 0.7,
+        backoff_after_s: float = 6.0,
+        backoff_s: float = 4.0,
+        backoff_speed_mps: float = 0.2,
     ) -> None:
         self.speed_mps = speed_mps
         self.max_yaw_rate = max_yaw_rate
@@ -33,14 +42,36 @@ class TourFollower:
         self.arrive_radius_m = arrive_radius_m
         self.turn_in_place_rad = turn_in_place_rad
         self._route = np.zeros((0, 2))
+        self.wait_ahead_m = wait_ahead_m
+        self.wait_half_width_m = wait_half_width_m
+        self.backoff_after_s, self.backoff_s, self.backoff_speed_mps = backoff_after_s, backoff_s, backoff_speed_mps
+        self._wait_since = None  # sim time the current wait began
         self._progress = 0  # index of the route segment we are on: the route is followed in order
+        self._obstacles = None  # oracle hook: () -> (K, 2) people in the start frame
+        self.waits = 0  # times it stopped for someone in its way
+        self._waiting = False
         self.done = False
+
+    def attach_ground_truth_obstacles(self, people_xy) -> None:
+        """Oracle: people_xy() returns the (K, 2) true positions of moving obstacles in the start frame."""
+        self._obstacles = people_xy
+
+    def _someone_in_the_way(self, p: np.ndarray, yaw: float) -> bool:
+        if self._obstacles is None:
+            return False
+        rel = np.asarray(self._obstacles(), dtype=float).reshape(-1, 2) - p
+        c, s = math.cos(yaw), math.sin(yaw)
+        ahead = rel[:, 0] * c + rel[:, 1] * s
+        side = -rel[:, 0] * s + rel[:, 1] * c
+        return bool(np.any((ahead > 0.0) & (ahead < self.wait_ahead_m) & (np.abs(side) < self.wait_half_width_m)))
 
     def reset(self, task: NavTask) -> None:
         if task.route is None or len(task.route) < 2:
             raise ValueError("tour navigation needs a route of at least 2 waypoints in the task")
         self._route = np.asarray(task.route, dtype=float)
         self._progress = 0
+        self.waits = 0
+        self._waiting = False
         self.done = False
 
     def _advance(self, p: np.ndarray) -> None:
@@ -63,6 +94,19 @@ class TourFollower:
         if self._progress >= len(self._route) - 3 and np.linalg.norm(self._route[-1] - p) < self.arrive_radius_m:
             self.done = True
             return WalkCommand(stop=True)
+        blocked = self._someone_in_the_way(p, pose.yaw)
+        if blocked:
+            if not self._waiting:
+                self.waits += 1
+                self._wait_since = t
+            self._waiting = True
+            waited = t - self._wait_since
+            if self.backoff_after_s <= waited < self.backoff_after_s + self.backoff_s:
+                return WalkCommand(-self.backoff_speed_mps, 0.0, 0.0)  # give them room
+            if waited >= self.backoff_after_s + self.backoff_s:
+                self._wait_since = t  # and wait again
+            return WalkCommand(0.0, 0.0, 0.0)
+        self._waiting = False
         target = self._lookahead_point(p)
         dx, dy = target - p
         heading_err = wrap_angle(math.atan2(dy, dx) - pose.yaw)

@@ -1,13 +1,23 @@
 """People-like moving obstacles: mocap bodies (capsule body, sphere head, 1.7 m tall) walking seeded
 closed routes at their own pace. They are not in the free-space map (the map is the static scene).
 
-The routes are pure data (`PersonRoute`); `pose_at` is a pure function of time; `Walkers.update`
-writes the poses into MuJoCo's mocap arrays, the only MuJoCo-touching part.
+The routes are pure data (`PersonRoute`; `pose_at_s` is a pure function of the distance walked);
+`Walkers.update` moves each person and writes the poses into MuJoCo's mocap arrays, the only
+MuJoCo-touching part. People are kinematic (nothing pushes them), so they give way to other agents
+(the robot) the way people do, and never walk into one:
+- a move that would bring a person's centre closer than CONTACT_M to an agent is not made, unless it
+  takes them further away;
+- a person stops while an agent stands in their way just ahead, and walks on once the way is clear;
+- after YIELD_PATIENCE_S of waiting they step ASIDE_M to the free side away from the agent and stand
+  there until no agent is within CLEAR_M, then step back and walk on;
+- with no free side, or when the agent has not gone by after ASIDE_PATIENCE_S (it may be waiting for
+  someone else), they turn round and walk their route the other way.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import mujoco
 import numpy as np
@@ -17,6 +27,16 @@ from .tours import sample_tour
 
 PERSON_HEIGHT_M = 1.7
 PERSON_RADIUS_M = 0.22
+# A person stops when an agent's centre is within this distance ahead along their heading and within
+# YIELD_HALF_WIDTH_M of their line: room for a 0.35 m-radius robot and a step of margin.
+YIELD_AHEAD_M = 1.2
+YIELD_HALF_WIDTH_M = 0.7
+YIELD_PATIENCE_S = 2.0
+ASIDE_M = 0.95  # how far a person steps off their route to let an agent pass
+ASIDE_SPEED_MPS = 0.6
+CLEAR_M = 1.8  # a person who stepped aside steps back once no agent is this close
+ASIDE_PATIENCE_S = 4.0  # standing aside this long with the agent still there: turn round
+CONTACT_M = 0.8  # closest a person walks up to an agent's centre (robot ~0.35 m + person 0.22 m + margin)
 
 
 @dataclass(frozen=True)
@@ -28,16 +48,37 @@ class PersonRoute:
     speed_mps: float
     offset_m: float
 
-    def pose_at(self, t: float) -> tuple[np.ndarray, float]:
-        """(xy (2,), yaw rad) at sim time t seconds."""
+    @cached_property
+    def _arc(self) -> np.ndarray:
         seg = np.linalg.norm(np.diff(self.route_xy, axis=0), axis=1)
-        acc = np.concatenate([[0.0], np.cumsum(seg)])
-        s = (self.offset_m + self.speed_mps * t) % acc[-1]
-        i = int(np.clip(np.searchsorted(acc, s, side="right") - 1, 0, len(seg) - 1))
-        f = (s - acc[i]) / max(seg[i], 1e-9)
+        return np.concatenate([[0.0], np.cumsum(seg)])
+
+    def pose_at_s(self, s_m: float) -> tuple[np.ndarray, float]:
+        """(xy (2,), yaw rad) after walking s_m metres along the route (from its first point)."""
+        acc = self._arc
+        s = s_m % acc[-1]
+        i = int(np.clip(np.searchsorted(acc, s, side="right") - 1, 0, len(acc) - 2))
+        seg = acc[i + 1] - acc[i]
+        f = (s - acc[i]) / max(seg, 1e-9)
         a, b = self.route_xy[i], self.route_xy[i + 1]
         d = b - a
         return a + f * d, float(np.arctan2(d[1], d[0]))
+
+    def pose_at(self, t: float) -> tuple[np.ndarray, float]:
+        """(xy (2,), yaw rad) at sim time t seconds if nothing was in the way."""
+        return self.pose_at_s(self.offset_m + self.speed_mps * t)
+
+
+def in_the_way(xy: np.ndarray, yaw: float, others_xy: np.ndarray) -> bool:
+    """True when any of others_xy (K, 2) stands within YIELD_AHEAD_M ahead of a person at xy facing yaw
+    and within YIELD_HALF_WIDTH_M of their line of walking."""
+    if others_xy is None or len(others_xy) == 0:
+        return False
+    rel = np.asarray(others_xy, dtype=np.float64).reshape(-1, 2) - xy
+    c, s = np.cos(yaw), np.sin(yaw)
+    ahead = rel[:, 0] * c + rel[:, 1] * s
+    side = -rel[:, 0] * s + rel[:, 1] * c
+    return bool(np.any((ahead > 0.0) & (ahead < YIELD_AHEAD_M) & (np.abs(side) < YIELD_HALF_WIDTH_M)))
 
 
 def plan_people(fm: FreeSpaceMap, n: int, rng: np.random.Generator, avoid_xy, avoid_radius_m: float = 2.0) -> list[PersonRoute]:
@@ -78,13 +119,108 @@ def add_people_bodies(spec: mujoco.MjSpec, routes: list[PersonRoute], rng: np.ra
 
 
 class Walkers:
-    """Moves the people's mocap bodies; caches mocap indices per compiled model."""
+    """Moves the people's mocap bodies along their routes; each remembers how far it has walked (and
+    whether they stepped aside), so a person who stopped to give way walks on from where they stood.
+    free_map: where a person may step aside to (None: they turn round instead). Caches mocap indices."""
 
-    def __init__(self, routes: list[PersonRoute]):
+    def __init__(self, routes: list[PersonRoute], free_map: FreeSpaceMap | None = None):
         self.routes = routes
+        self.free_map = free_map
         self._ids: dict[int, list[int]] = {}
+        self.reset()
 
-    def update(self, model: mujoco.MjModel, data: mujoco.MjData, t: float) -> None:
+    def reset(self) -> None:
+        n = len(self.routes)
+        self._s = [r.offset_m for r in self.routes]
+        self._dir = [1.0] * n  # +1 along the route, -1 after turning round
+        self._waited = [0.0] * n
+        self._aside = [np.zeros(2) for _ in range(n)]  # current offset from the route (m)
+        self._aside_to = [None] * n  # target offset while standing aside, None when not
+        self._aside_t = [0.0] * n  # how long they have stood aside
+        self._aside_dir = [1.0] * n  # the direction they walked when they stepped aside
+        self._xy = [r.pose_at_s(s)[0] for r, s in zip(self.routes, self._s)]
+        self._t = 0.0
+
+    def positions(self) -> np.ndarray:
+        """(N, 2) world xy of the people as of the last update (where they are drawn)."""
+        return np.array(self._xy, dtype=np.float64).reshape(-1, 2)
+
+    def _pose(self, k: int) -> tuple[np.ndarray, float]:
+        xy, yaw = self.routes[k].pose_at_s(self._s[k])
+        return xy, (yaw if self._dir[k] > 0 else yaw + np.pi)
+
+    def _free_side(self, xy: np.ndarray, yaw: float, others_xy) -> np.ndarray | None:
+        """Offset to a free spot ASIDE_M to the left or right, the side away from the nearest agent first."""
+        if self.free_map is None:
+            return None
+        left = np.array([-np.sin(yaw), np.cos(yaw)])
+        others = np.asarray(others_xy, dtype=np.float64).reshape(-1, 2)
+        nearest = others[np.argmin(np.linalg.norm(others - xy, axis=1))]
+        sides = (-left, left) if float((nearest - xy) @ left) > 0.0 else (left, -left)
+        for side in sides:
+            if self.free_map.is_free(xy + ASIDE_M * side, PERSON_RADIUS_M):
+                return ASIDE_M * side
+        return None
+
+    @staticmethod
+    def _allowed(old_xy: np.ndarray, new_xy: np.ndarray, others: np.ndarray | None) -> bool:
+        """A move keeps CONTACT_M from every agent, or at least does not get closer to one inside it."""
+        if others is None or len(others) == 0:
+            return True
+        d_new = np.linalg.norm(others - new_xy, axis=1)
+        d_old = np.linalg.norm(others - old_xy, axis=1)
+        return bool(np.all((d_new >= CONTACT_M) | (d_new >= d_old)))
+
+    def _step(self, k: int, dt: float, others: np.ndarray | None) -> tuple[np.ndarray, float]:
+        r = self.routes[k]
+        here = self._xy[k]
+        on_route, yaw = self._pose(k)
+        if self._aside_to[k] is not None:  # stepping aside, standing aside, or stepping back
+            self._aside_t[k] += dt
+            near = others is not None and len(others) > 0 and float(np.min(np.linalg.norm(others - here, axis=1))) < CLEAR_M
+            if near and self._aside_t[k] >= ASIDE_PATIENCE_S and self._dir[k] == self._aside_dir[k]:
+                self._dir[k] = -self._dir[k]  # it is not going by: walk the route the other way
+                on_route, yaw = self._pose(k)
+            if self._dir[k] != self._aside_dir[k]:  # turned round: walk away, drifting back onto the route
+                s_new = self._s[k] + self._dir[k] * r.speed_mps * dt
+                n_off = float(np.linalg.norm(self._aside[k]))
+                off_new = self._aside[k] * max(0.0, 1.0 - ASIDE_SPEED_MPS * dt / max(n_off, 1e-9))
+                if self._allowed(here, r.pose_at_s(s_new)[0] + off_new, others):
+                    self._s[k], self._aside[k] = s_new, off_new
+                if float(np.linalg.norm(self._aside[k])) < 1e-3:
+                    self._aside[k], self._aside_to[k] = np.zeros(2), None
+                xy, yaw = self._pose(k)
+                return xy + self._aside[k], yaw
+            goal = self._aside_to[k] if near else np.zeros(2)
+            delta = goal - self._aside[k]
+            dist = float(np.linalg.norm(delta))
+            off = self._aside[k] + delta * (min(dist, ASIDE_SPEED_MPS * dt) / dist) if dist > 1e-9 else goal
+            if self._allowed(here, on_route + off, others):
+                self._aside[k] = off
+            if not near and float(np.linalg.norm(self._aside[k])) < 1e-6:
+                self._aside[k], self._aside_to[k] = np.zeros(2), None  # back on the route: walk on
+            return on_route + self._aside[k], yaw
+        if in_the_way(on_route, yaw, others):
+            self._waited[k] += dt
+            if self._waited[k] >= YIELD_PATIENCE_S:  # give up waiting: step aside, or turn round
+                self._waited[k] = 0.0
+                side = self._free_side(on_route, yaw, others)
+                if side is not None:
+                    self._aside_to[k], self._aside_t[k], self._aside_dir[k] = side, 0.0, self._dir[k]
+                else:
+                    self._dir[k] = -self._dir[k]
+                    on_route, yaw = self._pose(k)
+            return on_route, yaw
+        self._waited[k] = 0.0
+        s_new = self._s[k] + self._dir[k] * r.speed_mps * dt
+        xy_new, _ = r.pose_at_s(s_new)
+        if self._allowed(here, xy_new, others):
+            self._s[k] = s_new
+        return self._pose(k)
+
+    def update(self, model: mujoco.MjModel, data: mujoco.MjData, t: float, others_xy: np.ndarray | None = None) -> None:
+        """Advance everyone to sim time t (s); others_xy: (K, 2) positions of other agents that people
+        give way to (None: nobody). A time before the last update starts the walk again from t = 0."""
         if not self.routes:
             return
         key = id(model)
@@ -96,7 +232,13 @@ class Walkers:
                     raise ValueError(f"body {r.body_name} is not a mocap body in this model")
                 ids.append(int(b.mocapid[0]))
             self._ids = {key: ids}
-        for mid, r in zip(self._ids[key], self.routes):
-            xy, yaw = r.pose_at(t)
+        if t < self._t:
+            self.reset()
+        dt = t - self._t
+        self._t = t
+        others = None if others_xy is None else np.asarray(others_xy, dtype=np.float64).reshape(-1, 2)
+        for k, mid in enumerate(self._ids[key]):
+            xy, yaw = self._step(k, dt, others)
+            self._xy[k] = xy
             data.mocap_pos[mid] = (xy[0], xy[1], 0.0)
             data.mocap_quat[mid] = (np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2))

@@ -29,7 +29,7 @@ class Scene:
     people: list[PersonRoute] = field(default_factory=list, repr=False)
 
     def __post_init__(self) -> None:
-        self._walkers = Walkers(self.people)
+        self._walkers = Walkers(self.people, self.free_map)
 
     @property
     def dynamic_body_names(self) -> list[str]:
@@ -44,6 +44,12 @@ class Scene:
         """(k, 2) world goals, each >= min_geodesic_m geodesic (0.45 m clearance) from the one before."""
         return tours.sample_goals(self.free_map, self.start[:2], k, rng, min_geodesic_m)
 
-    def update_dynamic(self, model: mujoco.MjModel, data: mujoco.MjData, t: float) -> None:
-        """Move the people-like mocap bodies to their poses at sim time t (s); no-op without people."""
-        self._walkers.update(model, data, t)
+    def update_dynamic(self, model: mujoco.MjModel, data: mujoco.MjData, t: float,
+                       others_xy: np.ndarray | None = None) -> None:
+        """Move the people-like mocap bodies on to sim time t (s); they give way to agents at others_xy
+        ((K, 2) world metres, e.g. the robot) standing just ahead of them. No-op without people."""
+        self._walkers.update(model, data, t, others_xy)
+
+    def people_xy(self) -> np.ndarray:
+        """(N, 2) world positions of the people as of the last update_dynamic ((0, 2) without people)."""
+        return self._walkers.positions()

@@ -151,3 +151,13 @@ def test_export_without_a_log_re_simulates_the_same_episode(oracle_episode, tmp_
     assert exported.shape == gt.shape == (metrics["episode"]["frames"], 8)
     np.testing.assert_allclose(exported[:, 1:4], gt[:, 1:4], atol=1e-6)
     assert len(list((tmp_path / "tum" / "rgb").iterdir())) == metrics["episode"]["frames"]
+
+
+def test_people_and_the_robot_give_way_to_each_other(tmp_path):
+    """office seed 0 with 4 people: the oracle follower waits for people in its way and people never walk
+    into the robot (before people gave way, this episode fell at 8.6 s after 8 collisions)."""
+    spec = EpisodeSpec(scene="office", seed=0, dynamic=4, duration_s=30.0)
+    m = Episode(spec, tmp_path / "ep").run()
+    events = [json.loads(line) for line in (tmp_path / "ep" / "events.jsonl").read_text().splitlines()]
+    assert sum(e["type"] == "wait" for e in events) >= 2
+    assert m["robot"]["collisions"] == 0 and m["robot"]["falls"] == 0 and m["status"] == "timeout"

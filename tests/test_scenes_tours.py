@@ -122,3 +122,74 @@ def test_people_walk_their_routes_without_changing_the_static_scene(tmp_path):
     assert all(1.5 < data.geom_xpos[h.id][2] < 1.75 for h in heads)
     still_model = still.spec.compile()
     still.update_dynamic(still_model, mujoco.MjData(still_model), 1.0)  # no people: a no-op
+
+
+def test_people_give_way_to_an_agent_in_their_path_and_walk_on():
+    from scenes.dynamic import YIELD_AHEAD_M, YIELD_PATIENCE_S, PersonRoute, Walkers, add_people_bodies
+
+    route = PersonRoute("scene/person_0", np.array([[0.0, 0.0], [10.0, 0.0], [0.0, 0.0]]), 1.0, 0.0)
+    spec = mujoco.MjSpec()
+    add_people_bodies(spec, [route], np.random.default_rng(0))
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    robot = np.array([[3.0, 0.1]])  # standing on the person's line, 3 m down the route
+    stop_x = 3.0 - YIELD_AHEAD_M
+
+    def walk(walkers, t0, t1, others):
+        xs = []
+        for k in range(int(round(t0 * 100)) + 1, int(round(t1 * 100)) + 1):
+            walkers.update(model, data, k * 0.01, others)
+            xs.append(data.mocap_pos[0, 0])
+        return np.array(xs)
+
+    # the way clears while they wait: they walk on from where they stood
+    w = Walkers([route])
+    xs = walk(w, 0.0, 3.0, robot)
+    assert stop_x - 0.05 < xs[-1] < stop_x + 0.02 and xs[-1] == xs[-50]  # stopped short, standing
+    walk(w, 3.0, 5.0, None)
+    assert data.mocap_pos[0, 0] == pytest.approx(xs[-1] + 2.0, abs=0.02)
+    # the way stays blocked: after YIELD_PATIENCE_S they turn round and walk their route backwards
+    w = Walkers([route])
+    xs = walk(w, 0.0, stop_x + YIELD_PATIENCE_S + 1.5, robot)
+    assert xs[-1] == pytest.approx(stop_x - 1.5, abs=0.05) and xs.max() < stop_x + 0.02
+    # off their line: no reason to stop
+    w = Walkers([route])
+    walk(w, 0.0, 5.0, np.array([[3.0, 1.0]]))
+    assert data.mocap_pos[0, 0] == pytest.approx(5.0, abs=0.02)
+
+
+def test_people_step_aside_for_an_agent_that_waits_and_never_walk_into_one():
+    """A corridor 3 m wide; the robot stands on a person's route and does not move. The person stops,
+    steps aside to the free side away from it, and after ASIDE_PATIENCE_S turns round; at no time is
+    the person closer than CONTACT_M to the robot."""
+    from scenes.dynamic import ASIDE_M, ASIDE_PATIENCE_S, CONTACT_M, YIELD_PATIENCE_S, PersonRoute, Walkers, add_people_bodies
+
+    free = np.zeros((60, 240), dtype=bool)  # 5 cm cells: rows y in [-1.5, 1.5), cols x in [-1, 11)
+    free[2:-2, 2:-2] = True
+    fm = FreeSpaceMap(0.05, np.array([-1.0, -1.5]), free)
+    route = PersonRoute("scene/person_0", np.array([[0.0, 0.0], [10.0, 0.0], [0.0, 0.0]]), 1.0, 0.0)
+    spec = mujoco.MjSpec()
+    add_people_bodies(spec, [route], np.random.default_rng(0))
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    robot = np.array([[3.0, -0.2]])  # just right of the line: the person steps to their left
+    w = Walkers([route], fm)
+    xy = []
+    for k in range(1, 1201):  # 12 s
+        w.update(model, data, k * 0.01, robot)
+        xy.append(data.mocap_pos[0, :2].copy())
+    xy = np.array(xy)
+    gap = np.linalg.norm(xy - robot[0], axis=1)
+    assert gap.min() >= CONTACT_M - 1e-9
+    assert xy[:, 1].max() == pytest.approx(ASIDE_M, abs=0.02)  # stepped aside, to the left
+    t_aside = np.argmax(xy[:, 1] > 0.5) * 0.01
+    assert 1.8 + YIELD_PATIENCE_S - 0.1 < t_aside < 1.8 + YIELD_PATIENCE_S + 1.0
+    assert xy[950, 0] < 0.5  # turned round after ASIDE_PATIENCE_S and walked away (this route is out and back)
+    # the robot walks off while they stand aside: they step back onto the route and walk on
+    w = Walkers([route], fm)
+    for k in range(1, 501):
+        w.update(model, data, k * 0.01, robot)
+    assert data.mocap_pos[0, 1] > 0.5
+    for k in range(501, 1001):
+        w.update(model, data, k * 0.01, None)
+    assert abs(data.mocap_pos[0, 1]) < 1e-6 and data.mocap_pos[0, 0] > 5.0
