@@ -16,15 +16,20 @@ from harness.sim.render import RigRenderer
 from harness.spec import RigConfig
 
 
-@pytest.mark.parametrize("family", scenes.names())
-def test_head_camera_sees_floor_walls_and_ceiling(family, tmp_path):
+def _robot_in_scene(family, tmp_path):
+    """(model, data, mount, rig, qpos address of the free joint) of the robot at a scene's start, 160x120."""
     sc = scenes.generate(family, 0, tmp_path)
     handle = robots.get("hsb_humanoid").attach_to(sc.spec, *sc.start)
     rig = RigConfig.model_validate({"camera": {"width": 160, "height": 120}})
     mount = mount_rig(sc.spec, handle.head_body, handle.head_mount_pos, rig)
     model = sc.spec.compile()
     data = mujoco.MjData(model)
-    free = model.joint(handle.root_joint).qposadr[0]
+    return model, data, mount, rig, model.joint(handle.root_joint).qposadr[0]
+
+
+@pytest.mark.parametrize("family", scenes.names())
+def test_head_camera_sees_floor_walls_and_ceiling(family, tmp_path):
+    model, data, mount, rig, free = _robot_in_scene(family, tmp_path)
     with RigRenderer(model, mount, rig, frozenset({"left", "depth"})) as renderer:
         for yaw in np.linspace(0.0, 2.0 * np.pi, 4, endpoint=False):
             data.qpos[free + 3:free + 7] = [np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)]
@@ -43,13 +48,7 @@ def test_head_camera_sees_floor_walls_and_ceiling(family, tmp_path):
 def test_culling_and_ordering_change_nothing_visible(family, tmp_path):
     """Geoms culled outside the view and drawn near to far give the image MuJoCo's own order gives, in
     both cameras (the right one is culled with the left frustum grown by the baseline)."""
-    sc = scenes.generate(family, 0, tmp_path)
-    handle = robots.get("hsb_humanoid").attach_to(sc.spec, *sc.start)
-    rig = RigConfig.model_validate({"camera": {"width": 160, "height": 120}})
-    mount = mount_rig(sc.spec, handle.head_body, handle.head_mount_pos, rig)
-    model = sc.spec.compile()
-    data = mujoco.MjData(model)
-    free = model.joint(handle.root_joint).qposadr[0]
+    model, data, mount, rig, free = _robot_in_scene(family, tmp_path)
     streams = frozenset({"left", "right", "depth"})
     with RigRenderer(model, mount, rig, streams) as fast, RigRenderer(model, mount, rig, streams) as plain:
         assert fast._geoms.ok, "the mjvGeom layout check failed: culling is off (slower, still correct)"
