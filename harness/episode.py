@@ -80,6 +80,15 @@ class _Log:
     loop_cpu_s: float = 0.0  # CPU seconds of this process (all threads, the renderer's included)
 
 
+def checked_estimate(est, system: str, index: int) -> tuple[np.ndarray, str]:
+    """(T_world_cam 4x4, status string) of a SLAM estimate; ValueError naming the system and frame if
+    the pose is not a finite 4x4 matrix."""
+    T = np.asarray(est.T_world_cam, dtype=float)
+    if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+        raise ValueError(f"SLAM system {system!r} returned a non-finite or non-4x4 pose at frame {index}")
+    return T, str(getattr(est.status, "value", est.status))
+
+
 def yaw_of(R: np.ndarray) -> float:
     """Heading of a body whose +x points forward: atan2 of its x axis in the world's xy plane."""
     return math.atan2(R[1, 0], R[0, 0])
@@ -304,11 +313,9 @@ class Episode:
         est = self.slam.on_frame(frame)
         lg.slam_ms.append(1e3 * (time.perf_counter() - w0))
         lg.slam_cpu_s += time.process_time() - c0
-        T = np.asarray(est.T_world_cam, dtype=float)
-        if T.shape != (4, 4) or not np.all(np.isfinite(T)):
-            raise ValueError(f"SLAM system {self.spec.slam!r} returned a non-finite or non-4x4 pose at frame {index}")
+        T, status = checked_estimate(est, self.spec.slam, index)
         lg.est_T.append(T)
-        lg.est_status.append(str(getattr(est.status, "value", est.status)))
+        lg.est_status.append(status)
         if self.frame_hook:
             self.frame_hook(frame)
 

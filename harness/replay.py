@@ -1,0 +1,149 @@
+"""`hsb replay`: feed a recorded sensor log to any SLAM system and score it, without simulating or
+rendering again. One render of a seed then serves every system and every version of one (rendering is
+most of an episode's cost on a CPU), and all of them see exactly the same samples.
+
+The replay folder holds what an episode folder holds for SLAM (gt.tum, est_online.tum, est_final.tum,
+events.jsonl, metrics.json); metrics.json keeps the recorded episode's scene, seed, walk (robot.*) and
+versions, with the replayed system's slam.* and compute.* and a `replay` block naming the source.
+Formats: `hsb` (a folder that `hsb run --record` wrote). Real datasets (TUM RGB-D, EuRoC) go through the
+same loop once their readers yield the same samples.
+"""
+
+from __future__ import annotations
+
+import heapq
+import json
+import time
+from pathlib import Path
+from typing import Iterator
+
+import numpy as np
+
+from harness.atomic import write_json_atomic
+from harness.types import Trajectory
+
+REPLAY_FORMATS = ("hsb",)
+
+
+class ReplayError(ValueError):
+    """Input a replay cannot use (no sensor log, a stream the system needs is not in it, ...)."""
+
+
+def _samples(log) -> Iterator[tuple[str, object, dict | None]]:
+    """("imu", ImuSample, None) and ("frame", Frame, gt) in time order; an IMU sample first on a tie."""
+    imu = ((s.t, 0, n, "imu", s, None) for n, (s, _) in enumerate(log.imu()))
+    frames = ((f.t, 1, n, "frame", f, g) for n, (f, g) in enumerate(log.frames()))
+    for _, _, _, kind, item, gt in heapq.merge(imu, frames, key=lambda e: e[:3]):
+        yield kind, item, gt
+
+
+def replay(episode_dir: Path, slam_name: str, out_dir: Path, fmt: str = "hsb") -> dict:
+    """Replay the sensor log in episode_dir into SLAM system slam_name; write the replay folder out_dir
+    and return its metrics. Raises ReplayError (a one-line reason) on input it cannot use."""
+    import slam.registry
+    from harness.episode import EventLog, checked_estimate
+    from harness.formats.tum import write_tum
+    from harness.metrics.episode import SLAM_KEYS, score_compute, score_slam
+    from harness.metrics.errors import ScoringError
+    from harness.metrics.navigation import no_navigation
+    from harness.record import SensorLogReader, has_sensor_log
+
+    episode_dir = Path(episode_dir)
+    if fmt not in REPLAY_FORMATS:
+        raise ReplayError(f"replay format {fmt!r} is not available yet; valid: {', '.join(REPLAY_FORMATS)}")
+    if not episode_dir.is_dir():
+        raise ReplayError(f"no such episode folder: {episode_dir}")
+    if not has_sensor_log(episode_dir):
+        raise ReplayError(f"{episode_dir} has no finished sensor log (run it with hsb run --record)")
+    if slam_name not in slam.registry.names():
+        raise ReplayError(f"unknown SLAM system {slam_name!r}; valid: {', '.join(slam.registry.names())}")
+    log = SensorLogReader(episode_dir)
+    system = slam.registry.create(slam_name)
+    recorded = set(log.meta.get("streams", [])) | {"imu"}
+    missing = set(system.streams) - recorded
+    if missing:
+        raise ReplayError(f"SLAM system {slam_name!r} needs streams {sorted(missing)} that the log of "
+                          f"{episode_dir} does not hold (it has {sorted(recorded)})")
+    source = _source_metrics(episode_dir)
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    events = EventLog(out_dir / "events.jsonl")
+    wall0 = time.perf_counter()
+    gt_T: list[np.ndarray] = []
+    frame_t: list[float] = []
+    est_T: list[np.ndarray] = []
+    statuses: list[str] = []
+    slam_ms: list[float] = []
+    slam_cpu = 0.0
+    try:
+        if getattr(system, "oracle", False):
+            system.attach_ground_truth(lambda i: gt_T[i])
+        system.reset(log.rig_nominal)
+        events.log(0.0, "start", replay_of=str(episode_dir), slam=slam_name)
+        t_last = 0.0
+        for kind, item, gt in _samples(log):
+            if kind == "imu":
+                system.on_imu(item)
+                continue
+            gt_T.append(np.asarray(gt["T_world_left_optical"], dtype=float))
+            frame_t.append(item.t)
+            c0, w0 = time.process_time(), time.perf_counter()
+            est = system.on_frame(item)
+            slam_ms.append(1e3 * (time.perf_counter() - w0))
+            slam_cpu += time.process_time() - c0
+            T, status = checked_estimate(est, slam_name, item.index)
+            est_T.append(T)
+            statuses.append(status)
+            t_last = item.t
+        final = system.finish()
+    except Exception as exc:
+        import traceback
+
+        events.log(None, "error", error=f"{type(exc).__name__}: {exc}", traceback=traceback.format_exc())
+        events.close()
+        metrics = {"status": "error", "error": f"{type(exc).__name__}: {exc}",
+                   "replay": {"source": str(episode_dir), "format": fmt}}
+        write_json_atomic(out_dir / "metrics.json", metrics)
+        raise
+    t = np.array(frame_t)
+    gt = Trajectory.from_matrices(t, np.array(gt_T).reshape(-1, 4, 4))
+    online = Trajectory.from_matrices(t, np.array(est_T).reshape(-1, 4, 4))
+    monocular = bool(system.streams & {"left"}) and not system.streams & {"depth", "right"}
+    try:
+        slam_scores = score_slam(gt, final, online, statuses, monocular=monocular)
+    except ScoringError as exc:
+        slam_scores = {k: None for k in SLAM_KEYS}
+        slam_scores["unscored_reason"] = str(exc)
+        events.log(t_last, "unscored", reason=str(exc))
+    sim_s = float(source.get("episode", {}).get("duration_s") or (t[-1] if len(t) else 0.0))
+    episode = dict(source.get("episode", {}))
+    episode.update({"slam": slam_name, "oracle_slam": bool(getattr(system, "oracle", False)), "frames": len(t)})
+    metrics = {
+        "status": "ok",
+        "versions": source.get("versions"),
+        "episode": episode,
+        "replay": {"source": str(episode_dir), "format": fmt, "recorded_status": source.get("status")},
+        "slam": slam_scores,
+        "nav": no_navigation(),
+        "robot": source.get("robot") or {},
+        "compute": score_compute(wall_s=time.perf_counter() - wall0, sim_s=sim_s, render_ms=None,
+                                 slam_ms=slam_ms, slam_cpu_s=slam_cpu),
+    }
+    write_tum(out_dir / "gt.tum", gt)
+    write_tum(out_dir / "est_online.tum", online)
+    write_tum(out_dir / "est_final.tum", final)
+    events.log(t_last, "end", status="ok")
+    events.close()
+    write_json_atomic(out_dir / "metrics.json", metrics)
+    return metrics
+
+
+def _source_metrics(episode_dir: Path) -> dict:
+    path = episode_dir / "metrics.json"
+    if not path.is_file():
+        return {}
+    try:
+        return json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise ReplayError(f"{path}: not valid JSON ({exc.msg} at line {exc.lineno})") from None

@@ -1,0 +1,123 @@
+"""`hsb replay`: a recorded sensor log fed to a SLAM system gives the episode's own samples and scores."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import slam.registry
+from harness.episode import Episode
+from harness.replay import ReplayError, replay
+from harness.spec import EpisodeSpec
+from harness.types import Estimate, Trajectory, TrackingStatus
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    ep = tmp_path_factory.mktemp("rec") / "ep"
+    m = Episode(EpisodeSpec(scene="apartment", seed=3, duration_s=4.0, record=True), ep).run()
+    return ep, m
+
+
+class _Counting:
+    """Guesses a walk at 0.4 m/s along the optical axis with a sway, and counts and checks what it is fed."""
+
+    name = "counting"
+    streams = frozenset({"left", "depth"})
+    oracle = False
+
+    def reset(self, rig):
+        self.rig, self.n_imu, self.frames, self.t_last = rig, 0, [], -1.0
+
+    def on_imu(self, s):
+        assert s.t >= self.t_last
+        self.t_last = s.t
+        self.n_imu += 1
+
+    def on_frame(self, f):
+        assert f.t >= self.t_last and f.left.shape == (480, 640, 3) and f.depth.dtype == np.float32
+        self.t_last = f.t
+        self.frames.append((f.index, f.t, float(f.left.mean()), float(f.depth.mean())))
+        return Estimate(self._guess(f.t), TrackingStatus.TRACKING)
+
+    @staticmethod
+    def _guess(t):
+        T = np.eye(4)
+        T[2, 3], T[0, 3] = 0.4 * t, 0.05 * np.sin(3.0 * t)  # not collinear: SE3 alignment is determined
+        return T
+
+    def finish(self):
+        t = np.array([fr[1] for fr in self.frames])
+        return Trajectory.from_matrices(t, np.array([self._guess(x) for x in t]))
+
+
+def test_oracle_replay_scores_like_the_episode(recorded, tmp_path):
+    ep, live = recorded
+    m = replay(ep, "oracle", tmp_path / "r")
+    assert m["status"] == "ok" and m["replay"]["source"] == str(ep)
+    assert m["episode"]["frames"] == live["episode"]["frames"] == 60
+    assert m["episode"]["scene"] == "apartment" and m["episode"]["seed"] == 3 and m["robot"] == live["robot"]
+    assert m["slam"]["ate_rmse_m"] < 1e-9 and m["compute"]["render_ms_p50"] is None
+    np.testing.assert_allclose(np.loadtxt(tmp_path / "r" / "gt.tum"), np.loadtxt(ep / "gt.tum"), atol=1e-9)
+    again = replay(ep, "oracle", tmp_path / "r2")
+    assert (tmp_path / "r" / "est_final.tum").read_bytes() == (tmp_path / "r2" / "est_final.tum").read_bytes()
+    assert again["slam"] == m["slam"]
+
+
+def test_a_system_gets_every_recorded_sample_in_time_order(recorded, tmp_path, monkeypatch):
+    ep, live = recorded
+    system = _Counting()
+    monkeypatch.setattr(slam.registry, "names", lambda: ["counting", "oracle"])
+    monkeypatch.setattr(slam.registry, "create", lambda name, **kw: system)
+    m = replay(ep, "counting", tmp_path / "r")
+    imu_rows = len((ep / "imu.csv").read_text().splitlines()) - 1
+    assert system.n_imu == imu_rows == 800 and len(system.frames) == 60
+    assert [f[0] for f in system.frames] == list(range(60))
+    assert m["slam"]["ate_rmse_m"] > 0.01  # a guess, not an estimate: scored, and not well
+    events = [json.loads(line) for line in (tmp_path / "r" / "events.jsonl").read_text().splitlines()]
+    assert events[0]["type"] == "start" and events[-1]["type"] == "end"
+
+
+def test_a_stream_the_log_lacks_is_refused(recorded, tmp_path, monkeypatch):
+    ep, _ = recorded
+    system = _Counting()
+    system.streams = frozenset({"left", "right"})
+    monkeypatch.setattr(slam.registry, "names", lambda: ["counting"])
+    monkeypatch.setattr(slam.registry, "create", lambda name, **kw: system)
+    with pytest.raises(ReplayError, match=r"needs streams \['right'\]"):
+        replay(ep, "counting", tmp_path / "r")
+
+
+@pytest.mark.parametrize("args, expected", [
+    (["--slam", "nope"], "unknown SLAM system 'nope'; valid:"),
+    (["--slam", "oracle", "--format", "euroc"], "replay format 'euroc' is not available yet; valid: hsb"),
+])
+def test_cli_bad_input_is_one_line_and_exit_2(recorded, args, expected, tmp_path):
+    ep, _ = recorded
+    r = subprocess.run([sys.executable, "-m", "harness.cli", "replay", str(ep), *args, "--out", str(tmp_path)],
+                       cwd=ROOT, env=dict(os.environ, MUJOCO_GL="egl"), capture_output=True, text=True, timeout=300)
+    assert r.returncode == 2 and expected in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    assert not any(tmp_path.iterdir())  # nothing made
+
+
+def test_cli_replays_and_refuses_a_folder_without_a_log(recorded, tmp_path):
+    ep, _ = recorded
+    env = dict(os.environ, MUJOCO_GL="egl")
+    r = subprocess.run([sys.executable, "-m", "harness.cli", "replay", str(ep), "--slam", "oracle", "--out", str(tmp_path)],
+                       cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    out = next((tmp_path / "latest").iterdir())
+    assert json.loads((out / "metrics.json").read_text())["status"] == "ok"
+    bare = tmp_path / "bare"
+    bare.mkdir()
+    r = subprocess.run([sys.executable, "-m", "harness.cli", "replay", str(bare), "--slam", "oracle"],
+                       cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 2 and "has no finished sensor log" in r.stderr
