@@ -293,12 +293,15 @@ class SensorLogReader:
         return img
 
     def frames(self, load_images: bool = True, noise: bool = True,
-               camera_noise: CameraNoiseConfig | None = None) -> Iterator[tuple[Frame, dict]]:
+               camera_noise: CameraNoiseConfig | None = None,
+               streams: frozenset[str] | None = None) -> Iterator[tuple[Frame, dict]]:
         """(Frame, gt) in order; gt: t_true, T_world_left_optical, T_world_imu, omega_cam, file names.
 
         noise=True re-creates the live run's noisy frames (same seed, same settings, same draw order);
         camera_noise overrides the recorded settings (e.g. CameraNoiseConfig(pixel_noise_std=0) for an
-        ablation); noise=False gives the noise-free renders. Depth is float32 metres, 0 = no return."""
+        ablation); noise=False gives the noise-free renders. Depth is float32 metres, 0 = no return.
+        streams: load only these of {"left", "right", "depth"} (None: all recorded); each stream has its
+        own noise generator, so leaving one out changes none of the others."""
         model = None
         if load_images and noise and self.meta.get("noise") is not None:
             from harness.sim.sensors import camera_noise_for
@@ -317,9 +320,9 @@ class SensorLogReader:
             images = {}
             if load_images:
                 for key in ("left", "right"):
-                    if r[key]:
+                    if r[key] and (streams is None or key in streams):
                         images[key] = self._load_rgb(r[key])
-                if r["depth"]:
+                if r["depth"] and (streams is None or "depth" in streams):
                     images["depth"] = depth_from_mm(self.load_depth_mm(r["depth"]))
                 if model is not None:
                     images = model.apply(images, omega)

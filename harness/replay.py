@@ -29,10 +29,12 @@ class ReplayError(ValueError):
     """Input a replay cannot use (no sensor log, a stream the system needs is not in it, ...)."""
 
 
-def _samples(log) -> Iterator[tuple[str, object, dict | None]]:
-    """("imu", ImuSample, None) and ("frame", Frame, gt) in time order; an IMU sample first on a tie."""
+def _samples(log, streams: frozenset[str]) -> Iterator[tuple[str, object, dict | None]]:
+    """("imu", ImuSample, None) and ("frame", Frame, gt) in time order; an IMU sample first on a tie.
+    Only the camera streams in `streams` are decoded (none for a system that takes no images)."""
+    cams = frozenset(streams) & {"left", "right", "depth"}
     imu = ((s.t, 0, n, "imu", s, None) for n, (s, _) in enumerate(log.imu()))
-    frames = ((f.t, 1, n, "frame", f, g) for n, (f, g) in enumerate(log.frames()))
+    frames = ((f.t, 1, n, "frame", f, g) for n, (f, g) in enumerate(log.frames(load_images=bool(cams), streams=cams)))
     for _, _, _, kind, item, gt in heapq.merge(imu, frames, key=lambda e: e[:3]):
         yield kind, item, gt
 
@@ -82,7 +84,7 @@ def replay(episode_dir: Path, slam_name: str, out_dir: Path, fmt: str = "hsb") -
         system.reset(log.rig_nominal)
         events.log(0.0, "start", replay_of=str(episode_dir), slam=slam_name)
         t_last = 0.0
-        for kind, item, gt in _samples(log):
+        for kind, item, gt in _samples(log, frozenset(system.streams)):
             if kind == "imu":
                 system.on_imu(item)
                 continue

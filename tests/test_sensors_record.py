@@ -177,3 +177,13 @@ def test_depth_grid_float32_quotient_equals_float64_rounding():
 
     mm = np.arange(65536, dtype=np.uint16)
     assert np.array_equal(depth_from_mm(mm), (mm.astype(np.float64) / 1000.0).astype(np.float32))
+
+
+def test_reading_some_streams_leaves_their_noise_unchanged(recorded):
+    """Each stream has its own noise generator: reading only the left camera gives the same left frames."""
+    ep = recorded[0]
+    log = SensorLogReader(ep)
+    every = [f for f, _ in log.frames()]
+    left_only = [f for f, _ in log.frames(streams=frozenset({"left"}))]
+    assert all(f.right is None and f.depth is None for f in left_only)
+    assert all(np.array_equal(a.left, b.left) for a, b in zip(every, left_only)) and len(every) == len(left_only)
