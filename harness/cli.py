@@ -189,31 +189,24 @@ def _build_app():
 
     @app.command()
     def replay(
-        sequence_dir: Path = typer.Argument(..., help="an episode folder that hsb run --record wrote"),
+        sequence_dir: Path = typer.Argument(..., help="an episode folder that hsb run --record wrote, or a dataset"),
         slam: str = typer.Option(..., help="SLAM system (hsb list slam)"),
-        format: str = typer.Option("hsb", "--format", help="hsb (tum-rgbd and euroc: not yet)"),
+        format: str = typer.Option("hsb", "--format", help="hsb | euroc (tum-rgbd: not yet)"),
         out: Path = typer.Option(DEFAULT_RUNS_DIR, help="runs folder: the replay goes to OUT/<run-id>/<episode-id>-replay-<slam>"),
     ):
         """Feed a recorded sensor log to a SLAM system and print its scores (no simulation, no rendering)."""
         from harness.episode import new_run_dir
-        from harness.record import has_sensor_log
-        from harness.replay import REPLAY_FORMATS, ReplayError
+        from harness.replay import ReplayError, prepare
         from harness.replay import replay as replay_log
-        from slam import registry as slam_registry
 
-        # Check what can be checked before a run folder is made.
-        if format not in REPLAY_FORMATS:
-            raise UsageError(f"replay format {format!r} is not available yet; valid: {', '.join(REPLAY_FORMATS)}")
-        if slam not in slam_registry.names():
-            raise UsageError(f"unknown SLAM system {slam!r}; valid: {', '.join(slam_registry.names())}")
-        if not has_sensor_log(sequence_dir):
-            raise UsageError(f"{sequence_dir} has no finished sensor log (run it with hsb run --record)")
+        try:  # everything about the input is checked before a run folder is made
+            prepared = prepare(sequence_dir, slam, format)
+        except ReplayError as exc:
+            raise UsageError(str(exc)) from None
         name = f"{sequence_dir.resolve().name}-replay-{slam}"
         out_dir = new_run_dir(out) / name
         try:
-            metrics = replay_log(sequence_dir, slam, out_dir, format)
-        except ReplayError as exc:
-            raise UsageError(str(exc)) from None
+            metrics = replay_log(sequence_dir, slam, out_dir, format, prepared=prepared)
         except Exception as exc:  # the SLAM system crashed: error metrics and traceback are in the folder
             print(f"hsb: error: replay failed: {type(exc).__name__}: {exc} (see {out_dir / 'events.jsonl'})",
                   file=sys.stderr)

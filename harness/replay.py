@@ -5,8 +5,8 @@ most of an episode's cost on a CPU), and all of them see exactly the same sample
 The replay folder holds what an episode folder holds for SLAM (gt.tum, est_online.tum, est_final.tum,
 events.jsonl, metrics.json); metrics.json keeps the recorded episode's scene, seed, walk (robot.*) and
 versions, with the replayed system's slam.* and compute.* and a `replay` block naming the source.
-Formats: `hsb` (a folder that `hsb run --record` wrote). Real datasets (TUM RGB-D, EuRoC) go through the
-same loop once their readers yield the same samples.
+Formats: `hsb` (a folder that `hsb run --record` wrote) and `euroc` (an EuRoC/ASL folder, as EuRoC
+publishes it or `hsb export --format euroc` writes it; harness/datasets.py). TUM RGB-D: not yet.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ import numpy as np
 from harness.atomic import write_json_atomic
 from harness.types import Trajectory
 
-REPLAY_FORMATS = ("hsb",)
+REPLAY_FORMATS = ("hsb", "euroc")
 
 
 class ReplayError(ValueError):
@@ -39,40 +39,60 @@ def _samples(log, streams: frozenset[str]) -> Iterator[tuple[str, object, dict |
         yield kind, item, gt
 
 
-def replay(episode_dir: Path, slam_name: str, out_dir: Path, fmt: str = "hsb") -> dict:
-    """Replay the sensor log in episode_dir into SLAM system slam_name; write the replay folder out_dir
-    and return its metrics. Raises ReplayError (a one-line reason) on input it cannot use."""
+def prepare(episode_dir: Path, slam_name: str, fmt: str = "hsb"):
+    """Open the input and make the system: (reader, system, source metrics). Raises ReplayError (a
+    one-line reason) on input it cannot use, before anything is written."""
     import slam.registry
-    from harness.episode import EventLog, checked_estimate
-    from harness.formats.tum import write_tum
-    from harness.metrics.episode import SLAM_KEYS, score_compute, score_slam
-    from harness.metrics.errors import ScoringError
-    from harness.metrics.navigation import no_navigation
     from harness.record import SensorLogReader, has_sensor_log
 
     episode_dir = Path(episode_dir)
     if fmt not in REPLAY_FORMATS:
         raise ReplayError(f"replay format {fmt!r} is not available yet; valid: {', '.join(REPLAY_FORMATS)}")
     if not episode_dir.is_dir():
-        raise ReplayError(f"no such episode folder: {episode_dir}")
-    if not has_sensor_log(episode_dir):
-        raise ReplayError(f"{episode_dir} has no finished sensor log (run it with hsb run --record)")
+        raise ReplayError(f"no such folder: {episode_dir}")
     if slam_name not in slam.registry.names():
         raise ReplayError(f"unknown SLAM system {slam_name!r}; valid: {', '.join(slam.registry.names())}")
-    log = SensorLogReader(episode_dir)
+    if fmt == "hsb":
+        if not has_sensor_log(episode_dir):
+            raise ReplayError(f"{episode_dir} has no finished sensor log (run it with hsb run --record)")
+        log = SensorLogReader(episode_dir)
+        recorded = set(log.streams) | {"imu"}  # the log always holds the IMU
+        source = _source_metrics(episode_dir)
+    else:
+        from harness.datasets import DatasetError, EurocReader
+
+        try:
+            log = EurocReader(episode_dir)
+        except DatasetError as exc:
+            raise ReplayError(str(exc)) from None
+        recorded = set(log.streams)
+        source = {"episode": {"id": episode_dir.resolve().name, "dataset": fmt}}
     system = slam.registry.create(slam_name)
-    recorded = set(log.meta.get("streams", [])) | {"imu"}
     missing = set(system.streams) - recorded
     if missing:
         raise ReplayError(f"SLAM system {slam_name!r} needs streams {sorted(missing)} that the log of "
                           f"{episode_dir} does not hold (it has {sorted(recorded)})")
-    source = _source_metrics(episode_dir)
 
+    return log, system, source
+
+
+def replay(episode_dir: Path, slam_name: str, out_dir: Path, fmt: str = "hsb", prepared=None) -> dict:
+    """Replay the samples in episode_dir (a sensor log or a dataset of format fmt) into SLAM system
+    slam_name; write the replay folder out_dir and return its metrics. prepared: what prepare() gave
+    for these arguments (else it is called here)."""
+    from harness.episode import EventLog, checked_estimate
+    from harness.formats.tum import write_tum
+    from harness.metrics.episode import SLAM_KEYS, score_compute, score_slam
+    from harness.metrics.errors import ScoringError
+    from harness.metrics.navigation import no_navigation
+
+    episode_dir = Path(episode_dir)
+    log, system, source = prepared or prepare(episode_dir, slam_name, fmt)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     events = EventLog(out_dir / "events.jsonl")
     wall0 = time.perf_counter()
-    gt_T: list[np.ndarray] = []
+    gt_of_frame: dict[int, np.ndarray] = {}  # frames without ground truth (outside a dataset's) have none
     frame_t: list[float] = []
     est_T: list[np.ndarray] = []
     statuses: list[str] = []
@@ -80,7 +100,7 @@ def replay(episode_dir: Path, slam_name: str, out_dir: Path, fmt: str = "hsb") -
     slam_cpu = 0.0
     try:
         if getattr(system, "oracle", False):
-            system.attach_ground_truth(lambda i: gt_T[i])
+            system.attach_ground_truth(lambda i: gt_of_frame[i])
         system.reset(log.rig_nominal)
         events.log(0.0, "start", replay_of=str(episode_dir), slam=slam_name)
         t_last = 0.0
@@ -88,7 +108,8 @@ def replay(episode_dir: Path, slam_name: str, out_dir: Path, fmt: str = "hsb") -
             if kind == "imu":
                 system.on_imu(item)
                 continue
-            gt_T.append(np.asarray(gt["T_world_left_optical"], dtype=float))
+            if gt.get("T_world_left_optical") is not None:
+                gt_of_frame[item.index] = np.asarray(gt["T_world_left_optical"], dtype=float)
             frame_t.append(item.t)
             c0, w0 = time.process_time(), time.perf_counter()
             est = system.on_frame(item)
@@ -109,7 +130,8 @@ def replay(episode_dir: Path, slam_name: str, out_dir: Path, fmt: str = "hsb") -
         write_json_atomic(out_dir / "metrics.json", metrics)
         raise
     t = np.array(frame_t)
-    gt = Trajectory.from_matrices(t, np.array(gt_T).reshape(-1, 4, 4))
+    with_gt = sorted(gt_of_frame)
+    gt = Trajectory.from_matrices(t[with_gt], np.array([gt_of_frame[i] for i in with_gt]).reshape(-1, 4, 4))
     online = Trajectory.from_matrices(t, np.array(est_T).reshape(-1, 4, 4))
     monocular = bool(system.streams & {"left"}) and not system.streams & {"depth", "right"}
     try:
@@ -125,7 +147,8 @@ def replay(episode_dir: Path, slam_name: str, out_dir: Path, fmt: str = "hsb") -
         "status": "ok",
         "versions": source.get("versions"),
         "episode": episode,
-        "replay": {"source": str(episode_dir), "format": fmt, "recorded_status": source.get("status")},
+        "replay": {"source": str(episode_dir), "format": fmt, "recorded_status": source.get("status"),
+                   "frames_with_gt": len(with_gt), "t0_ns": getattr(log, "t0_ns", None)},
         "slam": slam_scores,
         "nav": no_navigation(),
         "robot": source.get("robot") or {},

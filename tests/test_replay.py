@@ -43,9 +43,10 @@ class _Counting:
         self.n_imu += 1
 
     def on_frame(self, f):
-        assert f.t >= self.t_last and f.left.shape == (480, 640, 3) and f.depth.dtype == np.float32
+        assert f.t >= self.t_last and f.left.shape == (480, 640, 3)
+        assert f.depth is None if "depth" not in self.streams else f.depth.dtype == np.float32
         self.t_last = f.t
-        self.frames.append((f.index, f.t, float(f.left.mean()), float(f.depth.mean())))
+        self.frames.append((f.index, f.t, float(f.left.mean()), None if f.depth is None else float(f.depth.mean())))
         return Estimate(self._guess(f.t), TrackingStatus.TRACKING)
 
     @staticmethod
@@ -98,7 +99,8 @@ def test_a_stream_the_log_lacks_is_refused(recorded, tmp_path, monkeypatch):
 
 @pytest.mark.parametrize("args, expected", [
     (["--slam", "nope"], "unknown SLAM system 'nope'; valid:"),
-    (["--slam", "oracle", "--format", "euroc"], "replay format 'euroc' is not available yet; valid: hsb"),
+    (["--slam", "oracle", "--format", "tum-rgbd"], "replay format 'tum-rgbd' is not available yet; valid: hsb, euroc"),
+    (["--slam", "oracle", "--format", "euroc"], "not an EuRoC folder (no mav0/cam0)"),
 ])
 def test_cli_bad_input_is_one_line_and_exit_2(recorded, args, expected, tmp_path):
     ep, _ = recorded
@@ -121,3 +123,28 @@ def test_cli_replays_and_refuses_a_folder_without_a_log(recorded, tmp_path):
     r = subprocess.run([sys.executable, "-m", "harness.cli", "replay", str(bare), "--slam", "oracle"],
                        cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
     assert r.returncode == 2 and "has no finished sensor log" in r.stderr
+
+
+def test_euroc_export_replays_with_the_same_samples(recorded, tmp_path, monkeypatch):
+    """hsb export --format euroc, then replay that folder as EuRoC: the same frames (grey), IMU samples,
+    times and ground truth as replaying the sensor log itself."""
+    from harness.export_episode import export_episode
+
+    ep, _ = recorded
+    export_episode(ep, "euroc", tmp_path / "euroc")
+    m = replay(tmp_path / "euroc", "oracle", tmp_path / "r", "euroc")
+    assert m["slam"]["ate_rmse_m"] < 1e-6 and m["replay"]["frames_with_gt"] == 60
+    hsb_gt = np.loadtxt(ep / "gt.tum")
+    euroc_gt = np.loadtxt(tmp_path / "r" / "gt.tum")
+    # times from the first sample; the optical frame rebuilt from the IMU pose and the nominal T_imu_cam
+    np.testing.assert_allclose(euroc_gt[:, 0] - euroc_gt[0, 0], hsb_gt[:, 0] - hsb_gt[0, 0], atol=2e-9)
+    fed = {}
+    for fmt, src in (("hsb", ep), ("euroc", tmp_path / "euroc")):
+        system = fed[fmt] = _Counting()
+        system.streams = frozenset({"left"})
+        monkeypatch.setattr(slam.registry, "names", lambda: ["counting"])
+        monkeypatch.setattr(slam.registry, "create", lambda name, **kw: fed[fmt])
+        replay(src, "counting", tmp_path / f"c-{fmt}", fmt)
+    assert fed["euroc"].n_imu == fed["hsb"].n_imu == 800 and len(fed["euroc"].frames) == 60
+    # EuRoC cameras are grey: the mean grey level of each frame is the RGB frame's luma
+    assert np.allclose([f[2] for f in fed["euroc"].frames], [f[2] for f in fed["hsb"].frames], atol=6.0)

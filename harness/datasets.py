@@ -1,0 +1,175 @@
+"""Readers of recorded datasets for `hsb replay`, with the sensor log's reading interface
+(rig_nominal, streams, imu(), frames()), so a system sees a dataset exactly as it sees a live episode.
+
+EuRoC / ASL (`--format euroc`): a folder holding mav0/ (or mav0 itself) with cam0 (left), optionally
+cam1 (right), imu0 and state_groundtruth_estimate0, each with data.csv and sensor.yaml, as EuRoC and
+`hsb export --format euroc` write them. Times become seconds from the dataset's first sample (the
+offset is kept in `t0_ns`). Grey images are given as 3-channel RGB (Frame's type); images with
+radial-tangential distortion are undistorted to the same pinhole K, since RigInfo describes an ideal
+pinhole. Ground truth of a frame: the body (IMU) pose interpolated at the frame time (SLERP), times
+T_imu_cam of the left camera; frames outside the ground truth's time span get none.
+"""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+from typing import Iterator
+
+import cv2
+import numpy as np
+import yaml
+from scipy.spatial.transform import Rotation, Slerp
+
+from harness.types import CameraCalib, CameraIntrinsics, Frame, ImuNoise, ImuSample, RigInfo
+
+
+class DatasetError(ValueError):
+    """A dataset folder that cannot be read, with the file and the reason."""
+
+
+def _rows(path: Path) -> list[list[str]]:
+    if not path.is_file():
+        raise DatasetError(f"{path}: missing")
+    with open(path, newline="") as f:
+        rows = [r for r in csv.reader(f) if r and not r[0].lstrip().startswith("#")]
+    if not rows:
+        raise DatasetError(f"{path}: no data rows")
+    return rows
+
+
+def _yaml(path: Path) -> dict:
+    if not path.is_file():
+        raise DatasetError(f"{path}: missing")
+    try:
+        # EuRoC's files start with a %YAML directive that PyYAML's safe loader rejects in 1.0 form
+        text = "\n".join(line for line in path.read_text().splitlines() if not line.startswith("%YAML"))
+        return yaml.safe_load(text) or {}
+    except yaml.YAMLError as exc:
+        raise DatasetError(f"{path}: not valid YAML ({exc})") from None
+
+
+def _T_BS(d: dict, path: Path) -> np.ndarray:
+    try:
+        T = np.array(d["T_BS"]["data"], dtype=float).reshape(4, 4)
+    except (KeyError, ValueError, TypeError):
+        raise DatasetError(f"{path}: no 4x4 T_BS") from None
+    return T
+
+
+def interpolate_poses(t_src: np.ndarray, T_src: np.ndarray, t_query: np.ndarray) -> list[np.ndarray | None]:
+    """Poses (4x4) at t_query, SLERP on rotation and linear on translation between the source poses;
+    None outside [t_src[0], t_src[-1]]."""
+    slerp = Slerp(t_src, Rotation.from_matrix(T_src[:, :3, :3]))
+    out: list[np.ndarray | None] = []
+    inside = (t_query >= t_src[0]) & (t_query <= t_src[-1])
+    R = slerp(np.clip(t_query, t_src[0], t_src[-1])).as_matrix()
+    p = np.stack([np.interp(t_query, t_src, T_src[:, k, 3]) for k in range(3)], axis=1)
+    for i, ok in enumerate(inside):
+        if not ok:
+            out.append(None)
+            continue
+        T = np.eye(4)
+        T[:3, :3], T[:3, 3] = R[i], p[i]
+        out.append(T)
+    return out
+
+
+class EurocReader:
+    def __init__(self, root):
+        root = Path(root)
+        mav = root / "mav0" if (root / "mav0").is_dir() else root
+        if not (mav / "cam0").is_dir():
+            raise DatasetError(f"{root}: not an EuRoC folder (no mav0/cam0)")
+        self.dir = mav
+        cams = {"left": "cam0"} | ({"right": "cam1"} if (mav / "cam1" / "data.csv").is_file() else {})
+        has_imu = (mav / "imu0" / "data.csv").is_file()
+        imu_yaml = _yaml(mav / "imu0" / "sensor.yaml") if has_imu else {}
+        T_B_imu = _T_BS(imu_yaml, mav / "imu0" / "sensor.yaml") if has_imu else np.eye(4)
+        calibs, self._undistort, rates = {}, {}, []
+        for key, c in cams.items():
+            path = mav / c / "sensor.yaml"
+            y = _yaml(path)
+            try:
+                fu, fv, cu, cv = (float(v) for v in y["intrinsics"])
+                w, h = (int(v) for v in y["resolution"])
+            except (KeyError, ValueError, TypeError):
+                raise DatasetError(f"{path}: needs intrinsics [fu, fv, cu, cv] and resolution [w, h]") from None
+            K = CameraIntrinsics(w, h, fu, fv, cu, cv)
+            T_imu_cam = np.linalg.inv(T_B_imu) @ _T_BS(y, path)
+            calibs[key] = CameraCalib(key, K, T_imu_cam)
+            dist = np.array(y.get("distortion_coefficients", [0, 0, 0, 0]), dtype=float)
+            if np.any(dist != 0.0):
+                self._undistort[key] = cv2.initUndistortRectifyMap(K.K, dist, None, K.K, (w, h), cv2.CV_16SC2)
+            rates.append(float(y.get("rate_hz", 20.0)))
+        d = ImuNoise()  # EuRoC's ADIS16448 figures where the file gives none
+        noise = ImuNoise(
+            gyro_noise_density=float(imu_yaml.get("gyroscope_noise_density", d.gyro_noise_density)),
+            gyro_random_walk=float(imu_yaml.get("gyroscope_random_walk", d.gyro_random_walk)),
+            accel_noise_density=float(imu_yaml.get("accelerometer_noise_density", d.accel_noise_density)),
+            accel_random_walk=float(imu_yaml.get("accelerometer_random_walk", d.accel_random_walk)),
+        )
+        self.rig_nominal = RigInfo(cameras=calibs, camera_rate_hz=rates[0],
+                                   imu_rate_hz=float(imu_yaml.get("rate_hz", 200.0)), imu_noise=noise,
+                                   has_depth=False, has_right="right" in cams, has_imu=has_imu)
+        self.streams = frozenset(cams) | ({"imu"} if has_imu else set())
+        self.meta = {"streams": sorted(self.streams)}
+        self._cams = cams
+        self._cam_rows = {key: _rows(mav / c / "data.csv") for key, c in cams.items()}
+        self._imu_rows = _rows(mav / "imu0" / "data.csv") if has_imu else []
+        firsts = [int(self._cam_rows["left"][0][0])] + ([int(self._imu_rows[0][0])] if self._imu_rows else [])
+        self.t0_ns = min(firsts)
+        self._gt = self._read_gt(mav / "state_groundtruth_estimate0" / "data.csv")
+
+    def _t(self, ns: str) -> float:
+        return (int(ns) - self.t0_ns) * 1e-9
+
+    def _read_gt(self, path: Path):
+        if not path.is_file():
+            return None
+        rows = _rows(path)
+        try:
+            v = np.array([[float(x) for x in r[:8]] for r in rows])
+        except ValueError as exc:
+            raise DatasetError(f"{path}: {exc}") from None
+        t = np.array([self._t(r[0]) for r in rows])  # from the text: float64 ns would lose precision
+        T = np.repeat(np.eye(4)[None], len(v), axis=0)
+        T[:, :3, :3] = Rotation.from_quat(v[:, [5, 6, 7, 4]]).as_matrix()  # file: w x y z
+        T[:, :3, 3] = v[:, 1:4]
+        return t, T
+
+    def imu(self) -> Iterator[tuple[ImuSample, None]]:
+        for r in self._imu_rows:
+            try:
+                g = np.array([float(x) for x in r[1:4]])
+                a = np.array([float(x) for x in r[4:7]])
+            except ValueError as exc:
+                raise DatasetError(f"{self.dir / 'imu0' / 'data.csv'}: {exc}") from None
+            yield ImuSample(self._t(r[0]), g, a), None
+
+    def _image(self, key: str, name: str) -> np.ndarray:
+        path = self.dir / self._cams[key] / "data" / name.strip()
+        img = cv2.imread(str(path), cv2.IMREAD_COLOR)
+        if img is None:
+            raise DatasetError(f"{path}: missing or unreadable image")
+        if key in self._undistort:
+            img = cv2.remap(img, *self._undistort[key], cv2.INTER_LINEAR)
+        return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)  # grey files come back as 3 equal channels
+
+    def frames(self, load_images: bool = True, streams: frozenset[str] | None = None) -> Iterator[tuple[Frame, dict]]:
+        left = self._cam_rows["left"]
+        right = {r[0]: r[1] for r in self._cam_rows.get("right", [])}
+        t = np.array([self._t(r[0]) for r in left])
+        gts = [None] * len(t)
+        if self._gt is not None:
+            T_imu_cam = self.rig_nominal.cameras["left"].T_imu_cam
+            gts = [None if T is None else T @ T_imu_cam for T in interpolate_poses(*self._gt, t)]
+        want = {"left", "right"} if streams is None else set(streams)
+        for i, r in enumerate(left):
+            imgs = {}
+            if load_images and "left" in want:
+                imgs["left"] = self._image("left", r[1])
+            if load_images and "right" in want and r[0] in right:
+                imgs["right"] = self._image("right", right[r[0]])
+            gt = {"t_true": float(t[i]), "T_world_left_optical": gts[i]}
+            yield Frame(i, float(t[i]), imgs.get("left"), imgs.get("right"), None), gt
