@@ -191,7 +191,7 @@ def _build_app():
     def replay(
         sequence_dir: Path = typer.Argument(..., help="an episode folder that hsb run --record wrote, or a dataset"),
         slam: str = typer.Option(..., help="SLAM system (hsb list slam)"),
-        format: str = typer.Option("hsb", "--format", help="hsb | euroc (tum-rgbd: not yet)"),
+        format: str = typer.Option("hsb", "--format", help="hsb | tum-rgbd | euroc"),
         out: Path = typer.Option(DEFAULT_RUNS_DIR, help="runs folder: the replay goes to OUT/<run-id>/<episode-id>-replay-<slam>"),
     ):
         """Feed a recorded sensor log to a SLAM system and print its scores (no simulation, no rendering)."""

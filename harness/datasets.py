@@ -173,3 +173,129 @@ class EurocReader:
                 imgs["right"] = self._image("right", right[r[0]])
             gt = {"t_true": float(t[i]), "T_world_left_optical": gts[i]}
             yield Frame(i, float(t[i]), imgs.get("left"), imgs.get("right"), None), gt
+
+
+# TUM RGB-D's published calibration of its Kinects (fx, fy, cx, cy; distortion k1, k2, p1, p2, k3), by
+# the "freiburgN" in a sequence's name; freiburg3 images are already undistorted.
+TUM_CALIBRATIONS = {
+    "freiburg1": ((517.3, 516.5, 318.6, 255.3), (0.2624, -0.9531, -0.0054, 0.0026, 1.1633)),
+    "freiburg2": ((520.9, 521.0, 325.1, 249.7), (0.2312, -0.7849, -0.0033, -0.0001, 0.9172)),
+    "freiburg3": ((535.4, 539.2, 320.1, 247.6), (0.0, 0.0, 0.0, 0.0, 0.0)),
+}
+TUM_DEPTH_SCALE = 5000.0
+TUM_MAX_DIFF_S = 0.02  # TUM's associate.py default: an RGB image and a depth map within 20 ms pair up
+
+
+def _stamped_lines(path: Path) -> list[tuple[float, list[str]]]:
+    if not path.is_file():
+        raise DatasetError(f"{path}: missing")
+    out = []
+    for n, line in enumerate(path.read_text().splitlines(), 1):
+        parts = line.split()
+        if not parts or parts[0].startswith("#"):
+            continue
+        try:
+            out.append((float(parts[0]), parts[1:]))
+        except ValueError:
+            raise DatasetError(f"{path}:{n}: the first column is not a timestamp") from None
+    if not out:
+        raise DatasetError(f"{path}: no data lines")
+    return out
+
+
+class TumRgbdReader:
+    """TUM RGB-D (`--format tum-rgbd`): rgb.txt, depth.txt (paired with the RGB image within 20 ms, as
+    TUM's associate.py does; unpaired images are skipped), groundtruth.txt (the colour camera's optical
+    frame), intrinsics from camera.yaml (what `hsb export --format tum-rgbd` writes) or TUM's published
+    ones by the freiburgN in the folder name (fr1/fr2 images and depth undistorted to the pinhole). No
+    IMU: TUM's accelerometer has no gyro and no known frame. Times are seconds from the first image."""
+
+    def __init__(self, root):
+        root = Path(root)
+        if not (root / "rgb.txt").is_file():
+            raise DatasetError(f"{root}: not a TUM RGB-D folder (no rgb.txt)")
+        self.dir = root
+        cam_yaml = root / "camera.yaml"
+        dist = np.zeros(5)
+        if cam_yaml.is_file():
+            c = _yaml(cam_yaml)
+            try:
+                K = CameraIntrinsics(int(c["width"]), int(c["height"]), float(c["fx"]), float(c["fy"]),
+                                     float(c["cx"]), float(c["cy"]))
+            except (KeyError, ValueError, TypeError):
+                raise DatasetError(f"{cam_yaml}: needs fx, fy, cx, cy, width, height") from None
+            self.depth_scale = float(c.get("depth_scale", TUM_DEPTH_SCALE))
+        else:
+            which = [k for k in TUM_CALIBRATIONS if k in root.resolve().name]
+            if not which:
+                raise DatasetError(f"{root}: no camera.yaml and no freiburg1/2/3 in the folder name to take "
+                                   "TUM's calibration from")
+            (fx, fy, cx, cy), d = TUM_CALIBRATIONS[which[0]]
+            K, dist, self.depth_scale = CameraIntrinsics(640, 480, fx, fy, cx, cy), np.array(d), TUM_DEPTH_SCALE
+        self._undistort = (cv2.initUndistortRectifyMap(K.K, dist, None, K.K, (K.width, K.height), cv2.CV_16SC2)
+                           if np.any(dist != 0.0) else None)
+        rgb = _stamped_lines(root / "rgb.txt")
+        depth = _stamped_lines(root / "depth.txt") if (root / "depth.txt").is_file() else None
+        self._pairs = self._associate(rgb, depth)
+        if not self._pairs:
+            raise DatasetError(f"{root}: no RGB image has a depth map within {TUM_MAX_DIFF_S * 1e3:.0f} ms")
+        self.t0 = self._pairs[0][0]
+        self.t0_ns = int(round(self.t0 * 1e9))
+        rate = (len(self._pairs) - 1) / max(self._pairs[-1][0] - self.t0, 1e-9) if len(self._pairs) > 1 else 30.0
+        has_depth = depth is not None
+        self.rig_nominal = RigInfo(cameras={"left": CameraCalib("left", K, np.eye(4))}, camera_rate_hz=float(rate),
+                                   imu_rate_hz=0.0, imu_noise=ImuNoise(), has_depth=has_depth, has_right=False,
+                                   has_imu=False)
+        self.streams = frozenset({"left"} | ({"depth"} if has_depth else set()))
+        self.meta = {"streams": sorted(self.streams)}
+        self._gt = None
+        if (root / "groundtruth.txt").is_file():
+            rows = _stamped_lines(root / "groundtruth.txt")
+            try:
+                v = np.array([[float(x) for x in r[:7]] for _, r in rows])
+            except ValueError as exc:
+                raise DatasetError(f"{root / 'groundtruth.txt'}: {exc}") from None
+            T = np.repeat(np.eye(4)[None], len(v), axis=0)
+            T[:, :3, :3] = Rotation.from_quat(v[:, 3:7]).as_matrix()  # qx qy qz qw
+            T[:, :3, 3] = v[:, :3]
+            self._gt = (np.array([t for t, _ in rows]) - self.t0, T)
+
+    @staticmethod
+    def _associate(rgb, depth) -> list[tuple[float, str, str | None]]:
+        if depth is None:
+            return [(t, r[0], None) for t, r in rgb]
+        td = np.array([t for t, _ in depth])
+        pairs = []
+        for t, r in rgb:
+            j = int(np.argmin(np.abs(td - t)))
+            if abs(td[j] - t) <= TUM_MAX_DIFF_S:
+                pairs.append((t, r[0], depth[j][1][0]))
+        return pairs
+
+    def imu(self) -> Iterator[tuple[ImuSample, None]]:
+        return iter(())
+
+    def _read(self, name: str, flags: int) -> np.ndarray:
+        path = self.dir / name
+        img = cv2.imread(str(path), flags)
+        if img is None:
+            raise DatasetError(f"{path}: missing or unreadable image")
+        return img
+
+    def frames(self, load_images: bool = True, streams: frozenset[str] | None = None) -> Iterator[tuple[Frame, dict]]:
+        t = np.array([p[0] for p in self._pairs]) - self.t0
+        gts = [None] * len(t) if self._gt is None else interpolate_poses(*self._gt, t)
+        want = {"left", "depth"} if streams is None else set(streams)
+        for i, (_, rgb_name, depth_name) in enumerate(self._pairs):
+            left = depth = None
+            if load_images and "left" in want:
+                left = self._read(rgb_name, cv2.IMREAD_COLOR)
+                if self._undistort is not None:
+                    left = cv2.remap(left, *self._undistort, cv2.INTER_LINEAR)
+                left = cv2.cvtColor(left, cv2.COLOR_BGR2RGB)
+            if load_images and "depth" in want and depth_name is not None:
+                raw = self._read(depth_name, cv2.IMREAD_UNCHANGED)
+                if self._undistort is not None:  # registered to the RGB image: the same map, no blending
+                    raw = cv2.remap(raw, *self._undistort, cv2.INTER_NEAREST)
+                depth = raw.astype(np.float32) / np.float32(self.depth_scale)
+            yield Frame(i, float(t[i]), left, None, depth), {"t_true": float(t[i]), "T_world_left_optical": gts[i]}

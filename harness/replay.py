@@ -5,8 +5,8 @@ most of an episode's cost on a CPU), and all of them see exactly the same sample
 The replay folder holds what an episode folder holds for SLAM (gt.tum, est_online.tum, est_final.tum,
 events.jsonl, metrics.json); metrics.json keeps the recorded episode's scene, seed, walk (robot.*) and
 versions, with the replayed system's slam.* and compute.* and a `replay` block naming the source.
-Formats: `hsb` (a folder that `hsb run --record` wrote) and `euroc` (an EuRoC/ASL folder, as EuRoC
-publishes it or `hsb export --format euroc` writes it; harness/datasets.py). TUM RGB-D: not yet.
+Formats: `hsb` (a folder that `hsb run --record` wrote), `tum-rgbd` and `euroc` (those datasets' folders,
+as they are published or as `hsb export` writes them; harness/datasets.py).
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ import numpy as np
 from harness.atomic import write_json_atomic
 from harness.types import Trajectory
 
-REPLAY_FORMATS = ("hsb", "euroc")
+REPLAY_FORMATS = ("hsb", "tum-rgbd", "euroc")
 
 
 class ReplayError(ValueError):
@@ -59,10 +59,10 @@ def prepare(episode_dir: Path, slam_name: str, fmt: str = "hsb"):
         recorded = set(log.streams) | {"imu"}  # the log always holds the IMU
         source = _source_metrics(episode_dir)
     else:
-        from harness.datasets import DatasetError, EurocReader
+        from harness.datasets import DatasetError, EurocReader, TumRgbdReader
 
         try:
-            log = EurocReader(episode_dir)
+            log = (EurocReader if fmt == "euroc" else TumRgbdReader)(episode_dir)
         except DatasetError as exc:
             raise ReplayError(str(exc)) from None
         recorded = set(log.streams)

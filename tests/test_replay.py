@@ -99,7 +99,8 @@ def test_a_stream_the_log_lacks_is_refused(recorded, tmp_path, monkeypatch):
 
 @pytest.mark.parametrize("args, expected", [
     (["--slam", "nope"], "unknown SLAM system 'nope'; valid:"),
-    (["--slam", "oracle", "--format", "tum-rgbd"], "replay format 'tum-rgbd' is not available yet; valid: hsb, euroc"),
+    (["--slam", "oracle", "--format", "kitti"], "replay format 'kitti' is not available yet; valid: hsb, tum-rgbd, euroc"),
+    (["--slam", "oracle", "--format", "tum-rgbd"], "not a TUM RGB-D folder (no rgb.txt)"),
     (["--slam", "oracle", "--format", "euroc"], "not an EuRoC folder (no mav0/cam0)"),
 ])
 def test_cli_bad_input_is_one_line_and_exit_2(recorded, args, expected, tmp_path):
@@ -148,3 +149,63 @@ def test_euroc_export_replays_with_the_same_samples(recorded, tmp_path, monkeypa
     assert fed["euroc"].n_imu == fed["hsb"].n_imu == 800 and len(fed["euroc"].frames) == 60
     # EuRoC cameras are grey: the mean grey level of each frame is the RGB frame's luma
     assert np.allclose([f[2] for f in fed["euroc"].frames], [f[2] for f in fed["hsb"].frames], atol=6.0)
+
+
+def test_tum_rgbd_export_replays_with_the_same_frames(recorded, tmp_path, monkeypatch):
+    """hsb export --format tum-rgbd, then replay it as TUM RGB-D: the same RGB frames (PNG, lossless),
+    depth within TUM's 0.2 mm steps, the ground truth at the same (shifted) times."""
+    from harness.export_episode import export_episode
+
+    ep, _ = recorded
+    export_episode(ep, "tum-rgbd", tmp_path / "tum")
+    m = replay(tmp_path / "tum", "oracle", tmp_path / "r", "tum-rgbd")
+    assert m["slam"]["ate_rmse_m"] < 1e-6 and m["episode"]["frames"] == 60
+    bare = tmp_path / "tum_no_cal"
+    bare.mkdir()
+    (bare / "rgb.txt").write_text("0.0 rgb/0.png\n")
+    with pytest.raises(ReplayError, match="no camera.yaml and no freiburg1/2/3"):
+        replay(bare, "oracle", tmp_path / "r3", "tum-rgbd")
+    fed = {}
+    for fmt, src in (("hsb", ep), ("tum-rgbd", tmp_path / "tum")):
+        class Keep(_Counting):
+            def on_frame(self, f, keep=fed.setdefault(fmt, [])):
+                keep.append((f.left.copy(), f.depth.copy()))
+                return super().on_frame(f)
+        system = Keep()
+        monkeypatch.setattr(slam.registry, "names", lambda: ["counting"])
+        monkeypatch.setattr(slam.registry, "create", lambda name, **kw: system)
+        replay(src, "counting", tmp_path / f"c-{fmt}", fmt)
+    assert len(fed["tum-rgbd"]) == len(fed["hsb"]) == 60
+    for (l1, d1), (l2, d2) in zip(fed["hsb"], fed["tum-rgbd"]):
+        assert np.array_equal(l1, l2)
+        near = (d1 > 0) & (d1 < 13.0)
+        assert np.abs(d1[near] - d2[near]).max() <= 1.0 / 5000 + 1e-6
+
+
+def test_tum_calibration_by_sequence_name_and_pose_interpolation(tmp_path):
+    import cv2
+
+    from harness.datasets import TumRgbdReader, interpolate_poses
+
+    seq = tmp_path / "rgbd_dataset_freiburg1_xyz"
+    (seq / "rgb").mkdir(parents=True)
+    (seq / "depth").mkdir()
+    for k in range(2):
+        cv2.imwrite(str(seq / "rgb" / f"{k}.png"), np.full((480, 640, 3), 100, np.uint8))
+        cv2.imwrite(str(seq / "depth" / f"{k}.png"), np.full((480, 640), 5000, np.uint16))
+    (seq / "rgb.txt").write_text("# color images\n1305031102.175304 rgb/0.png\n1305031102.211214 rgb/1.png\n")
+    (seq / "depth.txt").write_text("1305031102.160407 depth/0.png\n1305031102.194330 depth/1.png\n")
+    (seq / "groundtruth.txt").write_text("1305031102.1 0 0 0 0 0 0 1\n1305031102.3 1 0 0 0 0 0.7071068 0.7071068\n")
+    r = TumRgbdReader(seq)
+    K = r.rig_nominal.cameras["left"].intrinsics
+    assert (K.fx, K.fy, K.cx, K.cy) == (517.3, 516.5, 318.6, 255.3) and r.streams == {"left", "depth"}
+    frames = list(r.frames())
+    assert [f.t for f, _ in frames] == pytest.approx([0.0, 0.03591], abs=1e-6)
+    f, gt = frames[0]
+    assert f.depth[240, 320] == 1.0 and f.left.shape == (480, 640, 3)
+    # the ground truth at t = 1305031102.175304 is 37.652 % of the way: x and the half-angle interpolated
+    assert gt["T_world_left_optical"][0, 3] == pytest.approx(0.37652, abs=1e-4)
+    T = interpolate_poses(np.array([0.0, 1.0]), np.stack([np.eye(4), np.diag([-1.0, -1.0, 1.0, 1.0])]),
+                          np.array([-0.1, 0.5, 1.1]))
+    assert T[0] is None and T[2] is None
+    assert np.degrees(np.arctan2(T[1][1, 0], T[1][0, 0])) == pytest.approx(90.0)
