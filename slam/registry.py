@@ -9,6 +9,7 @@ from typing import Callable
 # name -> "module:factory"; imported lazily so listing names costs nothing.
 _BUILTIN: dict[str, str] = {
     "oracle": "slam.oracle:OracleSlam",
+    "rgbd_vo": "slam.rgbd_vo:RgbdVO",
 }
 
 
