@@ -5,7 +5,9 @@ keyframe's features with a valid depth become 3-D points in the keyframe's camer
 is matched to the keyframe (Hamming, ratio test) and its pose found by PnP with RANSAC, then refined on
 the inliers (Levenberg-Marquardt). A new keyframe is taken when the inliers fall below
 `keyframe_inliers` or the camera has moved `keyframe_dist_m` / `keyframe_angle_deg` from it.
-When PnP fails the system says `lost` and holds its last pose; the next success says `relocalized`.
+When PnP fails, or implies a jump from the previous frame no walking head makes (`max_step_m`,
+`max_step_deg`: repeated posters can give a consistent wrong match set), the system says `lost` and
+holds its last pose; the next success says `relocalized`.
 No IMU, no loop closure, no global optimization: finish() returns the online poses. A floor for the
 systems to come, and an end-to-end check that the harness scores real estimates.
 """
@@ -25,11 +27,12 @@ class RgbdVO:
 
     def __init__(self, n_features: int = 2000, ratio: float = 0.8, min_inliers: int = 30,
                  keyframe_inliers: int = 150, keyframe_dist_m: float = 0.3, keyframe_angle_deg: float = 15.0,
-                 reproj_px: float = 2.0):
+                 reproj_px: float = 2.0, max_step_m: float = 0.25, max_step_deg: float = 30.0):
         self.n_features, self.ratio, self.min_inliers = n_features, ratio, min_inliers
         self.keyframe_inliers, self.keyframe_dist_m = keyframe_inliers, keyframe_dist_m
         self.keyframe_angle_rad = np.radians(keyframe_angle_deg)
         self.reproj_px = reproj_px
+        self.max_step_m, self.max_step_rad = max_step_m, np.radians(max_step_deg)
         self._orb = cv2.ORB_create(nfeatures=n_features, scaleFactor=1.2, nlevels=8)
         self._matcher = cv2.BFMatcher(cv2.NORM_HAMMING)
 
@@ -94,6 +97,11 @@ class RgbdVO:
             status = TrackingStatus.TRACKING
         else:
             res = self._track(uv, desc)
+            if res is not None:
+                step = np.linalg.inv(self._T) @ self._kf[0] @ res[0]  # motion since the last pose
+                angle = np.arccos(np.clip((np.trace(step[:3, :3]) - 1.0) / 2.0, -1.0, 1.0))
+                if np.linalg.norm(step[:3, 3]) > self.max_step_m or angle > self.max_step_rad:
+                    res = None
             if res is None:
                 self._lost = True
                 status = TrackingStatus.LOST

@@ -32,7 +32,7 @@ def test_tracks_a_recorded_walk(recorded, tmp_path):
     assert again["slam"] == s
 
 
-def test_says_lost_on_a_blank_frame_and_relocalized_after():
+def test_says_lost_on_a_blank_frame_or_an_impossible_jump_and_relocalized_after():
     rig = RigInfo(cameras={"left": CameraCalib("left", CameraIntrinsics.from_fovy(320, 240, 60.0), np.eye(4))},
                   camera_rate_hz=15.0, imu_rate_hz=200.0, imu_noise=ImuNoise(), has_depth=True, has_right=False,
                   has_imu=False)
@@ -45,6 +45,9 @@ def test_says_lost_on_a_blank_frame_and_relocalized_after():
     statuses = [vo.on_frame(Frame(0, 0.0, img, None, depth)).status.value,
                 vo.on_frame(Frame(1, 0.1, np.zeros_like(img), None, depth)).status.value,
                 vo.on_frame(Frame(2, 0.2, img, None, depth)).status.value]
-    assert statuses == ["tracking", "lost", "relocalized"]
+    # the same texture 96 px to the side: at 2 m that is a 0.7 m sidestep in 1/15 s, no walking head's
+    shifted = np.roll(img, 96, axis=1)
+    statuses.append(vo.on_frame(Frame(3, 0.3, shifted, None, depth)).status.value)
+    assert statuses == ["tracking", "lost", "relocalized", "lost"]
     traj = vo.finish()
-    assert len(traj.t) == 3 and np.allclose(traj.xyz, 0.0, atol=1e-6)  # the same view: the same pose
+    assert len(traj.t) == 4 and np.allclose(traj.xyz, 0.0, atol=1e-6)  # same view, same pose; a jump refused
