@@ -223,6 +223,15 @@ class SensorLogWriter:
         self.close()
 
 
+def time_ordered(imu, frames) -> Iterator[tuple[str, object, dict | None]]:
+    """Merge (ImuSample, gt) and (Frame, gt) iterables, each in time order, into ("imu" | "frame", item,
+    gt) in time order, as a SLAM system is fed: on a tie the IMU sample comes first."""
+    a = ((s.t, 0, n, "imu", s, g) for n, (s, g) in enumerate(imu))
+    b = ((f.t, 1, n, "frame", f, g) for n, (f, g) in enumerate(frames))
+    for _, _, _, kind, item, gt in heapq.merge(a, b, key=lambda e: e[:3]):
+        yield kind, item, gt
+
+
 def has_sensor_log(episode_dir) -> bool:
     return (Path(episode_dir) / LOG_DIR / "rig.json").is_file()
 
@@ -332,7 +341,5 @@ class SensorLogReader:
 
     def events(self) -> Iterator[tuple[str, object]]:
         """("imu", ImuSample) and ("frame", Frame) in time order; ties put the IMU sample first."""
-        imu = ((s.t, 0, n, "imu", s) for n, (s, _) in enumerate(self.imu()))
-        frames = ((f.t, 1, n, "frame", f) for n, (f, _) in enumerate(self.frames()))
-        for _, _, _, kind, item in heapq.merge(imu, frames, key=lambda e: e[:3]):
+        for kind, item, _ in time_ordered(self.imu(), self.frames()):
             yield kind, item

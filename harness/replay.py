@@ -11,7 +11,6 @@ as they are published or as `hsb export` writes them; harness/datasets.py).
 
 from __future__ import annotations
 
-import heapq
 import json
 import time
 from pathlib import Path
@@ -30,13 +29,12 @@ class ReplayError(ValueError):
 
 
 def _samples(log, streams: frozenset[str]) -> Iterator[tuple[str, object, dict | None]]:
-    """("imu", ImuSample, None) and ("frame", Frame, gt) in time order; an IMU sample first on a tie.
-    Only the camera streams in `streams` are decoded (none for a system that takes no images)."""
+    """("imu", ImuSample, gt) and ("frame", Frame, gt) in time order (harness.record.time_ordered);
+    only the camera streams in `streams` are decoded (none for a system that takes no images)."""
+    from harness.record import time_ordered
+
     cams = frozenset(streams) & {"left", "right", "depth"}
-    imu = ((s.t, 0, n, "imu", s, None) for n, (s, _) in enumerate(log.imu()))
-    frames = ((f.t, 1, n, "frame", f, g) for n, (f, g) in enumerate(log.frames(load_images=bool(cams), streams=cams)))
-    for _, _, _, kind, item, gt in heapq.merge(imu, frames, key=lambda e: e[:3]):
-        yield kind, item, gt
+    return time_ordered(log.imu(), log.frames(load_images=bool(cams), streams=cams))
 
 
 def prepare(episode_dir: Path, slam_name: str, fmt: str = "hsb"):

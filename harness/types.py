@@ -200,6 +200,18 @@ def wrap_angle(a: float) -> float:
     return (a + np.pi) % (2.0 * np.pi) - np.pi
 
 
+def in_lane_ahead(xy, yaw: float, points, ahead_m: float, half_width_m: float) -> bool:
+    """True when any of points (K, 2) lies within ahead_m in front of an agent at xy heading yaw (rad)
+    and within half_width_m of its line of travel: someone in its way (people and the tour follower)."""
+    if points is None or len(points) == 0:
+        return False
+    rel = np.asarray(points, dtype=np.float64).reshape(-1, 2) - np.asarray(xy, dtype=np.float64)
+    c, s = np.cos(yaw), np.sin(yaw)
+    ahead = rel[:, 0] * c + rel[:, 1] * s
+    side = -rel[:, 0] * s + rel[:, 1] * c
+    return bool(np.any((ahead > 0.0) & (ahead < ahead_m) & (np.abs(side) < half_width_m)))
+
+
 @dataclass(frozen=True)
 class Pose2D:
     """The robot base on the floor plane: x, y metres and yaw radians, in the start frame

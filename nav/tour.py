@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from harness.types import Frame, NavTask, Pose2D, WalkCommand, wrap_angle
+from harness.types import Frame, NavTask, Pose2D, WalkCommand, in_lane_ahead, wrap_angle
 
 
 class TourFollower:
@@ -59,11 +59,7 @@ class TourFollower:
     def _someone_in_the_way(self, p: np.ndarray, yaw: float) -> bool:
         if self._obstacles is None:
             return False
-        rel = np.asarray(self._obstacles(), dtype=float).reshape(-1, 2) - p
-        c, s = math.cos(yaw), math.sin(yaw)
-        ahead = rel[:, 0] * c + rel[:, 1] * s
-        side = -rel[:, 0] * s + rel[:, 1] * c
-        return bool(np.any((ahead > 0.0) & (ahead < self.wait_ahead_m) & (np.abs(side) < self.wait_half_width_m)))
+        return in_lane_ahead(p, yaw, self._obstacles(), self.wait_ahead_m, self.wait_half_width_m)
 
     def reset(self, task: NavTask) -> None:
         if task.route is None or len(task.route) < 2:

@@ -22,6 +22,8 @@ from functools import cached_property
 import mujoco
 import numpy as np
 
+from harness.types import in_lane_ahead
+
 from .free_space import FreeSpaceMap
 from .tours import sample_tour
 
@@ -72,13 +74,7 @@ class PersonRoute:
 def in_the_way(xy: np.ndarray, yaw: float, others_xy: np.ndarray) -> bool:
     """True when any of others_xy (K, 2) stands within YIELD_AHEAD_M ahead of a person at xy facing yaw
     and within YIELD_HALF_WIDTH_M of their line of walking."""
-    if others_xy is None or len(others_xy) == 0:
-        return False
-    rel = np.asarray(others_xy, dtype=np.float64).reshape(-1, 2) - xy
-    c, s = np.cos(yaw), np.sin(yaw)
-    ahead = rel[:, 0] * c + rel[:, 1] * s
-    side = -rel[:, 0] * s + rel[:, 1] * c
-    return bool(np.any((ahead > 0.0) & (ahead < YIELD_AHEAD_M) & (np.abs(side) < YIELD_HALF_WIDTH_M)))
+    return in_lane_ahead(xy, yaw, others_xy, YIELD_AHEAD_M, YIELD_HALF_WIDTH_M)
 
 
 def plan_people(fm: FreeSpaceMap, n: int, rng: np.random.Generator, avoid_xy, avoid_radius_m: float = 2.0) -> list[PersonRoute]:
