@@ -5,7 +5,7 @@ Pure pursuit with a look-ahead point on the route, yaw-rate limited for the walk
 the heading error is large; says stop after the last waypoint. With people in the scene the harness
 attaches their true positions (attach_ground_truth_obstacles): the follower stands and waits while a
 person is just ahead on its way, as people in the scene do for it; after waiting `backoff_after_s` it
-steps back for `backoff_s` to give them room (a person never walks closer than 0.8 m to it, so one it
+steps back for `backoff_s` to give them room (again while it waits, never beyond `backoff_max_m`) (a person never walks closer than 0.8 m to it, so one it
 came close to can be hemmed in until it does).
 """
 
@@ -35,6 +35,7 @@ class TourFollower:
         backoff_after_s: float = 6.0,
         backoff_s: float = 4.0,
         backoff_speed_mps: float = 0.2,
+        backoff_max_m: float = 1.2,
     ) -> None:
         self.speed_mps = speed_mps
         self.max_yaw_rate = max_yaw_rate
@@ -45,6 +46,8 @@ class TourFollower:
         self.wait_ahead_m = wait_ahead_m
         self.wait_half_width_m = wait_half_width_m
         self.backoff_after_s, self.backoff_s, self.backoff_speed_mps = backoff_after_s, backoff_s, backoff_speed_mps
+        self.backoff_max_m = backoff_max_m
+        self._wait_at = np.zeros(2)  # where the current wait began
         self._wait_since = None  # sim time the current wait began
         self._progress = 0  # index of the route segment we are on: the route is followed in order
         self._obstacles = None  # oracle hook: () -> (K, 2) people in the start frame
@@ -94,13 +97,17 @@ class TourFollower:
         if blocked:
             if not self._waiting:
                 self.waits += 1
-                self._wait_since = t
+                self._wait_since, self._wait_at = t, p.copy()
             self._waiting = True
             waited = t - self._wait_since
-            if self.backoff_after_s <= waited < self.backoff_after_s + self.backoff_s:
-                return WalkCommand(-self.backoff_speed_mps, 0.0, 0.0)  # give them room
+            # Back along the way it came (free: it just walked it) to give them room, again every
+            # backoff_after_s + backoff_s while it waits, but never more than backoff_max_m from where the
+            # wait began: backing off without a bound walked it into a wall (apartment seed 0, --dynamic 3).
             if waited >= self.backoff_after_s + self.backoff_s:
-                self._wait_since = t  # and wait again
+                self._wait_since, waited = t, 0.0
+            room = np.linalg.norm(p - self._wait_at) < self.backoff_max_m
+            if room and self.backoff_after_s <= waited < self.backoff_after_s + self.backoff_s:
+                return WalkCommand(-self.backoff_speed_mps, 0.0, 0.0)
             return WalkCommand(0.0, 0.0, 0.0)
         self._waiting = False
         target = self._lookahead_point(p)
