@@ -86,7 +86,7 @@ class EurocReader:
         has_imu = (mav / "imu0" / "data.csv").is_file()
         imu_yaml = _yaml(mav / "imu0" / "sensor.yaml") if has_imu else {}
         T_B_imu = _T_BS(imu_yaml, mav / "imu0" / "sensor.yaml") if has_imu else np.eye(4)
-        calibs, self._undistort, rates = {}, {}, []
+        calibs, self._undistort = {}, {}
         for key, c in cams.items():
             path = mav / c / "sensor.yaml"
             y = _yaml(path)
@@ -101,7 +101,8 @@ class EurocReader:
             dist = np.array(y.get("distortion_coefficients", [0, 0, 0, 0]), dtype=float)
             if np.any(dist != 0.0):
                 self._undistort[key] = cv2.initUndistortRectifyMap(K.K, dist, None, K.K, (w, h), cv2.CV_16SC2)
-            rates.append(float(y.get("rate_hz", 20.0)))
+            if key == "left":
+                camera_rate_hz = float(y.get("rate_hz", 20.0))
         d = ImuNoise()  # EuRoC's ADIS16448 figures where the file gives none
         noise = ImuNoise(
             gyro_noise_density=float(imu_yaml.get("gyroscope_noise_density", d.gyro_noise_density)),
@@ -109,7 +110,7 @@ class EurocReader:
             accel_noise_density=float(imu_yaml.get("accelerometer_noise_density", d.accel_noise_density)),
             accel_random_walk=float(imu_yaml.get("accelerometer_random_walk", d.accel_random_walk)),
         )
-        self.rig_nominal = RigInfo(cameras=calibs, camera_rate_hz=rates[0],
+        self.rig_nominal = RigInfo(cameras=calibs, camera_rate_hz=camera_rate_hz,
                                    imu_rate_hz=float(imu_yaml.get("rate_hz", 200.0)), imu_noise=noise,
                                    has_depth=False, has_right="right" in cams, has_imu=has_imu)
         self.streams = frozenset(cams) | ({"imu"} if has_imu else set())

@@ -339,21 +339,15 @@ class Episode:
         return gt, online, final
 
     def _score(self) -> dict:
-        from harness.metrics.episode import SLAM_KEYS, score_compute, score_slam
-        from harness.metrics.errors import ScoringError
+        from harness.metrics.episode import score_compute, score_slam_of_system
         from harness.metrics.navigation import no_navigation
         from robots.head_stats import head_statistics
 
         lg, spec = self.log, self.spec
         self.gt, self.est_online, self.est_final = self._trajectories()
-        monocular = bool(self.slam.streams & {"left"}) and not self.slam.streams & {"depth", "right"}
-        try:
-            slam_scores = score_slam(self.gt, self.est_final, self.est_online, lg.est_status, monocular=monocular)
-        except ScoringError as exc:
-            # Too short to score (a fall in the first metres, say): the keys stay, the values are null.
-            slam_scores = {k: None for k in SLAM_KEYS}
-            slam_scores["unscored_reason"] = str(exc)
-            self.events.log(lg.sim_time_s, "unscored", reason=str(exc))
+        slam_scores = score_slam_of_system(self.gt, self.est_final, self.est_online, lg.est_status, self.slam.streams)
+        if "unscored_reason" in slam_scores:  # too short to score (a fall in the first metres, say)
+            self.events.log(lg.sim_time_s, "unscored", reason=slam_scores["unscored_reason"])
         head = head_statistics(np.array(lg.head_t), np.array(lg.head_p), np.array(lg.head_R),
                                self.walker.touchdown_times)
         distance = walked_distance(np.array(lg.base_xy).reshape(-1, 2), 1.0 / CONTACT_CHECK_PERIOD_S)

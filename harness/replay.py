@@ -80,8 +80,7 @@ def replay(episode_dir: Path, slam_name: str, out_dir: Path, fmt: str = "hsb", p
     for these arguments (else it is called here)."""
     from harness.episode import EventLog, checked_estimate
     from harness.formats.tum import write_tum
-    from harness.metrics.episode import SLAM_KEYS, score_compute, score_slam
-    from harness.metrics.errors import ScoringError
+    from harness.metrics.episode import score_compute, score_slam_of_system
     from harness.metrics.navigation import no_navigation
 
     episode_dir = Path(episode_dir)
@@ -131,13 +130,9 @@ def replay(episode_dir: Path, slam_name: str, out_dir: Path, fmt: str = "hsb", p
     with_gt = sorted(gt_of_frame)
     gt = Trajectory.from_matrices(t[with_gt], np.array([gt_of_frame[i] for i in with_gt]).reshape(-1, 4, 4))
     online = Trajectory.from_matrices(t, np.array(est_T).reshape(-1, 4, 4))
-    monocular = bool(system.streams & {"left"}) and not system.streams & {"depth", "right"}
-    try:
-        slam_scores = score_slam(gt, final, online, statuses, monocular=monocular)
-    except ScoringError as exc:
-        slam_scores = {k: None for k in SLAM_KEYS}
-        slam_scores["unscored_reason"] = str(exc)
-        events.log(t_last, "unscored", reason=str(exc))
+    slam_scores = score_slam_of_system(gt, final, online, statuses, system.streams)
+    if "unscored_reason" in slam_scores:
+        events.log(t_last, "unscored", reason=slam_scores["unscored_reason"])
     sim_s = float(source.get("episode", {}).get("duration_s") or (t[-1] if len(t) else 0.0))
     episode = dict(source.get("episode", {}))
     episode.update({"slam": slam_name, "oracle_slam": bool(getattr(system, "oracle", False)), "frames": len(t)})

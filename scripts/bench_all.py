@@ -57,6 +57,7 @@ def episode_rtf(streams: frozenset[str], sim_seconds: float, scene: str = "apart
     # sim seconds per CPU second of the process: what the episode costs, less the VM's noise (other
     # guests' load shows in wall-clock time, not in this process's CPU time)
     out["rtf_cpu_runs"] = sorted(round(r["rtf_cpu"], 3) for r in runs)
+    out["rtf_cpu_median"] = out["rtf_cpu_runs"][len(runs) // 2]
     return out
 
 
@@ -114,11 +115,11 @@ def main() -> int:
     rgbd = episode_rtf(frozenset({"left", "depth"}), args.sim_seconds, repeats=args.repeats, camera=camera)
     results["rtf_rgbd"] = rgbd["rtf"]
     print(f"rtf_rgbd    {rgbd['rtf']:6.1f}x   (target >= 5x; render+noise {rgbd['render_ms_p50']:.1f} ms p50;"
-          f" per CPU second {rgbd['rtf_cpu_runs'][1 if len(rgbd['rtf_cpu_runs']) > 1 else 0]:.1f}x)", flush=True)
+          f" per CPU second {rgbd['rtf_cpu_median']:.1f}x)", flush=True)
     stereo = episode_rtf(frozenset({"left", "depth", "right"}), args.sim_seconds, repeats=args.repeats, camera=camera)
     results["rtf_stereo"] = stereo["rtf"]
     print(f"rtf_stereo  {stereo['rtf']:6.1f}x   (target >= 4x; render+noise {stereo['render_ms_p50']:.1f} ms p50;"
-          f" per CPU second {stereo['rtf_cpu_runs'][1 if len(stereo['rtf_cpu_runs']) > 1 else 0]:.1f}x)", flush=True)
+          f" per CPU second {stereo['rtf_cpu_median']:.1f}x)", flush=True)
     results["episode_status"] = {"rgbd": rgbd["status"], "stereo": stereo["status"]}
     results["rtf_runs"] = {"rgbd": rgbd["rtf_runs"], "stereo": stereo["rtf_runs"]}
     results["rtf_cpu_runs"] = {"rgbd": rgbd["rtf_cpu_runs"], "stereo": stereo["rtf_cpu_runs"]}

@@ -106,3 +106,20 @@ def _score_online(ref: Poses, online: Poses, scale: float, t_max_diff_s: float, 
         "drift_pct": trajectory.drift_pct(r.p, p_al, drift_min_m),
         "bad_frames_frac": bad,
     }
+
+
+def score_slam_of_system(gt: Trajectory, est_final: Trajectory, est_online: Trajectory, statuses,
+                         system_streams) -> dict:
+    """score_slam for a system that consumed `system_streams` (Sim3 alignment for monocular ones), or,
+    when the run cannot be scored (too short, say), every SLAM key null and `unscored_reason` set."""
+    from harness.metrics.errors import ScoringError
+
+    streams = frozenset(system_streams)
+    monocular = bool(streams & {"left"}) and not streams & {"depth", "right"}
+    try:
+        return score_slam(gt, est_final, est_online, statuses, monocular=monocular)
+    except ScoringError as exc:
+        scores = {k: None for k in SLAM_KEYS}
+        scores["unscored_reason"] = str(exc)
+        return scores
+

@@ -15,11 +15,10 @@ from harness.types import STREAM_DEPTH, STREAM_LEFT, STREAM_RIGHT
 CAMERA_STREAMS = frozenset({STREAM_LEFT, STREAM_RIGHT, STREAM_DEPTH})
 
 
-def depth_buffer_to_metres(raw: np.ndarray, model: mujoco.MjModel, out: np.ndarray | None = None) -> np.ndarray:
+def depth_buffer_to_metres(raw: np.ndarray, model: mujoco.MjModel) -> np.ndarray:
     """Reversed-Z depth buffer (1 at znear, 0 at zfar, MuJoCo's mjDEPTH_ZEROFAR) -> planar z-depth in
     metres, float32, as mujoco.Renderer converts it (znear/zfar scaled by the model extent, float32
-    projection constants). The far plane (nothing hit) becomes 0 = no return. out: optional float32
-    buffer of raw's shape to write into (raw may be a flipped view)."""
+    projection constants). The far plane (nothing hit) becomes 0 = no return. raw may be a flipped view."""
     extent = model.stat.extent
     znear = np.float32(model.vis.map.znear * extent)
     zfar = np.float32(model.vis.map.zfar * extent)
@@ -27,7 +26,7 @@ def depth_buffer_to_metres(raw: np.ndarray, model: mujoco.MjModel, out: np.ndarr
     d = -(np.float32(2) * zfar * znear) / (zfar - znear)
     c = np.float32(-0.5) * c - np.float32(0.5)
     d = np.float32(-0.5) * d
-    z = np.empty(raw.shape, dtype=np.float32) if out is None else out
+    z = np.empty(raw.shape, dtype=np.float32)
     # float32 throughout: 1e-7 relative (0.5 um at 5 m), far below the sensor's 1 mm grid, and 3x faster
     np.add(raw, c, out=z)
     with np.errstate(divide="ignore"):
@@ -95,7 +94,7 @@ class GeomBuffer:
         # Scalar fields have no address in the bindings: check them by writing through the wrapper.
         saved = (g0.type, g0.modelrbound)
         g0.type, g0.modelrbound = 7, 1234.5
-        self.ok = (int(self._raw[0, :4].view(np.int32)[0]) == 7
+        self.ok = (int(self._raw[0, self.TYPE:self.TYPE + 4].view(np.int32)[0]) == 7
                    and float(self._raw[0, self.MODELRBOUND:self.MODELRBOUND + 4].view(np.float32)[0]) == 1234.5)
         g0.type, g0.modelrbound = saved
         self._f32 = self._raw.view(np.float32)  # (maxgeom, 64) float32 words
@@ -130,7 +129,7 @@ class GeomBuffer:
         rel_k = -rel[idx]  # camera relative to each kept geom
         dist = np.sqrt(np.einsum("ij,ij->i", rel_k, rel_k)) - rbound[idx]
         dist[rbound[idx] <= 0.0] = self.LAST
-        box = self._raw[idx, :4].view(np.int32)[:, 0] == int(mujoco.mjtGeom.mjGEOM_BOX)
+        box = self._raw[idx, self.TYPE:self.TYPE + 4].view(np.int32)[:, 0] == int(mujoco.mjtGeom.mjGEOM_BOX)
         if box.any():
             rows = idx[box]
             mat = self._f32[rows, self.MAT // 4:self.MAT // 4 + 9].reshape(-1, 3, 3)
