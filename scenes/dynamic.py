@@ -59,7 +59,7 @@ class PersonRoute:
         """(xy (2,), yaw rad) after walking s_m metres along the route (from its first point)."""
         acc = self._arc
         s = s_m % acc[-1]
-        i = int(np.clip(np.searchsorted(acc, s, side="right") - 1, 0, len(acc) - 2))
+        i = min(max(int(np.searchsorted(acc, s, side="right")) - 1, 0), len(acc) - 2)  # np.clip: 4x slower here
         seg = acc[i + 1] - acc[i]
         f = (s - acc[i]) / max(seg, 1e-9)
         a, b = self.route_xy[i], self.route_xy[i + 1]
@@ -163,8 +163,10 @@ class Walkers:
         """A move keeps CONTACT_M from every agent, or at least does not get closer to one inside it."""
         if others is None or len(others) == 0:
             return True
-        d_new = np.linalg.norm(others - new_xy, axis=1)
-        d_old = np.linalg.norm(others - old_xy, axis=1)
+        # the distances written out: np.linalg.norm costs more than the rest of a person's step
+        a, b = others - new_xy, others - old_xy
+        d_new = np.sqrt(a[:, 0] * a[:, 0] + a[:, 1] * a[:, 1])
+        d_old = np.sqrt(b[:, 0] * b[:, 0] + b[:, 1] * b[:, 1])
         return bool(np.all((d_new >= CONTACT_M) | (d_new >= d_old)))
 
     def _step(self, k: int, dt: float, others: np.ndarray | None) -> tuple[np.ndarray, float]:
@@ -209,10 +211,11 @@ class Walkers:
             return on_route, yaw
         self._waited[k] = 0.0
         s_new = self._s[k] + self._dir[k] * r.speed_mps * dt
-        xy_new, _ = r.pose_at_s(s_new)
-        if self._allowed(here, xy_new, others):
-            self._s[k] = s_new
-        return self._pose(k)
+        xy_new, yaw_new = r.pose_at_s(s_new)
+        if not self._allowed(here, xy_new, others):
+            return on_route, yaw
+        self._s[k] = s_new
+        return xy_new, (yaw_new if self._dir[k] > 0 else yaw_new + np.pi)
 
     def update(self, model: mujoco.MjModel, data: mujoco.MjData, t: float, others_xy: np.ndarray | None = None) -> None:
         """Advance everyone to sim time t (s); others_xy: (K, 2) positions of other agents that people
