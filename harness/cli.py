@@ -65,6 +65,23 @@ def _validate_names(spec) -> None:
             raise UsageError(f"unknown {what} {value!r}; valid: {', '.join(valid)}")
     if spec.nav != "tour":
         raise UsageError(f"navigator {spec.nav!r} is not available yet; valid: tour")
+    _refuse_unbuilt_settings(spec)
+
+
+def _refuse_unbuilt_settings(spec, flags_given: frozenset[str] = frozenset()) -> None:
+    """Settings whose feature is not built yet would be silently ignored: refuse them instead, whether
+    they came as a flag or from a --config file (a spec.yaml with the defaults re-runs fine)."""
+    from harness.spec import EpisodeSpec
+
+    default = EpisodeSpec()
+    unbuilt = (
+        ("--no-loop-closure", "loop_closure", "no SLAM system has loop closure yet"),
+        ("--goals", "goals", "goals are for --nav ompl, which is not available yet"),
+        ("--planner", "planner", "planners are for --nav ompl, which is not available yet"),
+    )
+    for flag, field, why in unbuilt:
+        if flag in flags_given or getattr(spec, field) != getattr(default, field):
+            raise UsageError(f"{flag} is not supported: {why}")
 
 
 def _spec_from_options(config: Optional[Path], overrides: dict):
@@ -97,13 +114,11 @@ def _print_metrics_table(metrics: dict, episode_dir: Path) -> None:
                   caption=f"slam={slam_label}  nav={nav_label}", min_width=64)
     table.add_column("metric")
     table.add_column("value", justify="right")
-    rows = [
-        ("slam.ate_rmse_m", metrics["slam"].get("ate_rmse_m")),
-        ("slam.ate_rot_rmse_deg", metrics["slam"].get("ate_rot_rmse_deg")),
-        ("slam.rpe_trans_rmse_m", metrics["slam"].get("rpe_trans_rmse_m")),
-        ("slam.rpe_rot_rmse_deg", metrics["slam"].get("rpe_rot_rmse_deg")),
-        ("slam.drift_pct", metrics["slam"].get("drift_pct")),
-        ("slam.tracking_lost_frac", metrics["slam"].get("tracking_lost_frac")),
+    # Accuracy never stands alone: coverage, filled, lost and bad-frame shares sit beside it.
+    slam_rows = ("ate_rmse_m", "ate_rot_rotalign_rmse_deg", "ate_online_rmse_m", "rpe_trans_rmse_m",
+                 "rpe_rot_rmse_deg", "rpe_online_trans_rmse_m", "drift_pct", "coverage", "final_filled_frac",
+                 "tracking_lost_frac", "bad_frames_frac")
+    rows = [(f"slam.{k}", metrics["slam"].get(k)) for k in slam_rows] + [
         ("robot.falls", metrics["robot"].get("falls")),
         ("robot.collisions", metrics["robot"].get("collisions")),
         ("robot.distance_m", metrics["robot"].get("distance_m")),
@@ -153,7 +168,9 @@ def _build_app():
         from harness.episode import Episode, EpisodeError, new_run_dir
 
         if rerun:
-            raise UsageError("--rerun logging is not available yet")
+            raise UsageError("--rerun is not supported: rerun logging is not available yet")
+        given = {flag for flag, value in (("--no-loop-closure", no_loop_closure or None), ("--goals", goals),
+                                          ("--planner", planner)) if value is not None}
         spec = _spec_from_options(config, {
             "scene": scene, "seed": seed, "robot": robot, "slam": slam,
             "loop_closure": False if no_loop_closure else None, "nav": nav, "tour_length_m": tour_length,
@@ -162,6 +179,7 @@ def _build_app():
             "duration_s": duration, "record": record or None,
         })
         _validate_names(spec)
+        _refuse_unbuilt_settings(spec, frozenset(given))
         run_dir = new_run_dir(out)
         episode_dir = run_dir / spec.episode_id
         try:

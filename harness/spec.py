@@ -80,6 +80,10 @@ class RigConfig(_Strict):
         return self
 
 
+# Settings that change only what is written, never the simulated data or the scores.
+_OUTPUT_ONLY_FIELDS = {"record", "rerun"}
+
+
 class EpisodeSpec(_Strict):
     scene: str = "apartment"
     seed: int = Field(0, ge=0)
@@ -109,7 +113,19 @@ class EpisodeSpec(_Strict):
 
     @property
     def episode_id(self) -> str:
-        return f"{self.scene}-s{self.seed}-{self.slam}-{self.nav}"
+        """<scene>-s<seed>-<slam>-<nav>-<hash>: the hash covers every other setting that changes the
+        data or the scores (gait, people, look-around, rig, durations, ...), so two runs that differ
+        anywhere but in what is written (record, rerun) never share a folder."""
+        return f"{self.scene}-s{self.seed}-{self.slam}-{self.nav}-{self.settings_hash}"
+
+    @property
+    def settings_hash(self) -> str:
+        """8 hex digits of SHA-1 over the spec's data-changing fields as canonical JSON."""
+        import hashlib
+        import json
+
+        fields = self.model_dump(mode="json", exclude=_OUTPUT_ONLY_FIELDS)
+        return hashlib.sha1(json.dumps(fields, sort_keys=True).encode()).hexdigest()[:8]
 
     def to_yaml(self) -> str:
         import yaml

@@ -28,6 +28,11 @@ def hsb(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
         (["run", "--slam", "nope"], "unknown SLAM system 'nope'; valid:"),
         (["run", "--gait", "moonwalk"], "unknown gait 'moonwalk'; valid:"),
         (["run", "--duration", "-1"], "invalid duration_s"),
+        # accepted but not built yet: refused, never silently ignored
+        (["run", "--no-loop-closure"], "--no-loop-closure is not supported: no SLAM system has loop closure"),
+        (["run", "--goals", "3"], "--goals is not supported"),
+        (["run", "--planner", "RRTstar"], "--planner is not supported"),
+        (["run", "--rerun"], "--rerun is not supported"),
     ],
 )
 def test_bad_names_and_values_get_one_line(args, expected, tmp_path):
@@ -48,6 +53,31 @@ def test_zero_camera_rate_is_refused_with_the_reason(tmp_path):
     cfg.write_text("rig:\n  imu:\n    rate_hz: 7\n")
     r = hsb("run", "--config", str(cfg), "--out", str(tmp_path / "runs"))
     assert r.returncode == 2 and "does not divide the physics rate" in r.stderr
+
+
+def test_unbuilt_settings_from_a_config_file_are_refused_too(tmp_path):
+    cfg = tmp_path / "spec.yaml"
+    cfg.write_text("loop_closure: false\n")
+    r = hsb("run", "--config", str(cfg), "--out", str(tmp_path / "runs"))
+    assert r.returncode == 2 and "--no-loop-closure is not supported" in r.stderr
+    assert not (tmp_path / "runs").exists()
+
+
+def test_episode_id_tells_apart_every_setting_that_changes_the_data():
+    from harness.spec import EpisodeSpec
+
+    base = EpisodeSpec()
+    variants = [base.model_copy(update=u) for u in (
+        {"gait": "human"}, {"dynamic": 2}, {"look_around_dps": 30.0}, {"texture_density": 2.0},
+        {"duration_s": 30.0}, {"tour_length_m": 20.0})]
+    variants.append(EpisodeSpec.model_validate({"rig": {"camera": {"width": 320, "height": 240}}}))
+    variants.append(EpisodeSpec.model_validate({"rig": {"camera_noise": {"pixel_noise_std": 0.0}}}))
+    ids = [v.episode_id for v in [base, *variants]]
+    assert len(set(ids)) == len(ids), ids
+    assert all(i.startswith(f"{v.scene}-s{v.seed}-{v.slam}-{v.nav}-") for i, v in zip(ids, [base, *variants]))
+    # what is only written (a sensor log, a recording) does not change the id; the same spec, the same id
+    assert base.model_copy(update={"record": True}).episode_id == base.episode_id
+    assert EpisodeSpec.model_validate(base.model_dump()).episode_id == base.episode_id
 
 
 def test_list_names():

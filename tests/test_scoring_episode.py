@@ -9,7 +9,7 @@ import pytest
 
 from harness.metrics import synthetic as syn
 from harness.metrics.compute import peak_rss_mb, percentile, score_compute
-from harness.metrics.episode import SLAM_KEYS, score_slam
+from harness.metrics.episode import SLAM_KEYS, is_monocular, score_slam, score_slam_of_system
 from harness.metrics.errors import AssociationError
 from harness.metrics.navigation import NAV_KEYS, no_navigation, score_navigation
 from harness.types import Trajectory
@@ -59,12 +59,78 @@ def test_lost_fraction_coverage_and_bad_frames_by_hand(gt):
     statuses[100:127] = ["lost"] * 27
     m = score_slam(gt, final, online, statuses)
     assert m["coverage"] == pytest.approx((n - 90) / n)
+    assert m["final_filled_frac"] == pytest.approx(90 / n)
     assert m["tracking_lost_frac"] == pytest.approx(27 / n)
     assert m["bad_frames_frac"] == pytest.approx(15 / (n - 15))
-    assert m["ate_rmse_m"] < 1e-9  # the final trajectory is exact
+    # the 90 frames finish() left out are scored with the online estimate, 20 cm off after frame 300
+    assert m["ate_rmse_m"] > 0.01
+    assert score_slam(gt, gt, online, statuses)["ate_rmse_m"] < 1e-9  # a complete exact answer is exact
     # drift: 0.2 m over the distance walked up to the jump (or 5 m, if that is more)
     d = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(gt.xyz, axis=0), axis=1))])
     assert m["drift_pct"] == pytest.approx(100 * 0.2 / max(d[300], d[d >= 5.0][0]), rel=1e-9)
+
+
+def drifting(gt, seed=45):
+    """A VO-like estimate: a slow yaw drift and a scale error, so its error grows along the path."""
+    from scipy.spatial.transform import Rotation
+
+    k = np.arange(len(gt))
+    yaw = np.deg2rad(0.01) * k  # 9 deg over 900 frames
+    R_drift = Rotation.from_euler("z", yaw[:, None])
+    xyz = R_drift.apply(gt.xyz * 1.02)
+    q = (R_drift * Rotation.from_quat(gt.quat_xyzw)).as_quat()
+    return Trajectory(gt.t, xyz, q)
+
+
+def test_a_shorter_final_answer_never_scores_better(gt):
+    """finish() answering only its first 120 poses, or none, is scored on every frame (the frames it
+    left out with their online estimates): it cannot score better than the full answer."""
+    est = drifting(gt)
+    statuses = ["tracking"] * len(gt)
+    statuses[500:530] = ["lost"] * 30
+    full = score_slam(gt, est, est, statuses)
+    assert full["ate_rmse_m"] > 0.2 and full["final_filled_frac"] == 0.0 and full["coverage"] == 1.0
+    first_120 = Trajectory(est.t[:120], est.xyz[:120], est.quat_xyzw[:120])
+    short = score_slam(gt, first_120, est, statuses)
+    assert short["ate_rmse_m"] >= full["ate_rmse_m"] - 1e-12
+    assert short["coverage"] == pytest.approx(120 / len(gt)) and short["final_filled_frac"] == pytest.approx(780 / len(gt))
+    empty = Trajectory(np.zeros(0), np.zeros((0, 3)), np.zeros((0, 4)))
+    for scores in (score_slam(gt, empty, est, statuses), score_slam_of_system(gt, empty, est, statuses, {"left", "depth"})):
+        assert scores["ate_rmse_m"] == pytest.approx(full["ate_rmse_m"], rel=1e-12)
+        assert scores["coverage"] == 0.0 and scores["final_filled_frac"] == 1.0
+        assert scores["tracking_lost_frac"] == pytest.approx(30 / len(gt))
+
+
+def test_unscorable_run_still_reports_what_the_system_answered(gt):
+    """Too short to score (2 frames): accuracy keys are null, but coverage and lost are not."""
+    two = Trajectory(gt.t[:2], gt.xyz[:2], gt.quat_xyzw[:2])
+    empty = Trajectory(np.zeros(0), np.zeros((0, 3)), np.zeros((0, 4)))
+    m = score_slam_of_system(two, empty, two, ["lost", "tracking"], {"left", "depth"})
+    assert m["ate_rmse_m"] is None and "unscored_reason" in m
+    assert m["tracking_lost_frac"] == 0.5 and m["coverage"] == 0.0 and m["final_filled_frac"] == 1.0
+
+
+def test_rotation_error_on_a_planar_path_uses_an_orientation_fit():
+    """A walk along a corridor: 30 m forward, 2 cm of sideways sway, 8 mm of head bob. The position
+    fit's rotation about the walking direction rests on centimetres of spread, so 2 cm of position
+    noise tilts it by tenths of a degree; the orientation-fitted error sees only the orientation noise the
+    estimate really has (0.1 deg per axis: 0.17 deg RMS)."""
+    from scipy.spatial.transform import Rotation
+
+    t = np.arange(900) / 15.0
+    xyz = np.stack([0.5 * t, 0.02 * np.sin(2 * np.pi * 1.0 * t), 1.5 + 0.008 * np.sin(2 * np.pi * 2.0 * t)], 1)
+    q = Rotation.from_euler("zyx", np.stack([0.05 * np.sin(t), np.zeros_like(t), np.zeros_like(t)], 1)).as_quat()
+    corridor = Trajectory(t, xyz, q)
+    est = syn.perturb(corridor, seed=48, noise_m=0.02, noise_deg=0.1, T_offset=syn.random_rigid(49))
+    m = score_slam(corridor, est, est, None)
+    assert 0.1 < m["ate_rot_rotalign_rmse_deg"] < 0.25
+    assert m["ate_rot_rmse_deg"] > 2.5 * m["ate_rot_rotalign_rmse_deg"]
+
+
+def test_only_a_one_camera_system_is_monocular():
+    assert is_monocular({"left"}) and is_monocular({"right"})
+    for streams in ({"left", "imu"}, {"left", "depth"}, {"left", "right"}, {"left", "right", "imu"}):
+        assert not is_monocular(streams), streams
 
 
 def test_drift_is_none_under_five_metres(gt):

@@ -144,3 +144,19 @@ def fit(
     if method == "posyaw":
         return posyaw(p_est, p_ref)
     return umeyama(p_est, p_ref, with_scale=(method == "sim3"))
+
+
+def rotation_fit(R_ref: np.ndarray, R_est: np.ndarray) -> np.ndarray:
+    """The rotation R_a (3,3) that best takes the estimated orientations onto the reference ones:
+    argmin over SO(3) of sum_i ||R_ref_i - R_a R_est_i||_F^2 (chordal mean; closed form by SVD).
+
+    Unlike the rotation of a position fit (se3/sim3), it is determined by the orientations themselves,
+    so a nearly planar path, whose position fit leaves roll and pitch barely determined, still gets a
+    well-defined rotation error.
+    """
+    M = np.einsum("nij,nkj->ik", np.asarray(R_ref, float), np.asarray(R_est, float))  # sum R_ref R_est^T
+    u, _, vh = np.linalg.svd(M)
+    S = np.eye(3)
+    if np.linalg.det(u) * np.linalg.det(vh) < 0.0:
+        S[2, 2] = -1.0
+    return u @ S @ vh
