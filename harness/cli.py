@@ -233,6 +233,18 @@ def _build_app():
         _print_metrics_table(metrics, out_dir)
         return 0
 
+    def eval_(ctx):
+        """Score an estimated trajectory file against ground truth: ATE, RPE, drift (hsb eval --help)."""
+        # `hsb eval ...` is dispatched in main() before typer loads; this entry lists it in `hsb --help`
+        # and serves callers that go through the app.
+        from harness.eval_cli import main as eval_main
+
+        return eval_main(list(ctx.args))
+
+    eval_.__annotations__ = {"ctx": typer.Context}  # a real class: this module's annotations are strings
+    app.command("eval", add_help_option=False,
+                context_settings={"allow_extra_args": True, "ignore_unknown_options": True})(eval_)
+
     @app.command("list")
     def list_(what: str = typer.Argument(..., help="scenes | robots | slam | nav")):
         """List the names a flag accepts."""

@@ -80,6 +80,13 @@ def test_episode_id_tells_apart_every_setting_that_changes_the_data():
     assert EpisodeSpec.model_validate(base.model_dump()).episode_id == base.episode_id
 
 
+def test_help_lists_every_command():
+    r = hsb("--help")
+    assert r.returncode == 0
+    for command in ("run", "replay", "export", "eval", "list"):
+        assert f" {command} " in r.stdout, command
+
+
 def test_list_names():
     r = hsb("list", "scenes")
     assert r.returncode == 0
