@@ -1,4 +1,4 @@
-"""The hsb humanoid model: size, limits, closed-form leg IK against MuJoCo, and the support scan."""
+"""The hsb humanoid model: size, limits, closed-form leg IK against MuJoCo (the support scan: test_scan_loopholes.py)."""
 
 import mujoco
 import numpy as np
@@ -6,7 +6,6 @@ import pytest
 
 import robots
 from robots import humanoid as H
-from robots.scan import scan_model_for_support
 from robots.testing import flat_floor_spec
 from robots.walker import Walker
 from robots.walker.ik import leg_ik
@@ -65,40 +64,6 @@ def test_leg_ik_matches_mujoco_forward_kinematics():
         p_ankle = d.xpos[m.body("left_foot").id]
         R_foot = d.xmat[m.body("left_foot").id].reshape(3, 3)
         np.testing.assert_allclose(leg_ik(p_hip, R_pel, p_ankle, R_foot, H.THIGH_M, H.SHANK_M), q, atol=1e-9)
-
-
-def test_scan_passes_the_clean_model_and_its_saved_xml():
-    spec, handle = _scene()
-    assert scan_model_for_support(spec.compile(), handle) == []
-    reloaded = mujoco.MjModel.from_xml_string(spec.to_xml())
-    assert scan_model_for_support(reloaded, handle) == []
-
-
-def test_scan_catches_a_weld_on_the_trunk():
-    spec, handle = _scene()
-    eq = spec.add_equality(name="hold")
-    eq.type = mujoco.mjtEq.mjEQ_WELD
-    eq.objtype = mujoco.mjtObj.mjOBJ_BODY
-    eq.name1 = handle.trunk_body
-    found = scan_model_for_support(spec.compile(), handle)
-    assert any("hold" in v for v in found), found
-
-
-def test_scan_catches_an_actuator_on_the_free_joint():
-    spec, handle = _scene()
-    a = spec.add_actuator(name="lift", target=handle.root_joint, trntype=mujoco.mjtTrn.mjTRN_JOINT)
-    a.gear = [0, 0, 1, 0, 0, 0]
-    found = scan_model_for_support(spec.compile(), handle)
-    assert any("lift" in v and "free joint" in v for v in found), found
-
-
-def test_scan_catches_gravcomp_and_free_joint_damping():
-    spec, handle = _scene()
-    m = spec.compile()
-    m.body_gravcomp[m.body(handle.head_body).id] = 1.0
-    m.dof_damping[m.jnt_dofadr[m.joint(handle.root_joint).id]] = 5.0
-    found = scan_model_for_support(m, handle)
-    assert any("gravcomp" in v for v in found) and any("damping" in v for v in found), found
 
 
 def test_walker_rejects_unknown_gait_and_lists_the_valid_ones():
