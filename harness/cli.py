@@ -167,7 +167,10 @@ def _build_app():
         try:
             metrics = Episode(spec, episode_dir, progress=_progress_printer()).run()
         except EpisodeError as exc:
-            print(f"hsb: error: {exc} (see {episode_dir / 'events.jsonl'})", file=sys.stderr)
+            first, *more = str(exc).splitlines()  # more: one line per support-scan violation
+            print(f"hsb: error: {first} (see {episode_dir / 'events.jsonl'})", file=sys.stderr)
+            for line in more:
+                print(f"hsb: error: {line}", file=sys.stderr)
             return 1
         _print_metrics_table(metrics, episode_dir)
         return 0 if metrics["status"] == "ok" else 1  # a fall or a timeout fails a nightly job

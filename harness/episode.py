@@ -75,6 +75,7 @@ class _Log:
     slam_cpu_s: float = 0.0
     collisions: int = 0
     status: str = "ok"
+    support_check: str = "ok"  # robot.support_check: "ok" or why something else held the robot up
     sim_time_s: float = 0.0
     loop_wall_s: float = 0.0
     loop_cpu_s: float = 0.0  # CPU seconds of this process (all threads, the renderer's included)
@@ -185,6 +186,7 @@ class Episode:
         if spec.look_around_dps > 0 or spec.gait != "aggressive":  # aggressive sweeps by its own default
             self.walker.set_look_around(spec.look_around_dps)
         mujoco.mj_forward(self.model, self.data)
+        self._scan_for_support()
 
         self.trunk_id = self.model.body(self.handle.trunk_body).id
         self.head_id = self.model.body(self.handle.head_body).id
@@ -193,6 +195,16 @@ class Episode:
         self.T_world_start = planar_pose(p0[0], p0[1], yaw_of(R0))
         self._collision_geoms = _obstacle_geom_ids(self.model, self.handle)
         self.events.log(0.0, "start", scene=spec.scene, seed=spec.seed, start=list(self.scene.start))
+
+    def _scan_for_support(self) -> None:
+        """Refuse a model that anything but the robot's own motors could hold up; watch the run for the rest."""
+        from robots.scan import SupportViolation, scan_model_for_support
+        from robots.support_watch import SupportWatch
+
+        violations = scan_model_for_support(self.model, self.handle)
+        if violations:
+            raise SupportViolation(violations)
+        self.support_watch = SupportWatch(self.model, self.handle, self.events.log)
 
     def _save_model(self) -> None:
         """model.xml, reopenable in MuJoCo with the generated textures in assets/ beside it."""
@@ -270,7 +282,12 @@ class Episode:
 
             if k % CONTACT_CHECK_EVERY_STEPS == 0:
                 lg.base_xy.append(d.xpos[self.trunk_id][:2].copy())
-                fall = self.walker.fall_reason(d)
+                pushed = self.support_watch.applied_force_violation(d)
+                if pushed:
+                    lg.status, lg.support_check = "error", pushed
+                    self.events.log(t, "support_violation", reason=pushed)
+                    break
+                fall = self.walker.fall_reason(d) or self.support_watch.contact_fall(d, t)
                 if fall:
                     lg.status = "fell"
                     self.events.log(t, "fall", reason=fall, base_xy=d.xpos[self.trunk_id][:2].tolist())
@@ -295,6 +312,10 @@ class Episode:
             lg.status = "timeout"
             self.events.log(max_steps * dt, "timeout", duration_s=self.spec.duration_s)
         lg.sim_time_s = k * dt
+        changed = self.support_watch.finish(lg.sim_time_s)
+        if changed:
+            lg.status, lg.support_check = "error", changed
+            self.events.log(lg.sim_time_s, "support_violation", reason=changed)
         lg.loop_wall_s = time.perf_counter() - wall0
         lg.loop_cpu_s = time.process_time() - cpu0
         self.events.log(lg.sim_time_s, "end", status=lg.status)
@@ -371,7 +392,8 @@ class Episode:
             },
             "slam": slam_scores,
             "nav": no_navigation(),  # --nav tour is an oracle route follower: nothing to score
-            "robot": {"falls": int(lg.status == "fell"), "collisions": lg.collisions, "distance_m": distance, **head},
+            "robot": {"falls": int(lg.status == "fell"), "collisions": lg.collisions, "distance_m": distance,
+                      "support_check": lg.support_check, **head},
             "compute": compute,
         }
 
@@ -387,13 +409,18 @@ class Episode:
         write_text_atomic(self.dir / "imu.csv", "\n".join(lines) + "\n")
 
     def _error_metrics(self, exc: BaseException) -> dict:
-        return {
+        from robots.scan import SupportViolation
+
+        metrics = {
             "status": "error",
             "error": f"{type(exc).__name__}: {exc}",
             "episode": {"id": self.spec.episode_id, "scene": self.spec.scene, "seed": self.spec.seed,
                         "robot": self.spec.robot, "slam": self.spec.slam, "nav": self.spec.nav,
                         "duration_s": self.log.sim_time_s},
         }
+        if isinstance(exc, SupportViolation):  # refused before the first step
+            metrics["robot"] = {"support_check": "; ".join(exc.violations)}
+        return metrics
 
     def _close(self) -> None:
         for name in ("recorder", "sensors"):

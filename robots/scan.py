@@ -455,5 +455,5 @@ class SupportViolation(ValueError):
 
     def __init__(self, violations: list[str]) -> None:
         self.violations = list(violations)
-        super().__init__(f"the support scan refused the model ({len(self.violations)} violation(s)):\n"
+        super().__init__(f"the support scan refused the model, {len(self.violations)} violation(s) follow\n"
                          + "\n".join(self.violations))
