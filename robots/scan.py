@@ -266,23 +266,30 @@ def _contacts(s: _Scan) -> list[str]:
         out.append(f"geom {s.geom(g)!r} has a surface velocity (a conveyor)")
     if s.floor < 0:
         out.append("no geom named 'floor'")
-    for g in np.flatnonzero(s.robot_collider | s.touches_robot):
-        gn, (slide, torsion, roll) = s.geom(g), m.geom_friction[g]
-        if not SLIDING_FRICTION_RANGE[0] <= slide <= SLIDING_FRICTION_RANGE[1]:
-            out.append(f"geom {gn!r} has sliding friction {slide:g}, outside {SLIDING_FRICTION_RANGE}")
-        if torsion > MAX_TORSIONAL_FRICTION or roll > MAX_ROLLING_FRICTION:
-            out.append(f"geom {gn!r} has torsional/rolling friction {torsion:g}/{roll:g}, over "
-                       f"{MAX_TORSIONAL_FRICTION:g}/{MAX_ROLLING_FRICTION:g}")
-        condim = int(m.geom_condim[g])
-        if (s.robot_collider[g] or g == s.floor) and condim != ROBOT_FLOOR_CONDIM:
-            out.append(f"geom {gn!r} has condim {condim}, not {ROBOT_FLOOR_CONDIM}")
-        elif not (s.robot_collider[g] or g == s.floor) and condim not in OTHER_CONDIMS:
-            out.append(f"geom {gn!r} has condim {condim}, not one of {OTHER_CONDIMS}")
-        if m.geom_margin[g] != 0 or m.geom_gap[g] != 0:
-            out.append(f"geom {gn!r} has margin/gap {m.geom_margin[g]:g}/{m.geom_gap[g]:g}, not 0")
-        if not _is_default(m.geom_solref[g], m.geom_solimp[g]):
-            out.append(f"geom {gn!r} has solref {m.geom_solref[g].tolist()} / solimp {m.geom_solimp[g].tolist()}, "
-                       "not MuJoCo's defaults")
+    # vectorised over the geoms that can touch the robot: a furnished scene has hundreds
+    cand = s.robot_collider | s.touches_robot
+    slide, torsion, roll = m.geom_friction.T
+    own = s.robot_collider.copy()  # the robot's geoms and the floor
+    if s.floor >= 0:
+        own[s.floor] = True
+    checks = (
+        (~((SLIDING_FRICTION_RANGE[0] <= slide) & (slide <= SLIDING_FRICTION_RANGE[1])),
+         lambda g: f"has sliding friction {slide[g]:g}, outside {SLIDING_FRICTION_RANGE}"),
+        ((torsion > MAX_TORSIONAL_FRICTION) | (roll > MAX_ROLLING_FRICTION),
+         lambda g: f"has torsional/rolling friction {torsion[g]:g}/{roll[g]:g}, over "
+                   f"{MAX_TORSIONAL_FRICTION:g}/{MAX_ROLLING_FRICTION:g}"),
+        (own & (m.geom_condim != ROBOT_FLOOR_CONDIM),
+         lambda g: f"has condim {m.geom_condim[g]}, not {ROBOT_FLOOR_CONDIM}"),
+        (~own & ~np.isin(m.geom_condim, OTHER_CONDIMS),
+         lambda g: f"has condim {m.geom_condim[g]}, not one of {OTHER_CONDIMS}"),
+        ((m.geom_margin != 0) | (m.geom_gap != 0),
+         lambda g: f"has margin/gap {m.geom_margin[g]:g}/{m.geom_gap[g]:g}, not 0"),
+        (np.any(m.geom_solref != DEFAULT_SOLREF, axis=1) | np.any(m.geom_solimp != DEFAULT_SOLIMP, axis=1),
+         lambda g: f"has solref {m.geom_solref[g].tolist()} / solimp {m.geom_solimp[g].tolist()}, not MuJoCo's defaults"),
+    )
+    for bad, say in checks:
+        for g in np.flatnonzero(cand & bad):
+            out.append(f"geom {s.geom(g)!r} {say(g)}")
     return out
 
 

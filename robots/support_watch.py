@@ -79,16 +79,23 @@ class SupportWatch:
         for b in handle.foot_bodies.values():  # every geom of a foot body is a sole
             self._foot |= model.geom_bodyid == model.body(b).id
         self._floor = model.geom("floor").id
+        # geom kinds for the fast path: 0 other, 1 floor, 2 robot sole, 3 robot elsewhere; a contact whose
+        # kinds are (floor, sole) is ordinary walking and needs no further look
+        kind = np.where(self._robot, np.where(self._foot, 2, 3), 0)
+        kind[self._floor] = 1
+        self._kind = kind.astype(np.int64)
+        self._ordinary = np.zeros(16, dtype=bool)
+        self._ordinary[[1 * 4 + 2, 2 * 4 + 1]] = True
         self._open: dict[tuple[int, int], float] = {}  # (robot geom, other geom) -> start of a logged contact
         self._resting: dict[tuple[int, int], float] = {}  # (robot body, other geom) -> since when it rests there
         self._force = np.zeros(6)
 
     def applied_force_violation(self, d: mujoco.MjData) -> str:
         """'' while nothing pushes the robot from outside; otherwise the reason, naming what pushes."""
-        if d.xfrc_applied.any():
+        if np.count_nonzero(d.xfrc_applied):  # count_nonzero: the cheapest test numpy has (~0.7 us)
             b = int(np.flatnonzero(np.any(d.xfrc_applied != 0, axis=1))[0])
             return f"xfrc_applied is non-zero on body {self.model.body(b).name!r}: {d.xfrc_applied[b].tolist()}"
-        if d.qfrc_applied.any():
+        if np.count_nonzero(d.qfrc_applied):
             dof = int(np.flatnonzero(d.qfrc_applied)[0])
             joint = self.model.joint(int(self.model.dof_jntid[dof])).name
             return f"qfrc_applied is non-zero on dof {dof} (joint {joint!r}): {d.qfrc_applied[dof]:g}"
@@ -98,6 +105,11 @@ class SupportWatch:
     def contact_fall(self, d: mujoco.MjData, t: float) -> str:
         """Log contacts with non-floor things; '' or the reason the robot counts as fallen (resting on
         something other than its feet for more than RESTING_LIMIT_S)."""
+        if not (self._open or self._resting):  # the common case, soles on the floor: one table look-up
+            n = d.ncon
+            k = self._kind[d.contact.geom[:n]]
+            if np.count_nonzero(self._ordinary[4 * k[:, 0] + k[:, 1]]) == n:
+                return ""
         touching, resting = self._classify(d)
         for key in [k for k in self._open if k not in touching]:
             self._log_end(key, t)
@@ -128,7 +140,8 @@ class SupportWatch:
         n = d.ncon
         if n == 0:
             return set(), set()
-        g1, g2 = d.contact.geom1[:n], d.contact.geom2[:n]
+        g = d.contact.geom[:n]
+        g1, g2 = g[:, 0], g[:, 1]
         r1, r2 = self._robot[g1], self._robot[g2]
         rg = np.where(r1, g1, g2)
         og = np.where(r1, g2, g1)
