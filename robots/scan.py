@@ -58,6 +58,8 @@ _BALL = int(mujoco.mjtJoint.mjJNT_BALL)
 _HINGE = int(mujoco.mjtJoint.mjJNT_HINGE)
 _PLANE = int(mujoco.mjtGeom.mjGEOM_PLANE)
 _HFIELD = int(mujoco.mjtGeom.mjGEOM_HFIELD)
+_GEOM_WRAPS = (int(mujoco.mjtWrap.mjWRAP_SPHERE), int(mujoco.mjtWrap.mjWRAP_CYLINDER))
+_USER = (int(mujoco.mjtGain.mjGAIN_USER), int(mujoco.mjtBias.mjBIAS_USER), int(mujoco.mjtDyn.mjDYN_USER))
 _JOINT_TRN = (int(mujoco.mjtTrn.mjTRN_JOINT), int(mujoco.mjtTrn.mjTRN_JOINTINPARENT))
 
 
@@ -175,8 +177,10 @@ def _constraints(s: _Scan) -> list[str]:
         adr, num = int(m.tendon_adr[t]), int(m.tendon_num[t])
         for w in range(adr, adr + num):
             wt, obj = int(m.wrap_type[w]), int(m.wrap_objid[w])
-            if (wt == int(mujoco.mjtWrap.mjWRAP_JOINT) and s.robot_jnt[obj]) or \
-               (wt == int(mujoco.mjtWrap.mjWRAP_SITE) and s.robot_body[m.site_bodyid[obj]]):
+            on_robot = (wt == int(mujoco.mjtWrap.mjWRAP_JOINT) and s.robot_jnt[obj]) or \
+                (wt == int(mujoco.mjtWrap.mjWRAP_SITE) and s.robot_body[m.site_bodyid[obj]]) or \
+                (wt in _GEOM_WRAPS and s.robot_geom[obj])  # a sling round a robot geom
+            if on_robot:
                 out.append(f"tendon {s.name(mujoco.mjtObj.mjOBJ_TENDON, t)!r} acts on the robot")
                 break
     if m.nflex:
@@ -209,6 +213,9 @@ def _actuators(s: _Scan) -> list[str]:
                 out.append(f"actuator {an!r} reaches {torque:g} Nm (|gear| x force limit), over {MAX_ACTUATED_TORQUE_NM:g}")
         if not m.actuator_ctrllimited[a]:
             out.append(f"actuator {an!r} is not ctrl-limited")
+        if _USER[0] == int(m.actuator_gaintype[a]) or _USER[1] == int(m.actuator_biastype[a]) or \
+                _USER[2] == int(m.actuator_dyntype[a]):
+            out.append(f"actuator {an!r} has a user-defined gain, bias or dynamics (a callback decides its force)")
     return out
 
 

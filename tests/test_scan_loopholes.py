@@ -141,6 +141,8 @@ MODEL_LOOPHOLES = {
     "robot_mass": (lambda m, h: m.body_mass.__setitem__(m.body(h.trunk_body).id, 300.0), "robot mass is"),
     "wide_pelvis": (lambda m, h: m.geom_size.__setitem__(_gid(m, h.prefix + "pelvis"), [0.6, 0.6, 0.07]),
                     "'robot/pelvis' has bounding radius"),
+    "user_gain_actuator": (lambda m, h: m.actuator_gaintype.__setitem__(_act(m, h), int(mujoco.mjtGain.mjGAIN_USER)),
+                           "'robot/left_knee' has a user-defined gain"),
     "invisible_wall": (lambda m, h: _make_invisible(m, _first_scene_geom(m)), "can touch the robot but is invisible"),
 }
 
@@ -210,6 +212,16 @@ def _tendon_spring(spec, h, p):
     t.wrap_site("harness_site")
 
 
+def _sling(spec, h, p):
+    # a tendon from a ceiling hook, round the head, to a second hook: it wraps a robot geom
+    for name, dx in (("hook_a", -0.5), ("hook_b", 0.5)):
+        spec.worldbody.add_site(name=name, pos=[p[0] + dx, p[1], p[2] + 1.2])
+    t = spec.add_tendon(name="sling", range=[0.0, 1.5], limited=mujoco.mjtLimited.mjLIMITED_TRUE)
+    t.wrap_site("hook_a")
+    t.wrap_geom(h.prefix + "head_geom", "")
+    t.wrap_site("hook_b")
+
+
 def _hidden_group_prop(spec, h, p):
     g = spec.worldbody.add_geom(name="ghost_box", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.1, 0.1, 0.1],
                                 pos=[p[0] + 3.0, p[1], 0.1])
@@ -243,6 +255,7 @@ SPEC_LOOPHOLES = {
     "motorised_piston": (_piston, "actuator 'push' drives joint 'piston_slide', which is not the robot's"),
     "piston_beside_the_robot": (_piston, "moving (mocap or jointed) geom 'piston_head'"),
     "tendon_spring_from_the_ceiling": (_tendon_spring, "tendon 'bungee' acts on the robot"),
+    "sling_round_the_head": (_sling, "tendon 'sling' acts on the robot"),
     "hidden_group_geom": (_hidden_group_prop, "geom 'ghost_box' can touch the robot but is invisible"),
     "second_plane": (_second_plane, "geom 'false_floor' is a second plane"),
     "gravcomp_floating_crutch": (_floating_crutch, "body 'float' has gravcomp 1"),
