@@ -282,7 +282,7 @@ class Episode:
 
             if k % CONTACT_CHECK_EVERY_STEPS == 0:
                 lg.base_xy.append(d.xpos[self.trunk_id][:2].copy())
-                pushed = self.support_watch.applied_force_violation(d)
+                pushed = self.support_watch.support_violation(d)
                 if pushed:
                     lg.status, lg.support_check = "error", pushed
                     self.events.log(t, "support_violation", reason=pushed)

@@ -6,6 +6,7 @@
         reset(data), set_command(vx, vy, yaw_rate), set_neck_target(yaw, pitch), set_look_around(dps),
         before_step(data) before every mj_step, fallen(data), fall_reason(data), touchdown_times
     robots.scan.scan_model_for_support(model, handle) -> [] when nothing holds the robot up
+    robots.support_watch.SupportWatch(model, handle, log): support_violation(d), contact_fall(d, t), finish(t)
     robots.head_stats.head_statistics(t, p_world_head, R_world_head, touchdown_times) -> dict
     robots.soak.run_soak(minutes, seed, gait, look_around_dps) -> dict   (scripts/soak_walk.py)
     robots.bench.bench_walker(seconds) -> {"rtf_walker": ...}

@@ -63,7 +63,7 @@ _USER = (int(mujoco.mjtGain.mjGAIN_USER), int(mujoco.mjtBias.mjBIAS_USER), int(m
 _JOINT_TRN = (int(mujoco.mjtTrn.mjTRN_JOINT), int(mujoco.mjtTrn.mjTRN_JOINTINPARENT))
 
 
-def _robot_bodies(model: mujoco.MjModel, trunk_id: int) -> np.ndarray:
+def robot_body_mask(model: mujoco.MjModel, trunk_id: int) -> np.ndarray:
     """Boolean mask over bodies: the trunk and everything below it."""
     inside = np.zeros(model.nbody, dtype=bool)
     inside[trunk_id] = True
@@ -79,7 +79,7 @@ class _Scan:
         m = self.m = model
         self.handle = handle
         self.trunk = trunk
-        self.robot_body = _robot_bodies(m, trunk)
+        self.robot_body = robot_body_mask(m, trunk)
         self.robot_geom = self.robot_body[m.geom_bodyid]
         self.robot_jnt = self.robot_body[m.jnt_bodyid]
         collides = (m.geom_contype != 0) | (m.geom_conaffinity != 0)

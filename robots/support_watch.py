@@ -4,16 +4,16 @@ model changed mid-run, and the robot resting on something other than its feet.
 The scan (robots/scan.py) proves the compiled model clean before the first step; this watch runs at the
 episode's contact-check tick (100 Hz) and at its end:
 
-- `applied_force_violation(d)`: `xfrc_applied` / `qfrc_applied` must stay zero and no MuJoCo callback
+- `support_violation(d)`: `xfrc_applied` / `qfrc_applied` must stay zero and no MuJoCo callback
   (control, passive, actuator gain/bias/dynamics, contact filter) may be installed: each pushes the
-  robot with no motor paying for it.
+  robot with no motor paying for it. Once a simulated second it also compares the model's physics
+  digest with the start's.
 - `contact_fall(d, t)`: contacts between the robot and anything but the floor are logged to the event
   log with their duration ("contact" at the start, "contact_end" with duration_s); a robot geom resting
   on something other than its feet for more than RESTING_LIMIT_S is a fall: a non-foot robot geom
   touching anything (the floor included), or any robot geom pressed against a non-floor object with more
   than LOAD_BEARING_N.
-- `finish(t)`: closes open contacts and compares a digest of the model's physics arrays with the one
-  taken when the watch was made.
+- `finish(t)`: closes open contacts and compares the digest of the model's physics arrays once more.
 """
 
 from __future__ import annotations
@@ -25,10 +25,11 @@ import mujoco
 import numpy as np
 
 from robots.humanoid import RobotHandle
-from robots.scan import _robot_bodies
+from robots.scan import robot_body_mask
 
 RESTING_LIMIT_S = 0.5  # longer than a stumble's brush against a wall or a person, shorter than a lean
 LOAD_BEARING_N = 20.0  # normal force (~3 % of the robot's weight) at which a touch carries load
+DIGEST_EVERY_CALLS = 100  # at the 100 Hz tick: once a simulated second, 0.2-0.4 ms (under 1 % of a second's physics)
 
 # MjModel arrays that decide the physics (the renderer may change lights and visuals, nothing else).
 _PHYSICS_PREFIXES = ("body_", "jnt_", "dof_", "geom_", "site_", "actuator_", "eq_", "tendon_", "wrap_",
@@ -73,7 +74,7 @@ class SupportWatch:
         self.model = model
         self.log = log
         self._digest = physics_digest(model)
-        robot_body = _robot_bodies(model, model.body(handle.trunk_body).id)
+        robot_body = robot_body_mask(model, model.body(handle.trunk_body).id)
         self._robot = robot_body[model.geom_bodyid]
         self._foot = np.zeros(model.ngeom, dtype=bool)
         for b in handle.foot_bodies.values():  # every geom of a foot body is a sole
@@ -89,9 +90,11 @@ class SupportWatch:
         self._open: dict[tuple[int, int], float] = {}  # (robot geom, other geom) -> start of a logged contact
         self._resting: dict[tuple[int, int], float] = {}  # (robot body, other geom) -> since when it rests there
         self._force = np.zeros(6)
+        self._calls = 0
 
-    def applied_force_violation(self, d: mujoco.MjData) -> str:
-        """'' while nothing pushes the robot from outside; otherwise the reason, naming what pushes."""
+    def support_violation(self, d: mujoco.MjData) -> str:
+        """'' while nothing pushes the robot from outside and the model is unchanged; otherwise the
+        reason, naming what pushes."""
         if np.count_nonzero(d.xfrc_applied):  # count_nonzero: the cheapest test numpy has (~0.7 us)
             b = int(np.flatnonzero(np.any(d.xfrc_applied != 0, axis=1))[0])
             return f"xfrc_applied is non-zero on body {self.model.body(b).name!r}: {d.xfrc_applied[b].tolist()}"
@@ -100,7 +103,12 @@ class SupportWatch:
             joint = self.model.joint(int(self.model.dof_jntid[dof])).name
             return f"qfrc_applied is non-zero on dof {dof} (joint {joint!r}): {d.qfrc_applied[dof]:g}"
         cbs = installed_callbacks()
-        return f"MuJoCo callback(s) installed: {', '.join(cbs)}" if cbs else ""
+        if cbs:
+            return f"MuJoCo callback(s) installed: {', '.join(cbs)}"
+        self._calls += 1
+        if self._calls % DIGEST_EVERY_CALLS == 0:
+            return self._model_changed()
+        return ""
 
     def contact_fall(self, d: mujoco.MjData, t: float) -> str:
         """Log contacts with non-floor things; '' or the reason the robot counts as fallen (resting on
@@ -128,6 +136,9 @@ class SupportWatch:
         """Close contacts still open at the end; '' or the reason the model's physics changed mid-episode."""
         for key in list(self._open):
             self._log_end(key, t)
+        return self._model_changed()
+
+    def _model_changed(self) -> str:
         if physics_digest(self.model) != self._digest:
             return "the model's physics parameters changed during the episode (digest of MjModel arrays)"
         return ""

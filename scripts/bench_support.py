@@ -75,7 +75,7 @@ def main() -> None:
             step_s += time.perf_counter() - t0
             if k % CHECK_EVERY_STEPS == 0:
                 t0 = time.perf_counter()
-                watch.applied_force_violation(d)
+                watch.support_violation(d)
                 watch.contact_fall(d, d.time)
                 watch_s += time.perf_counter() - t0
         ticks = steps // CHECK_EVERY_STEPS

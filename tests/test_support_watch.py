@@ -15,7 +15,7 @@ import robots
 from harness.episode import Episode
 from harness.spec import EpisodeSpec
 from robots.scan import scan_model_for_support
-from robots.support_watch import LOAD_BEARING_N, RESTING_LIMIT_S, SupportWatch, physics_digest
+from robots.support_watch import DIGEST_EVERY_CALLS, LOAD_BEARING_N, RESTING_LIMIT_S, SupportWatch, physics_digest
 from robots.testing import flat_floor_spec
 from robots.walker import Walker
 
@@ -75,11 +75,12 @@ def test_an_applied_force_mid_episode_ends_it_as_an_error(tmp_path, tamper, reas
     assert [e["reason"] for e in events(tmp_path / "ep") if e["type"] == "support_violation"] == [m["robot"]["support_check"]]
 
 
-def test_a_model_parameter_changed_mid_episode_is_an_error_at_the_end(tmp_path):
+def test_a_model_parameter_changed_mid_episode_is_an_error(tmp_path):
     cls = type("T", (Tampering,), {"tamper": _grip_floor})
     m = cls(spec(), tmp_path / "ep").run()
     assert m["status"] == "error" and "physics parameters changed" in m["robot"]["support_check"]
-    assert m["episode"]["duration_s"] == pytest.approx(2.5)  # the digest is compared at the end
+    # the digest is compared once a simulated second (and at the end)
+    assert INJECT_AT_S < m["episode"]["duration_s"] <= INJECT_AT_S + 1.0 + 1e-9
 
 
 def _pin_person_to_the_trunk(ep, d, t):
@@ -197,10 +198,14 @@ def test_a_foot_carried_by_a_prop_is_a_fall_after_the_limit():
 def test_callbacks_and_the_digest():
     m, d, handle, walker = _standing(lambda s, p: None)
     watch = SupportWatch(m, handle, lambda *a, **k: None)
-    assert watch.applied_force_violation(d) == ""
+    assert watch.support_violation(d) == ""
+    m.geom_friction[m.geom("floor").id, 0] = 1.1  # caught by the digest within DIGEST_EVERY_CALLS calls
+    seen = [watch.support_violation(d) for _ in range(DIGEST_EVERY_CALLS)]
+    assert sum(v.startswith("the model's physics parameters changed") for v in seen) == 1
+    m.geom_friction[m.geom("floor").id, 0] = 1.0
     mujoco.set_mjcb_control(lambda model, data: None)
     try:
-        assert watch.applied_force_violation(d) == "MuJoCo callback(s) installed: mjcb_control"
+        assert watch.support_violation(d) == "MuJoCo callback(s) installed: mjcb_control"
     finally:
         mujoco.set_mjcb_control(None)
     before = physics_digest(m)
