@@ -321,3 +321,26 @@ def test_todays_robot_damping_is_refused_by_name(tmp_path):
     handle = robots.get("hsb_humanoid").attach_to(spec, 0.0, 0.0, 0.0)
     found = scan_model_for_support(spec.compile(), handle)
     assert any("'robot/left_knee' has passive damping 60" in v for v in found), found
+
+
+# --- hsb run refuses before the first step ---------------------------------------------------------
+def test_hsb_run_refuses_a_flagged_model_one_line_per_violation(tmp_path, monkeypatch, capsys):
+    """The product path: with the torque bound lowered to 100 Nm, the 12 leg servos (200-400 Nm) are
+    violations (today's robot adds its joint damping); `hsb run` prints one error line per violation,
+    exits 1, steps nothing, and metrics.json lists the same violations."""
+    import json
+
+    from harness.cli import main
+
+    monkeypatch.setattr(scan, "MAX_ACTUATED_TORQUE_NM", 100.0)
+    rc = main(["run", "--scene", "corridor", "--duration", "1", "--out", str(tmp_path)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 1
+    assert all(line.startswith("hsb: error: ") for line in err) and "support scan refused" in err[0]
+    assert len([line for line in err if "reaches" in line]) == 12, err
+    assert "hsb: error: actuator 'robot/left_knee' reaches 400 Nm (|gear| x force limit), over 100" in err
+    episode = next((tmp_path / "latest").iterdir())
+    metrics = json.loads((episode / "metrics.json").read_text())
+    assert metrics["status"] == "error" and metrics["episode"]["duration_s"] == 0.0
+    listed = metrics["robot"]["support_check"].split("; ")
+    assert [line.removeprefix("hsb: error: ") for line in err[1:]] == listed
