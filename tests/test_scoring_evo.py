@@ -197,3 +197,78 @@ def test_pairs_in_metres_equal_evo_with_stops(tmp_path, capsys):
         res = ours(capsys, tmp_path / "gt.tum", tmp_path / "est.tum", *args)
         evo_results, n = evo_run("tum", tmp_path / "gt.tum", tmp_path / "est.tum", "none", rpe=rpe)
         assert_matches_evo(res, evo_results, n)
+
+
+# --- inputs as real SLAM outputs print them: rotations a little off orthonormal, quaternions off unit ---
+
+def _write_rows(path, rows: np.ndarray, digits: int, delimiter: str = " ", header: str = "") -> None:
+    """Rows printed with `digits` significant digits, as published estimates are (6-9 digits)."""
+    fmt = delimiter.join([f"%.{digits}g"] * rows.shape[1])
+    path.write_text(header + "\n".join(fmt % tuple(r) for r in rows.tolist()) + "\n")
+
+
+def _off_unit_quaternions(traj, seed: int) -> np.ndarray:
+    # norms 0.999..1.001 as a file rounded to few digits or a system that never renormalizes gives
+    rng = np.random.default_rng(seed)
+    return traj.quat_xyzw * rng.uniform(0.999, 1.001, (len(traj), 1))
+
+
+def _off_orthonormal_matrices(traj, seed: int, eps: float = 1e-7) -> np.ndarray:
+    """(N,3,4) [R | t] with every entry of R moved by up to eps: max |R^T R - I| about 2 eps."""
+    from harness.metrics.so3 import quat_xyzw_to_matrix
+
+    rng = np.random.default_rng(seed)
+    R = quat_xyzw_to_matrix(traj.quat_xyzw) + rng.uniform(-eps, eps, (len(traj), 3, 3))
+    return np.concatenate([R, traj.xyz[:, :, None]], axis=2)
+
+
+NON_ORTHO_CASES = (("se3", (1, "f", False)), ("sim3", (1, "f", False)), ("se3", (0.5, "m", True)),
+                   ("sim3", (5, "f", True)))
+
+
+def test_kitti_non_orthonormal_rotations_equal_evo(tmp_path, capsys, walk):
+    # evo takes every angle through scipy's Rotation.from_matrix, which first finds the nearest
+    # rotation; the raw trace/skew angle of a matrix 1e-7 off orthonormal differs by ~3e-8 relative.
+    est = _estimate(walk, drop_frac=0.0, jitter_s=0.0, scale=1.7)
+    M_gt, M_est = _off_orthonormal_matrices(walk, 41), _off_orthonormal_matrices(est, 42)
+    ortho = np.abs(np.swapaxes(M_est[:, :, :3], 1, 2) @ M_est[:, :, :3] - np.eye(3)).max()
+    assert 1e-8 < ortho < 1e-6  # off orthonormal, yet within evo's is_so3 tolerance
+    _write_rows(tmp_path / "gt.txt", M_gt.reshape(-1, 12), 17)
+    _write_rows(tmp_path / "est.txt", M_est.reshape(-1, 12), 17)
+    _assert_all_match_evo(capsys, "kitti", tmp_path / "gt.txt", tmp_path / "est.txt", NON_ORTHO_CASES, len(walk))
+
+
+def test_kitti_printed_with_few_digits_equals_evo(tmp_path, capsys, walk):
+    # a published KITTI estimate printed with 7 significant digits (rotations ~1e-7 off orthonormal);
+    # with 6 digits the relative rotations of RPE reach 1e-6 off, and evo's is_so3 refuses them.
+    est = _estimate(walk, drop_frac=0.0, jitter_s=0.0)
+    M_gt, M_est = _off_orthonormal_matrices(walk, 43, 0.0), _off_orthonormal_matrices(est, 44, 0.0)
+    _write_rows(tmp_path / "gt.txt", M_gt.reshape(-1, 12), 9)
+    _write_rows(tmp_path / "est.txt", M_est.reshape(-1, 12), 7)
+    _assert_all_match_evo(capsys, "kitti", tmp_path / "gt.txt", tmp_path / "est.txt", NON_ORTHO_CASES, len(walk))
+
+
+def test_tum_non_unit_quaternions_equal_evo(tmp_path, capsys, walk):
+    est = _estimate(walk)
+    for name, traj, seed, digits in (("gt.tum", walk, 45, 9), ("est.tum", est, 46, 7)):
+        rows = np.column_stack([traj.t, traj.xyz, _off_unit_quaternions(traj, seed)])
+        _write_rows(tmp_path / name, rows, digits if name == "est.tum" else 17)
+    norms = np.linalg.norm(np.loadtxt(tmp_path / "est.tum")[:, 4:8], axis=1)
+    assert np.abs(norms - 1).max() > 1e-4
+    _assert_all_match_evo(capsys, "tum", tmp_path / "gt.tum", tmp_path / "est.tum", NON_ORTHO_CASES, len(est))
+
+
+def test_euroc_non_unit_quaternions_equal_evo(tmp_path, capsys):
+    gt = syn.walk(2400, rate_hz=200.0, speed_mps=0.8, seed=51, t0=1403636579.763555527)
+    est = syn.perturb(gt, seed=52, noise_m=0.01, noise_deg=0.5, T_offset=syn.random_rigid(53), jitter_s=0.001)
+    est_20hz = type(est)(est.t[::10], est.xyz[::10], est.quat_xyzw[::10])
+    q = _off_unit_quaternions(gt, 54)
+    ns = np.rint(gt.t * 1e9).astype(np.int64)
+    lines = ["#timestamp [ns],p_RS_R_x [m],p_RS_R_y [m],p_RS_R_z [m],q_RS_w [],q_RS_x [],q_RS_y [],q_RS_z []"]
+    for k in range(len(gt)):
+        vals = list(gt.xyz[k]) + list(q[k, [3, 0, 1, 2]])
+        lines.append(f"{ns[k]}," + ",".join("%.9g" % v for v in vals))
+    (tmp_path / "data.csv").write_text("\n".join(lines) + "\n")
+    rows = np.column_stack([est_20hz.t, est_20hz.xyz, _off_unit_quaternions(est_20hz, 55)])
+    _write_rows(tmp_path / "est.tum", rows, 17)
+    _assert_all_match_evo(capsys, "euroc", tmp_path / "data.csv", tmp_path / "est.tum", NON_ORTHO_CASES, len(est_20hz))

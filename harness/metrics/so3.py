@@ -72,13 +72,37 @@ def matrix_to_quat_xyzw(R: np.ndarray) -> np.ndarray:
     return q
 
 
+# Newton steps of the polar decomposition in nearest_rotation: the error squares each step, so a
+# matrix 1e-3 off orthonormal (the most a trajectory reader accepts) is within 1e-16 after three.
+_POLAR_STEPS = 3
+
+
+def nearest_rotation(R: np.ndarray) -> np.ndarray:
+    """The rotation nearest each matrix of an (...,3,3) stack (its orthogonal polar factor, U V^T).
+
+    What scipy's Rotation.from_matrix (and so evo) takes of a matrix that is not exactly
+    orthonormal, as rotations printed with 6-9 digits are. Newton's iteration X <- (X + X^-T) / 2,
+    vectorized, in place of an SVD per matrix; X^-T is the cofactor matrix over the determinant
+    (columns b x c, c x a, a x b of columns a, b, c). Matrices must have a positive determinant.
+    """
+    X = np.array(R, dtype=np.float64)
+    for _ in range(_POLAR_STEPS):
+        a, b, c = X[..., :, 0], X[..., :, 1], X[..., :, 2]
+        bc, ca, ab = np.cross(b, c), np.cross(c, a), np.cross(a, b)
+        det = np.einsum("...i,...i->...", a, bc)
+        X = 0.5 * (X + np.stack([bc, ca, ab], axis=-1) / det[..., None, None])
+    return X
+
+
 def rotation_angle(R: np.ndarray) -> np.ndarray:
     """Angle in radians, in [0, pi], of each rotation in an (N,3,3) stack.
 
+    The angle of the nearest rotation (nearest_rotation), as evo and scipy measure it: the trace and
+    skew part of a matrix 1e-7 off orthonormal would move a small angle by ~3e-8 relative.
     atan2 of the sine part (half the norm of the skew part) and the cosine part ((trace - 1) / 2):
     accurate near 0 and near pi, where arccos of the trace loses half the digits.
     """
-    R = np.asarray(R, dtype=np.float64)
+    R = nearest_rotation(R)
     sx = R[..., 2, 1] - R[..., 1, 2]
     sy = R[..., 0, 2] - R[..., 2, 0]
     sz = R[..., 1, 0] - R[..., 0, 1]
