@@ -146,6 +146,8 @@ def _build_app():
         duration: Optional[float] = typer.Option(None, help="cap on sim time, s"),
         record: bool = typer.Option(False, "--record", help="write a sensor log for export and replay"),
         rerun: bool = typer.Option(False, "--rerun"),
+        ideal: bool = typer.Option(False, "--ideal", help="noise-free sensors: perfect calibration, no time "
+                                   "offset, no image, depth or IMU noise, no blur"),
         out: Path = typer.Option(DEFAULT_RUNS_DIR, help="runs folder: the episode goes to OUT/<run-id>/<episode-id>"),
         config: Optional[Path] = typer.Option(None, help="episode spec YAML; flags override it"),
     ):
@@ -161,6 +163,10 @@ def _build_app():
             "gait": gait, "look_around_dps": look_around, "texture_density": texture_density,
             "duration_s": duration, "record": record or None,
         })
+        if ideal:
+            from harness.sim.rig import ideal_rig
+
+            spec = spec.model_copy(update={"rig": ideal_rig(spec.rig)})
         _validate_names(spec)
         run_dir = new_run_dir(out)
         episode_dir = run_dir / spec.episode_id

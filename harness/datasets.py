@@ -6,13 +6,17 @@ cam1 (right), imu0 and state_groundtruth_estimate0, each with data.csv and senso
 `hsb export --format euroc` write them. Times become seconds from the dataset's first sample (the
 offset is kept in `t0_ns`). Grey images are given as 3-channel RGB (Frame's type); images with
 radial-tangential distortion are undistorted to the same pinhole K, since RigInfo describes an ideal
-pinhole. Ground truth of a frame: the body (IMU) pose interpolated at the frame time (SLERP), times
-T_imu_cam of the left camera; frames outside the ground truth's time span get none.
+pinhole. Ground truth of a frame: the pose of state_groundtruth_estimate0's frame S interpolated at the
+frame time (SLERP), composed as T_world_cam0 = T_world_S * T_BS(S)^-1 * T_BS(cam0) with the T_BS of
+both sensor.yaml files (EuRoC's cam0 T_BS is far from identity); frames outside the ground truth's time
+span get none. A folder that `hsb export` wrote also holds cam0/groundtruth_T_world_optical.csv, the
+scored camera's exact pose per image stamp, which is used instead when present.
 """
 
 from __future__ import annotations
 
 import csv
+from decimal import Decimal, InvalidOperation
 from pathlib import Path
 from typing import Iterator
 
@@ -22,6 +26,12 @@ import yaml
 from scipy.spatial.transform import Rotation, Slerp
 
 from harness.types import CameraCalib, CameraIntrinsics, Frame, ImuNoise, ImuSample, RigInfo
+
+
+# Not part of EuRoC's layout: the exact ground truth of the scored camera (see export_euroc).
+CAM_GROUND_TRUTH = "groundtruth_T_world_optical.csv"
+CAM_GROUND_TRUTH_HEADER = ("#timestamp [ns] (of the image),p_WC_x [m],p_WC_y [m],p_WC_z [m],"
+                           "q_WC_w [],q_WC_x [],q_WC_y [],q_WC_z []  (true pose of cam0's optical frame)")
 
 
 class DatasetError(ValueError):
@@ -120,7 +130,12 @@ class EurocReader:
         self._imu_rows = _rows(mav / "imu0" / "data.csv") if has_imu else []
         firsts = [int(self._cam_rows["left"][0][0])] + ([int(self._imu_rows[0][0])] if self._imu_rows else [])
         self.t0_ns = min(firsts)
-        self._gt = self._read_gt(mav / "state_groundtruth_estimate0" / "data.csv")
+        gt_dir = mav / "state_groundtruth_estimate0"
+        self._gt = self._read_gt(gt_dir / "data.csv")
+        # cam0 in the ground-truth sensor's frame S: T_S_cam0 = T_BS(S)^-1 T_BS(cam0)
+        T_B_S = _T_BS(_yaml(gt_dir / "sensor.yaml"), gt_dir / "sensor.yaml") if (gt_dir / "sensor.yaml").is_file() else np.eye(4)
+        self.T_gt_cam = np.linalg.inv(T_B_S) @ _T_BS(_yaml(mav / "cam0" / "sensor.yaml"), mav / "cam0" / "sensor.yaml")
+        self._cam_gt = self._read_cam_gt(mav / "cam0" / CAM_GROUND_TRUTH)
 
     def _t(self, ns: str) -> float:
         return (int(ns) - self.t0_ns) * 1e-9
@@ -138,6 +153,23 @@ class EurocReader:
         T[:, :3, :3] = Rotation.from_quat(v[:, [5, 6, 7, 4]]).as_matrix()  # file: w x y z
         T[:, :3, 3] = v[:, 1:4]
         return t, T
+
+    @staticmethod
+    def _read_cam_gt(path: Path) -> dict[int, np.ndarray] | None:
+        """{image stamp ns: T_world_cam0} from an hsb export's exact camera ground truth, or None."""
+        if not path.is_file():
+            return None
+        out = {}
+        for r in _rows(path):
+            try:
+                v = [float(x) for x in r[1:8]]
+                T = np.eye(4)
+                T[:3, :3] = Rotation.from_quat([v[4], v[5], v[6], v[3]]).as_matrix()  # file: w x y z
+                T[:3, 3] = v[:3]
+                out[int(r[0])] = T
+            except (ValueError, IndexError) as exc:
+                raise DatasetError(f"{path}: {exc}") from None
+        return out
 
     def imu(self) -> Iterator[tuple[ImuSample, None]]:
         for r in self._imu_rows:
@@ -162,9 +194,10 @@ class EurocReader:
         right = {r[0]: r[1] for r in self._cam_rows.get("right", [])}
         t = np.array([self._t(r[0]) for r in left])
         gts = [None] * len(t)
-        if self._gt is not None:
-            T_imu_cam = self.rig_nominal.cameras["left"].T_imu_cam
-            gts = [None if T is None else T @ T_imu_cam for T in interpolate_poses(*self._gt, t)]
+        if self._cam_gt is not None:
+            gts = [self._cam_gt.get(int(r[0])) for r in left]
+        elif self._gt is not None:
+            gts = [None if T is None else T @ self.T_gt_cam for T in interpolate_poses(*self._gt, t)]
         want = {"left", "right"} if streams is None else set(streams)
         for i, r in enumerate(left):
             imgs = {}
@@ -187,7 +220,9 @@ TUM_DEPTH_SCALE = 5000.0
 TUM_MAX_DIFF_S = 0.02  # TUM's associate.py default: an RGB image and a depth map within 20 ms pair up
 
 
-def _stamped_lines(path: Path) -> list[tuple[float, list[str]]]:
+def _stamped_lines(path: Path, t0: Decimal | None = None) -> list[tuple[float, list[str], str]]:
+    """(time s, the other columns, the stamp's text) of each data line; with t0, the time is stamp - t0
+    computed on the decimal text (TUM's 1.3e9 s stamps as float64 would keep only 0.2 us)."""
     if not path.is_file():
         raise DatasetError(f"{path}: missing")
     out = []
@@ -196,8 +231,11 @@ def _stamped_lines(path: Path) -> list[tuple[float, list[str]]]:
         if not parts or parts[0].startswith("#"):
             continue
         try:
-            out.append((float(parts[0]), parts[1:]))
-        except ValueError:
+            stamp = Decimal(parts[0])
+            if not stamp.is_finite():
+                raise InvalidOperation
+            out.append((float(stamp - t0) if t0 is not None else float(stamp), parts[1:], parts[0]))
+        except InvalidOperation:
             raise DatasetError(f"{path}:{n}: the first column is not a timestamp") from None
     if not out:
         raise DatasetError(f"{path}: no data lines")
@@ -205,8 +243,8 @@ def _stamped_lines(path: Path) -> list[tuple[float, list[str]]]:
 
 
 class TumRgbdReader:
-    """TUM RGB-D (`--format tum-rgbd`): rgb.txt, depth.txt (paired with the RGB image within 20 ms, as
-    TUM's associate.py does; unpaired images are skipped), groundtruth.txt (the colour camera's optical
+    """TUM RGB-D (`--format tum-rgbd`): rgb.txt, depth.txt (paired one-to-one with the RGB images within
+    20 ms, closest first, as TUM's associate.py does; unpaired images are skipped), groundtruth.txt (the colour camera's optical
     frame), intrinsics from camera.yaml (what `hsb export --format tum-rgbd` writes) or TUM's published
     ones by the freiburgN in the folder name (fr1/fr2 images and depth undistorted to the pinhole). No
     IMU: TUM's accelerometer has no gyro and no known frame. Times are seconds from the first image."""
@@ -235,14 +273,18 @@ class TumRgbdReader:
             K, dist, self.depth_scale = CameraIntrinsics(640, 480, fx, fy, cx, cy), np.array(d), TUM_DEPTH_SCALE
         self._undistort = (cv2.initUndistortRectifyMap(K.K, dist, None, K.K, (K.width, K.height), cv2.CV_16SC2)
                            if np.any(dist != 0.0) else None)
-        rgb = _stamped_lines(root / "rgb.txt")
-        depth = _stamped_lines(root / "depth.txt") if (root / "depth.txt").is_file() else None
+        # every stamp is read relative to rgb.txt's first one, exactly (on the decimal text)
+        t_ref = Decimal(_stamped_lines(root / "rgb.txt")[0][2])
+        rgb = _stamped_lines(root / "rgb.txt", t_ref)
+        depth = _stamped_lines(root / "depth.txt", t_ref) if (root / "depth.txt").is_file() else None
         self._pairs = self._associate(rgb, depth)
         if not self._pairs:
             raise DatasetError(f"{root}: no RGB image has a depth map within {TUM_MAX_DIFF_S * 1e3:.0f} ms")
-        self.t0 = self._pairs[0][0]
+        first = self._pairs[0][0]  # times are from the first paired image
+        self._pairs = [(t - first, r, d) for t, r, d in self._pairs]
+        self.t0 = float(t_ref) + first
         self.t0_ns = int(round(self.t0 * 1e9))
-        rate = (len(self._pairs) - 1) / max(self._pairs[-1][0] - self.t0, 1e-9) if len(self._pairs) > 1 else 30.0
+        rate = (len(self._pairs) - 1) / max(self._pairs[-1][0], 1e-9) if len(self._pairs) > 1 else 30.0
         has_depth = depth is not None
         self.rig_nominal = RigInfo(cameras={"left": CameraCalib("left", K, np.eye(4))}, camera_rate_hz=float(rate),
                                    imu_rate_hz=0.0, imu_noise=ImuNoise(), has_depth=has_depth, has_right=False,
@@ -251,27 +293,41 @@ class TumRgbdReader:
         self.meta = {"streams": sorted(self.streams)}
         self._gt = None
         if (root / "groundtruth.txt").is_file():
-            rows = _stamped_lines(root / "groundtruth.txt")
+            rows = _stamped_lines(root / "groundtruth.txt", t_ref)
             try:
-                v = np.array([[float(x) for x in r[:7]] for _, r in rows])
+                v = np.array([[float(x) for x in r[:7]] for _, r, _ in rows])
             except ValueError as exc:
                 raise DatasetError(f"{root / 'groundtruth.txt'}: {exc}") from None
             T = np.repeat(np.eye(4)[None], len(v), axis=0)
             T[:, :3, :3] = Rotation.from_quat(v[:, 3:7]).as_matrix()  # qx qy qz qw
             T[:, :3, 3] = v[:, :3]
-            self._gt = (np.array([t for t, _ in rows]) - self.t0, T)
+            self._gt = (np.array([t for t, _, _ in rows]) - first, T)
 
     @staticmethod
     def _associate(rgb, depth) -> list[tuple[float, str, str | None]]:
+        """(t, rgb file, depth file) pairs by TUM's associate.py rule: every (rgb, depth) pair closer
+        than TUM_MAX_DIFF_S is a candidate; the closest candidates are taken first and each image is
+        used at most once (one-to-one); rgb images left without a depth map are skipped. In rgb order."""
         if depth is None:
-            return [(t, r[0], None) for t, r in rgb]
-        td = np.array([t for t, _ in depth])
-        pairs = []
-        for t, r in rgb:
-            j = int(np.argmin(np.abs(td - t)))
-            if abs(td[j] - t) <= TUM_MAX_DIFF_S:
-                pairs.append((t, r[0], depth[j][1][0]))
-        return pairs
+            return [(t, r[0], None) for t, r, _ in rgb]
+        td = np.array([t for t, _, _ in depth])
+        order = np.argsort(td, kind="stable")
+        td_sorted = td[order]
+        candidates = []  # (|difference|, rgb index, depth index), depth maps within the window only
+        for a, (t, _, _) in enumerate(rgb):
+            lo, hi = np.searchsorted(td_sorted, [t - TUM_MAX_DIFF_S, t + TUM_MAX_DIFF_S])
+            for b in order[lo:hi]:
+                d = abs(t - td[b])
+                if d < TUM_MAX_DIFF_S:  # associate.py: abs(a - b) < max_difference
+                    candidates.append((d, a, int(b)))
+        candidates.sort()  # closest first; ties in file order
+        used_rgb, used_depth, match = set(), set(), {}
+        for _, a, b in candidates:
+            if a not in used_rgb and b not in used_depth:
+                used_rgb.add(a)
+                used_depth.add(b)
+                match[a] = b
+        return [(rgb[a][0], rgb[a][1][0], depth[match[a]][1][0]) for a in sorted(match)]
 
     def imu(self) -> Iterator[tuple[ImuSample, None]]:
         return iter(())
@@ -284,7 +340,7 @@ class TumRgbdReader:
         return img
 
     def frames(self, load_images: bool = True, streams: frozenset[str] | None = None) -> Iterator[tuple[Frame, dict]]:
-        t = np.array([p[0] for p in self._pairs]) - self.t0
+        t = np.array([p[0] for p in self._pairs])
         gts = [None] * len(t) if self._gt is None else interpolate_poses(*self._gt, t)
         want = {"left", "depth"} if streams is None else set(streams)
         for i, (_, rgb_name, depth_name) in enumerate(self._pairs):

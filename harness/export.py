@@ -1,7 +1,12 @@
 """Exporters from an episode's sensor log to the public dataset layouts TUM RGB-D and EuRoC (ASL).
 
 Both read <episode_dir>/sensors/ (harness.record). What a SLAM system is told about calibration is the
-*nominal* rig (as with a real dataset's calibration files); the ground truth is the truth.
+*nominal* rig (as with a real dataset's calibration files); the ground truth is the truth. The scored
+camera's ground truth is exported exactly: the left optical frame's true pose at each frame, stamped
+with that frame's image stamp (camera clock), in full precision, so that a replay of the export scores
+what the live episode scored however large the calibration errors and the camera-IMU time offset are.
+(Rebuilding it from the IMU ground truth through the nominal T_imu_cam, sampled at camera-clock
+stamps, would put the calibration error and the time offset into the ground truth.)
 """
 
 from __future__ import annotations
@@ -12,6 +17,7 @@ import cv2
 import numpy as np
 import yaml
 
+from harness.datasets import CAM_GROUND_TRUTH, CAM_GROUND_TRUTH_HEADER
 from harness.record import SensorLogReader, has_sensor_log, pose_to_tum
 
 TUM_DEPTH_SCALE = 5000.0  # TUM RGB-D: depth PNG value / 5000 = metres
@@ -35,9 +41,15 @@ def _stamp(t: float) -> str:
     return f"{t:.6f}"
 
 
+def _exact(values) -> str:
+    """Floats as repr (17 significant digits): they read back bit for bit."""
+    return " ".join(repr(float(v)) for v in values)
+
+
 def export_tum_rgbd(episode_dir, out_dir) -> None:
     """Write the TUM RGB-D layout: rgb/, depth/ (16-bit PNG, scale 5000), rgb.txt, depth.txt,
-    groundtruth.txt (left optical frame, at the true times), accelerometer.txt, gyro.txt (IMU frame,
+    groundtruth.txt (the left optical frame's true pose at each frame, stamped like its RGB image, full
+    precision), accelerometer.txt, gyro.txt (IMU frame,
     TUM's 'timestamp ax ay az' style) and camera.yaml (nominal left intrinsics, depth_scale, baseline_m).
     Image timestamps are the camera clock (true time + the camera-IMU offset knob)."""
     log = _open_log(episode_dir)
@@ -57,7 +69,8 @@ def export_tum_rgbd(episode_dir, out_dir) -> None:
             dname = f"depth/{stamp}.png"
             cv2.imwrite(str(out / dname), depth_m_to_tum_u16(frame.depth))
             depth_lines.append(f"{stamp} {dname}")
-        gt_lines.append(_stamp(gt["t_true"]) + " " + " ".join(f"{v:.9f}" for v in pose_to_tum(gt["T_world_left_optical"])))
+        # stamped with the image's stamp, not t_true: the pose when this image was taken
+        gt_lines.append(stamp + " " + _exact(pose_to_tum(gt["T_world_left_optical"])))
     src_name = str(Path(episode_dir).name)
     head = lambda what, cols: [f"# {what}", f"# file: '{src_name}'", f"# {cols}"]  # noqa: E731
     (out / "rgb.txt").write_text("\n".join(head("color images", "timestamp filename") + rgb_lines) + "\n")
@@ -94,17 +107,23 @@ def _T_BS_yaml(T: np.ndarray) -> str:
 def export_euroc(episode_dir, out_dir, grayscale: bool = True) -> None:
     """Write the EuRoC/ASL layout under out_dir/mav0: cam0 (left), cam1 (right, if recorded), each
     data.csv + data/<ns>.png (8-bit grey like EuRoC's cameras unless grayscale=False); imu0/data.csv;
-    state_groundtruth_estimate0/data.csv (IMU = body frame: p, q w,x,y,z, v, gyro and accel biases);
-    a sensor.yaml per sensor (T_BS = nominal T_imu_cam, pinhole intrinsics, Kalibr noise figures)."""
+    state_groundtruth_estimate0/data.csv (IMU = body frame: p, q w,x,y,z, v, gyro and accel biases, at the
+    IMU's true times); a sensor.yaml per sensor (T_BS = nominal T_imu_cam, pinhole intrinsics, Kalibr
+    noise figures); and, beyond EuRoC's layout, cam0/CAM_GROUND_TRUTH: the left optical frame's true
+    pose at each frame, stamped like its image (what the scores are computed on; the EuRoC reader
+    prefers it to composing the body ground truth with T_BS)."""
     log = _open_log(episode_dir)
     mav = Path(out_dir) / "mav0"
     rig = log.rig_nominal
     cams = [("cam0", "left")] + ([("cam1", "right")] if "right" in log.streams else [])
     rows: dict[str, list[str]] = {c: [] for c, _ in cams}
+    cam_gt_rows: list[str] = []
     for c, _ in cams:
         (mav / c / "data").mkdir(parents=True, exist_ok=True)
-    for frame, _ in log.frames():  # the noisy frames, as the live run saw them
+    for frame, gt in log.frames():  # the noisy frames, as the live run saw them
         ns = _ns(frame.t)
+        tx, ty, tz, qx, qy, qz, qw = pose_to_tum(gt["T_world_left_optical"])
+        cam_gt_rows.append(",".join([str(ns)] + [repr(v) for v in (tx, ty, tz, qw, qx, qy, qz)]))
         for c, key in cams:
             img = getattr(frame, key)
             if img is None:
@@ -112,6 +131,7 @@ def export_euroc(episode_dir, out_dir, grayscale: bool = True) -> None:
             img = cv2.cvtColor(img, cv2.COLOR_RGB2GRAY if grayscale else cv2.COLOR_RGB2BGR)
             cv2.imwrite(str(mav / c / "data" / f"{ns}.png"), img)
             rows[c].append(f"{ns},{ns}.png")
+    (mav / "cam0" / CAM_GROUND_TRUTH).write_text(CAM_GROUND_TRUTH_HEADER + "\n" + "\n".join(cam_gt_rows) + "\n")
     for c, key in cams:
         (mav / c / "data.csv").write_text("#timestamp [ns],filename\n" + "\n".join(rows[c]) + "\n")
         calib = rig.cameras[key]

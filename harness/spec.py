@@ -51,14 +51,18 @@ class ImuConfig(_Strict):
 
 
 class CalibrationErrorConfig(_Strict):
-    """What reset(rig) is told versus the truth the renderer uses; zero = perfect calibration."""
+    """What reset(rig) is told versus the truth the renderer uses: the size of each error, its direction
+    drawn from the episode seed (harness.sim.rig.nominal_rig_info). Defaults: a factory-calibrated
+    head, as README "Sensor realism" sources them; all zero (harness.sim.rig.ideal_rig) = perfect."""
 
-    focal_error_frac: float = Field(0.0, ge=0.0, le=0.2)
-    principal_point_error_px: float = Field(0.0, ge=0.0, le=50.0)
-    extrinsic_rot_error_deg: float = Field(0.0, ge=0.0, le=10.0)
-    extrinsic_trans_error_m: float = Field(0.0, ge=0.0, le=0.1)
+    focal_error_frac: float = Field(0.002, ge=0.0, le=0.2, description="fx, fy each off by this fraction")
+    principal_point_error_px: float = Field(0.7, ge=0.0, le=50.0)
+    extrinsic_rot_error_deg: float = Field(0.07, ge=0.0, le=10.0, description="left camera vs IMU")
+    extrinsic_trans_error_m: float = Field(0.001, ge=0.0, le=0.1, description="left camera vs IMU")
+    stereo_rot_error_deg: float = Field(0.03, ge=0.0, le=10.0, description="right camera vs left")
+    stereo_trans_error_m: float = Field(0.0002, ge=0.0, le=0.1, description="right camera vs left")
     camera_imu_time_offset_s: float = Field(
-        0.0, ge=-0.1, le=0.1, description="camera timestamps = true time + offset"
+        0.002, ge=-0.1, le=0.1, description="camera timestamps = true time + offset"
     )
 
 

@@ -209,3 +209,87 @@ def test_tum_calibration_by_sequence_name_and_pose_interpolation(tmp_path):
                           np.array([-0.1, 0.5, 1.1]))
     assert T[0] is None and T[2] is None
     assert np.degrees(np.arctan2(T[1][1, 0], T[1][0, 0])) == pytest.approx(90.0)
+
+
+# --- exports replay exactly: every realism knob on, strong enough that a wrong ground truth shows ---
+
+# camera clock 20 ms ahead of the IMU, camera-IMU extrinsic off by 2 deg and 2 cm, stereo and
+# intrinsics off too: a ground truth rebuilt through the nominal extrinsic or sampled at camera-clock
+# stamps would be centimetres off.
+STRONG_REALISM = {"calibration_error": {"camera_imu_time_offset_s": 0.02, "extrinsic_rot_error_deg": 2.0,
+                                        "extrinsic_trans_error_m": 0.02, "stereo_rot_error_deg": 0.5,
+                                        "stereo_trans_error_m": 0.002, "focal_error_frac": 0.01,
+                                        "principal_point_error_px": 2.0}}
+
+
+class _IndexGuess:
+    """An 'estimate' that depends on the frame index only, so live, log and dataset replays all give it
+    the same: any difference in their scores is a difference in the ground truth they score against."""
+
+    name = "index_guess"
+    streams = frozenset({"left"})
+    oracle = False
+
+    def reset(self, rig):
+        self.t = []
+
+    def on_imu(self, s):
+        pass
+
+    @staticmethod
+    def _guess(i):
+        from scipy.spatial.transform import Rotation
+
+        T = np.eye(4)
+        T[:3, :3] = Rotation.from_rotvec([0.0, 0.02 * i, 0.01 * np.sin(0.3 * i)]).as_matrix()
+        T[:3, 3] = [0.05 * np.sin(0.2 * i), 0.01 * np.cos(0.5 * i), 0.4 * i / 15.0]
+        return T
+
+    def on_frame(self, f):
+        self.t.append(f.t)
+        return Estimate(self._guess(f.index), TrackingStatus.TRACKING)
+
+    def finish(self):
+        return Trajectory.from_matrices(np.array(self.t), np.array([self._guess(i) for i in range(len(self.t))]))
+
+
+def _assert_same_slam_scores(a: dict, b: dict, what: str):
+    assert a.keys() == b.keys(), what
+    for k, va in a.items():
+        vb = b[k]
+        if isinstance(va, float) and isinstance(vb, float):
+            assert vb == pytest.approx(va, rel=1e-9, abs=1e-12), f"{what}: slam.{k} live {va!r}, replayed {vb!r}"
+        else:
+            assert va == vb, f"{what}: slam.{k} live {va!r}, replayed {vb!r}"
+
+
+def test_exports_replay_with_the_live_scores_with_every_realism_knob_on(tmp_path, monkeypatch):
+    from harness.export_episode import export_episode
+
+    real_create, real_names = slam.registry.create, slam.registry.names
+    monkeypatch.setattr(slam.registry, "create",
+                        lambda name, **kw: _IndexGuess() if name == "index_guess" else real_create(name, **kw))
+    monkeypatch.setattr(slam.registry, "names", lambda: [*real_names(), "index_guess"])
+    spec = EpisodeSpec(scene="apartment", seed=4, duration_s=4.0, record=True, slam="index_guess", rig=STRONG_REALISM)
+    ep = tmp_path / "ep"
+    live = Episode(spec, ep, extra_streams=frozenset({"right"})).run()
+    assert live["status"] == "timeout" and live["slam"]["ate_rmse_m"] > 0.01  # 4 s of a tour; scored, not trivially
+    export_episode(ep, "tum-rgbd", tmp_path / "tum")
+    export_episode(ep, "euroc", tmp_path / "euroc")
+    live_gt = np.loadtxt(ep / "gt.tum")
+    for fmt, src in (("hsb", ep), ("tum-rgbd", tmp_path / "tum"), ("euroc", tmp_path / "euroc")):
+        m = replay(src, "index_guess", tmp_path / f"r-{fmt}", fmt)
+        _assert_same_slam_scores(live["slam"], m["slam"], fmt)
+        assert m["replay"]["frames_with_gt"] == len(live_gt) == 60
+        # the scored camera's ground truth itself, pose for pose (times from each format's own origin)
+        got = np.loadtxt(tmp_path / f"r-{fmt}" / "gt.tum")
+        np.testing.assert_allclose(got[:, 1:4], live_gt[:, 1:4], atol=1e-12)
+        np.testing.assert_allclose(np.abs(np.sum(got[:, 4:] * live_gt[:, 4:], axis=1)), 1.0, atol=1e-12)
+        np.testing.assert_allclose(np.diff(got[:, 0]), np.diff(live_gt[:, 0]), atol=2e-6)
+    # what the EuRoC layout says of calibration is the nominal rig, not the truth
+    from harness.record import SensorLogReader
+
+    log = SensorLogReader(ep)
+    y = (tmp_path / "euroc" / "mav0" / "cam0" / "sensor.yaml").read_text()
+    nominal = log.rig_nominal.cameras["left"].T_imu_cam
+    assert repr(float(nominal[0, 3])) in y and repr(float(log.rig_true.cameras["left"].T_imu_cam[0, 3])) not in y

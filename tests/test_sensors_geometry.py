@@ -142,26 +142,54 @@ def test_depth_is_planar_metres_and_far_plane_masked(world):
 
 
 def test_nominal_calibration_errors_have_the_configured_size(world):
-    from harness.sim.rig import nominal_rig_info
+    from harness.sim.rig import PERFECT_CALIBRATION, nominal_rig_info
     from harness.spec import CalibrationErrorConfig
 
     rig, model, data, mount, _ = world
     true = true_rig_info(model, mount, rig, frozenset({"left", "right", "depth", "imu"}))
-    same = nominal_rig_info(true, CalibrationErrorConfig(), np.random.default_rng(0))
+    same = nominal_rig_info(true, PERFECT_CALIBRATION, np.random.default_rng(0))
     for key in ("left", "right"):
         assert same.cameras[key].intrinsics == true.cameras[key].intrinsics
         np.testing.assert_allclose(same.cameras[key].T_imu_cam, true.cameras[key].T_imu_cam, atol=1e-15)
     err = CalibrationErrorConfig(focal_error_frac=0.02, principal_point_error_px=3.0,
-                                 extrinsic_rot_error_deg=0.5, extrinsic_trans_error_m=0.004)
+                                 extrinsic_rot_error_deg=0.5, extrinsic_trans_error_m=0.004,
+                                 stereo_rot_error_deg=0.1, stereo_trans_error_m=0.001)
     nom = nominal_rig_info(true, err, np.random.default_rng(1))
+
+    def angle_deg(Ta, Tb):
+        return np.rad2deg(Rotation.from_matrix(Ta[:3, :3].T @ Tb[:3, :3]).magnitude())
+
     for key in ("left", "right"):
         Kt, Kn = true.cameras[key].intrinsics, nom.cameras[key].intrinsics
         assert abs(Kn.fx / Kt.fx - 1) == pytest.approx(0.02) and abs(Kn.fy / Kt.fy - 1) == pytest.approx(0.02)
         assert np.hypot(Kn.cx - Kt.cx, Kn.cy - Kt.cy) == pytest.approx(3.0)
-        Tt, Tn = true.cameras[key].T_imu_cam, nom.cameras[key].T_imu_cam
-        ang = np.rad2deg(Rotation.from_matrix(Tt[:3, :3].T @ Tn[:3, :3]).magnitude())
-        assert ang == pytest.approx(0.5) and np.linalg.norm(Tn[:3, 3] - Tt[:3, 3]) == pytest.approx(0.004)
-    assert nom.cameras["left"].T_imu_cam[0, 3] != nom.cameras["right"].T_imu_cam[0, 3]
+    Tt, Tn = true.cameras["left"].T_imu_cam, nom.cameras["left"].T_imu_cam
+    assert angle_deg(Tt, Tn) == pytest.approx(0.5) and np.linalg.norm(Tn[:3, 3] - Tt[:3, 3]) == pytest.approx(0.004)
+    # the stereo pair errs against itself by the stereo error only, not by two camera-IMU errors
+    inv = np.linalg.inv
+    L_R_true = inv(true.cameras["left"].T_imu_cam) @ true.cameras["right"].T_imu_cam
+    L_R_nom = inv(nom.cameras["left"].T_imu_cam) @ nom.cameras["right"].T_imu_cam
+    assert angle_deg(L_R_true, L_R_nom) == pytest.approx(0.1)
+    assert np.linalg.norm(L_R_nom[:3, 3] - L_R_true[:3, 3]) == pytest.approx(0.001)
+
+
+def test_default_calibration_is_a_factory_calibrated_head_and_ideal_turns_it_off():
+    """The defaults are on (README "Sensor realism" gives their sources); ideal_rig zeroes every knob."""
+    from harness.sim.rig import PERFECT_CALIBRATION, ideal_rig
+
+    default = RigConfig()
+    err = default.calibration_error
+    assert 0.001 <= err.focal_error_frac <= 0.003 and 0.5 <= err.principal_point_error_px <= 1.0
+    assert 0.05 <= err.extrinsic_rot_error_deg <= 0.1 and err.extrinsic_trans_error_m == pytest.approx(0.001)
+    assert 0.02 <= err.stereo_rot_error_deg <= 0.05 and 1e-4 <= err.stereo_trans_error_m <= 3e-4
+    assert 0.001 <= err.camera_imu_time_offset_s <= 0.003
+    ideal = ideal_rig(default)
+    assert ideal.calibration_error == PERFECT_CALIBRATION
+    assert ideal.camera_noise.pixel_noise_std == ideal.camera_noise.exposure_s == 0.0
+    assert ideal.camera_noise.depth_noise_coeff == ideal.camera_noise.depth_dropout_frac == 0.0
+    assert ideal.imu.gyro_noise_density == ideal.imu.accel_random_walk == ideal.imu.initial_accel_bias_std == 0.0
+    assert ideal.camera == default.camera  # resolution, rate, fov untouched
+    assert RigConfig.model_validate(ideal.model_dump()) == ideal  # writes to spec.yaml and reads back
 
 
 def test_suite_frames_and_their_ground_truth_come_from_one_state():

@@ -131,7 +131,15 @@ def test_tum_rgbd_export_round_trip(recorded, tmp_path):
     gyro = np.loadtxt(tmp_path / "gyro.txt")
     assert acc.shape == gyro.shape == (100, 4)
     cam = yaml.safe_load((tmp_path / "camera.yaml").read_text())
-    assert cam["depth_scale"] == 5000.0 and cam["width"] == 80 and cam["baseline_m"] == pytest.approx(0.08, abs=1e-9)
+    # the nominal baseline a system is told: the true 8 cm off by the stereo calibration error
+    log = SensorLogReader(ep)
+    assert cam["depth_scale"] == 5000.0 and cam["width"] == 80 and cam["baseline_m"] == log.rig_nominal.baseline_m
+    err_m = RigConfig().calibration_error.stereo_trans_error_m
+    assert 0 < abs(cam["baseline_m"] - log.rig_true.baseline_m) <= err_m + 1e-12
+    # ground truth stamped like the images (camera clock, 4 ms ahead of t_true here), so a reader that
+    # samples it at the image stamps gets the pose of that image
+    gt_stamps = [ln.split()[0] for ln in (tmp_path / "groundtruth.txt").read_text().splitlines() if not ln.startswith("#")]
+    assert gt_stamps == [r[0] for r in rgb_rows]
 
 
 def test_euroc_export_parses(recorded, tmp_path):

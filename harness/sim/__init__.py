@@ -6,4 +6,6 @@ Import the submodules directly; this package imports nothing so that light comma
 # Bump on any change that alters what the sensors deliver for the same state and seed (rendering,
 # noise models, their random draws). Recorded as versions.sensors in metrics.json.
 # 0.2.0: noise pools, fixed-count depth dropouts, float32 depth grid, nearest-mip texture minification.
-SENSORS_VERSION = "0.2.0"
+# 0.3.0: calibration error and camera-IMU time offset on by default (factory-calibrated head); the
+#        right camera's nominal extrinsic is the left's times a stereo error (another calibration draw).
+SENSORS_VERSION = "0.3.0"

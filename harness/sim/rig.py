@@ -185,13 +185,26 @@ def _random_unit(rng: np.random.Generator) -> np.ndarray:
     return v / np.linalg.norm(v)
 
 
+def _perturbed(T: np.ndarray, rot_deg: float, trans_m: float, rng: np.random.Generator) -> np.ndarray:
+    """T with its rotation turned by exactly rot_deg about a random axis (on the right, in T's own
+    frame) and its translation moved by exactly trans_m in a random direction."""
+    out = T.copy()
+    dR = Rotation.from_rotvec(np.deg2rad(rot_deg) * _random_unit(rng)).as_matrix()
+    out[:3, :3] = T[:3, :3] @ dR
+    out[:3, 3] = T[:3, 3] + trans_m * _random_unit(rng)
+    return out
+
+
 def nominal_rig_info(true: RigInfo, err: CalibrationErrorConfig, rng: np.random.Generator) -> RigInfo:
     """The calibration a SLAM system is told: the truth perturbed by errors of exactly the configured
     size in a random direction (sign for focal length and principal point, axis for rotation, direction
-    for translation), independently per camera. Zero errors return values equal to the truth.
-    The camera-IMU time offset is not part of RigInfo: it shifts frame timestamps instead."""
+    for translation). Intrinsics err independently per camera. The left camera's T_imu_cam errs by the
+    camera-IMU extrinsic error; the right camera's is the nominal left one times the true left-to-right
+    transform with the (smaller) stereo error on it, as a stereo head calibrated as a pair and then to
+    its IMU is. Zero errors return values equal to the truth. The camera-IMU time offset is not part of
+    RigInfo: it shifts frame timestamps instead."""
     cams = {}
-    for key in sorted(true.cameras):  # sorted: a fixed draw order
+    for key in sorted(true.cameras):  # sorted: a fixed draw order ("left" before "right")
         c = true.cameras[key]
         K = c.intrinsics
         sf = rng.choice([-1.0, 1.0], size=2)
@@ -205,11 +218,13 @@ def nominal_rig_info(true: RigInfo, err: CalibrationErrorConfig, rng: np.random.
             K.cx + pp[0],
             K.cy + pp[1],
         )
-        dR = Rotation.from_rotvec(np.deg2rad(err.extrinsic_rot_error_deg) * _random_unit(rng)).as_matrix()
-        dt = err.extrinsic_trans_error_m * _random_unit(rng)
-        T_imu_cam = c.T_imu_cam.copy()
-        T_imu_cam[:3, :3] = c.T_imu_cam[:3, :3] @ dR
-        T_imu_cam[:3, 3] = c.T_imu_cam[:3, 3] + dt
+        if key == "left":
+            T_imu_cam = _perturbed(c.T_imu_cam, err.extrinsic_rot_error_deg, err.extrinsic_trans_error_m, rng)
+        else:
+            left_true, left_nom = true.cameras["left"].T_imu_cam, cams["left"].T_imu_cam
+            T_left_cam = _perturbed(np.linalg.inv(left_true) @ c.T_imu_cam, err.stereo_rot_error_deg,
+                                    err.stereo_trans_error_m, rng)
+            T_imu_cam = left_nom @ T_left_cam
         cams[key] = CameraCalib(key, K_nom, T_imu_cam)
     return RigInfo(
         cameras=cams,
@@ -222,3 +237,24 @@ def nominal_rig_info(true: RigInfo, err: CalibrationErrorConfig, rng: np.random.
         gravity_mps2=true.gravity_mps2,
         depth_range_m=true.depth_range_m,
     )
+
+
+# Every realism knob of the rig at zero: what `hsb run --ideal` records.
+PERFECT_CALIBRATION = CalibrationErrorConfig(
+    focal_error_frac=0.0, principal_point_error_px=0.0, extrinsic_rot_error_deg=0.0, extrinsic_trans_error_m=0.0,
+    stereo_rot_error_deg=0.0, stereo_trans_error_m=0.0, camera_imu_time_offset_s=0.0,
+)
+
+
+def ideal_rig(rig: RigConfig) -> RigConfig:
+    """rig with noise-free data: perfect calibration, no camera-IMU time offset, no image or depth
+    noise, no motion blur, no depth dropouts, no IMU noise or bias. Resolution, rates, field of view
+    and the depth range stay as they are."""
+    noise_off = {"pixel_noise_std": 0.0, "exposure_s": 0.0, "depth_noise_coeff": 0.0, "depth_dropout_frac": 0.0}
+    imu_off = {k: 0.0 for k in ("gyro_noise_density", "gyro_random_walk", "accel_noise_density", "accel_random_walk",
+                                "initial_gyro_bias_std", "initial_accel_bias_std")}
+    return rig.model_copy(update={
+        "calibration_error": PERFECT_CALIBRATION,
+        "camera_noise": rig.camera_noise.model_copy(update=noise_off),
+        "imu": rig.imu.model_copy(update=imu_off),
+    })
