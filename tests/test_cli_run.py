@@ -84,3 +84,21 @@ def test_run_record_and_export(tmp_path):
 
     r = hsb("export", str(tmp_path / "nowhere"), "--format", "euroc", "--out", str(tmp_path / "x"))
     assert r.returncode == 2 and "not an episode folder" in r.stderr
+
+
+def test_ideal_runs_with_every_realism_knob_off(tmp_path):
+    """`hsb run --ideal`: the spec the episode ran with (spec.yaml, which re-runs it) has perfect
+    calibration, no time offset and no sensor noise; without --ideal the defaults are on."""
+    import yaml
+
+    r = hsb("run", "--scene", "office", "--seed", "2", "--duration", "0.5", "--ideal", "--out", str(tmp_path / "runs"))
+    assert r.returncode in (0, 1), r.stderr
+    episode = next((tmp_path / "runs" / "latest").iterdir())
+    rig = yaml.safe_load((episode / "spec.yaml").read_text())["rig"]
+    assert set(rig["calibration_error"].values()) == {0.0}
+    assert rig["camera_noise"]["pixel_noise_std"] == rig["camera_noise"]["exposure_s"] == 0.0
+    assert rig["imu"]["gyro_noise_density"] == rig["imu"]["initial_accel_bias_std"] == 0.0
+    metrics = json.loads((episode / "metrics.json").read_text())
+    from harness.sim import SENSORS_VERSION
+
+    assert metrics["versions"]["sensors"] == SENSORS_VERSION

@@ -72,26 +72,62 @@ def matrix_to_quat_xyzw(R: np.ndarray) -> np.ndarray:
     return q
 
 
-# Newton steps of the polar decomposition in nearest_rotation: the error squares each step, so a
-# matrix 1e-3 off orthonormal (the most a trajectory reader accepts) is within 1e-16 after three.
-_POLAR_STEPS = 3
+# The polar iteration in nearest_rotation stops once max |X^T X - I| is below this (or after
+# _POLAR_MAX_STEPS); each step squares the error, so a matrix 1e-3 off (the most a trajectory reader
+# accepts) takes three steps, one printed with 7-9 digits one or two.
+_POLAR_TOL = 1e-14
+_POLAR_MAX_STEPS = 8
+
+
+def _components(R: np.ndarray) -> np.ndarray:
+    """(9, N) contiguous entries r00, r01, ..., r22 of an (..., 3, 3) stack: elementwise arithmetic on
+    these is several times faster than numpy's batched 3x3 matmul."""
+    return np.ascontiguousarray(np.asarray(R, dtype=np.float64).reshape(-1, 9).T)
+
+
+def _polar_components(m: np.ndarray) -> np.ndarray:
+    """The nearest rotations (orthogonal polar factors) of the matrices in components m (9, N), by the
+    Newton-Schulz iteration X <- X (3 I - X^T X) / 2, applied only to the matrices not yet orthonormal."""
+    todo = None  # None: all columns (no copy until one needs the iteration)
+    for _ in range(_POLAR_MAX_STEPS + 1):
+        x = m if todo is None else m[:, todo]
+        x00, x01, x02, x10, x11, x12, x20, x21, x22 = x
+        # G = X^T X (symmetric)
+        g00 = x00 * x00 + x10 * x10 + x20 * x20
+        g11 = x01 * x01 + x11 * x11 + x21 * x21
+        g22 = x02 * x02 + x12 * x12 + x22 * x22
+        g01 = x00 * x01 + x10 * x11 + x20 * x21
+        g02 = x00 * x02 + x10 * x12 + x20 * x22
+        g12 = x01 * x02 + x11 * x12 + x21 * x22
+        dev = np.maximum.reduce([np.abs(g00 - 1.0), np.abs(g11 - 1.0), np.abs(g22 - 1.0),
+                                 np.abs(g01), np.abs(g02), np.abs(g12)])
+        off = dev > _POLAR_TOL
+        if not off.any():
+            break
+        if todo is None:
+            m, todo = m.copy(), np.arange(m.shape[1])
+        todo, x = todo[off], x[:, off]
+        x00, x01, x02, x10, x11, x12, x20, x21, x22 = x
+        # H = (3 I - G) / 2, then X H
+        h00, h11, h22 = 0.5 * (3.0 - g00[off]), 0.5 * (3.0 - g11[off]), 0.5 * (3.0 - g22[off])
+        h01, h02, h12 = -0.5 * g01[off], -0.5 * g02[off], -0.5 * g12[off]
+        m[:, todo] = np.stack([
+            x00 * h00 + x01 * h01 + x02 * h02, x00 * h01 + x01 * h11 + x02 * h12, x00 * h02 + x01 * h12 + x02 * h22,
+            x10 * h00 + x11 * h01 + x12 * h02, x10 * h01 + x11 * h11 + x12 * h12, x10 * h02 + x11 * h12 + x12 * h22,
+            x20 * h00 + x21 * h01 + x22 * h02, x20 * h01 + x21 * h11 + x22 * h12, x20 * h02 + x21 * h12 + x22 * h22,
+        ])
+    return m
 
 
 def nearest_rotation(R: np.ndarray) -> np.ndarray:
     """The rotation nearest each matrix of an (...,3,3) stack (its orthogonal polar factor, U V^T).
 
     What scipy's Rotation.from_matrix (and so evo) takes of a matrix that is not exactly
-    orthonormal, as rotations printed with 6-9 digits are. Newton's iteration X <- (X + X^-T) / 2,
-    vectorized, in place of an SVD per matrix; X^-T is the cofactor matrix over the determinant
-    (columns b x c, c x a, a x b of columns a, b, c). Matrices must have a positive determinant.
+    orthonormal, as rotations printed with 6-9 digits are; computed without an SVD (Newton-Schulz, see
+    _polar_components). Matrices already orthonormal to 1e-14 come back unchanged.
     """
-    X = np.array(R, dtype=np.float64)
-    for _ in range(_POLAR_STEPS):
-        a, b, c = X[..., :, 0], X[..., :, 1], X[..., :, 2]
-        bc, ca, ab = np.cross(b, c), np.cross(c, a), np.cross(a, b)
-        det = np.einsum("...i,...i->...", a, bc)
-        X = 0.5 * (X + np.stack([bc, ca, ab], axis=-1) / det[..., None, None])
-    return X
+    R = np.asarray(R, dtype=np.float64)
+    return _polar_components(_components(R)).T.reshape(R.shape)
 
 
 def rotation_angle(R: np.ndarray) -> np.ndarray:
@@ -102,13 +138,12 @@ def rotation_angle(R: np.ndarray) -> np.ndarray:
     atan2 of the sine part (half the norm of the skew part) and the cosine part ((trace - 1) / 2):
     accurate near 0 and near pi, where arccos of the trace loses half the digits.
     """
-    R = nearest_rotation(R)
-    sx = R[..., 2, 1] - R[..., 1, 2]
-    sy = R[..., 0, 2] - R[..., 2, 0]
-    sz = R[..., 1, 0] - R[..., 0, 1]
+    R = np.asarray(R, dtype=np.float64)
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = _polar_components(_components(R))
+    sx, sy, sz = r21 - r12, r02 - r20, r10 - r01
     sin = 0.5 * np.sqrt(sx * sx + sy * sy + sz * sz)
-    cos = 0.5 * (R[..., 0, 0] + R[..., 1, 1] + R[..., 2, 2] - 1.0)
-    return np.arctan2(sin, cos)
+    cos = 0.5 * (r00 + r11 + r22 - 1.0)
+    return np.arctan2(sin, cos).reshape(R.shape[:-2])
 
 
 def rot_z(yaw: np.ndarray | float) -> np.ndarray:
