@@ -293,3 +293,21 @@ def test_exports_replay_with_the_live_scores_with_every_realism_knob_on(tmp_path
     y = (tmp_path / "euroc" / "mav0" / "cam0" / "sensor.yaml").read_text()
     nominal = log.rig_nominal.cameras["left"].T_imu_cam
     assert repr(float(nominal[0, 3])) in y and repr(float(log.rig_true.cameras["left"].T_imu_cam[0, 3])) not in y
+
+
+def test_rgbd_vo_scores_the_same_on_the_log_and_on_its_tum_rgbd_export(tmp_path):
+    """A real image-based system: the TUM RGB-D export (lossless PNG RGB; depth on TUM's 0.2 mm steps,
+    which hold the sensor's 1 mm grid exactly) replays into rgbd_vo with the scores of the sensor log it
+    came from, with the default calibration error and +2 ms camera clock, image noise and blur on.
+    Depth noise is off here only because TUM's 16-bit format rounds noisy depth to 0.2 mm (that moved
+    ATE by 0.2 % on 4 s), which is the format's limit, not the export's."""
+    from harness.export_episode import export_episode
+
+    ep = tmp_path / "ep"
+    rig = {"camera_noise": {"depth_noise_coeff": 0.0}}
+    Episode(EpisodeSpec(scene="apartment", seed=3, duration_s=4.0, record=True, rig=rig), ep).run()
+    export_episode(ep, "tum-rgbd", tmp_path / "tum")
+    from_log = replay(ep, "rgbd_vo", tmp_path / "r-hsb")
+    from_tum = replay(tmp_path / "tum", "rgbd_vo", tmp_path / "r-tum", "tum-rgbd")
+    assert from_log["slam"]["ate_rmse_m"] > 1e-4  # an estimate, not the ground truth
+    _assert_same_slam_scores(from_log["slam"], from_tum["slam"], "tum-rgbd export vs sensor log")
