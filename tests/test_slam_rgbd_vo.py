@@ -26,14 +26,9 @@ def test_tracks_a_recorded_walk(recorded, tmp_path):
     assert m["episode"]["frames"] == 120 and s["coverage"] == 1.0
     assert s["tracking_lost_frac"] < 0.05
     assert 1e-4 < s["ate_rmse_m"] < 0.05  # an estimate, not ground truth, and a usable one
-    # Rotation error aligned at the first pose: with the default realism (calibration error) on, the
-    # SE3 fit of positions on this 8 s, nearly straight path tilts slam.ate_rot_rmse_deg to 4.7 deg while
-    # the rotations are within 0.33 deg (issue 8 part 5: a rotation error the rotations determine).
-    from harness.metrics.evaluate import EvalOptions, Poses, evaluate
-    from harness.formats.tum import read_tum
-
-    gt, est = (Poses.from_trajectory(read_tum(tmp_path / "a" / f)) for f in ("gt.tum", "est_final.tum"))
-    assert np.sqrt(np.mean(evaluate(gt, est, EvalOptions(align="origin")).ate_rot_deg ** 2)) < 2.0
+    # The rotation error the rotations determine: with the default realism (calibration error) on, the
+    # position-only SE3 fit of this 8 s, nearly straight path tilts slam.ate_rot_rmse_deg to ~4.7 deg.
+    assert s["ate_rot_rotalign_rmse_deg"] < 1.0
     again = replay(recorded, "rgbd_vo", tmp_path / "b")
     assert (tmp_path / "a" / "est_final.tum").read_bytes() == (tmp_path / "b" / "est_final.tum").read_bytes()
     assert again["slam"] == s
