@@ -249,6 +249,9 @@ class Episode:
         has_dynamic = bool(getattr(self.scene, "dynamic_body_names", None))
         in_collision = False
         frame_index = 0
+        from robots.torque import TorqueMonitor
+
+        self.torque = TorqueMonitor(m, self.handle)  # |actuator + passive| per joint, every physics step
         wall0, cpu0 = time.perf_counter(), time.process_time()
         for k in range(1, max_steps + 1):
             t = k * dt
@@ -256,6 +259,7 @@ class Episode:
                 self.scene.update_dynamic(m, d, t, d.xpos[self.trunk_id][None, :2])
             self.walker.before_step(d)
             mujoco.mj_step(m, d)
+            self.torque.sample(d)
             self.sensors.on_physics_step(d)
 
             if self.sensors.imu_due(k):
@@ -371,7 +375,8 @@ class Episode:
             },
             "slam": slam_scores,
             "nav": no_navigation(),  # --nav tour is an oracle route follower: nothing to score
-            "robot": {"falls": int(lg.status == "fell"), "collisions": lg.collisions, "distance_m": distance, **head},
+            "robot": {"falls": int(lg.status == "fell"), "collisions": lg.collisions, "distance_m": distance, **head,
+                      **self.torque.summary()},
             "compute": compute,
         }
 

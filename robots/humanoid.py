@@ -34,11 +34,16 @@ LEG_JOINTS = ("hip_yaw", "hip_roll", "hip_pitch", "knee", "ankle_pitch", "ankle_
 NECK_JOINTS = ("neck_yaw", "neck_pitch")
 SIDES = ("left", "right")
 
-# Servo settings. Stiff leg servos mattered (FACTS.md: kp ~8000). Damping lives on the joints, not on
-# the actuators, because MuJoCo's Euler integrator treats joint damping implicitly (stable at 600 Hz).
+# Servo settings. Stiff leg servos mattered (FACTS.md: kp ~8000). The servo's velocity term is the
+# position actuator's kv, so the actuator's force limit bounds the whole servo torque kp*err - kv*qdot
+# (it used to be joint damping of 60 Nms/rad, which no force limit bounds: 499 Nm peaks on a knee).
+# The integrator is implicitfast (set by attach_to): it treats kv implicitly, as Euler did the joint damping.
 _LEG_KP = 20000.0  # Nm/rad; 8000 let the hip and ankle roll sag ~1 deg under load and the walk diverged sideways
+# Passive joint damping of a geared joint's own friction (a few Nms/rad on real humanoids); the same on
+# every robot joint. No joint stiffness, no friction loss.
+PASSIVE_DAMPING_NMS = 1.0
 _JOINT_SPEC = {
-    # name: (axis, range rad, force limit Nm, damping Nms/rad, armature kg m^2)
+    # name: (axis, range rad, force limit Nm, servo kv Nms/rad, armature kg m^2)
     "hip_yaw": ((0, 0, 1), (-0.8, 0.8), 200.0, 60.0, 0.1),
     "hip_roll": ((1, 0, 0), (-0.6, 0.6), 400.0, 60.0, 0.1),
     "hip_pitch": ((0, 1, 0), (-1.8, 0.9), 400.0, 60.0, 0.1),
@@ -47,9 +52,12 @@ _JOINT_SPEC = {
     "ankle_roll": ((1, 0, 0), (-0.6, 0.6), 200.0, 40.0, 0.1),
 }
 _NECK_SPEC = {
+    # name: (axis, range rad, force limit Nm, servo kv Nms/rad, armature kg m^2, servo kp Nm/rad)
     "neck_yaw": ((0, 0, 1), (-1.6, 1.6), 40.0, 4.0, 0.02, 300.0),
     "neck_pitch": ((0, 1, 0), (-0.8, 0.8), 40.0, 4.0, 0.02, 300.0),
 }
+# implicitfast: implicit in the actuators' velocity gains (Euler would take kv explicitly)
+INTEGRATOR = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
 
 # Contact bits: robot geoms collide with the scene (bit 0) but not with each other.
 _ROBOT_CONTYPE = 2
@@ -96,13 +104,14 @@ class RobotModel:
     """The hsb humanoid. `version` changes whenever the model or the walking controller changes."""
 
     name = "hsb_humanoid"
-    version = "0.2.2"
+    version = "0.3.0"
 
     def build_spec(self) -> mujoco.MjSpec:
         """The robot alone: root body 'trunk' with a free joint, standing on z = 0 with straight legs."""
         spec = mujoco.MjSpec()
         spec.modelname = self.name
         spec.option.timestep = 1.0 / 600.0
+        spec.option.integrator = INTEGRATOR
         spec.compiler.degree = False  # every angle here is in radians
         skin, cloth, dark = (0.85, 0.7, 0.6, 1), (0.2, 0.35, 0.6, 1), (0.15, 0.15, 0.15, 1)
 
@@ -153,26 +162,29 @@ class RobotModel:
 
         for side in SIDES:
             for j in LEG_JOINTS:
-                axis, rng, flim, _, _ = _JOINT_SPEC[j]
-                self._servo(spec, f"{side}_{j}", _LEG_KP, rng, flim)
+                axis, rng, flim, kv, _ = _JOINT_SPEC[j]
+                self._servo(spec, f"{side}_{j}", _LEG_KP, kv, rng, flim)
         for j in NECK_JOINTS:
-            axis, rng, flim, _, _, kp = _NECK_SPEC[j]
-            self._servo(spec, j, kp, rng, flim)
+            axis, rng, flim, kv, _, kp = _NECK_SPEC[j]
+            self._servo(spec, j, kp, kv, rng, flim)
         return spec
 
     @staticmethod
     def _joint(body, name, prm) -> None:
-        axis, rng, _flim, damping, armature = prm[:5]
+        axis, rng, _flim, _kv, armature = prm[:5]
         j = body.add_joint(name=name, type=mujoco.mjtJoint.mjJNT_HINGE, axis=list(axis))
         j.range = list(rng)
         j.limited = mujoco.mjtLimited.mjLIMITED_TRUE
-        j.damping = [damping, 0.0, 0.0]  # mujoco 4: linear term first, then polynomial terms
+        j.damping = [PASSIVE_DAMPING_NMS, 0.0, 0.0]  # mujoco 4: linear term first, then polynomial terms
+        j.stiffness = [0.0, 0.0, 0.0]
+        j.frictionloss = 0.0
         j.armature = armature
 
     @staticmethod
-    def _servo(spec, joint, kp, rng, flim) -> None:
+    def _servo(spec, joint, kp, kv, rng, flim) -> None:
+        """Position servo: force = clamp(kp * (ctrl - q) - kv * qdot, +-flim) N m (gear 1)."""
         a = spec.add_actuator(name=joint, target=joint, trntype=mujoco.mjtTrn.mjTRN_JOINT)
-        a.set_to_position(kp=kp)
+        a.set_to_position(kp=kp, kv=kv)
         a.ctrlrange = list(rng)
         a.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
         a.forcerange = [-flim, flim]
@@ -198,7 +210,11 @@ class RobotModel:
 
     def attach_to(self, scene_spec: mujoco.MjSpec, x: float, y: float, yaw: float,
                   prefix: str = ROBOT_PREFIX) -> RobotHandle:
-        """Add the robot into `scene_spec` standing at (x, y) m facing `yaw` rad (about world z)."""
+        """Add the robot into `scene_spec` standing at (x, y) m facing `yaw` rad (about world z).
+
+        Also sets the scene's integrator to INTEGRATOR: the servos' velocity gains need it.
+        """
+        scene_spec.option.integrator = INTEGRATOR
         child = self.build_spec()
         frame = scene_spec.worldbody.add_frame(pos=[float(x), float(y), 0.0],
                                                quat=[float(np.cos(yaw / 2)), 0.0, 0.0, float(np.sin(yaw / 2))])

@@ -15,8 +15,9 @@ import numpy as np
 
 from robots.head_stats import head_statistics
 from robots.humanoid import RobotModel
+from robots.torque import TorqueMonitor
 from robots.testing import flat_floor_spec
-from robots.walker import CONTROL_RATE_HZ, Walker
+from robots.walker import CONTROL_RATE_HZ, VX_RANGE_MPS, VY_RANGE_MPS, YAW_RATE_RANGE_RAD_S, Walker
 
 VX_RANGE = (-0.2, 0.6)
 VY_RANGE = (-0.1, 0.1)
@@ -63,7 +64,34 @@ def stop_and_go_commands(seed: int, duration_s: float) -> list[CommandSegment]:
     return segs
 
 
-COMMAND_SCRIPTS = {"random": random_commands, "stop-and-go": stop_and_go_commands}
+FULL_RANGE_EDGE_P = 0.35  # chance that a component of a full-range command sits at an end of its range
+
+
+def full_range_commands(seed: int, duration_s: float) -> list[CommandSegment]:
+    """Commands over the walker's whole accepted range (VX_RANGE_MPS, VY_RANGE_MPS, YAW_RATE_RANGE_RAD_S),
+    each held 2-6 s, in any order: each component uniform in its range or, with FULL_RANGE_EDGE_P, at one of
+    its ends (full speed straight after backwards and turning, say) or, as often, zero; the first 1 s stands.
+    All drawn from `seed`."""
+    rng = np.random.default_rng([seed, 2])
+    segs = [CommandSegment(0.0, 1.0, (0.0, 0.0, 0.0))]
+    t = 1.0
+    while t < duration_s:
+        hold = float(rng.uniform(*HOLD_RANGE_S))
+        cmd = []
+        for lo, hi in (VX_RANGE_MPS, VY_RANGE_MPS, YAW_RATE_RANGE_RAD_S):
+            u = float(rng.uniform())
+            if u < FULL_RANGE_EDGE_P:
+                cmd.append(float(lo if rng.uniform() < 0.5 else hi))
+            elif u < 2 * FULL_RANGE_EDGE_P:
+                cmd.append(0.0)
+            else:
+                cmd.append(float(rng.uniform(lo, hi)))
+        segs.append(CommandSegment(t, min(t + hold, duration_s), tuple(cmd)))
+        t += hold
+    return segs
+
+
+COMMAND_SCRIPTS = {"random": random_commands, "stop-and-go": stop_and_go_commands, "full-range": full_range_commands}
 
 
 def window_velocity(t: np.ndarray, xy: np.ndarray, yaw_unwrapped: np.ndarray) -> tuple[float, float, float]:
@@ -121,11 +149,12 @@ def run_soak(minutes: float, seed: int, gait: str = "steady", look_around_dps: f
              progress=None, commands: str = "random") -> dict:
     """Walk random commands for `minutes` of sim time on a flat floor; re-reset after each fall.
 
-    commands: "random" (random_commands) or "stop-and-go" (stop_and_go_commands).
+    commands: "random" (random_commands), "stop-and-go" (stop_and_go_commands) or "full-range"
+    (full_range_commands).
     look_around_dps: head sweep speed (deg/s); None keeps the gait's own default (90 for aggressive).
 
     Returns falls, fall_times_s, distance_m, tracking scores (see tracking_errors), the head statistics
-    (head_statistics) and rtf (sim s / wall s). `progress(sim_s, total_s)` is called every sim second.
+    (head_statistics), the joint torques (robots.torque.TorqueMonitor.summary) and rtf (sim s / wall s). `progress(sim_s, total_s)` is called every sim second.
     """
     duration = 60.0 * float(minutes)
     spec = flat_floor_spec(200.0)
@@ -143,6 +172,7 @@ def run_soak(minutes: float, seed: int, gait: str = "steady", look_around_dps: f
     if commands not in COMMAND_SCRIPTS:
         raise ValueError(f"unknown command script {commands!r}; valid: {sorted(COMMAND_SCRIPTS)}")
     segs = COMMAND_SCRIPTS[commands](seed, duration)
+    torque = TorqueMonitor(model, handle)
     sub = int(round(600.0 / CONTROL_RATE_HZ))
     n_samples = int(duration * CONTROL_RATE_HZ) + 1
     ts = np.zeros(n_samples)
@@ -185,6 +215,7 @@ def run_soak(minutes: float, seed: int, gait: str = "steady", look_around_dps: f
                 progress(t, duration)
         walker.before_step(data)
         mujoco.mj_step(model, data)
+        torque.sample(data)
     wall = time.perf_counter() - wall0
     ts, p_head, R_head, xy, episode = ts[:k], p_head[:k], R_head[:k], xy[:k], episode[:k]
     yaw_u = np.unwrap(yaw[:k])
@@ -210,6 +241,7 @@ def run_soak(minutes: float, seed: int, gait: str = "steady", look_around_dps: f
            "falls": falls, "fall_times_s": fall_times, "fall_reasons": fall_reasons, "distance_m": dist}
     out.update(tracking_errors(windows))
     out.update(head_statistics(ts, p_head, R_head, walker.touchdown_times))
+    out.update(torque.summary())
     out["rtf"] = duration / wall
     out["walker_version"] = robot.version
     return out

@@ -51,22 +51,29 @@ def main() -> int:
             row = {"family": family, "seed": seed, "status": m["status"], "sim_s": m["episode"]["duration_s"],
                    "falls": m["robot"]["falls"], "collisions": m["robot"]["collisions"],
                    "distance_m": m["robot"]["distance_m"], "rtf": m["compute"]["rtf"],
+                   "joint_torque_max_nm": m["robot"]["joint_torque_max_nm"],
+                   "torque_saturation_frac": m["robot"]["torque_saturation_frac"],
+                   "joint_torque_max_by_joint_nm": m["robot"]["joint_torque_max_by_joint_nm"],
                    "collision_geoms": [e.get("obstacle_geom") for e in events if e["type"] == "collision"],
                    "fall": next((e for e in events if e["type"] == "fall"), None)}
             rows.append(row)
             if not args.json:
                 print(f"{family:<10} seed {seed}: {row['status']:<8} {row['sim_s']:6.1f} s  {row['distance_m']:6.1f} m  "
                       f"falls {row['falls']}  collisions {row['collisions']} {row['collision_geoms'] or ''}  "
+                      f"torque max {row['joint_torque_max_nm']:.0f} N m  sat {100 * row['torque_saturation_frac']:.3f}%  "
                       f"rtf {row['rtf']:.1f} {row['fall'] or ''}", flush=True)
     total = {"episodes": len(rows), "falls": sum(r.get("falls", 0) or 0 for r in rows),
              "collisions": sum(r.get("collisions", 0) or 0 for r in rows),
              "errors": sum(r["status"] == "error" for r in rows),
-             "sim_s": sum(r.get("sim_s", 0.0) for r in rows)}
+             "sim_s": sum(r.get("sim_s", 0.0) for r in rows),
+             "joint_torque_max_nm": max((r.get("joint_torque_max_nm", 0.0) for r in rows), default=0.0),
+             "torque_saturation_frac_max": max((r.get("torque_saturation_frac", 0.0) for r in rows), default=0.0)}
     if args.json:
         print(json.dumps({"total": total, "episodes": rows}))
     else:
         print(f"total: {total['episodes']} episodes, {total['sim_s'] / 60:.1f} sim-min, falls {total['falls']}, "
-              f"collisions {total['collisions']}, errors {total['errors']}")
+              f"collisions {total['collisions']}, errors {total['errors']}, joint torque max "
+              f"{total['joint_torque_max_nm']:.0f} N m, saturation max {100 * total['torque_saturation_frac_max']:.3f}%")
     return 0 if total["falls"] == total["collisions"] == total["errors"] == 0 else 1
 
 

@@ -1,12 +1,14 @@
 """Soak the walker under random commands: falls, distance, command tracking and head statistics.
 
     python scripts/soak_walk.py --minutes 12 --seed 0 [--gait steady|human|aggressive] [--look-around 60]
-                                [--stop-and-go] [--json]
+                                [--stop-and-go | --full-range] [--json]
 
 Commands: vx in [-0.2, 0.6] m/s, vy in [-0.1, 0.1] m/s, yaw rate in [-0.6, 0.6] rad/s, a new one every
 2-6 s, all drawn from --seed; with --stop-and-go, walks of 1-4 s (vx 0.2-0.5, yaw rate +-0.5) and stops
-of 0.3-3 s in turn. Minutes are sim minutes. A fall is counted, the robot re-reset where it
-lay, and the soak goes on.
+of 0.3-3 s in turn; with --full-range, commands over the walker's whole accepted range (vx -0.2-0.6,
+vy +-0.1, yaw rate +-0.6), a third of the components at an end of their range, in any order. Minutes
+are sim minutes. A fall is counted, the robot re-reset where it lay, and the soak goes on. Also prints
+the largest |actuator + passive| joint torque and how often a leg actuator sat at its force limit.
 """
 
 from __future__ import annotations
@@ -30,10 +32,14 @@ def main(argv=None) -> int:
     ap.add_argument("--look-around", type=float, default=None,
                     help="head sweep speed, deg/s (0-90); default: the gait's own (0, or 90 for aggressive)")
     ap.add_argument("--stop-and-go", action="store_true", help="alternate walks and stops (as a navigator does)")
+    ap.add_argument("--full-range", action="store_true",
+                    help="commands over the walker's whole accepted range, ends included, in any order")
     ap.add_argument("--json", action="store_true", help="print one JSON object only")
     a = ap.parse_args(argv)
     if a.minutes <= 0:
         ap.error("--minutes must be > 0")
+    if a.stop_and_go and a.full_range:
+        ap.error("--stop-and-go and --full-range exclude each other")
     if a.look_around is not None and not 0.0 <= a.look_around <= 90.0:
         ap.error("--look-around must be within 0-90 deg/s")
 
@@ -42,7 +48,7 @@ def main(argv=None) -> int:
             print(f"  sim {t / 60:.0f}/{total / 60:.1f} min", file=sys.stderr, flush=True)
 
     r = run_soak(a.minutes, a.seed, gait=a.gait, look_around_dps=a.look_around, progress=progress,
-                 commands="stop-and-go" if a.stop_and_go else "random")
+                 commands="stop-and-go" if a.stop_and_go else "full-range" if a.full_range else "random")
     if a.json:
         print(json.dumps(r))
     else:
@@ -55,6 +61,12 @@ def main(argv=None) -> int:
         print(f"head: bob {r['head_bob_p2p_m'] * 1000:.1f} mm p2p, pitch rate p95 {r['head_pitch_rate_p95_dps']:.1f} "
               f"deg/s, yaw rate p95 {r['head_yaw_rate_p95_dps']:.1f} deg/s, vert acc p95 "
               f"{r['head_vert_acc_p95_g']:.2f} g, step freq {r['step_freq_hz']:.2f} Hz")
+        print(f"joint torque max {r['joint_torque_max_nm']:.1f} N m (actuator + passive), leg actuators at their "
+              f"limit {100 * r['torque_saturation_frac']:.3f}% of physics steps")
+        lim = r["joint_torque_limit_by_joint_nm"]
+        sat = r["torque_saturation_frac_by_joint"]
+        print("  per joint: " + ", ".join(f"{n} {v:.0f}/{lim[n]:.0f}" + (f" sat {100 * sat[n]:.3f}%" if sat.get(n) else "")
+                                        for n, v in r["joint_torque_max_by_joint_nm"].items()))
         for t, why in zip(r["fall_times_s"], r["fall_reasons"]):
             print(f"  fall at {t:.1f} s: {why}")
     return 0

@@ -77,6 +77,11 @@ GAITS: dict[str, GaitProfile] = {
 # the feet at every step, toe-in included (a 0.175 rad toe-in limit left turns 0.13 rad/s short).
 _STEP_LIMITS = dict(min_width_m=0.13, max_width_m=0.36, max_forward_m=0.36, max_backward_m=0.24,
                     max_splay_rad=0.45, max_toe_in_rad=0.35)
+# The command range the walker accepts (set_command clips to it): vx, vy m/s, yaw rate rad/s. Proven by
+# the "full-range" soak (robots/soak.py): commands anywhere in it, changing in any order.
+VX_RANGE_MPS = (-0.2, 0.6)
+VY_RANGE_MPS = (-0.1, 0.1)
+YAW_RATE_RANGE_RAD_S = (-0.6, 0.6)
 _START_DS_S = 1.0  # first double support when starting from standing (0.45-0.6 s tipped it over)
 _STOP_DS_S = 0.35  # ZMP back to the middle when stopping
 # Once stopped, stand at least this long before stepping off again: restarting while the ZMP was still
@@ -176,11 +181,13 @@ class Walker:
         return max(abs(new[0] - old[0]) / g.acc_v, abs(new[1] - old[1]) / g.acc_v, abs(new[2] - old[2]) / g.acc_w)
 
     def set_command(self, vx: float, vy: float, yaw_rate: float) -> None:
-        """Body-frame walking velocity: vx forward, vy left (m/s), yaw_rate counter-clockwise (rad/s)."""
+        """Body-frame walking velocity: vx forward, vy left (m/s), yaw_rate counter-clockwise (rad/s),
+        each clipped to VX_RANGE_MPS, VY_RANGE_MPS, YAW_RATE_RANGE_RAD_S."""
         vals = (float(vx), float(vy), float(yaw_rate))
         if not all(math.isfinite(v) for v in vals):
             raise ValueError(f"walk command must be finite, got {vals}")
-        self.command_target = (min(max(vals[0], -0.3), 0.7), min(max(vals[1], -0.2), 0.2), min(max(vals[2], -0.8), 0.8))
+        self.command_target = tuple(min(max(v, lo), hi) for v, (lo, hi) in
+                                    zip(vals, (VX_RANGE_MPS, VY_RANGE_MPS, YAW_RATE_RANGE_RAD_S)))
 
     def set_neck_target(self, yaw_rad: float, pitch_rad: float) -> None:
         """Head direction relative to the trunk's walking heading (rad); gaze stabilization holds it."""
