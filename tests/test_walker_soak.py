@@ -50,3 +50,35 @@ def test_stop_and_go_commands_alternate_walks_and_stops():
     walks, stops = segs[1::2], segs[2::2]
     assert all(0.2 <= s.cmd[0] <= 0.5 and abs(s.cmd[2]) <= 0.5 for s in walks)
     assert all(s.cmd == (0.0, 0.0, 0.0) for s in stops) and segs[-1].t1 == 60.0
+
+
+def test_full_range_commands_cover_the_accepted_range_ends_included():
+    """The full-range profile reaches every end of the walker's accepted range, and full speed straight
+    after walking backwards and turning (the order that fell at 0.7 m/s), all from the seed."""
+    from robots.soak import full_range_commands
+    from robots.walker import VX_RANGE_MPS, VY_RANGE_MPS, YAW_RATE_RANGE_RAD_S
+
+    segs = full_range_commands(0, 720.0)
+    assert segs == full_range_commands(0, 720.0) and segs != full_range_commands(1, 720.0)
+    c = [s.cmd for s in segs[1:]]
+    for i, (lo, hi) in enumerate((VX_RANGE_MPS, VY_RANGE_MPS, YAW_RATE_RANGE_RAD_S)):
+        vals = [v[i] for v in c]
+        assert min(vals) == lo and max(vals) == hi
+    assert any(a[0] < 0 and a[2] != 0 and b[0] == VX_RANGE_MPS[1] for a, b in zip(c, c[1:]))
+
+
+def test_walker_clips_commands_to_its_accepted_range():
+    import mujoco
+
+    import robots
+    from robots.testing import flat_floor_spec
+    from robots.walker import VX_RANGE_MPS, Walker
+
+    spec = flat_floor_spec()
+    handle = robots.get("hsb_humanoid").attach_to(spec, 0.0, 0.0, 0.0)
+    m = spec.compile()
+    w = Walker(m, mujoco.MjData(m), handle)
+    w.set_command(0.9, -0.5, 1.2)
+    assert w.command_target == (VX_RANGE_MPS[1], -0.1, 0.6)
+    w.set_command(-1.0, 0.0, 0.0)
+    assert w.command_target[0] == VX_RANGE_MPS[0]

@@ -93,3 +93,22 @@ def test_a_short_walk_stays_within_every_motor_limit():
     assert s["joint_torque_max_by_joint_nm"]["left_knee"] > 50.0
     # passive torque is the small joint damping only: at most 2 Nms/rad times the joint speeds reached
     assert max(s["joint_passive_torque_max_by_joint_nm"].values()) < 20.0
+
+
+def test_episode_metrics_carry_the_joint_torques(tmp_path):
+    """metrics.json of an episode has robot.joint_torque_max_nm (the max of its per-joint peaks, within the
+    motors' limits) and robot.torque_saturation_frac, sampled every physics step."""
+    import json
+
+    from harness.episode import Episode
+    from harness.spec import EpisodeSpec
+
+    spec = EpisodeSpec.model_validate(dict(scene="apartment", seed=3, tour_length_m=3.0, duration_s=6.0,
+                                           rig={"camera": {"width": 160, "height": 120}}))
+    Episode(spec, tmp_path / "ep").run()
+    r = json.loads((tmp_path / "ep" / "metrics.json").read_text())["robot"]
+    per_joint = r["joint_torque_max_by_joint_nm"]
+    assert len(per_joint) == 14 and r["joint_torque_max_nm"] == pytest.approx(max(per_joint.values()), abs=0.01)
+    assert 50.0 < r["joint_torque_max_nm"] < 400.0
+    assert all(v <= r["joint_torque_limit_by_joint_nm"][n] for n, v in per_joint.items())
+    assert 0.0 <= r["torque_saturation_frac"] <= 1.0
