@@ -36,7 +36,7 @@ SIDES = ("left", "right")
 
 # Servo settings. Stiff leg servos mattered (FACTS.md: kp ~8000). The servo's velocity term is the
 # position actuator's kv, so the actuator's force limit bounds the whole servo torque kp*err - kv*qdot
-# (it used to be joint damping of 60 Nms/rad, which no force limit bounds: 499 Nm peaks on a knee).
+# (it used to be joint damping of 60 Nms/rad, outside every force limit: 300-500 Nm peaks on a knee).
 # The integrator is implicitfast (set by attach_to): it treats kv implicitly, as Euler did the joint damping.
 _LEG_KP = 20000.0  # Nm/rad; 8000 let the hip and ankle roll sag ~1 deg under load and the walk diverged sideways
 # Passive joint damping of a geared joint's own friction (a few Nms/rad on real humanoids); the same on
@@ -56,7 +56,9 @@ _NECK_SPEC = {
     "neck_yaw": ((0, 0, 1), (-1.6, 1.6), 40.0, 4.0, 0.02, 300.0),
     "neck_pitch": ((0, 1, 0), (-0.8, 0.8), 40.0, 4.0, 0.02, 300.0),
 }
-# implicitfast: implicit in the actuators' velocity gains (Euler would take kv explicitly)
+# implicitfast: implicit in the actuators' velocity gains. Euler takes kv explicitly; it still walked 30 s
+# of random commands in each gait (dt * kv / armature = 0.67 at the ankles, below its limit of 2), but
+# implicitfast keeps the velocity term stable whatever the joint's inertia.
 INTEGRATOR = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
 
 # Contact bits: robot geoms collide with the scene (bit 0) but not with each other.

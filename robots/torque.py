@@ -16,6 +16,7 @@ import numpy as np
 from robots.humanoid import LEG_JOINTS, RobotHandle
 
 _AT_LIMIT_REL = 1e-6  # an actuator force within this share of its limit counts as saturated
+BATCH_STEPS = 60  # steps buffered between reductions: two copies per step instead of a dozen ufuncs
 
 
 def _contiguous(idx: np.ndarray):
@@ -38,40 +39,64 @@ class TorqueMonitor:
         # the robot's actuators are named after their joints (humanoid.py); map each joint to its servo
         by_joint = {int(model.actuator_trnid[a, 0]): a for a in acts}
         act_of_joint = np.array([by_joint[int(j)] for j in jids])
-        self._act = _contiguous(act_of_joint)
         gear = model.actuator_gear[act_of_joint, 0]
         self.limit_nm = np.abs(model.actuator_forcerange[act_of_joint, 1] * gear)  # N m at the joint
         leg_suffixes = tuple("_" + j for j in LEG_JOINTS)
         self._leg = np.array([n.endswith(leg_suffixes) for n in self.joint_names])
-        self._leg_force_limit = np.abs(model.actuator_forcerange[act_of_joint[self._leg], 1])
-        self._leg_act = act_of_joint[self._leg]
+        self._leg_force_at_limit = self.limit_nm[self._leg] * (1.0 - _AT_LIMIT_REL)
         self._frictionloss = bool(np.any(model.dof_frictionloss[dofs] > 0))
         self._dof_row = {int(d): i for i, d in enumerate(dofs)}
         n = len(jids)
-        self.peak_total_nm = np.zeros(n)
-        self.peak_actuator_nm = np.zeros(n)
+        self.peak_actuator_nm = np.zeros(n)  # per joint, N m
         self.peak_passive_nm = np.zeros(n)
+        self.peak_total_nm = np.zeros(n)
         self.saturated_steps = np.zeros(n, dtype=np.int64)  # per joint (leg joints only non-zero)
         self.steps = 0
         self.steps_any_saturated = 0
-        self._tau = np.zeros(n)
-        self._abs = np.zeros(n)
+        self._ring = np.zeros((BATCH_STEPS, 2, n))  # per step: actuator, passive torque per joint, N m
+        self._k = 0
+        self._data = None
+
+    def _bind(self, data: mujoco.MjData) -> None:
+        """Views into `data`'s buffers, made once (a slice of a MjData array follows the data)."""
+        self._data = data
+        self._act_v = data.qfrc_actuator[self._dofs] if isinstance(self._dofs, slice) else None
+        self._pas_v = data.qfrc_passive[self._dofs] if isinstance(self._dofs, slice) else None
 
     def sample(self, data: mujoco.MjData) -> None:
-        """Record one physics step (call after mj_step)."""
-        act = data.qfrc_actuator[self._dofs]
-        pas = data.qfrc_passive[self._dofs]
-        tau = np.add(act, pas, out=self._tau)
+        """Record one physics step (call after mj_step). Copies the step's torques into a small buffer;
+        every BATCH_STEPS steps (and in summary) the buffer is reduced to peaks and saturation counts."""
+        if data is not self._data:
+            self._flush()
+            self._bind(data)
+        row = self._ring[self._k]
+        if self._act_v is not None:
+            np.copyto(row[0], self._act_v)
+            np.copyto(row[1], self._pas_v)
+        else:
+            row[0] = data.qfrc_actuator[self._dofs]
+            row[1] = data.qfrc_passive[self._dofs]
         if self._frictionloss:
-            tau += self._friction_torque(data)
-        np.maximum(self.peak_total_nm, np.abs(tau, out=self._abs), out=self.peak_total_nm)
-        np.maximum(self.peak_actuator_nm, np.abs(act), out=self.peak_actuator_nm)
-        np.maximum(self.peak_passive_nm, np.abs(pas), out=self.peak_passive_nm)
-        sat = np.abs(data.actuator_force[self._leg_act]) >= self._leg_force_limit * (1.0 - _AT_LIMIT_REL)
-        self.steps += 1
-        if sat.any():
-            self.steps_any_saturated += 1
-            self.saturated_steps[self._leg] += sat
+            row[1] += self._friction_torque(data)
+        self._k += 1
+        if self._k == BATCH_STEPS:
+            self._flush()
+
+    def _flush(self) -> None:
+        k = self._k
+        if k == 0:
+            return
+        r = self._ring[:k]
+        act, pas = r[:, 0], r[:, 1]
+        np.maximum(self.peak_actuator_nm, np.abs(act).max(axis=0), out=self.peak_actuator_nm)
+        np.maximum(self.peak_passive_nm, np.abs(pas).max(axis=0), out=self.peak_passive_nm)
+        np.maximum(self.peak_total_nm, np.abs(act + pas).max(axis=0), out=self.peak_total_nm)
+        # one servo per joint, gear 1: the joint's actuator torque is its servo's (clamped) force
+        sat = np.abs(act[:, self._leg]) >= self._leg_force_at_limit
+        self.steps += k
+        self.steps_any_saturated += int(sat.any(axis=1).sum())
+        self.saturated_steps[self._leg] += sat.sum(axis=0)
+        self._k = 0
 
     def _friction_torque(self, data: mujoco.MjData) -> np.ndarray:
         """Friction-loss torque per monitored joint (constraint rows of type frictionloss on our dofs)."""
@@ -87,6 +112,7 @@ class TorqueMonitor:
         """joint_torque_max_nm (largest |actuator + passive| on any joint, N m), torque_saturation_frac
         (share of sampled steps with some leg actuator at its force limit), and per joint (names without
         the model prefix): peaks (total, actuator, passive), its limit, and its own saturation fraction."""
+        self._flush()
         steps = max(self.steps, 1)
         short = [n.split("/")[-1] for n in self.joint_names]
         r = lambda v: round(float(v), 2)  # noqa: E731

@@ -54,6 +54,7 @@ def test_monitor_reads_the_servo_law_and_sees_a_saturated_knee():
     q_h, qd_h, ctrl_h = d.qpos[m.jnt_qposadr[jh]], 0.4, d.ctrl[hip]
     mujoco.mj_step(m, d)
     mon.sample(d)
+    s = mon.summary()
     kp, kv = m.actuator_gainprm[hip, 0], -m.actuator_biasprm[hip, 2]
     lim = m.actuator_forcerange[hip, 1]
     by_hand = float(np.clip(kp * (ctrl_h - q_h) - kv * qd_h, -lim, lim)) - m.dof_damping[m.jnt_dofadr[jh]] * qd_h
@@ -61,7 +62,6 @@ def test_monitor_reads_the_servo_law_and_sees_a_saturated_knee():
     assert mon.peak_total_nm[i_h] == pytest.approx(abs(by_hand), rel=1e-6)
     i_k = mon.joint_names.index(handle.prefix + "left_knee")
     assert mon.peak_actuator_nm[i_k] == pytest.approx(400.0)
-    s = mon.summary()
     assert s["torque_saturation_frac"] == 1.0
     assert s["torque_saturation_frac_by_joint"]["left_knee"] == 1.0
     assert s["torque_saturation_frac_by_joint"]["left_hip_pitch"] == 0.0
