@@ -77,8 +77,11 @@ GAITS: dict[str, GaitProfile] = {
 # the feet at every step, toe-in included (a 0.175 rad toe-in limit left turns 0.13 rad/s short).
 _STEP_LIMITS = dict(min_width_m=0.13, max_width_m=0.36, max_forward_m=0.36, max_backward_m=0.24,
                     max_splay_rad=0.45, max_toe_in_rad=0.35)
-# The command range the walker accepts (set_command clips to it): vx, vy m/s, yaw rate rad/s. Proven by
-# the "full-range" soak (robots/soak.py): commands anywhere in it, changing in any order.
+# The command range the walker accepts (set_command clips to it): vx, vy m/s, yaw rate rad/s. Proven for
+# the steady and human gaits by the "full-range" soak (robots/soak.py: commands anywhere in it, ends
+# included, in any order; seeds 0-9, 6 min each, 0 falls). The old range (vx to 0.7, vy +-0.2, yaw rate
+# +-0.8) fell twice in 3 min. The aggressive gait fell once in 12 min of it (seed 0, 115 s: 0.6 m/s while
+# reversing a 0.6 rad/s turn at its doubled rate limits), as it did with the old joint damping.
 VX_RANGE_MPS = (-0.2, 0.6)
 VY_RANGE_MPS = (-0.1, 0.1)
 YAW_RATE_RANGE_RAD_S = (-0.6, 0.6)
