@@ -121,6 +121,9 @@ def _print_metrics_table(metrics: dict, episode_dir: Path) -> None:
     rows = [(f"slam.{k}", metrics["slam"].get(k)) for k in slam_rows] + [
         ("robot.falls", metrics["robot"].get("falls")),
         ("robot.collisions", metrics["robot"].get("collisions")),
+        ("robot.support_check", metrics["robot"].get("support_check")),
+        ("robot.joint_torque_max_nm", metrics["robot"].get("joint_torque_max_nm")),
+        ("robot.torque_saturation_frac", metrics["robot"].get("torque_saturation_frac")),
         ("robot.distance_m", metrics["robot"].get("distance_m")),
         ("robot.step_freq_hz", metrics["robot"].get("step_freq_hz")),
         ("robot.head_vert_acc_p95_g", metrics["robot"].get("head_vert_acc_p95_g")),

@@ -16,20 +16,9 @@ from harness.sim.rig import mount_rig
 from harness.spec import PHYSICS_RATE_HZ, EpisodeSpec
 from robots import scan
 from robots.scan import scan_model_for_support
-from conftest import PRODUCT_JOINT_DAMPING_BOUND, UNTIL_WALKER_TORQUE  # noqa: I001 (tests/conftest.py)
-
-# Until the walker-torque change lands the robot's leg joints carry 60 Nms/rad of passive damping (over
-# scan.MAX_JOINT_DAMPING_NMS_PER_RAD); the "clean" models here carry what that change gives them.
-COMPLIANT_DAMPING_NMS_PER_RAD = 1.0
-
-
-@pytest.fixture(autouse=True)
-def _product_bounds(product_support_bounds):
-    """Every test here sees the scan's product bounds (tests/conftest.py may have raised one)."""
-
 
 def episode_spec(tmp_path, family="apartment", seed=0, dynamic=2) -> tuple[mujoco.MjSpec, robots.RobotHandle]:
-    """The MjSpec of an episode, built as harness/episode.py builds it, with compliant robot joints."""
+    """The MjSpec of an episode, built as harness/episode.py builds it."""
     es = EpisodeSpec(scene=family, seed=seed, dynamic=dynamic)
     scene = scenes.generate(family, seed, asset_dir=tmp_path / "assets", texture_density=es.texture_density,
                             dynamic=dynamic)
@@ -37,9 +26,6 @@ def episode_spec(tmp_path, family="apartment", seed=0, dynamic=2) -> tuple[mujoc
     handle = robots.get(es.robot).attach_to(scene.spec, x0, y0, yaw0)
     mount_rig(scene.spec, handle.head_body, handle.head_mount_pos, es.rig)
     scene.spec.option.timestep = 1.0 / PHYSICS_RATE_HZ
-    for j in scene.spec.joints:
-        if j.name.startswith(handle.prefix) and j.type == mujoco.mjtJoint.mjJNT_HINGE:
-            j.damping = [COMPLIANT_DAMPING_NMS_PER_RAD, 0.0, 0.0]
     return scene.spec, handle
 
 
@@ -298,9 +284,6 @@ def test_clean_model_passes_in_every_family_with_people(tmp_path, family):
     assert scan_model_for_support(spec.compile(), handle) == []
 
 
-@pytest.mark.skipif(UNTIL_WALKER_TORQUE,
-                    reason="until the walker-torque change lands: the leg joints' passive damping "
-                           "(60 Nms/rad) moves into the position actuators' kv")
 def test_todays_robot_passes_unchanged(tmp_path):
     es = EpisodeSpec(scene="apartment", seed=0)
     scene = scenes.generate("apartment", 0, asset_dir=tmp_path / "assets", texture_density=es.texture_density)
@@ -310,23 +293,10 @@ def test_todays_robot_passes_unchanged(tmp_path):
     assert scan_model_for_support(scene.spec.compile(), handle) == []
 
 
-def test_todays_robot_damping_is_refused_by_name(tmp_path):
-    """The product refuses today's robot: its 60 Nms/rad of passive joint damping, named joint by joint."""
-    assert scan.MAX_JOINT_DAMPING_NMS_PER_RAD == PRODUCT_JOINT_DAMPING_BOUND == 2.0
-    if not UNTIL_WALKER_TORQUE:
-        pytest.skip("the robot's damping is within the bound (walker-torque landed)")
-    from robots.testing import flat_floor_spec
-
-    spec = flat_floor_spec()
-    handle = robots.get("hsb_humanoid").attach_to(spec, 0.0, 0.0, 0.0)
-    found = scan_model_for_support(spec.compile(), handle)
-    assert any("'robot/left_knee' has passive damping 60" in v for v in found), found
-
-
 # --- hsb run refuses before the first step ---------------------------------------------------------
 def test_hsb_run_refuses_a_flagged_model_one_line_per_violation(tmp_path, monkeypatch, capsys):
     """The product path: with the torque bound lowered to 100 Nm, the 12 leg servos (200-400 Nm) are
-    violations (today's robot adds its joint damping); `hsb run` prints one error line per violation,
+    violations; `hsb run` prints one error line per violation,
     exits 1, steps nothing, and metrics.json lists the same violations."""
     import json
 
