@@ -4,6 +4,11 @@ results/bench.json. Figures, not pass/fail: the targets are printed beside them.
   rtf_walker   walker on a flat floor, no rendering                    (target >= 20x)
   rtf_rgbd     episode with left RGB + depth at 640x480, 15 Hz, IMU      (target >= 5x)
   rtf_stereo   the same plus right RGB                                   (target >= 4x)
+  raster_limit_rgbd / raster_limit_stereo   the RTF that the raster pass alone would allow at 15 Hz:
+               the same frames re-drawn after the episode, timing only mjr_render + mjr_readPixels
+  rtf_rgbd_of_limit / rtf_stereo_of_limit   rtf / raster_limit                    (target >= 0.8)
+  people_cost_rgbd / people_cost_walk       episode time with --dynamic 4 / with --dynamic 0, the same
+               episode (rgbd: rendering as rtf_rgbd; walk: no camera)              (target <= 1.10)
   features.<family>.frac_ok  ORB figures on the walking robot's real head-camera frames
 """
 
@@ -16,6 +21,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+import numpy as np
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
@@ -34,23 +41,100 @@ def pin_one_core() -> None:
     cv2.setNumThreads(1)
 
 
-def episode_rtf(streams: frozenset[str], sim_seconds: float, scene: str = "apartment", seed: int = 0,
-                repeats: int = 3, camera: tuple[int, int] = (640, 480)) -> dict:
-    """Real-time factor of the episode loop (physics, walker, IMU, rendering and noise of `streams`):
-    the median of `repeats` runs (this VM's timings vary by 10-15 % from run to run)."""
+# What mjv_updateScene reads from MjData: with these copied back a frame's scene is drawn again exactly.
+_SCENE_STATE = ("xpos", "xmat", "xipos", "ximat", "geom_xpos", "geom_xmat", "site_xpos", "site_xmat",
+                "cam_xpos", "cam_xmat", "light_xpos", "light_xdir", "qpos", "time")
+
+
+def _recording_episode_class():
+    """Episode that keeps the scene state of every camera tick (copied before the frame is taken), so
+    the raster pass can draw exactly the episode's frames again."""
     from harness.episode import Episode
+
+    class RecordingEpisode(Episode):
+        frame_states: list
+
+        def _on_camera_tick(self, d, t, index):
+            self.frame_states.append({k: np.copy(getattr(d, k)) for k in _SCENE_STATE})
+            return super()._on_camera_tick(d, t, index)
+
+    return RecordingEpisode
+
+
+def raster_seconds(ep, streams: frozenset[str]) -> float:
+    """Seconds spent in mjr_render + mjr_readPixels alone (the raster pass and its readback, nothing
+    else: no scene update, cull, conversion or noise) to draw the episode's frames again with the
+    episode's renderer code, in this process on this core."""
+    import mujoco
+
+    from harness.sim.render import RigRenderer
+
+    spent = [0.0]
+    real_render, real_read = mujoco.mjr_render, mujoco.mjr_readPixels
+
+    def timed(fn):
+        def call(*a):
+            t0 = time.perf_counter()
+            fn(*a)
+            spent[0] += time.perf_counter() - t0
+        return call
+
+    data = mujoco.MjData(ep.model)
+
+    def load(state):
+        for k, v in state.items():
+            if k == "time":
+                data.time = float(v)
+            else:
+                getattr(data, k)[...] = v
+
+    renderer = RigRenderer(ep.model, ep.mount, ep.spec.rig, streams)
+    try:
+        load(ep.frame_states[0])
+        renderer.render(data)  # warm-up (texture upload), not timed
+        mujoco.mjr_render, mujoco.mjr_readPixels = timed(real_render), timed(real_read)
+        for state in ep.frame_states:
+            load(state)
+            renderer.render(data)
+    finally:
+        mujoco.mjr_render, mujoco.mjr_readPixels = real_render, real_read
+        renderer.close()
+    return spent[0]
+
+
+def episode_rtf(streams: frozenset[str], sim_seconds: float, scene: str = "apartment", seed: int = 0,
+                repeats: int = 3, camera: tuple[int, int] = (640, 480), dynamic: int = 0,
+                raster: bool = True) -> dict:
+    """Real-time factor of the episode loop (physics, walker, IMU, rendering and noise of `streams`):
+    the median of `repeats` runs (this VM's timings vary by 10-15 % from run to run). With raster and
+    camera streams, each run's frames are drawn again after it (raster_seconds): "raster_limit" is
+    sim_s / raster_s, the RTF the raster pass alone would allow, and "rtf_of_limit" = rtf / raster_limit
+    (medians over the runs, each ratio taken within its run)."""
     from harness.spec import EpisodeSpec
 
+    Recording = _recording_episode_class()
     runs = []
     for _ in range(max(1, repeats)):
-        spec = EpisodeSpec(scene=scene, seed=seed, duration_s=sim_seconds, tour_length_m=200.0,
+        spec = EpisodeSpec(scene=scene, seed=seed, duration_s=sim_seconds, tour_length_m=200.0, dynamic=dynamic,
                            rig={"camera": {"width": camera[0], "height": camera[1]}})
         with tempfile.TemporaryDirectory(prefix="hsb-bench-") as tmp:
-            ep = Episode(spec, Path(tmp) / "ep", extra_streams=streams)
+            ep = Recording(spec, Path(tmp) / "ep", extra_streams=streams)
+            ep.frame_states = []
             m = ep.run()
-        runs.append({"rtf": ep.log.sim_time_s / ep.log.loop_wall_s, "sim_s": ep.log.sim_time_s,
-                     "rtf_cpu": ep.log.sim_time_s / ep.log.loop_cpu_s,
-                     "render_ms_p50": m["compute"]["render_ms_p50"], "status": m["status"]})
+            run = {"rtf": ep.log.sim_time_s / ep.log.loop_wall_s, "sim_s": ep.log.sim_time_s,
+                   "wall_s": ep.log.loop_wall_s, "rtf_cpu": ep.log.sim_time_s / ep.log.loop_cpu_s,
+                   "render_ms_p50": m["compute"]["render_ms_p50"], "status": m["status"]}
+            if raster and streams and ep.frame_states:
+                r_s = raster_seconds(ep, streams)
+                run["raster_ms_per_frame"] = 1e3 * r_s / len(ep.frame_states)
+                run["raster_limit"] = ep.log.sim_time_s / r_s
+                run["rtf_of_limit"] = run["rtf"] / run["raster_limit"]
+        runs.append(run)
+
+    def median(key):
+        vals = sorted(r[key] for r in runs)
+        return vals[len(vals) // 2]
+
     runs.sort(key=lambda r: r["rtf"])
     out = dict(runs[len(runs) // 2])
     out["rtf_runs"] = [round(r["rtf"], 3) for r in runs]
@@ -58,7 +142,29 @@ def episode_rtf(streams: frozenset[str], sim_seconds: float, scene: str = "apart
     # guests' load shows in wall-clock time, not in this process's CPU time)
     out["rtf_cpu_runs"] = sorted(round(r["rtf_cpu"], 3) for r in runs)
     out["rtf_cpu_median"] = out["rtf_cpu_runs"][len(runs) // 2]
+    if "raster_limit" in runs[0]:
+        out["raster_limit"] = median("raster_limit")
+        out["rtf_of_limit"] = median("rtf_of_limit")
+        out["raster_ms_per_frame"] = median("raster_ms_per_frame")
+        out["rtf_of_limit_runs"] = sorted(round(r["rtf_of_limit"], 3) for r in runs)
     return out
+
+
+def people_cost(streams: frozenset[str], sim_seconds: float, repeats: int, camera, scene: str = "office",
+                seed: int = 0, people: int = 4) -> dict:
+    """Loop wall time of the same episode with `people` people / with none, runs interleaved (median
+    of the per-pair ratios): what people add to an episode's time."""
+    ratios, cpu_ratios = [], []
+    for _ in range(max(1, repeats)):
+        a = episode_rtf(streams, sim_seconds, scene, seed, 1, camera, dynamic=0, raster=False)
+        b = episode_rtf(streams, sim_seconds, scene, seed, 1, camera, dynamic=people, raster=False)
+        # per sim second, as the two may end at different times (a tour done, a fall)
+        ratios.append(a["rtf"] / b["rtf"])
+        cpu_ratios.append(a["rtf_cpu_median"] / b["rtf_cpu_median"])
+    ratios.sort()
+    cpu_ratios.sort()
+    return {"ratio": ratios[len(ratios) // 2], "ratio_runs": [round(r, 3) for r in ratios],
+            "cpu_ratio": cpu_ratios[len(cpu_ratios) // 2], "scene": scene, "seed": seed, "people": people}
 
 
 def family_features(family: str, seeds: list[int], sim_seconds: float) -> dict:
@@ -95,6 +201,8 @@ def main() -> int:
     ap.add_argument("--camera", default="640x480", help="WIDTHxHEIGHT of the RTF episodes (the targets are for 640x480)")
     ap.add_argument("--all-cores", action="store_true", help="do not pin to one core (the targets are per core)")
     ap.add_argument("--skip-features", action="store_true")
+    ap.add_argument("--skip-people", action="store_true")
+    ap.add_argument("--skip-walker", action="store_true")
     args = ap.parse_args()
     try:
         camera = tuple(int(v) for v in args.camera.lower().split("x"))
@@ -110,8 +218,9 @@ def main() -> int:
     results: dict = {"measured_at": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
                      "cores": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count(),
                      "camera": list(camera)}
-    results["rtf_walker"] = bench_walker(args.sim_seconds)["rtf_walker"]
-    print(f"rtf_walker  {results['rtf_walker']:6.1f}x   (target >= 20x)", flush=True)
+    if not args.skip_walker:
+        results["rtf_walker"] = bench_walker(args.sim_seconds)["rtf_walker"]
+        print(f"rtf_walker  {results['rtf_walker']:6.1f}x   (target >= 20x)", flush=True)
     rgbd = episode_rtf(frozenset({"left", "depth"}), args.sim_seconds, repeats=args.repeats, camera=camera)
     results["rtf_rgbd"] = rgbd["rtf"]
     print(f"rtf_rgbd    {rgbd['rtf']:6.1f}x   (target >= 5x; render+noise {rgbd['render_ms_p50']:.1f} ms p50;"
@@ -124,6 +233,22 @@ def main() -> int:
     results["rtf_runs"] = {"rgbd": rgbd["rtf_runs"], "stereo": stereo["rtf_runs"]}
     results["rtf_cpu_runs"] = {"rgbd": rgbd["rtf_cpu_runs"], "stereo": stereo["rtf_cpu_runs"]}
     results["render_ms_p50"] = {"rgbd": rgbd["render_ms_p50"], "stereo": stereo["render_ms_p50"]}
+    for name, r in (("rgbd", rgbd), ("stereo", stereo)):
+        results[f"raster_limit_{name}"] = r["raster_limit"]
+        results[f"rtf_{name}_of_limit"] = r["rtf_of_limit"]
+        results.setdefault("raster_ms_per_frame", {})[name] = r["raster_ms_per_frame"]
+        results.setdefault("rtf_of_limit_runs", {})[name] = r["rtf_of_limit_runs"]
+        print(f"raster_limit_{name:<6} {r['raster_limit']:6.1f}x   (raster alone {r['raster_ms_per_frame']:.1f} ms a frame)"
+              f"   rtf_{name}_of_limit {r['rtf_of_limit']:.2f}   (target >= 0.8; runs {r['rtf_of_limit_runs']})",
+              flush=True)
+
+    if not args.skip_people:
+        for name, streams in (("rgbd", frozenset({"left", "depth"})), ("walk", frozenset())):
+            p = people_cost(streams, args.sim_seconds, args.repeats, camera)
+            results[f"people_cost_{name}"] = p
+            print(f"people_cost_{name:<5} {p['ratio']:.3f}   (episode time with {p['people']} people / none, "
+                  f"{p['scene']} seed {p['seed']}; target <= 1.10; runs {p['ratio_runs']}; CPU {p['cpu_ratio']:.3f})",
+                  flush=True)
 
     if not args.skip_features:
         results["features"] = {}

@@ -14,6 +14,7 @@ import mujoco
 import numpy as np
 
 from harness.depth_grid import depth_on_mm_grid
+from harness.sim.blur import image_motion_px, motion_blur
 from harness.sim.rig import (
     RigMount,
     T_world_optical,
@@ -72,13 +73,6 @@ class ImuModel:
         return ImuSample(float(t), gyro, accel), gt
 
 
-def rotation_homography(K: np.ndarray, rotvec_cam: np.ndarray) -> np.ndarray:
-    """H = K R K^-1 with R = exp(rotvec) (rad, optical frame): maps a pixel of the image taken after the
-    camera turned by rotvec to the pixel of the same ray before it (use as an inverse warp map)."""
-    R, _ = cv2.Rodrigues(np.asarray(rotvec_cam, dtype=np.float64).reshape(3, 1))
-    return K @ R @ np.linalg.inv(K)
-
-
 class NoisePool:
     """Gaussian noise for whole images, cheaply: one pool of standard normals drawn once per episode
     from the stream's generator, and per frame a window of it at a random offset (one draw per frame).
@@ -114,9 +108,10 @@ class CameraNoiseModel:
     """Image realism: rotational motion blur across the exposure, Gaussian read noise (8-bit levels),
     depth noise sigma = coeff * z^2 (m), depth range limits and random dropouts (0 = no return).
 
-    Blur: the mean of the image inversely warped by K R(omega * s) K^-1 at the midpoints s of
-    blur_samples equal slices of the exposure centred on the frame time (the frame's pose is the
-    mid-exposure pose). Translation blur is neglected (0.5 m/s * 8 ms = 4 mm). Depth is not blurred.
+    Blur (harness/sim/blur.py): a line kernel as long as the image moves during the exposure at the
+    head's measured angular rate, centred on the frame time (the frame's pose is the mid-exposure pose):
+    a still head gets none and costs nothing. Translation blur is neglected (0.5 m/s * 8 ms = 4 mm).
+    Depth is not blurred. cfg.blur_samples is not used (the kernel is continuous).
     Depth is first put on the sensor's 1 mm grid (depth_on_mm_grid), then corrupted; dropouts are
     round(depth_dropout_frac * pixels) pixels drawn per frame (with repeats, so slightly fewer).
     Gaussian noise comes from a NoisePool per stream, built on the stream's first frame.
@@ -132,14 +127,16 @@ class CameraNoiseModel:
         self._rng = {STREAM_LEFT: rng_left, STREAM_RIGHT: rng_right, STREAM_DEPTH: rng_depth}
         self._pools: dict[str, NoisePool] = {}
         self._acc: dict[tuple, np.ndarray] = {}  # scratch buffers by (use, shape, dtype)
-        w, h = intrinsics.width, intrinsics.height
-        self._r_corner = float(np.hypot(w / 2.0, h / 2.0))
-        self._f = float(max(intrinsics.fx, intrinsics.fy))
+        self._fx, self._fy = float(intrinsics.fx), float(intrinsics.fy)
+
+    def blur_motion_px(self, omega_cam: np.ndarray) -> np.ndarray:
+        """Image motion (dx, dy) px of the principal point across the exposure at angular rate
+        omega_cam (rad/s, left optical frame): the blur line."""
+        return image_motion_px(omega_cam, self._fx, self._fy, self.cfg.exposure_s)
 
     def blur_extent_px(self, omega_cam: np.ndarray) -> float:
-        """Upper bound of the image motion (px) across the exposure for angular rate omega (rad/s)."""
-        w = np.asarray(omega_cam, dtype=np.float64)
-        return float((np.hypot(w[0], w[1]) * self._f * 1.5 + abs(w[2]) * self._r_corner) * self.cfg.exposure_s)
+        """Length (px) of the blur line for angular rate omega_cam (rad/s); 0 for a still head."""
+        return float(np.hypot(*self.blur_motion_px(omega_cam)))
 
     def _scratch(self, use: str, shape, dtype) -> np.ndarray:
         key = (use, tuple(shape), np.dtype(dtype).str)
@@ -155,34 +152,18 @@ class CameraNoiseModel:
             pool = self._pools[key] = NoisePool(self._rng[key], size, self.POOL_SPARE_FRAMES * size)
         return pool.window(shape)
 
-    def _blur(self, img: np.ndarray, omega_cam: np.ndarray) -> tuple[np.ndarray, float]:
-        """(sum of the sub-frames as float32, 1/count) or (img, 1.0) when the motion is below 0.1 px."""
-        n = self.cfg.blur_samples
-        if self.cfg.exposure_s <= 0.0 or n < 2 or self.blur_extent_px(omega_cam) < 0.1:
-            return img, 1.0
-        h, w = img.shape[:2]
-        acc = self._scratch("acc", img.shape, np.float32)
-        warped = self._scratch("warp", img.shape, np.uint8)
-        mid = (n - 1) // 2 if n % 2 else None  # odd n: the mid-exposure sub-frame is the render itself
-        for i in range(n):
-            if i == mid:
-                continue
-            s = self.cfg.exposure_s * ((i + 0.5) / n - 0.5)
-            H = rotation_homography(self.K, np.asarray(omega_cam) * s)
-            sub = cv2.warpPerspective(img, H, (w, h), dst=warped, flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
-                                      borderMode=cv2.BORDER_REPLICATE)
-            if i == 0:
-                base = img if mid is not None else np.zeros_like(img)
-                cv2.add(base, sub, dst=acc, dtype=cv2.CV_32F)  # starts the sum: one pass, no separate copy
-            else:
-                cv2.accumulate(sub, acc)
-        return acc, 1.0 / n
+    def _blur(self, img: np.ndarray, omega_cam: np.ndarray) -> np.ndarray:
+        """The blurred image as float32, or img itself when the line is shorter than MIN_BLUR_PX."""
+        if self.cfg.exposure_s <= 0.0:
+            return img
+        blurred = motion_blur(img, self.blur_motion_px(omega_cam), dst=self._scratch("blur", img.shape, np.float32))
+        return img if blurred is None else blurred
 
     def _rgb(self, key: str, img: np.ndarray, omega_cam: np.ndarray) -> np.ndarray:
-        acc, scale = self._blur(img, omega_cam)
+        blurred = self._blur(img, omega_cam)
         noise = self._noise(key, img.shape)
-        # one pass: round(acc * scale + std * noise), saturated to 0..255 (matches np.rint + clip)
-        return cv2.addWeighted(acc, scale, noise, float(self.cfg.pixel_noise_std), 0.0, dtype=cv2.CV_8U)
+        # one pass: round(blurred + std * noise), saturated to 0..255 (matches np.rint + clip)
+        return cv2.addWeighted(blurred, 1.0, noise, float(self.cfg.pixel_noise_std), 0.0, dtype=cv2.CV_8U)
 
     def _depth(self, z: np.ndarray) -> np.ndarray:
         c = self.cfg
