@@ -29,6 +29,9 @@ RNG_TOUR = 201
 
 CONTACT_CHECK_EVERY_STEPS = 6  # falls and collisions (and the base path) at 100 Hz
 CONTACT_CHECK_PERIOD_S = CONTACT_CHECK_EVERY_STEPS / PHYSICS_RATE_HZ
+# People move at 100 Hz, the rate of the contact checks and the walker's tick: a person at 1.2 m/s moves
+# 12 mm per update; at 600 Hz their Python update cost more than physics and walker together.
+PEOPLE_EVERY_STEPS = 6
 
 
 class EpisodeError(RuntimeError):
@@ -252,7 +255,7 @@ class Episode:
         wall0, cpu0 = time.perf_counter(), time.process_time()
         for k in range(1, max_steps + 1):
             t = k * dt
-            if has_dynamic:  # people give way to the robot (its trunk's position)
+            if has_dynamic and (k - 1) % PEOPLE_EVERY_STEPS == 0:  # people give way to the robot (its trunk)
                 self.scene.update_dynamic(m, d, t, d.xpos[self.trunk_id][None, :2])
             self.walker.before_step(d)
             mujoco.mj_step(m, d)
