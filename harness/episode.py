@@ -252,6 +252,8 @@ class Episode:
         has_dynamic = bool(getattr(self.scene, "dynamic_body_names", None))
         in_collision = False
         frame_index = 0
+        self._frames_lag = self._frames_may_lag()
+        self._pending_frame, self._pending_imu = None, []
         wall0, cpu0 = time.perf_counter(), time.process_time()
         for k in range(1, max_steps + 1):
             t = k * dt
@@ -263,13 +265,11 @@ class Episode:
 
             if self.sensors.imu_due(k):
                 sample, gt = self.sensors.sample_imu(d)  # stamped with the state's own time
-                self.slam.on_imu(sample)
+                self._deliver_imu(sample, gt)
                 lg.imu_rows.append(np.concatenate([[sample.t], sample.gyro, sample.accel, gt["bg"], gt["ba"]]))
                 lg.head_t.append(sample.t)  # d.xpos is the same state
                 lg.head_p.append(d.xpos[self.head_id].copy())
                 lg.head_R.append(d.xmat[self.head_id].reshape(3, 3).copy())
-                if self.recorder:
-                    self.recorder.write_imu(sample, gt)
 
             if k % CONTACT_CHECK_EVERY_STEPS == 0:
                 lg.base_xy.append(d.xpos[self.trunk_id][:2].copy())
@@ -297,16 +297,57 @@ class Episode:
         else:
             lg.status = "timeout"
             self.events.log(max_steps * dt, "timeout", duration_s=self.spec.duration_s)
+        self._deliver_pending_frame()
         lg.sim_time_s = k * dt
         lg.loop_wall_s = time.perf_counter() - wall0
         lg.loop_cpu_s = time.process_time() - cpu0
         self.events.log(lg.sim_time_s, "end", status=lg.status)
 
+    def _frames_may_lag(self) -> bool:
+        """True when nothing that steers the robot reads a frame or a SLAM estimate (the oracle tour
+        follower steers on ground truth): then a frame may reach the SLAM system one camera tick late,
+        rendered by GL's own thread while physics runs on (the same calls, in the same order, so the
+        same results; it uses a second core when there is one)."""
+        return self.sensors.renderer is not None and not self.nav.streams and bool(getattr(self.nav, "oracle", False))
+
+    def _deliver_imu(self, sample, gt) -> None:
+        """An IMU sample to the SLAM system and the recorder, after the frame still being rendered."""
+        if self._pending_frame is not None:
+            self._pending_imu.append((sample, gt))
+            return
+        self.slam.on_imu(sample)
+        if self.recorder:
+            self.recorder.write_imu(sample, gt)
+
+    def _deliver_pending_frame(self) -> None:
+        """Finish the frame in flight, hand it on, then the IMU samples that came after it."""
+        if self._pending_frame is None:
+            return
+        pending, submit_s = self._pending_frame
+        r0 = time.perf_counter()
+        frame, gt = self.sensors.finish_frame(pending)
+        self._pending_frame = None
+        self._consume_frame(frame, gt, submit_s + time.perf_counter() - r0)
+        queued, self._pending_imu = self._pending_imu, []
+        for sample, imu_gt in queued:
+            self._deliver_imu(sample, imu_gt)
+
     def _on_camera_tick(self, d, t: float, index: int) -> WalkCommand:
-        lg = self.log
+        if self._frames_lag:
+            self._deliver_pending_frame()
+            r0 = time.perf_counter()
+            self._pending_frame = (self.sensors.begin_frame(d, index=index), time.perf_counter() - r0)
+            return self._navigate(d, t, None)
         r0 = time.perf_counter()
         frame, gt = self.sensors.capture_frame(d, index=index)
-        lg.render_ms.append(1e3 * (time.perf_counter() - r0))
+        self._consume_frame(frame, gt, time.perf_counter() - r0)
+        return self._navigate(d, t, frame if self.nav.streams else None)
+
+    def _consume_frame(self, frame: Frame, gt: dict, render_s: float) -> None:
+        """A finished frame to the log, the recorder, the SLAM system and the frame hook."""
+        lg = self.log
+        index = frame.index
+        lg.render_ms.append(1e3 * render_s)
         lg.gt_T_world_cam.append(gt["T_world_cam"])
         lg.frame_t.append(frame.t)
         if self.recorder:
@@ -322,12 +363,13 @@ class Episode:
         if self.frame_hook:
             self.frame_hook(frame)
 
+    def _navigate(self, d, t: float, frame: Frame | None) -> WalkCommand:
         # The tour follower is an oracle: it steers on the true base pose in the start frame.
         R = d.xmat[self.trunk_id].reshape(3, 3)
         p = to_start_frame(self.T_world_start, d.xpos[self.trunk_id][None, :2])[0]
         pose = Pose2D(float(p[0]), float(p[1]), float(wrap_angle(yaw_of(R) - yaw_of(self.T_world_start))))
         waits = getattr(self.nav, "waits", 0)
-        cmd = self.nav.step(t, pose, frame if self.nav.streams else None)
+        cmd = self.nav.step(t, pose, frame)
         if getattr(self.nav, "waits", 0) > waits:
             self.events.log(t, "wait", reason="someone in the way")
         return cmd

@@ -201,14 +201,23 @@ class RigRenderer:
         self._cull_margin_m = (float(np.linalg.norm(model.cam_pos[left_id] - model.cam_pos[right_id]))
                                if STREAM_RIGHT in streams else 0.0)
         self.geoms_drawn: int = 0  # after the last render(): how many geoms were sent to GL
+        self._submitted = False  # a frame sent by submit() and not yet read by collect()
 
     def render(self, data: mujoco.MjData) -> dict[str, np.ndarray]:
         """{"left": HxWx3 uint8 RGB, "right": ..., "depth": HxW float32 planar depth in metres, 0 where
         nothing was hit}, each only if asked for; images top row first. Uses data's current kinematics."""
+        self.submit(data)
+        return self.collect()
+
+    def submit(self, data: mujoco.MjData) -> None:
+        """First half of render(): build the scene from data's kinematics, cull it and send the first
+        pass to GL, which rasterizes it in its own thread (llvmpipe) while the caller goes on; data may
+        change after this returns. collect() reads the images of this state."""
         if self._ctx is None:
-            raise RuntimeError("RigRenderer.render called after close()")
+            raise RuntimeError("RigRenderer.submit called after close()")
+        if self._submitted:
+            raise RuntimeError("RigRenderer.submit: the previous frame was not collected")
         self._gl.make_current()
-        out: dict[str, np.ndarray] = {}
         want_left_pass = STREAM_LEFT in self.streams or STREAM_DEPTH in self.streams
         mujoco.mjv_updateScene(
             self.model, data, self._opt, None, self._cams["left" if want_left_pass else "right"],
@@ -222,8 +231,24 @@ class RigRenderer:
             np.add(cam0.pos, cam1.pos, dtype=np.float64) / 2.0,
             self._tan_half_h, self._tan_half_v, self._cull_margin_m,
         )
-        if want_left_pass:
-            mujoco.mjr_render(self._rect, self._scene, self._ctx)
+        mujoco.mjr_render(self._rect, self._scene, self._ctx)
+        if want_left_pass and STREAM_RIGHT in self.streams:
+            # the GL commands of the left pass are sent: the scene's camera may move to the right one
+            # now, while data still holds this state
+            mujoco.mjv_updateCamera(self.model, data, self._cams["right"], self._scene)
+        self._gl_flush()  # start rasterizing now, not when the pixels are read
+        self._submitted = True
+
+    def collect(self, between=None) -> dict[str, np.ndarray]:
+        """Second half of render(): read the submitted frame's images (as render() returns them).
+        With stereo the right pass is drawn here; between(images) is called with the left/depth
+        images while GL rasterizes it (the caller's noise step fits there)."""
+        if not self._submitted:
+            raise RuntimeError("RigRenderer.collect: no frame submitted")
+        self._submitted = False
+        self._gl.make_current()
+        out: dict[str, np.ndarray] = {}
+        if STREAM_LEFT in self.streams or STREAM_DEPTH in self.streams:
             rgb = self._rgb if STREAM_LEFT in self.streams else None
             depth = self._raw_depth if STREAM_DEPTH in self.streams else None
             mujoco.mjr_readPixels(rgb, depth, self._rect, self._ctx)
@@ -231,13 +256,21 @@ class RigRenderer:
                 out["left"] = np.flipud(rgb).copy()  # GL reads bottom row first
             if depth is not None:
                 out["depth"] = depth_buffer_to_metres(np.flipud(depth), self.model)
+            if STREAM_RIGHT in self.streams:
+                mujoco.mjr_render(self._rect, self._scene, self._ctx)
+                self._gl_flush()
+            if between is not None:
+                between(out)
         if STREAM_RIGHT in self.streams:
-            if want_left_pass:
-                mujoco.mjv_updateCamera(self.model, data, self._cams["right"], self._scene)
-            mujoco.mjr_render(self._rect, self._scene, self._ctx)
             mujoco.mjr_readPixels(self._rgb, None, self._rect, self._ctx)
             out["right"] = np.flipud(self._rgb).copy()
         return out
+
+    @staticmethod
+    def _gl_flush() -> None:
+        from OpenGL import GL
+
+        GL.glFlush()
 
     def close(self) -> None:
         if self._ctx is not None:

@@ -306,20 +306,19 @@ class SensorSuite:
         Ground truth: {"t_true": s, "T_world_left_optical" (alias "T_world_cam"): 4x4, "T_world_imu": 4x4,
         "omega_cam": angular velocity of the left optical frame (rad/s, that frame) used for blur,
         "clean": the noise-free renders, "noise_key": {"seed", "camera_noise"}} (the last three let a
-        sensor log store compact noise-free images and re-create the noise exactly on reading)."""
+        sensor log store compact noise-free images and re-create the noise exactly on reading).
+        The same as finish_frame(begin_frame(data, t, index))."""
+        return self.finish_frame(self.begin_frame(data, t, index))
+
+    def begin_frame(self, data: mujoco.MjData, t: float | None = None, index: int = 0) -> dict:
+        """What capture_frame reads from data (the frame's time, ground truth and angular rate), and the
+        render sent to GL: data may step on while it rasterizes. Pass the result to finish_frame, once,
+        before the next begin_frame."""
         t_true = self.state_time(data) if t is None else float(t)
         s = data.sensordata
         omega_cam = self._R_leftopt_imu @ s[self._gyro_adr:self._gyro_adr + 3]
-        # With no camera consumer nothing is rendered: the frame carries its time and ground truth only.
-        clean = self.renderer.render(data) if self.renderer is not None else {}
-        images = self.noise.apply(clean, omega_cam) if clean else {}
-        frame = Frame(
-            index=int(index),
-            t=t_true + self.rig.calibration_error.camera_imu_time_offset_s,
-            left=images.get(STREAM_LEFT),
-            right=images.get(STREAM_RIGHT),
-            depth=images.get(STREAM_DEPTH),
-        )
+        if self.renderer is not None:
+            self.renderer.submit(data)
         T_wc = T_world_optical(self.model, data, self.mount.left_cam)
         gt = {
             "t_true": t_true,
@@ -327,10 +326,28 @@ class SensorSuite:
             "T_world_cam": T_wc,  # the same: the scored camera is the left optical frame
             "T_world_imu": T_world_site(self.model, data, self.mount.imu_site),
             "omega_cam": omega_cam,
-            "clean": clean,
             "noise_key": self._noise_key,
         }
-        return frame, gt
+        return {"index": int(index), "gt": gt}
+
+    def finish_frame(self, pending: dict) -> tuple[Frame, dict]:
+        """The Frame and ground truth of a begin_frame (see capture_frame): reads the render back and
+        applies the noise models (the left/depth noise while GL draws the right camera)."""
+        gt = pending["gt"]
+        omega_cam = gt["omega_cam"]
+        images: dict = {}
+        clean: dict = {}
+        if self.renderer is not None:
+            clean = self.renderer.collect(between=lambda part: images.update(self.noise.apply(part, omega_cam)))
+            images.update(self.noise.apply({k: v for k, v in clean.items() if k not in images}, omega_cam))
+        frame = Frame(
+            index=pending["index"],
+            t=gt["t_true"] + self.rig.calibration_error.camera_imu_time_offset_s,
+            left=images.get(STREAM_LEFT),
+            right=images.get(STREAM_RIGHT),
+            depth=images.get(STREAM_DEPTH),
+        )
+        return frame, {**gt, "clean": clean}
 
     def close(self) -> None:
         if self.renderer is not None:
