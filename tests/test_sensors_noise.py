@@ -184,3 +184,17 @@ def test_long_blur_in_pieces_equals_one_kernel(world):
     m = 30
     err = np.abs(pieces - whole)[m:-m, m:-m]
     assert err.mean() < 0.5 and np.abs(whole - clean)[m:-m, m:-m].mean() > 5.0
+
+
+def test_depth_grid_shortcut_equals_the_uint16_round_trip():
+    """depth_on_mm_grid skips the uint16 round trip that the sensor log makes: the same float32 bits for
+    every kind of value (on the grid, halfway, below 0.5 mm, beyond 65.535 m, negative, NaN, inf)."""
+    from harness.depth_grid import depth_from_mm, depth_on_mm_grid, depth_to_mm_u16
+
+    rng = np.random.default_rng(4)
+    z = (rng.random((97, 131)) * 70.0).astype(np.float32)
+    z.reshape(-1)[:12] = [np.nan, np.inf, -np.inf, -1.0, 0.0, 0.0004, 0.0005, 0.0015, 65.5354, 65.5356, 2.0, 2.0005]
+    got = depth_on_mm_grid(z)
+    want = depth_from_mm(depth_to_mm_u16(z))
+    assert got.dtype == np.float32 and np.array_equal(got.view(np.uint32), want.view(np.uint32))
+    assert (got == 0).sum() > 6 and np.isfinite(got).all()

@@ -175,8 +175,9 @@ class CameraNoiseModel:
         zn *= np.float32(c.depth_noise_coeff)
         zn *= n
         zn += zg
-        valid = (zg > 0.0) & (zn >= c.depth_min_m) & (zn <= c.depth_max_m)
-        zn[~valid] = 0.0
+        # in range or no return; no return (zg = 0) stays 0 < depth_min_m, so it needs no test of its own
+        in_range = cv2.inRange(zn, float(c.depth_min_m), float(c.depth_max_m))
+        zn = cv2.bitwise_and(zn, zn, mask=in_range)
         if drop is not None:
             zn.reshape(-1)[drop] = 0.0
         return zn
