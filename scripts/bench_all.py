@@ -57,6 +57,12 @@ def _recording_episode_class():
 
     class RecordingEpisode(Episode):
         frame_states: list
+        main_cpu_s: float = 0.0  # CPU seconds of the loop's own thread (not llvmpipe's)
+
+        def _simulate(self):
+            c0 = time.thread_time()
+            super()._simulate()
+            self.main_cpu_s = time.thread_time() - c0
 
         def _on_camera_tick(self, d, t, index):
             self.frame_states.append({k: np.copy(getattr(d, k)) for k in _SCENE_STATE})
@@ -65,22 +71,23 @@ def _recording_episode_class():
     return RecordingEpisode
 
 
-def raster_seconds(ep, streams: frozenset[str]) -> float:
-    """Seconds spent in mjr_render + mjr_readPixels alone (the raster pass and its readback, nothing
-    else: no scene update, cull, conversion or noise) to draw the episode's frames again with the
-    episode's renderer code, in this process on this core."""
+def raster_seconds(ep, streams: frozenset[str]) -> tuple[float, float]:
+    """(wall s, process CPU s) spent in mjr_render + mjr_readPixels alone (the raster pass and its
+    readback, nothing else: no scene update, cull, conversion or noise) to draw the episode's frames
+    again with the episode's renderer code, in this process on these cores."""
     import mujoco
 
     from harness.sim.render import RigRenderer
 
-    spent = [0.0]
+    spent = [0.0, 0.0]
     real_render, real_read = mujoco.mjr_render, mujoco.mjr_readPixels
 
     def timed(fn):
         def call(*a):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             fn(*a)
             spent[0] += time.perf_counter() - t0
+            spent[1] += time.process_time() - c0  # the raster thread's CPU too
         return call
 
     data = mujoco.MjData(ep.model)
@@ -103,7 +110,7 @@ def raster_seconds(ep, streams: frozenset[str]) -> float:
     finally:
         mujoco.mjr_render, mujoco.mjr_readPixels = real_render, real_read
         renderer.close()
-    return spent[0]
+    return spent[0], spent[1]
 
 
 def episode_rtf(streams: frozenset[str], sim_seconds: float, scene: str = "apartment", seed: int = 0,
@@ -129,10 +136,19 @@ def episode_rtf(streams: frozenset[str], sim_seconds: float, scene: str = "apart
                    "wall_s": ep.log.loop_wall_s, "rtf_cpu": ep.log.sim_time_s / ep.log.loop_cpu_s,
                    "render_ms_p50": m["compute"]["render_ms_p50"], "status": m["status"]}
             if raster and streams and ep.frame_states:
-                r_s = raster_seconds(ep, streams)
+                r_s, r_cpu = raster_seconds(ep, streams)
                 run["raster_ms_per_frame"] = 1e3 * r_s / len(ep.frame_states)
                 run["raster_limit"] = ep.log.sim_time_s / r_s
                 run["rtf_of_limit"] = run["rtf"] / run["raster_limit"]
+                # The same in CPU time, which other guests' load moves far less than wall time: the
+                # raster's share of all the episode's CPU (the ratio on one idle core), and the bound
+                # with two idle cores, raster / the busier of the episode's two threads.
+                run["of_limit_cpu_one_core"] = r_cpu / ep.log.loop_cpu_s
+                raster_thread = max(ep.log.loop_cpu_s - ep.main_cpu_s, 1e-9)
+                run["of_limit_cpu_two_cores"] = r_cpu / max(ep.main_cpu_s, raster_thread)
+                run["cpu_ms_per_sim_s"] = {"raster_pass": 1e3 * r_cpu / ep.log.sim_time_s,
+                                           "episode": 1e3 * ep.log.loop_cpu_s / ep.log.sim_time_s,
+                                           "episode_main_thread": 1e3 * ep.main_cpu_s / ep.log.sim_time_s}
         runs.append(run)
 
     def median(key):
@@ -151,6 +167,8 @@ def episode_rtf(streams: frozenset[str], sim_seconds: float, scene: str = "apart
         out["rtf_of_limit"] = median("rtf_of_limit")
         out["raster_ms_per_frame"] = median("raster_ms_per_frame")
         out["rtf_of_limit_runs"] = sorted(round(r["rtf_of_limit"], 3) for r in runs)
+        out["of_limit_cpu_one_core"] = median("of_limit_cpu_one_core")
+        out["of_limit_cpu_two_cores"] = median("of_limit_cpu_two_cores")
     return out
 
 
@@ -244,9 +262,15 @@ def main() -> int:
         results[f"rtf_{name}_of_limit"] = r["rtf_of_limit"]
         results.setdefault("raster_ms_per_frame", {})[name] = r["raster_ms_per_frame"]
         results.setdefault("rtf_of_limit_runs", {})[name] = r["rtf_of_limit_runs"]
+        results[f"rtf_{name}_of_limit_cpu"] = {"one_core": r["of_limit_cpu_one_core"],
+                                               "two_cores_bound": r["of_limit_cpu_two_cores"],
+                                               "cpu_ms_per_sim_s": r["cpu_ms_per_sim_s"]}
+        c = r["cpu_ms_per_sim_s"]
         print(f"raster_limit_{name:<6} {r['raster_limit']:6.1f}x   (raster alone {r['raster_ms_per_frame']:.1f} ms a frame)"
-              f"   rtf_{name}_of_limit {r['rtf_of_limit']:.2f}   (target >= 0.8; runs {r['rtf_of_limit_runs']})",
-              flush=True)
+              f"   rtf_{name}_of_limit {r['rtf_of_limit']:.2f}   (target >= 0.8; runs {r['rtf_of_limit_runs']})\n"
+              f"   in CPU time: raster / episode {r['of_limit_cpu_one_core']:.2f} (one core), raster / busier thread"
+              f" {r['of_limit_cpu_two_cores']:.2f} (two idle cores); CPU ms per sim s: raster pass {c['raster_pass']:.0f},"
+              f" episode {c['episode']:.0f} of which its Python thread {c['episode_main_thread']:.0f}", flush=True)
 
     if not args.skip_people:
         for name, streams in (("rgbd", frozenset({"left", "depth"})), ("walk", frozenset())):
