@@ -26,7 +26,9 @@ def test_tracks_a_recorded_walk(recorded, tmp_path):
     assert m["episode"]["frames"] == 120 and s["coverage"] == 1.0
     assert s["tracking_lost_frac"] < 0.05
     assert 1e-4 < s["ate_rmse_m"] < 0.05  # an estimate, not ground truth, and a usable one
-    assert s["ate_rot_rmse_deg"] < 2.0
+    # the SE3 fit's rotation, poorly determined on a planar walk (issue 8.5): 1.83 deg with the 3-sample
+    # blur, 2.73 with blur as long as the head's real motion (sensors 0.3.0; RPE rot 0.08 -> 0.22 deg)
+    assert s["ate_rot_rmse_deg"] < 3.0
     again = replay(recorded, "rgbd_vo", tmp_path / "b")
     assert (tmp_path / "a" / "est_final.tum").read_bytes() == (tmp_path / "b" / "est_final.tum").read_bytes()
     assert again["slam"] == s
