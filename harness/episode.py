@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import re
 import shutil
 import time
@@ -307,8 +308,10 @@ class Episode:
         """True when nothing that steers the robot reads a frame or a SLAM estimate (the oracle tour
         follower steers on ground truth): then a frame may reach the SLAM system one camera tick late,
         rendered by GL's own thread while physics runs on (the same calls, in the same order, so the
-        same results; it uses a second core when there is one)."""
-        return self.sensors.renderer is not None and not self.nav.streams and bool(getattr(self.nav, "oracle", False))
+        same results). Only with a second core to run on: on one it cannot gain anything."""
+        cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+        return (self.sensors.renderer is not None and not self.nav.streams
+                and bool(getattr(self.nav, "oracle", False)) and cores > 1)
 
     def _deliver_imu(self, sample, gt) -> None:
         """An IMU sample to the SLAM system and the recorder, after the frame still being rendered."""
