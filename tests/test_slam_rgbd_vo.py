@@ -26,8 +26,9 @@ def test_tracks_a_recorded_walk(recorded, tmp_path):
     assert m["episode"]["frames"] == 120 and s["coverage"] == 1.0
     assert s["tracking_lost_frac"] < 0.05
     assert 1e-4 < s["ate_rmse_m"] < 0.05  # an estimate, not ground truth, and a usable one
-    # The rotation error the rotations determine: with the default realism (calibration error) on, the
-    # position-only SE3 fit of this 8 s, nearly straight path tilts slam.ate_rot_rmse_deg to ~4.7 deg.
+    # The rotation error the rotations determine: with the default realism (calibration error, blur as
+    # long as the head's motion) the position-only SE3 fit of this 8 s, nearly straight path tilts
+    # slam.ate_rot_rmse_deg to several degrees.
     assert s["ate_rot_rotalign_rmse_deg"] < 1.0
     again = replay(recorded, "rgbd_vo", tmp_path / "b")
     assert (tmp_path / "a" / "est_final.tum").read_bytes() == (tmp_path / "b" / "est_final.tum").read_bytes()

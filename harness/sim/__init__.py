@@ -7,5 +7,6 @@ Import the submodules directly; this package imports nothing so that light comma
 # noise models, their random draws). Recorded as versions.sensors in metrics.json.
 # 0.2.0: noise pools, fixed-count depth dropouts, float32 depth grid, nearest-mip texture minification.
 # 0.3.0: calibration error and camera-IMU time offset on by default (factory-calibrated head); the
-#        right camera's nominal extrinsic is the left's times a stereo error (another calibration draw).
+#        right camera's nominal extrinsic is the left's times a stereo error (another calibration draw);
+#        motion blur as a line kernel as long as the head's measured motion across the exposure.
 SENSORS_VERSION = "0.3.0"

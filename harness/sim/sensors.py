@@ -14,6 +14,7 @@ import mujoco
 import numpy as np
 
 from harness.depth_grid import depth_on_mm_grid
+from harness.sim.blur import image_motion_px, motion_blur
 from harness.sim.rig import (
     RigMount,
     T_world_optical,
@@ -72,13 +73,6 @@ class ImuModel:
         return ImuSample(float(t), gyro, accel), gt
 
 
-def rotation_homography(K: np.ndarray, rotvec_cam: np.ndarray) -> np.ndarray:
-    """H = K R K^-1 with R = exp(rotvec) (rad, optical frame): maps a pixel of the image taken after the
-    camera turned by rotvec to the pixel of the same ray before it (use as an inverse warp map)."""
-    R, _ = cv2.Rodrigues(np.asarray(rotvec_cam, dtype=np.float64).reshape(3, 1))
-    return K @ R @ np.linalg.inv(K)
-
-
 class NoisePool:
     """Gaussian noise for whole images, cheaply: one pool of standard normals drawn once per episode
     from the stream's generator, and per frame a window of it at a random offset (one draw per frame).
@@ -114,9 +108,10 @@ class CameraNoiseModel:
     """Image realism: rotational motion blur across the exposure, Gaussian read noise (8-bit levels),
     depth noise sigma = coeff * z^2 (m), depth range limits and random dropouts (0 = no return).
 
-    Blur: the mean of the image inversely warped by K R(omega * s) K^-1 at the midpoints s of
-    blur_samples equal slices of the exposure centred on the frame time (the frame's pose is the
-    mid-exposure pose). Translation blur is neglected (0.5 m/s * 8 ms = 4 mm). Depth is not blurred.
+    Blur (harness/sim/blur.py): a line kernel as long as the image moves during the exposure at the
+    head's measured angular rate, centred on the frame time (the frame's pose is the mid-exposure pose):
+    a still head gets none and costs nothing. Translation blur is neglected (0.5 m/s * 8 ms = 4 mm).
+    Depth is not blurred. cfg.blur_samples is not used (the kernel is continuous).
     Depth is first put on the sensor's 1 mm grid (depth_on_mm_grid), then corrupted; dropouts are
     round(depth_dropout_frac * pixels) pixels drawn per frame (with repeats, so slightly fewer).
     Gaussian noise comes from a NoisePool per stream, built on the stream's first frame.
@@ -132,14 +127,16 @@ class CameraNoiseModel:
         self._rng = {STREAM_LEFT: rng_left, STREAM_RIGHT: rng_right, STREAM_DEPTH: rng_depth}
         self._pools: dict[str, NoisePool] = {}
         self._acc: dict[tuple, np.ndarray] = {}  # scratch buffers by (use, shape, dtype)
-        w, h = intrinsics.width, intrinsics.height
-        self._r_corner = float(np.hypot(w / 2.0, h / 2.0))
-        self._f = float(max(intrinsics.fx, intrinsics.fy))
+        self._fx, self._fy = float(intrinsics.fx), float(intrinsics.fy)
+
+    def blur_motion_px(self, omega_cam: np.ndarray) -> np.ndarray:
+        """Image motion (dx, dy) px of the principal point across the exposure at angular rate
+        omega_cam (rad/s, left optical frame): the blur line."""
+        return image_motion_px(omega_cam, self._fx, self._fy, self.cfg.exposure_s)
 
     def blur_extent_px(self, omega_cam: np.ndarray) -> float:
-        """Upper bound of the image motion (px) across the exposure for angular rate omega (rad/s)."""
-        w = np.asarray(omega_cam, dtype=np.float64)
-        return float((np.hypot(w[0], w[1]) * self._f * 1.5 + abs(w[2]) * self._r_corner) * self.cfg.exposure_s)
+        """Length (px) of the blur line for angular rate omega_cam (rad/s); 0 for a still head."""
+        return float(np.hypot(*self.blur_motion_px(omega_cam)))
 
     def _scratch(self, use: str, shape, dtype) -> np.ndarray:
         key = (use, tuple(shape), np.dtype(dtype).str)
@@ -155,34 +152,18 @@ class CameraNoiseModel:
             pool = self._pools[key] = NoisePool(self._rng[key], size, self.POOL_SPARE_FRAMES * size)
         return pool.window(shape)
 
-    def _blur(self, img: np.ndarray, omega_cam: np.ndarray) -> tuple[np.ndarray, float]:
-        """(sum of the sub-frames as float32, 1/count) or (img, 1.0) when the motion is below 0.1 px."""
-        n = self.cfg.blur_samples
-        if self.cfg.exposure_s <= 0.0 or n < 2 or self.blur_extent_px(omega_cam) < 0.1:
-            return img, 1.0
-        h, w = img.shape[:2]
-        acc = self._scratch("acc", img.shape, np.float32)
-        warped = self._scratch("warp", img.shape, np.uint8)
-        mid = (n - 1) // 2 if n % 2 else None  # odd n: the mid-exposure sub-frame is the render itself
-        for i in range(n):
-            if i == mid:
-                continue
-            s = self.cfg.exposure_s * ((i + 0.5) / n - 0.5)
-            H = rotation_homography(self.K, np.asarray(omega_cam) * s)
-            sub = cv2.warpPerspective(img, H, (w, h), dst=warped, flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
-                                      borderMode=cv2.BORDER_REPLICATE)
-            if i == 0:
-                base = img if mid is not None else np.zeros_like(img)
-                cv2.add(base, sub, dst=acc, dtype=cv2.CV_32F)  # starts the sum: one pass, no separate copy
-            else:
-                cv2.accumulate(sub, acc)
-        return acc, 1.0 / n
+    def _blur(self, img: np.ndarray, omega_cam: np.ndarray) -> np.ndarray:
+        """The blurred image as float32, or img itself when the line is shorter than MIN_BLUR_PX."""
+        if self.cfg.exposure_s <= 0.0:
+            return img
+        blurred = motion_blur(img, self.blur_motion_px(omega_cam), dst=self._scratch("blur", img.shape, np.float32))
+        return img if blurred is None else blurred
 
     def _rgb(self, key: str, img: np.ndarray, omega_cam: np.ndarray) -> np.ndarray:
-        acc, scale = self._blur(img, omega_cam)
+        blurred = self._blur(img, omega_cam)
         noise = self._noise(key, img.shape)
-        # one pass: round(acc * scale + std * noise), saturated to 0..255 (matches np.rint + clip)
-        return cv2.addWeighted(acc, scale, noise, float(self.cfg.pixel_noise_std), 0.0, dtype=cv2.CV_8U)
+        # one pass: round(blurred + std * noise), saturated to 0..255 (matches np.rint + clip)
+        return cv2.addWeighted(blurred, 1.0, noise, float(self.cfg.pixel_noise_std), 0.0, dtype=cv2.CV_8U)
 
     def _depth(self, z: np.ndarray) -> np.ndarray:
         c = self.cfg
@@ -194,8 +175,9 @@ class CameraNoiseModel:
         zn *= np.float32(c.depth_noise_coeff)
         zn *= n
         zn += zg
-        valid = (zg > 0.0) & (zn >= c.depth_min_m) & (zn <= c.depth_max_m)
-        zn[~valid] = 0.0
+        # in range or no return; no return (zg = 0) stays 0 < depth_min_m, so it needs no test of its own
+        in_range = cv2.inRange(zn, float(c.depth_min_m), float(c.depth_max_m))
+        zn = cv2.bitwise_and(zn, zn, mask=in_range)
         if drop is not None:
             zn.reshape(-1)[drop] = 0.0
         return zn
@@ -325,20 +307,19 @@ class SensorSuite:
         Ground truth: {"t_true": s, "T_world_left_optical" (alias "T_world_cam"): 4x4, "T_world_imu": 4x4,
         "omega_cam": angular velocity of the left optical frame (rad/s, that frame) used for blur,
         "clean": the noise-free renders, "noise_key": {"seed", "camera_noise"}} (the last three let a
-        sensor log store compact noise-free images and re-create the noise exactly on reading)."""
+        sensor log store compact noise-free images and re-create the noise exactly on reading).
+        The same as finish_frame(begin_frame(data, t, index))."""
+        return self.finish_frame(self.begin_frame(data, t, index))
+
+    def begin_frame(self, data: mujoco.MjData, t: float | None = None, index: int = 0) -> dict:
+        """What capture_frame reads from data (the frame's time, ground truth and angular rate), and the
+        render sent to GL: data may step on while it rasterizes. Pass the result to finish_frame, once,
+        before the next begin_frame."""
         t_true = self.state_time(data) if t is None else float(t)
         s = data.sensordata
         omega_cam = self._R_leftopt_imu @ s[self._gyro_adr:self._gyro_adr + 3]
-        # With no camera consumer nothing is rendered: the frame carries its time and ground truth only.
-        clean = self.renderer.render(data) if self.renderer is not None else {}
-        images = self.noise.apply(clean, omega_cam) if clean else {}
-        frame = Frame(
-            index=int(index),
-            t=t_true + self.rig.calibration_error.camera_imu_time_offset_s,
-            left=images.get(STREAM_LEFT),
-            right=images.get(STREAM_RIGHT),
-            depth=images.get(STREAM_DEPTH),
-        )
+        if self.renderer is not None:
+            self.renderer.submit(data)
         T_wc = T_world_optical(self.model, data, self.mount.left_cam)
         gt = {
             "t_true": t_true,
@@ -346,10 +327,28 @@ class SensorSuite:
             "T_world_cam": T_wc,  # the same: the scored camera is the left optical frame
             "T_world_imu": T_world_site(self.model, data, self.mount.imu_site),
             "omega_cam": omega_cam,
-            "clean": clean,
             "noise_key": self._noise_key,
         }
-        return frame, gt
+        return {"index": int(index), "gt": gt}
+
+    def finish_frame(self, pending: dict) -> tuple[Frame, dict]:
+        """The Frame and ground truth of a begin_frame (see capture_frame): reads the render back and
+        applies the noise models (the left/depth noise while GL draws the right camera)."""
+        gt = pending["gt"]
+        omega_cam = gt["omega_cam"]
+        images: dict = {}
+        clean: dict = {}
+        if self.renderer is not None:
+            clean = self.renderer.collect(between=lambda part: images.update(self.noise.apply(part, omega_cam)))
+            images.update(self.noise.apply({k: v for k, v in clean.items() if k not in images}, omega_cam))
+        frame = Frame(
+            index=pending["index"],
+            t=gt["t_true"] + self.rig.calibration_error.camera_imu_time_offset_s,
+            left=images.get(STREAM_LEFT),
+            right=images.get(STREAM_RIGHT),
+            depth=images.get(STREAM_DEPTH),
+        )
+        return frame, {**gt, "clean": clean}
 
     def close(self) -> None:
         if self.renderer is not None:
