@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import re
 import shutil
 import time
@@ -268,8 +267,6 @@ class Episode:
         from robots.torque import TorqueMonitor
 
         self.torque = TorqueMonitor(m, self.handle)  # |actuator + passive| per joint, every physics step
-        self._frames_lag = self._frames_may_lag()
-        self._pending_frame, self._pending_imu = None, []
         wall0, cpu0 = time.perf_counter(), time.process_time()
         for k in range(1, max_steps + 1):
             t = k * dt
@@ -319,7 +316,6 @@ class Episode:
         else:
             lg.status = "timeout"
             self.events.log(max_steps * dt, "timeout", duration_s=self.spec.duration_s)
-        self._deliver_pending_frame()
         lg.sim_time_s = k * dt
         changed = self.support_watch.finish(lg.sim_time_s)
         if changed:
@@ -329,43 +325,15 @@ class Episode:
         lg.loop_cpu_s = time.process_time() - cpu0
         self.events.log(lg.sim_time_s, "end", status=lg.status)
 
-    def _frames_may_lag(self) -> bool:
-        """True when nothing that steers the robot reads a frame or a SLAM estimate (the oracle tour
-        follower steers on ground truth): then a frame may reach the SLAM system one camera tick late,
-        rendered by GL's own thread while physics runs on (the same calls, in the same order, so the
-        same results). Only with a second core to run on: on one it cannot gain anything."""
-        cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-        return (self.sensors.renderer is not None and not self.nav.streams
-                and bool(getattr(self.nav, "oracle", False)) and cores > 1)
-
     def _deliver_imu(self, sample, gt) -> None:
-        """An IMU sample to the SLAM system and the recorder, after the frame still being rendered."""
-        if self._pending_frame is not None:
-            self._pending_imu.append((sample, gt))
-            return
+        """An IMU sample to the SLAM system and the recorder."""
         self.slam.on_imu(sample)
         if self.recorder:
             self.recorder.write_imu(sample, gt)
 
-    def _deliver_pending_frame(self) -> None:
-        """Finish the frame in flight, hand it on, then the IMU samples that came after it."""
-        if self._pending_frame is None:
-            return
-        pending, submit_s = self._pending_frame
-        r0 = time.perf_counter()
-        frame, gt = self.sensors.finish_frame(pending)
-        self._pending_frame = None
-        self._consume_frame(frame, gt, submit_s + time.perf_counter() - r0)
-        queued, self._pending_imu = self._pending_imu, []
-        for sample, imu_gt in queued:
-            self._deliver_imu(sample, imu_gt)
-
     def _on_camera_tick(self, d, t: float, index: int) -> WalkCommand:
-        if self._frames_lag:
-            self._deliver_pending_frame()
-            r0 = time.perf_counter()
-            self._pending_frame = (self.sensors.begin_frame(d, index=index), time.perf_counter() - r0)
-            return self._navigate(d, t, None)
+        # Rendering a frame behind physics (SLAM one camera tick late) was measured and dropped: on two
+        # cores it was slower (apartment 15 s, left+depth: RTF 1.31/1.59 overlapped vs 1.91/2.51 not).
         r0 = time.perf_counter()
         frame, gt = self.sensors.capture_frame(d, index=index)
         self._consume_frame(frame, gt, time.perf_counter() - r0)

@@ -1,5 +1,5 @@
-"""`make bench`: speed of one episode (its Python thread and llvmpipe's one raster thread, on two cores unless
---one-core) and the feature figures per scene family; prints and writes results/bench.json. Figures, not
+"""`make bench`: speed of one episode (its Python thread and llvmpipe's one raster thread, pinned to one
+core as in a suite that runs one episode per core; --two-cores gives them two) and the feature figures per scene family; prints and writes results/bench.json. Figures, not
 pass/fail: the targets are printed beside them.
 
   rtf_walker   walker on a flat floor, no rendering                    (target >= 20x)
@@ -37,7 +37,7 @@ sys.path.insert(0, str(ROOT))
 
 def pin_cores(n: int) -> None:
     """Run on the first n cores. An episode is the Python thread plus llvmpipe's raster thread
-    (LP_NUM_THREADS=1); with two cores the raster overlaps physics (Episode._frames_may_lag)."""
+    (LP_NUM_THREADS=1), which waits for each frame's raster pass."""
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, set(sorted(os.sched_getaffinity(0))[:n]))
     import cv2
@@ -222,8 +222,9 @@ def main() -> int:
     ap.add_argument("--repeats", type=int, default=3, help="episode RTF runs per figure (median reported)")
     ap.add_argument("--camera", default="640x480", help="WIDTHxHEIGHT of the RTF episodes (the targets are for 640x480)")
     ap.add_argument("--all-cores", action="store_true", help="do not pin to cores")
-    ap.add_argument("--one-core", action="store_true",
-                    help="pin the episode and its raster thread to one core (default: two, one for each)")
+    cores = ap.add_mutually_exclusive_group()
+    cores.add_argument("--one-core", action="store_true", help="pin the episode and its raster thread to one core (default)")
+    cores.add_argument("--two-cores", action="store_true", help="give the episode and its raster thread two cores")
     ap.add_argument("--skip-features", action="store_true")
     ap.add_argument("--skip-people", action="store_true")
     ap.add_argument("--skip-walker", action="store_true")
@@ -234,7 +235,7 @@ def main() -> int:
     except (ValueError, AssertionError):
         ap.error(f"--camera must be WIDTHxHEIGHT, e.g. 640x480, got {args.camera!r}")
     if not args.all_cores:
-        pin_cores(1 if args.one_core else 2)
+        pin_cores(2 if args.two_cores else 1)
 
     import scenes
     from robots.bench import bench_walker

@@ -87,32 +87,3 @@ def test_a_submitted_frame_shows_its_own_state_while_physics_steps_on(tmp_path):
         assert not np.array_equal(r.render(data)["left"], expected["left"])  # the turn is visible
         with pytest.raises(RuntimeError, match="no frame submitted"):
             r.collect()
-
-
-def test_frames_rendered_behind_physics_give_the_same_episode(tmp_path):
-    """An episode whose frames reach the SLAM system a camera tick late (rasterized while physics runs
-    on) delivers exactly the same frames, IMU samples and ground truth as one that waits for each."""
-    import hashlib
-
-    from harness.episode import Episode
-    from harness.spec import EpisodeSpec
-
-    outputs = []
-    for lag in (True, False):
-        h = hashlib.sha256()
-
-        def hook(f, h=h):
-            for a in (f.left, f.right, f.depth):
-                h.update(a.tobytes())
-            h.update(np.float64(f.t).tobytes())
-
-        spec = EpisodeSpec(scene="apartment", seed=0, duration_s=2.0,
-                           rig={"camera": {"width": 160, "height": 120}})
-        ep = Episode(spec, tmp_path / f"lag{lag}", extra_streams=frozenset({"left", "right", "depth"}), frame_hook=hook)
-        ep._frames_may_lag = (lambda v: (lambda: v))(lag)
-        m = ep.run()
-        assert ep._frames_lag is lag
-        files = [(tmp_path / f"lag{lag}" / n).read_bytes() for n in ("gt.tum", "imu.csv", "est_final.tum")]
-        outputs.append((m["episode"]["frames"], h.hexdigest(), files))
-    assert outputs[0][0] == 30
-    assert outputs[0] == outputs[1]
