@@ -316,7 +316,8 @@ class SensorLogReader:
             from harness.sim.sensors import camera_noise_for
 
             cfg = camera_noise or CameraNoiseConfig.model_validate(self.meta["noise"]["camera_noise"])
-            model = camera_noise_for(cfg, self.rig_true.cameras["left"].intrinsics, int(self.meta["noise"]["seed"]))
+            model = camera_noise_for(cfg, self.rig_true.cameras["left"].intrinsics, int(self.meta["noise"]["seed"]),
+                                     self.rig_true.camera_rate_hz)
         for r in self._frame_rows():
             omega = np.array([float(r[f"omega_{a}"]) for a in "xyz"])
             gt = {

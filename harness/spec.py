@@ -38,6 +38,10 @@ class CameraNoiseConfig(_Strict):
     depth_min_m: float = Field(0.2, gt=0.0)
     depth_max_m: float = Field(8.0, gt=0.0)
     depth_dropout_frac: float = Field(0.002, ge=0.0, le=1.0)
+    auto_exposure_tau_s: float = Field(
+        0.2, ge=0.0, le=5.0, description="auto-exposure lag time constant, s (seeded +-40 %); 0 = fixed exposure"
+    )
+    vignetting: float = Field(0.25, ge=0.0, lt=1.0, description="corner brightness loss of the lens (0 = off)")
 
 
 class ImuConfig(_Strict):

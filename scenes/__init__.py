@@ -22,7 +22,7 @@ from .scene import Scene
 from .tours import choose_start
 
 # Bump on any change that alters generated scenes (layouts, textures, lights, maps, tours).
-SCENES_VERSION = "0.1.3"
+SCENES_VERSION = "0.2.0"
 
 _FAMILIES = {"apartment": apartment, "corridor": corridor, "office": office, "warehouse": warehouse}
 _FAMILY_STREAM = {"apartment": 1, "corridor": 2, "office": 3, "warehouse": 4}

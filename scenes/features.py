@@ -24,6 +24,13 @@ RATIO = 0.8
 MIN_KEYPOINTS = 500
 MIN_CELLS = 12
 MIN_INLIERS = 150
+FEW_KEYPOINTS = 300  # the issue's "frames below 300 keypoints"
+
+# Nearly textureless: a 16x16 patch whose RMS central-difference gradient is below 1.0 grey level per
+# pixel on the noise-free render (a painted wall under smooth shading is ~0.1-0.5; read noise of
+# 2 levels alone would give ~2.0, hence the clean image).
+PATCH_PX = 16
+TEXTURELESS_RMS_GRAD = 1.0
 
 _orb = None
 _last: tuple[bytes, tuple, np.ndarray | None] | None = None  # (digest, keypoints, descriptors) of the last frame
@@ -89,6 +96,24 @@ def _ransac_inliers(kp0, des0, kp1, des1) -> int:
     return int(mask.sum()) if mask is not None else 0
 
 
+def textureless_fraction(gray: np.ndarray, patch_px: int = PATCH_PX, rms_grad: float = TEXTURELESS_RMS_GRAD) -> float:
+    """Fraction of the image's patch_px x patch_px patches (whole patches only) whose RMS intensity
+    gradient (central differences, grey levels per pixel) is below rms_grad. gray: (H, W) uint8."""
+    g = np.asarray(gray, dtype=np.float32)
+    if g.ndim != 2:
+        raise ValueError(f"expected a grey image (H, W), got shape {g.shape}")
+    gx = np.zeros_like(g)
+    gy = np.zeros_like(g)
+    gx[:, 1:-1] = 0.5 * (g[:, 2:] - g[:, :-2])
+    gy[1:-1, :] = 0.5 * (g[2:, :] - g[:-2, :])
+    e = gx * gx + gy * gy
+    h, w = (g.shape[0] // patch_px) * patch_px, (g.shape[1] // patch_px) * patch_px
+    if h == 0 or w == 0:
+        raise ValueError(f"image {g.shape} is smaller than one {patch_px}x{patch_px} patch")
+    per_patch = e[:h, :w].reshape(h // patch_px, patch_px, w // patch_px, patch_px).mean(axis=(1, 3))
+    return float(np.mean(per_patch < rms_grad * rms_grad))
+
+
 def frame_ok(stats: dict) -> bool:
     return stats["keypoints"] >= MIN_KEYPOINTS and stats["grid_cells"] >= MIN_CELLS and stats["inliers"] >= MIN_INLIERS
 
@@ -96,7 +121,8 @@ def frame_ok(stats: dict) -> bool:
 def summarize_feature_stats(stats: list[dict]) -> dict:
     """Fractions and 5th percentiles over frames. The first frame of a sequence (no previous frame,
     inliers 0) is left out of every figure. Returns dict(frac_ok, frac_keypoints, frac_cells,
-    frac_inliers, keypoints_p5, cells_p5, inliers_p5, frames)."""
+    frac_inliers, keypoints_p5, keypoints_p50, keypoints_p95, frac_below_300, cells_p5, inliers_p5,
+    frames, and textureless_mean when the frames carry a "textureless" fraction)."""
     s = [d for d in stats[1:]] if len(stats) > 1 else list(stats)
     if not s:
         raise ValueError("no frames to summarize")
@@ -109,7 +135,10 @@ def summarize_feature_stats(stats: list[dict]) -> dict:
         "frac_cells": float(np.mean(ce >= MIN_CELLS)),
         "frac_inliers": float(np.mean(inl >= MIN_INLIERS)),
         "keypoints_p5": float(np.percentile(kp, 5)),
+        "keypoints_p50": float(np.percentile(kp, 50)),
+        "keypoints_p95": float(np.percentile(kp, 95)),
+        "frac_below_300": float(np.mean(kp < FEW_KEYPOINTS)),
         "cells_p5": float(np.percentile(ce, 5)),
         "inliers_p5": float(np.percentile(inl, 5)),
         "frames": int(len(s)),
-    }
+    } | ({"textureless_mean": float(np.mean([d["textureless"] for d in s]))} if all("textureless" in d for d in s) else {})

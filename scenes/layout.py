@@ -67,6 +67,7 @@ class MaterialDef:
     tile_m: float = 1.0
     emission: float = 0.0
     specular: float = 0.1
+    finish: str = ""  # what surface it imitates on walls ("paint", "wallpaper", "brick", ...), for the share figures
 
 
 @dataclass
@@ -108,11 +109,16 @@ class Plan:
 
 
 def wall_with_doors(plan: Plan, name: str, a: tuple[float, float], b: tuple[float, float], thickness: float,
-                    material: str, doors: list[tuple[float, float]] = ()) -> None:
+                    material: str | tuple[str, str], doors: list[tuple[float, float]] = (),
+                    frame_material: str | None = None) -> None:
     """An axis-aligned wall from a to b (its centre line), with door gaps.
 
     doors: (centre along the wall from a, width) in metres. Each gap gets a lintel above DOOR_HEIGHT_M,
     which lies above the body band so the map sees a clear passage of the door's full width.
+    material: one material, or (side with the lower coordinate across the wall, higher side): the wall
+    is then two half-thickness boxes, so the rooms either side get their own finish and light level.
+    frame_material: door casings (two jambs beside the gap and a head above it, 6 cm wide, 1.5 cm
+    proud of each face); they stay outside the gap, so the passage keeps its full width.
     """
     a, b = np.asarray(a, float), np.asarray(b, float)
     length = float(np.linalg.norm(b - a))
@@ -131,16 +137,27 @@ def wall_with_doors(plan: Plan, name: str, a: tuple[float, float], b: tuple[floa
         s = hi
     spans.append((s, length))
     h = plan.wall_height_m
+    across = np.abs(n)  # unit vector across the wall (+x or +y)
+
+    def slab(stem: str, lo: float, hi: float, z0: float, z1: float) -> None:
+        if isinstance(material, str):
+            plan.box(stem, a + u * lo - n * thickness / 2, a + u * hi + n * thickness / 2, z0, z1, material)
+            return
+        for side, mat in (("lo", material[0]), ("hi", material[1])):
+            off = -thickness / 2 if side == "lo" else thickness / 2
+            plan.box(f"{stem}_{side}", a + u * lo, a + u * hi + across * off, z0, z1, mat)
+
     for k, (lo, hi) in enumerate(spans):
         if hi - lo < 1e-3:
             continue
-        p0 = a + u * lo - n * thickness / 2
-        p1 = a + u * hi + n * thickness / 2
-        plan.box(f"{name}_seg{k}", p0, p1, 0.0, h, material)
+        slab(f"{name}_seg{k}", lo, hi, 0.0, h)
     for k, (lo, hi) in enumerate(cuts):
-        p0 = a + u * lo - n * thickness / 2
-        p1 = a + u * hi + n * thickness / 2
-        plan.box(f"{name}_lintel{k}", p0, p1, DOOR_HEIGHT_M, h, material)
+        slab(f"{name}_lintel{k}", lo, hi, DOOR_HEIGHT_M, h)
+        if frame_material is not None:
+            fw, proud = 0.06, thickness / 2 + 0.015
+            for j, (u0, u1) in enumerate(((lo - fw, lo), (hi, hi + fw))):
+                plan.box(f"{name}_doorjamb{k}_{j}", a + u * u0 - across * proud, a + u * u1 + across * proud, 0.0, DOOR_HEIGHT_M + fw, frame_material)
+            plan.box(f"{name}_doorhead{k}", a + u * lo - across * proud, a + u * hi + across * proud, DOOR_HEIGHT_M, DOOR_HEIGHT_M + fw, frame_material)
 
 
 @dataclass

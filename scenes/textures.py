@@ -1,12 +1,14 @@
 """Procedural surface textures: pure functions from a seeded generator to HxWx3 uint8 RGB images.
 
-Nothing here is downloaded: plaster, wood planks, carpet, tiles, concrete, ceiling tiles, fabric,
-cardboard and posters are drawn with numpy and OpenCV from the `rng` passed in, so one seed gives the
-same images bit for bit. `density` is the scene's texture_density knob in [0, 4] (1 = default): it
+Nothing here is downloaded: paint, wallpaper, brick, wood planks, carpet, tiles, concrete, ceiling
+tiles, metal, fabric, cardboard, windows, posters, prints and signs are drawn with numpy and OpenCV
+from the `rng` passed in, so one seed gives the same images bit for bit. `density` is the scene's texture_density knob in [0, 4] (1 = default): it
 scales how much fine detail (speckle, grain, stains) a surface carries; 0 leaves nearly flat colours.
 
 Why detail matters: ORB finds corners (FAST) where intensity changes sharply in two directions; plain
-plaster and flat colours give none, so the amount of detail here sets how trackable a scene is.
+paint and flat colours give none, so the finishes set how trackable a scene is. They imitate real
+ones (issue 10): painted walls nearly blank, detail where buildings have it (brick, tiles, books,
+signs, furniture edges), not a speckle on every surface.
 """
 
 from __future__ import annotations
@@ -60,25 +62,6 @@ def random_color(rng: np.random.Generator, hue_range=(0.0, 1.0), sat=(0.1, 0.5),
     return cv2.cvtColor(hsv, cv2.COLOR_HSV2RGB)[0, 0].astype(np.float32) / 255.0
 
 
-def plaster(rng: np.random.Generator, density: float, size: int = 512, base: np.ndarray | None = None,
-            contrast: float = 1.0) -> Image:
-    """Painted plaster: broad mottling, pits and stains at several sizes, scuffs and scratches.
-
-    Detail at several scales because walls are seen from 0.5 m (texture magnified: fine marks and
-    scratch ends give corners) to 8 m (mipmapped: only marks of a few cm survive)."""
-    base = random_color(rng, sat=(0.05, 0.35), val=(0.6, 0.85)) if base is None else base
-    d = min(density, 4.0)
-    k = (size / 512) ** 2  # counts per area of a 512 image
-    gray = 1.0 + (0.05 + 0.05 * d) * _fractal(rng, size, (4, 16, 64, 256))
-    img = _tint(gray, base)
-    c = contrast
-    _speckle(rng, img, int(150 * d * k), (1, 3), 0.2 * c)
-    _speckle(rng, img, int(100 * d * k), (3, 7), 0.22 * c)
-    _speckle(rng, img, int(20 * d * k), (8, 16), 0.12 * c)
-    _scratches(rng, img, int(60 * d * k), (6, 30), 0.2 * c)
-    return img
-
-
 def _scratches(rng: np.random.Generator, img: np.ndarray, count: int, length_px: tuple[int, int], strength: float) -> None:
     """Short straight marks at random angles, drawn in place: their ends and crossings are corners."""
     h, w = img.shape[:2]
@@ -97,8 +80,8 @@ def metal_panels(rng: np.random.Generator, density: float, size: int = 512) -> I
     """Insulated steel wall panels: four vertical panels per image with dark seams, rows of bolt
     heads along the seams and scuffs: an industrial wall that still has corners."""
     d = min(density, 4.0)
-    base = random_color(rng, sat=(0.05, 0.3), val=(0.55, 0.8))
-    img = _tint(1.0 + 0.05 * _fractal(rng, size, (4, 16, 64)), base)
+    base = random_color(rng, sat=(0.0, 0.12), val=(0.6, 0.85))  # galvanised grey, white or pale blue
+    img = _tint(1.0 + 0.03 * _fractal(rng, size, (4, 16, 64)), base)
     seam = tuple(float(v) for v in base * 255.0 * 0.45)
     bolt = tuple(float(v) for v in base * 255.0 * 0.3)
     pw = size // 4
@@ -108,7 +91,7 @@ def metal_panels(rng: np.random.Generator, density: float, size: int = 512) -> I
         for y in range(pw // 4, size, pw // 2):
             cv2.circle(img, (x + 12, y), 4, bolt, -1)
             cv2.circle(img, (x + pw - 12, y), 4, bolt, -1)
-    _speckle(rng, img, int(120 * d), (3, 8), 0.35)
+    _speckle(rng, img, int(20 * d), (3, 8), 0.1)  # dents and dirt, faint: cladding is plain from afar
     return img
 
 
@@ -130,37 +113,38 @@ def wood_planks(rng: np.random.Generator, density: float, size: int = 512) -> Im
         for y in rng.integers(0, size, size=2):
             cv2.line(img, (i * pw, int(y)), ((i + 1) * pw - 1, int(y)), tuple(float(v) for v in base * 90), 2)
         cv2.line(img, (i * pw, 0), (i * pw, size - 1), tuple(float(v) for v in base * 70), 3)
-    _speckle(rng, img, int(60 * d), (1, 2), 0.35)
-    _speckle(rng, img, int(50 * d), (3, 6), 0.3)  # knots
+    _speckle(rng, img, int(20 * d), (1, 2), 0.15)
+    _speckle(rng, img, int(15 * d), (3, 6), 0.2)  # knots
     return img
 
 
-def carpet(rng: np.random.Generator, density: float, size: int = 512) -> Image:
-    """Loop-pile carpet: strong fine fleck noise over a faint woven grid."""
+def carpet(rng: np.random.Generator, density: float, size: int = 512, motif: bool = False) -> Image:
+    """Loop-pile carpet: fine fleck noise over carpet-tile steps; motif=True adds a woven diamond
+    pattern (a rug). Muted: real carpet reads as a soft grain, not as confetti."""
     d = min(density, 4.0)
     base = random_color(rng, sat=(0.2, 0.6), val=(0.35, 0.7))
     fine = rng.random((size // 2, size // 2)).astype(np.float32)
     fine = cv2.resize(fine, (size, size), interpolation=cv2.INTER_NEAREST)
-    gray = 1.0 + (0.08 + 0.10 * d) * (fine - 0.5) + 0.1 * _fractal(rng, size, (8, 32))
+    gray = 1.0 + (0.04 + 0.05 * d) * (fine - 0.5) + 0.05 * _fractal(rng, size, (8, 32))
     img = _tint(gray, base)
     accent = random_color(rng, sat=(0.3, 0.8), val=(0.3, 0.9)) * 255.0
     # Flecks in a muted accent: enough for corners, not so strong that the floor takes all of
     # ORB's 2000 features from the walls (ORB keeps the strongest corners, wherever they are).
-    accent = 0.5 * accent + 0.5 * base * 255.0
-    for _ in range(int(200 * d)):
+    accent = 0.25 * accent + 0.75 * base * 255.0
+    for _ in range(int(40 * d)):
         c = (int(rng.integers(0, size)), int(rng.integers(0, size)))
         cv2.circle(img, c, int(rng.integers(3, 8)), tuple(float(v) for v in accent), -1)
-    _speckle(rng, img, int(100 * d), (3, 7), 0.15)
+    _speckle(rng, img, int(30 * d), (3, 7), 0.06)
     # Carpet tiles, 4 x 4 per image, laid with alternating pile direction: a tone step at each edge.
     ts = size // 4
     for i in range(4):
         for j in range(4):
             if (i + j) % 2:
                 blk = img[i * ts : (i + 1) * ts, j * ts : (j + 1) * ts].astype(np.float32)
-                img[i * ts : (i + 1) * ts, j * ts : (j + 1) * ts] = np.clip(blk * 0.85, 0, 255).astype(np.uint8)
-    _speckle(rng, img, int(60 * d), (8, 16), 0.15)
+                img[i * ts : (i + 1) * ts, j * ts : (j + 1) * ts] = np.clip(blk * 0.93, 0, 255).astype(np.uint8)
+    _speckle(rng, img, int(10 * d), (8, 16), 0.06)  # stains
     # A woven motif every `step` px: coarse enough to survive mipmapping at 2-4 m.
-    if d > 0:
+    if d > 0 and motif:
         step = int(rng.choice([64, 128]))
         motif = tuple(float(v) for v in (base * 255.0 * rng.uniform(0.45, 0.7)))
         for y in range(step // 2, size, step):
@@ -180,12 +164,12 @@ def tiles(rng: np.random.Generator, density: float, size: int = 512, n: int = 4)
     ts = size // n
     tone = 1.0 + rng.uniform(-0.12, 0.12, size=(n, n)).astype(np.float32)
     tone_img = np.kron(tone, np.ones((ts, ts), np.float32))
-    img = _tint(tone_img * (1.0 + (0.04 + 0.06 * d) * marble), base)
+    img = _tint(tone_img * (1.0 + (0.02 + 0.03 * d) * marble), base)
     for k in range(n + 1):
         p = min(k * ts, size - 1)
         cv2.line(img, (0, p), (size - 1, p), tuple(float(v) for v in grout), 4)
         cv2.line(img, (p, 0), (p, size - 1), tuple(float(v) for v in grout), 4)
-    _speckle(rng, img, int(60 * d), (2, 6), 0.3)
+    _speckle(rng, img, int(10 * d), (2, 6), 0.08)
     return img
 
 
@@ -193,10 +177,9 @@ def concrete(rng: np.random.Generator, density: float, size: int = 512) -> Image
     """Industrial concrete floor: mottled grey, aggregate specks, a few hairline cracks."""
     d = min(density, 4.0)
     base = random_color(rng, sat=(0.0, 0.08), val=(0.5, 0.7))
-    img = _tint(1.0 + (0.08 + 0.05 * d) * _fractal(rng, size), base)
-    _speckle(rng, img, int(300 * d), (1, 3), 0.35)
-    _speckle(rng, img, int(220 * d), (4, 9), 0.3)
-    _speckle(rng, img, int(30 * d), (12, 26), 0.2)  # patches and oil stains
+    img = _tint(1.0 + (0.04 + 0.02 * d) * _fractal(rng, size, (3, 8, 32)), base)
+    _speckle(rng, img, int(150 * d), (1, 2), 0.06)  # aggregate, faint: a power-floated slab
+    _speckle(rng, img, int(8 * d), (12, 26), 0.08)  # patches and oil stains
     for _ in range(int(3 * d)):
         pts = np.cumsum(rng.normal(0, 12, size=(12, 2)), axis=0) + rng.integers(0, size, size=2)
         cv2.polylines(img, [pts.astype(np.int32)], False, tuple(float(v) for v in base * 110), 1)
@@ -208,9 +191,9 @@ def ceiling_tiles(rng: np.random.Generator, density: float, size: int = 512) -> 
     d = min(density, 4.0)
     base = random_color(rng, sat=(0.0, 0.05), val=(0.8, 0.92))
     img = _tint(1.0 + 0.03 * _fractal(rng, size), base)
-    _speckle(rng, img, int(500 * d), (1, 3), 0.35)
-    _speckle(rng, img, int(260 * d), (5, 12), 0.4)  # fissures of mineral-fibre tiles
-    grid = (0.55 + 0.25 * rng.random()) * 255.0
+    _speckle(rng, img, int(600 * d), (1, 2), 0.07)  # the fine pits of mineral-fibre tiles: a faint grain
+    _speckle(rng, img, int(40 * d), (3, 6), 0.06)
+    grid = (0.78 + 0.14 * rng.random()) * 255.0  # the white-painted T-grid
     half = size // 2
     for p in (0, half, size - 1):
         cv2.line(img, (0, p), (size - 1, p), (grid, grid, grid * 0.95), 6)
@@ -221,7 +204,7 @@ def ceiling_tiles(rng: np.random.Generator, density: float, size: int = 512) -> 
 def fabric(rng: np.random.Generator, density: float, size: int = 256) -> Image:
     """Upholstery: a woven check with slub noise, for sofas, beds and office chairs."""
     d = min(density, 4.0)
-    base = random_color(rng, sat=(0.2, 0.7), val=(0.3, 0.8))
+    base = random_color(rng, sat=(0.1, 0.5), val=(0.3, 0.8))
     yy, xx = np.mgrid[0:size, 0:size]
     period = int(rng.integers(12, 40))
     check = (((xx // period) + (yy // period)) % 2).astype(np.float32)
@@ -323,4 +306,129 @@ def book_spines(rng: np.random.Generator, size: int = 256) -> Image:
         for yb in rng.integers(top + 8, size - 10, size=int(rng.integers(1, 3))):
             cv2.rectangle(img, (x + 2, int(yb)), (min(x + w - 4, size - 1), int(yb) + 4), ink, -1)
         x += w
+    return img
+
+
+# -- finishes of real buildings (issue 10): mostly plain, detail where buildings have it ----------------
+
+def paint(rng: np.random.Generator, density: float, size: int = 256) -> Image:
+    """Emulsion paint on plaster, grey-white (the material's rgba gives the colour): broad roller
+    shading of +-3 %, a faint fine stipple and a few light scuffs. Nearly textureless on purpose:
+    at 1-3 m it gives ORB almost nothing, as painted walls do. density scales stipple and scuffs."""
+    d = min(density, 4.0)
+    gray = 1.0 + 0.03 * _fractal(rng, size, (2, 6)) + (0.004 + 0.006 * d) * (rng.random((size, size)).astype(np.float32) - 0.5)
+    img = _tint(gray, np.array([0.96, 0.96, 0.96], np.float32))
+    _scratches(rng, img, int(4 * d), (8, 30), 0.04)  # a few scuffs, barely darker than the paint
+    _speckle(rng, img, int(3 * d), (2, 5), 0.05)
+    return img
+
+
+def wallpaper(rng: np.random.Generator, density: float, size: int = 256) -> Image:
+    """Wallpaper: a two-tone repeat (stripes, a diamond trellis or a dot lattice) in muted colours,
+    the print slightly soft. Structured and repetitive: corners, but corners that alias."""
+    base = random_color(rng, sat=(0.05, 0.3), val=(0.7, 0.92))
+    ink = np.clip(base * rng.uniform(0.72, 0.88), 0, 1) * 255.0
+    img = _tint(1.0 + 0.02 * _fractal(rng, size, (4, 16)), base)
+    col = tuple(float(v) for v in ink)
+    kind = int(rng.integers(3))
+    step = size // int(rng.choice([4, 8]))
+    if kind == 0:  # stripes, one broad and one thin per repeat
+        for x in range(0, size, step):
+            cv2.rectangle(img, (x, 0), (x + step // 3, size - 1), col, -1)
+            cv2.line(img, (x + step // 2 + 3, 0), (x + step // 2 + 3, size - 1), col, 2)
+    elif kind == 1:  # diamond trellis
+        for k in range(-size, 2 * size, step):
+            cv2.line(img, (k, 0), (k + size, size), col, 3, cv2.LINE_AA)
+            cv2.line(img, (k, size), (k + size, 0), col, 3, cv2.LINE_AA)
+    else:  # dot lattice, offset rows
+        for j, y in enumerate(range(step // 2, size, step)):
+            for x in range(step // 2 + (step // 2 if j % 2 else 0), size + step, step):
+                cv2.circle(img, (x % size, y), max(3, step // 6), col, -1, cv2.LINE_AA)
+    img = cv2.GaussianBlur(img, (3, 3), 0)
+    if density > 0:
+        _speckle(rng, img, int(4 * min(density, 4.0)), (2, 4), 0.05)
+    return img
+
+
+def brick(rng: np.random.Generator, density: float, size: int = 512) -> Image:
+    """Exposed brick in running bond (8 courses of 4 bricks per image: tile it at ~0.55 m so a brick
+    is ~0.22 x 0.07 m), per-brick tone and mottling, recessed mortar."""
+    d = min(density, 4.0)
+    base = random_color(rng, hue_range=(0.0, 0.06), sat=(0.45, 0.7), val=(0.45, 0.7))
+    mortar = random_color(rng, sat=(0.0, 0.1), val=(0.6, 0.8)) * 255.0
+    img = np.empty((size, size, 3), np.uint8)
+    img[:] = mortar.astype(np.uint8)
+    rows, per = 8, 4
+    bh, bw = size // rows, size // per
+    mott = _fractal(rng, size, (8, 32, 128))
+    for r in range(rows):
+        off = (bw // 2) * (r % 2)
+        for c in range(-1, per + 1):
+            x0, y0 = c * bw + off + 3, r * bh + 3
+            x1, y1 = x0 + bw - 6, y0 + bh - 6
+            tone = base * rng.uniform(0.75, 1.2)
+            xa, xb = max(x0, 0), min(x1, size)
+            if xb <= xa:
+                continue
+            g = 1.0 + (0.06 + 0.03 * d) * mott[y0:y1, xa:xb]
+            img[y0:y1, xa:xb] = _tint(g, np.clip(tone, 0, 1))
+    _speckle(rng, img, int(60 * d), (1, 3), 0.12)
+    return img
+
+
+def window_view(rng: np.random.Generator, size: int = 256) -> Image:
+    """A window seen from inside by day: a bright, nearly white sky (it saturates, as windows do)
+    over a soft horizon of trees or buildings, divided by a frame and a cross of mullions."""
+    img = np.empty((size, size, 3), np.float32)
+    t = np.linspace(0.0, 1.0, size, dtype=np.float32)[:, None]
+    sky = np.array([0.86, 0.92, 1.0], np.float32)
+    img[:] = (sky * (1.0 - 0.08 * t)[..., None]) * 255.0
+    horizon = int(size * rng.uniform(0.6, 0.78))
+    xs = np.arange(size)
+    skyline = horizon - (18 * _value_noise(rng, size, 6)[0] + 8 * (rng.random(size) > 0.96)).astype(int)
+    far = random_color(rng, hue_range=(0.2, 0.45), sat=(0.15, 0.4), val=(0.55, 0.75)) * 255.0
+    for x in xs:
+        img[skyline[x]:, x] = far
+    img = np.clip(img, 0, 255).astype(np.uint8)
+    frame = (235, 235, 232)
+    cv2.rectangle(img, (0, 0), (size - 1, size - 1), frame, 14)
+    cv2.line(img, (size // 2, 0), (size // 2, size - 1), frame, 10)
+    cv2.line(img, (0, int(size * 0.4)), (size - 1, int(size * 0.4)), frame, 8)
+    return img
+
+
+def landscape(rng: np.random.Generator, size: int = 256) -> Image:
+    """A framed print: a procedural landscape (sky gradient, sun, two mountain ridges, a lake or field)
+    inside a passe-partout. Structured content, unlike noise, and distinct per design."""
+    img = np.empty((size, size, 3), np.float32)
+    top = random_color(rng, hue_range=(0.5, 0.65), sat=(0.2, 0.6), val=(0.6, 0.95))
+    low = random_color(rng, hue_range=(0.0, 0.15), sat=(0.2, 0.6), val=(0.7, 1.0))
+    t = np.linspace(0.0, 1.0, size, dtype=np.float32)[:, None, None]
+    img[:] = (top * (1 - t) + low * t) * 255.0
+    img = img.astype(np.uint8)
+    cv2.circle(img, (int(rng.integers(40, size - 40)), int(rng.integers(40, size // 2))), int(rng.integers(12, 28)),
+               tuple(float(v) for v in random_color(rng, hue_range=(0.08, 0.15), sat=(0.5, 0.9), val=(0.9, 1.0)) * 255), -1, cv2.LINE_AA)
+    for k, (y0, amp) in enumerate(((0.5, 0.25), (0.65, 0.15))):
+        n = int(rng.integers(4, 8))
+        xs = np.linspace(0, size, n + 1)
+        ys = size * (y0 - amp * rng.random(n + 1))
+        pts = np.concatenate([np.stack([xs, ys], 1), [[size, size], [0, size]]]).astype(np.int32)
+        col = random_color(rng, hue_range=(0.25, 0.75), sat=(0.2, 0.6), val=(0.25 + 0.2 * k, 0.5 + 0.2 * k)) * 255
+        cv2.fillPoly(img, [pts], tuple(float(v) for v in col), cv2.LINE_AA)
+    ground = random_color(rng, hue_range=(0.15, 0.6), sat=(0.3, 0.7), val=(0.3, 0.7)) * 255
+    cv2.rectangle(img, (0, int(size * 0.8)), (size - 1, size - 1), tuple(float(v) for v in ground), -1)
+    cv2.rectangle(img, (0, 0), (size - 1, size - 1), (238, 236, 230), size // 10)  # passe-partout
+    return img
+
+
+def text_sign(rng: np.random.Generator, text: str, size: int = 128, bg=None, ink=None) -> Image:
+    """A sign plate: text centred on a flat background with a thin border (room numbers, exit signs)."""
+    bg = (random_color(rng, sat=(0.0, 0.2), val=(0.85, 0.95)) * 255.0) if bg is None else np.asarray(bg, float)
+    ink = (25.0, 25.0, 30.0) if ink is None else tuple(float(v) for v in ink)
+    img = np.empty((size, size, 3), np.uint8)
+    img[:] = np.asarray(bg).astype(np.uint8)
+    scale = 2.2 if len(text) <= 3 else 1.1
+    (tw, th), _ = cv2.getTextSize(text, cv2.FONT_HERSHEY_DUPLEX, scale, 3)
+    cv2.putText(img, text, ((size - tw) // 2, (size + th) // 2), cv2.FONT_HERSHEY_DUPLEX, scale, ink, 3, cv2.LINE_AA)
+    cv2.rectangle(img, (3, 3), (size - 4, size - 4), ink, 3)
     return img

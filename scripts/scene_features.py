@@ -12,7 +12,6 @@ scenes.features functions.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import pathlib
 import sys
@@ -27,7 +26,9 @@ import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 import scenes  # noqa: E402
-from scenes.features import frame_feature_stats, summarize_feature_stats  # noqa: E402
+from harness.atomic import write_json_atomic  # noqa: E402
+from scenes.appearance import decor_repetition, wall_finish_shares  # noqa: E402
+from scenes.features import TEXTURELESS_RMS_GRAD, frame_feature_stats, summarize_feature_stats, textureless_fraction  # noqa: E402
 
 HEIGHT_M, SPEED_MPS, RATE_HZ = 1.55, 0.45, 15.0
 WIDTH, HEIGHT, FOVY = 640, 480, 60.0
@@ -97,15 +98,18 @@ def measure(family: str, seed: int, frames: int, segments: int, density: float, 
                 renderer.update_scene(data, camera="featcam")
                 rgb = renderer.render()
                 render_s.append(time.perf_counter() - t)
-                gray = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY).astype(np.float32)
-                gray = np.clip(gray + noise_rng.normal(0.0, 2.0, gray.shape), 0, 255).astype(np.uint8)
-                seq.append(frame_feature_stats(prev, gray))
+                clean = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
+                gray = np.clip(clean.astype(np.float32) + noise_rng.normal(0.0, 2.0, clean.shape), 0, 255).astype(np.uint8)
+                seq.append(frame_feature_stats(prev, gray) | {"textureless": textureless_fraction(clean)})
                 if save_dir is not None and k == per // 2:
                     save_dir.mkdir(parents=True, exist_ok=True)
                     cv2.imwrite(str(save_dir / f"{family}_s{seed}_seg{si}.png"), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
                 prev = gray
             stats.extend(seq[1:] if len(stats) else seq)  # each segment's first frame has no predecessor
     summary = summarize_feature_stats(stats)
+    summary["per_frame"] = stats[1:]
+    summary["wall_finish"] = wall_finish_shares(scene.plan)
+    summary["decor"] = decor_repetition(scene.plan)
     summary.update(family=family, seed=seed, tour_m=round(total, 1), gen_s=round(gen_s, 2),
                    render_ms_p50=round(1000 * float(np.median(render_s)), 1), ngeom=int(model.ngeom))
     return summary
@@ -134,13 +138,24 @@ def main(argv=None) -> int:
                 print(f"{fam:10s} seed {seed:3d}  frac_ok {r['frac_ok']:.3f}  (kp {r['frac_keypoints']:.2f} cells {r['frac_cells']:.2f} "
                       f"inl {r['frac_inliers']:.2f})  p5: kp {r['keypoints_p5']:.0f} cells {r['cells_p5']:.0f} inl {r['inliers_p5']:.0f}  "
                       f"render {r['render_ms_p50']} ms  gen {r['gen_s']} s  ngeom {r['ngeom']}  tour {r['tour_m']} m", flush=True)
-    print("per family (all seeds pooled by frame-weighted mean):")
+    print(f"per family (frames of all seeds pooled; textureless = 16x16 patches with RMS gradient < {TEXTURELESS_RMS_GRAD} grey level/px, noise-free render):")
+    pooled = {}
     for fam in fams:
         rs = [r for r in results if r["family"] == fam]
-        w = np.array([r["frames"] for r in rs], float)
-        print(f"  {fam:10s} frac_ok {np.average([r['frac_ok'] for r in rs], weights=w):.3f} over {int(w.sum())} frames, {len(rs)} seeds")
+        p = summarize_feature_stats([{}] + [d for r in rs for d in r.pop("per_frame")])  # [{}]: no first frame to drop again
+        pooled[fam] = p | {"render_ms_p50": float(np.median([r["render_ms_p50"] for r in rs])), "ngeom_mean": float(np.mean([r["ngeom"] for r in rs]))}
+        print(f"  {fam:10s} keypoints p5/p50/p95 {p['keypoints_p5']:.0f}/{p['keypoints_p50']:.0f}/{p['keypoints_p95']:.0f}  "
+              f"frames < 300 kp {p['frac_below_300']:.3f}  textureless area {p['textureless_mean']:.3f}  frac_ok {p['frac_ok']:.3f}  "
+              f"render p50 {pooled[fam]['render_ms_p50']:.1f} ms  ngeom {pooled[fam]['ngeom_mean']:.0f}  ({p['frames']} frames, {len(rs)} seeds)")
+        finishes = sorted({k for r in rs for k in r["wall_finish"]})
+        pooled[fam]["wall_finish"] = {k: float(np.mean([r["wall_finish"].get(k, 0.0) for r in rs])) for k in finishes}
+        pooled[fam]["decor"] = {k: float(np.mean([r["decor"][k] for r in rs])) for k in rs[0]["decor"]}
+        d = pooled[fam]["decor"]
+        print(f"  {'':10s} wall area by finish (mean over seeds): " + ", ".join(f"{k} {v:.0%}" for k, v in pooled[fam]["wall_finish"].items())
+              + f"; pictures/signs: {d['hung']:.0f} hung, {d['designs']:.1f} designs, {d['hung_per_design']:.1f} per design, "
+              f"{d['repeated_frac']:.0%} of them repeated")
     if a.json:
-        a.json.write_text(json.dumps(results, indent=1))
+        write_json_atomic(a.json, {"per_seed": results, "per_family": pooled})
     return 0
 
 

@@ -119,7 +119,8 @@ def test_free_map_marks_every_body_band_geom_as_not_free(generated, fam):
     assert len(boxes) > 20
     rng = np.random.default_rng(0)
     decor = {f"scene/{s.name}" for s in sc.plan.solids if s.decor}
-    assert all(n.startswith("scene/poster") for n in decor)  # only flat wall posters are left out
+    # only flat wall decor is left out: posters and their frames, windows, the coat of a room's finish
+    assert all(n.startswith(("scene/poster", "scene/window", "scene/coat")) for n in decor)
     for c, ext, name in boxes:
         if name in decor:
             continue

@@ -68,9 +68,10 @@ def test_log_round_trip_is_exact(recorded):
     assert len(frames) == len(live_frames) == 15
     for (f, g), (lf, lg) in zip(frames, live_frames):
         assert f.t == lf.t and f.t == pytest.approx(lg["t_true"] + 0.004, abs=1e-12)
-        for img, live in ((f.left, lf.left), (f.right, lf.right)):  # JPEG q95: about the read noise
+        # JPEG q95: about the read noise, times the auto-exposure gain re-applied to the stored render
+        for img, live in ((f.left, lf.left), (f.right, lf.right)):
             assert img.shape == live.shape
-            assert np.sqrt(np.mean((img.astype(float) - live) ** 2)) < 4.0
+            assert np.sqrt(np.mean((img.astype(float) - live) ** 2)) < 4.0 * lg["exposure_gain"]
         assert np.array_equal(f.depth, lf.depth)  # noise-free depth stored losslessly, noise re-created
         np.testing.assert_allclose(g["T_world_left_optical"], lg["T_world_left_optical"], atol=1e-12)
     ev = list(log.events())
@@ -100,7 +101,8 @@ def test_png_log_is_lossless(tmp_path):
     for (f, _), (_, lg) in zip(log.frames(noise=False), live):  # the noise-free renders
         assert np.array_equal(f.left, lg["clean"]["left"])
         assert np.array_equal(f.depth, depth_on_mm_grid(lg["clean"]["depth"]))
-    quiet = CameraNoiseConfig(pixel_noise_std=0.0, exposure_s=0.0, depth_noise_coeff=0.0, depth_dropout_frac=0.0)
+    quiet = CameraNoiseConfig(pixel_noise_std=0.0, exposure_s=0.0, depth_noise_coeff=0.0, depth_dropout_frac=0.0,
+                              auto_exposure_tau_s=0.0, vignetting=0.0)
     f0, _ = next(log.frames(camera_noise=quiet))  # the same render replayed with other noise settings
     assert np.array_equal(f0.right, live[0][1]["clean"]["right"])
 

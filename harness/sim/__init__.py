@@ -6,4 +6,5 @@ Import the submodules directly; this package imports nothing so that light comma
 # Bump on any change that alters what the sensors deliver for the same state and seed (rendering,
 # noise models, their random draws). Recorded as versions.sensors in metrics.json.
 # 0.2.0: noise pools, fixed-count depth dropouts, float32 depth grid, nearest-mip texture minification.
-SENSORS_VERSION = "0.2.0"
+# 0.3.0: auto-exposure with lag and vignetting (harness/sim/exposure.py), on by default.
+SENSORS_VERSION = "0.3.0"

@@ -14,6 +14,7 @@ import mujoco
 import numpy as np
 
 from harness.depth_grid import depth_on_mm_grid
+from harness.sim.exposure import AutoExposure
 from harness.sim.rig import (
     RigMount,
     T_world_optical,
@@ -37,6 +38,7 @@ from harness.types import (
 
 # Fixed per-sensor stream ids: np.random.default_rng([seed, id]). Adding a sensor never shifts another's.
 RNG_IMU, RNG_LEFT, RNG_RIGHT, RNG_DEPTH, RNG_CALIB = 101, 102, 103, 104, 105
+RNG_EXPOSURE = 106
 
 
 class ImuModel:
@@ -102,11 +104,17 @@ class NoisePool:
         return w
 
 
-def camera_noise_for(cfg: CameraNoiseConfig, intrinsics: CameraIntrinsics, seed: int) -> "CameraNoiseModel":
+def camera_noise_for(cfg: CameraNoiseConfig, intrinsics: CameraIntrinsics, seed: int,
+                     camera_rate_hz: float = 15.0) -> "CameraNoiseModel":
     """The camera noise model with the rig's own per-stream generators for an episode seed: what
     SensorSuite uses live and what a sensor-log reader uses to re-create the same noise."""
+    exposure = None
+    if cfg.auto_exposure_tau_s > 0 or cfg.vignetting > 0:  # its own stream: changes no other noise
+        exposure = AutoExposure(cfg.auto_exposure_tau_s, 1.0 / camera_rate_hz, cfg.vignetting,
+                                np.random.default_rng([seed, RNG_EXPOSURE]))
     return CameraNoiseModel(
-        cfg, intrinsics, *(np.random.default_rng([seed, i]) for i in (RNG_LEFT, RNG_RIGHT, RNG_DEPTH))
+        cfg, intrinsics, *(np.random.default_rng([seed, i]) for i in (RNG_LEFT, RNG_RIGHT, RNG_DEPTH)),
+        exposure=exposure,
     )
 
 
@@ -126,8 +134,11 @@ class CameraNoiseModel:
 
     POOL_SPARE_FRAMES = 3  # pool = (1 + this) frames of noise per stream
 
-    def __init__(self, cfg: CameraNoiseConfig, intrinsics: CameraIntrinsics, rng_left, rng_right, rng_depth):
+    def __init__(self, cfg: CameraNoiseConfig, intrinsics: CameraIntrinsics, rng_left, rng_right, rng_depth,
+                 exposure: AutoExposure | None = None):
         self.cfg = cfg
+        self.exposure = exposure  # auto-exposure and vignetting (harness/sim/exposure.py), None = off
+        self.last_gain = 1.0  # the exposure gain of the last frame applied
         self.K = intrinsics.K
         self._rng = {STREAM_LEFT: rng_left, STREAM_RIGHT: rng_right, STREAM_DEPTH: rng_depth}
         self._pools: dict[str, NoisePool] = {}
@@ -178,8 +189,12 @@ class CameraNoiseModel:
                 cv2.accumulate(sub, acc)
         return acc, 1.0 / n
 
-    def _rgb(self, key: str, img: np.ndarray, omega_cam: np.ndarray) -> np.ndarray:
+    def _rgb(self, key: str, img: np.ndarray, omega_cam: np.ndarray, gain: float = 1.0) -> np.ndarray:
         acc, scale = self._blur(img, omega_cam)
+        if self.exposure is not None:  # exposure x vignette on the blurred light, before read noise
+            acc = cv2.multiply(acc, self.exposure.vignette_map(img.shape), dst=self._scratch("exposed", img.shape, np.float32),
+                               scale=scale * gain, dtype=cv2.CV_32F)
+            scale = 1.0
         noise = self._noise(key, img.shape)
         # one pass: round(acc * scale + std * noise), saturated to 0..255 (matches np.rint + clip)
         return cv2.addWeighted(acc, scale, noise, float(self.cfg.pixel_noise_std), 0.0, dtype=cv2.CV_8U)
@@ -204,9 +219,12 @@ class CameraNoiseModel:
         """Noisy copies of the rendered images. omega_cam: angular velocity (rad/s) in the left optical
         frame (the right camera is rigidly parallel, so the same). Keys absent from images are skipped."""
         out = {}
+        metered = images.get(STREAM_LEFT, images.get(STREAM_RIGHT))  # stereo eyes share one exposure
+        gain = self.exposure.next_gain(metered) if self.exposure is not None and metered is not None else 1.0
+        self.last_gain = gain
         for key in (STREAM_LEFT, STREAM_RIGHT):
             if key in images:
-                out[key] = self._rgb(key, images[key], omega_cam)
+                out[key] = self._rgb(key, images[key], omega_cam, gain)
         if STREAM_DEPTH in images:
             out[STREAM_DEPTH] = self._depth(images[STREAM_DEPTH])
         return out
@@ -257,7 +275,7 @@ class SensorSuite:
         self.imu = ImuModel(rig.imu, np.random.default_rng([seed, RNG_IMU]))
         K = intrinsics_of(model, mount.left_cam, rig.camera.width, rig.camera.height)
         self.seed = int(seed)
-        self.noise = camera_noise_for(rig.camera_noise, K, seed)
+        self.noise = camera_noise_for(rig.camera_noise, K, seed, rig.camera.rate_hz)
         # What a sensor log needs to re-create this frame's noise from its noise-free render.
         self._noise_key = {"seed": self.seed, "camera_noise": rig.camera_noise.model_dump(mode="json")}
         self.renderer = None
@@ -324,7 +342,7 @@ class SensorSuite:
         """Render and corrupt the camera streams (none when the suite has no camera stream). Frame.t = true time + the camera-IMU time offset.
         Ground truth: {"t_true": s, "T_world_left_optical" (alias "T_world_cam"): 4x4, "T_world_imu": 4x4,
         "omega_cam": angular velocity of the left optical frame (rad/s, that frame) used for blur,
-        "clean": the noise-free renders, "noise_key": {"seed", "camera_noise"}} (the last three let a
+        "clean": the noise-free renders, "noise_key": {"seed", "camera_noise"}, "exposure_gain"} (clean and noise_key let a
         sensor log store compact noise-free images and re-create the noise exactly on reading)."""
         t_true = self.state_time(data) if t is None else float(t)
         s = data.sensordata
@@ -348,6 +366,7 @@ class SensorSuite:
             "omega_cam": omega_cam,
             "clean": clean,
             "noise_key": self._noise_key,
+            "exposure_gain": self.noise.last_gain,  # auto-exposure gain of this frame (1 when off)
         }
         return frame, gt
 

@@ -11,9 +11,10 @@ Rect = tuple[float, float, float, float]  # xmin, ymin, xmax, ymax
 
 
 def add_texture_material(plan: Plan, name: str, img: np.ndarray, tile_m: float = 1.0, uniform: bool = True,
-                         rgba=(1.0, 1.0, 1.0, 1.0), emission: float = 0.0) -> str:
+                         rgba=(1.0, 1.0, 1.0, 1.0), emission: float = 0.0, finish: str = "") -> str:
     plan.textures[name] = img
-    plan.materials[name] = MaterialDef(texture=name, rgba=tuple(rgba), uniform=uniform, tile_m=tile_m, emission=emission)
+    plan.materials[name] = MaterialDef(texture=name, rgba=tuple(rgba), uniform=uniform, tile_m=tile_m, emission=emission,
+                                       finish=finish)
     return name
 
 
@@ -22,12 +23,48 @@ def add_flat_material(plan: Plan, name: str, rgb, emission: float = 0.0) -> str:
     return name
 
 
-def poster_pool(plan: Plan, rng: np.random.Generator, n: int) -> list[str]:
-    """n poster materials; hung many times each, so the scene repeats them (aliasing on purpose)."""
+def poster_pool(plan: Plan, rng: np.random.Generator, n: int, landscapes: float = 0.0) -> list[str]:
+    """n poster materials; hung many times each, so the scene repeats them (aliasing on purpose).
+    A fraction `landscapes` of them are framed landscape prints instead of graphic posters; their
+    material names start with "print" (decorate_walls hangs those in a frame)."""
     names = []
     for k in range(n):
-        names.append(add_texture_material(plan, f"poster{k}", tx.poster(rng), uniform=False))
+        if rng.random() < landscapes:
+            names.append(add_texture_material(plan, f"print{k}", tx.landscape(rng), uniform=False))
+        else:
+            names.append(add_texture_material(plan, f"poster{k}", tx.poster(rng), uniform=False))
     return names
+
+
+def add_tinted_material(plan: Plan, name: str, texture: str, rgb, tile_m: float, finish: str = "",
+                        specular: float = 0.1) -> str:
+    """A material over an existing texture of the plan, multiplied by rgb (colour x light level)."""
+    if texture not in plan.textures:
+        raise ValueError(f"material {name}: texture {texture} is not in the plan")
+    plan.materials[name] = MaterialDef(texture=texture, rgba=(float(rgb[0]), float(rgb[1]), float(rgb[2]), 1.0),
+                                       tile_m=tile_m, finish=finish, specular=specular)
+    return name
+
+
+def paint_colour(rng: np.random.Generator, white_share: float = 0.8) -> np.ndarray:
+    """A wall paint colour: mostly whites and off-whites, otherwise a pale colour (RGB 0-1)."""
+    if rng.random() < white_share:
+        return tx.random_color(rng, hue_range=(0.05, 0.17), sat=(0.0, 0.08), val=(0.88, 0.98))
+    return tx.random_color(rng, sat=(0.06, 0.22), val=(0.75, 0.92))
+
+
+def window(plan: Plan, rng: np.random.Generator, wall_xy: tuple[float, float], normal: tuple[int, int],
+           width: float, z0: float, z1: float, material: str, sill: str) -> None:
+    """A bright window on a wall face (a flat emissive panel showing the view, decor like a poster) with
+    a sill under it. The brightest thing in a room: the camera's auto-exposure reacts to it."""
+    hang_on_wall(plan, rng, "window", wall_xy, normal, (width, z1 - z0), (z0 + z1) / 2, material)
+    nx, ny = normal
+    x, y = wall_xy
+    if nx:
+        a, b = (x, y - width / 2 - 0.05), (x + nx * 0.06, y + width / 2 + 0.05)
+    else:
+        a, b = (x - width / 2 - 0.05, y), (x + width / 2 + 0.05, y + ny * 0.06)
+    plan.box(plan.unique("sill"), a, b, z0 - 0.04, z0, sill)
 
 
 def overlaps(a: Rect, b: Rect, margin: float = 0.0) -> bool:
@@ -47,11 +84,24 @@ def hang_on_wall(plan: Plan, rng: np.random.Generator, stem: str, wall_xy: tuple
     plan.add(Solid(plan.unique(stem), (cx, cy, z_center), half, material, decor=decor))
 
 
+def framed(plan: Plan, rng: np.random.Generator, wall_xy, normal, size_wh, z_center: float, material: str,
+           frame: str) -> None:
+    """A picture in a 3 cm frame: the frame a flat panel behind it, 5 mm shallower than the picture."""
+    w, h = size_wh
+    nx, ny = normal
+    t = 0.0075
+    half = (t, w / 2 + 0.03, h / 2 + 0.03) if nx else (w / 2 + 0.03, t, h / 2 + 0.03)
+    c = (wall_xy[0] + nx * t, wall_xy[1] + ny * t, z_center)
+    plan.add(Solid(plan.unique("poster_frame"), c, half, frame, decor=True))
+    hang_on_wall(plan, rng, "poster", wall_xy, normal, (w, h), z_center, material)
+
+
 def decorate_walls(plan: Plan, rng: np.random.Generator, room: Rect, posters: list[str], density: float,
-                   keepout: list[Rect], per_m: float = 0.35, z_range=(1.2, 1.8)) -> None:
+                   keepout: list[Rect], per_m: float = 0.35, z_range=(1.2, 1.8), frame: str | None = None) -> None:
     """Posters along a room's four wall faces, about per_m * density per metre of wall, away from doors.
 
-    The posters come from a shared pool, so the same print hangs in several rooms."""
+    The posters come from a shared pool, so the same print hangs in several rooms. Landscape prints
+    (pool names "print*") hang in a frame of material `frame` when one is given."""
     if not posters or density <= 0:
         return
     x0, y0, x1, y1 = room
@@ -74,7 +124,11 @@ def decorate_walls(plan: Plan, rng: np.random.Generator, room: Rect, posters: li
             if any(overlaps(foot, k) for k in keepout):
                 continue
             zc = float(np.clip(rng.uniform(*z_range), h / 2 + 0.9, plan.wall_height_m - h / 2 - 0.05))
-            hang_on_wall(plan, rng, "poster", (px, py), normal, (w, h), zc, posters[int(rng.integers(len(posters)))])
+            design = posters[int(rng.integers(len(posters)))]
+            if design.startswith("print") and frame is not None:
+                framed(plan, rng, (px, py), normal, (w, w * 0.8), zc, design, frame)
+            else:
+                hang_on_wall(plan, rng, "poster", (px, py), normal, (w, h), zc, design)
             placed.append((c, w))
 
 

@@ -21,7 +21,8 @@ def make_palette(plan: Plan, rng: np.random.Generator, density: float) -> Palett
     """Register the furniture materials of a scene and return their names."""
     add_texture_material(plan, "wood", tx.wood_planks(rng, density, 256), tile_m=0.8)
     fabrics = [add_texture_material(plan, f"fabric{k}", tx.fabric(rng, density), tile_m=0.5) for k in range(3)]
-    flats = [add_flat_material(plan, f"flat{k}", tx.random_color(rng, sat=(0.4, 0.95), val=(0.15, 0.95))) for k in range(8)]
+    # Furniture colours as furniture shops sell them: greys, whites, blacks, muted colours.
+    flats = [add_flat_material(plan, f"flat{k}", tx.random_color(rng, sat=(0.05, 0.6), val=(0.2, 0.9))) for k in range(8)]
     add_flat_material(plan, "dark", (0.08, 0.08, 0.09))
     add_flat_material(plan, "light", tx.random_color(rng, sat=(0.0, 0.15), val=(0.8, 0.95)))
     add_flat_material(plan, "metal", (0.55, 0.56, 0.58))

@@ -20,9 +20,9 @@ def generate(streams: Streams, seed: int, density: float) -> Plan:
     plan = Plan("warehouse", seed, (0.0, 0.0, W, D), wall_height_m=float(rng.uniform(6.0, 7.5)))
     wall_rgb = tx.random_color(trng, sat=(0.05, 0.3), val=(0.6, 0.85))
     del wall_rgb
-    add_texture_material(plan, "wall", tx.metal_panels(trng, density), tile_m=2.0)
+    add_texture_material(plan, "wall", tx.metal_panels(trng, density), tile_m=2.0, finish="metal cladding")
     add_texture_material(plan, "floor", tx.concrete(trng, density), tile_m=1.5)
-    add_texture_material(plan, "ceiling", tx.concrete(trng, 0.5 * density), tile_m=3.0)
+    add_texture_material(plan, "ceiling", tx.metal_panels(trng, 0.5 * density), tile_m=3.0, emission=0.2)
     add_texture_material(plan, "pallet", tx.wood_planks(trng, density, 256), tile_m=0.6)
     upright_rgb = tx.random_color(trng, hue_range=(0.55, 0.7), sat=(0.6, 0.9), val=(0.3, 0.6))
     beam_rgb = tx.random_color(trng, hue_range=(0.04, 0.12), sat=(0.8, 1.0), val=(0.8, 1.0))
