@@ -118,11 +118,12 @@ def wood_planks(rng: np.random.Generator, density: float, size: int = 512) -> Im
     return img
 
 
-def carpet(rng: np.random.Generator, density: float, size: int = 512, motif: bool = False) -> Image:
+def carpet(rng: np.random.Generator, density: float, size: int = 512, motif: bool = False,
+           sat=(0.2, 0.6), val=(0.35, 0.7)) -> Image:
     """Loop-pile carpet: fine fleck noise over carpet-tile steps; motif=True adds a woven diamond
     pattern (a rug). Muted: real carpet reads as a soft grain, not as confetti."""
     d = min(density, 4.0)
-    base = random_color(rng, sat=(0.2, 0.6), val=(0.35, 0.7))
+    base = random_color(rng, sat=sat, val=val)
     fine = rng.random((size // 2, size // 2)).astype(np.float32)
     fine = cv2.resize(fine, (size, size), interpolation=cv2.INTER_NEAREST)
     gray = 1.0 + (0.04 + 0.05 * d) * (fine - 0.5) + 0.05 * _fractal(rng, size, (8, 32))
@@ -431,4 +432,16 @@ def text_sign(rng: np.random.Generator, text: str, size: int = 128, bg=None, ink
     (tw, th), _ = cv2.getTextSize(text, cv2.FONT_HERSHEY_DUPLEX, scale, 3)
     cv2.putText(img, text, ((size - tw) // 2, (size + th) // 2), cv2.FONT_HERSHEY_DUPLEX, scale, ink, 3, cv2.LINE_AA)
     cv2.rectangle(img, (3, 3), (size - 4, size - 4), ink, 3)
+    return img
+
+
+def foliage(rng: np.random.Generator, size: int = 256) -> Image:
+    """Leaves of a house plant: overlapping ellipses in greens over a dark green shadow."""
+    img = np.empty((size, size, 3), np.uint8)
+    img[:] = (30, 60, 30)
+    for _ in range(260):
+        c = (int(rng.integers(0, size)), int(rng.integers(0, size)))
+        axes = (int(rng.integers(8, 22)), int(rng.integers(4, 9)))
+        col = random_color(rng, hue_range=(0.22, 0.38), sat=(0.4, 0.8), val=(0.25, 0.7)) * 255.0
+        cv2.ellipse(img, c, axes, float(rng.uniform(0, 180)), 0, 360, tuple(float(v) for v in col), -1, cv2.LINE_AA)
     return img

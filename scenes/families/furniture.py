@@ -40,6 +40,8 @@ class Palette:
     metal: str
     screen: list[str]
     books: list[str]  # book-row pictures, one geom per shelf
+    leaves: str = "leaves"  # house-plant foliage
+    pot: str = "pot"
 
 
 class _Frame:
@@ -163,8 +165,10 @@ def add_item(plan: Plan, rng: np.random.Generator, kind: str, rect: Rect, facing
             f.box(plan, "ornament", u, u + 0.12, 0.1, 0.3, H, H + rng.uniform(0.08, 0.35), _pick(rng, pal.flats))
     elif kind == "plant":
         r = min(W, D) / 2
-        f.cyl(plan, "pot", W / 2, D / 2, r * 0.7, 0.0, 0.4, _pick(rng, pal.flats))
-        f.cyl(plan, "foliage", W / 2, D / 2, r, 0.4, rng.uniform(1.0, 1.6), pal.fabric[0])
+        top = rng.uniform(1.0, 1.6)
+        f.cyl(plan, "pot", W / 2, D / 2, r * 0.6, 0.0, 0.35, pal.pot)
+        f.cyl(plan, "foliage", W / 2, D / 2, r, 0.35 + 0.4 * (top - 0.35), top - 0.2, pal.leaves)  # the bush
+        f.cyl(plan, "foliage", W / 2, D / 2, r * 0.6, 0.35, top, pal.leaves)  # and its stems and crown
     elif kind == "tv_stand":
         f.box(plan, "tv_stand", 0, W, 0, D, 0, 0.5, pal.wood)
         tw = W * 0.8

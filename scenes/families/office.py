@@ -77,10 +77,11 @@ def generate(streams: Streams, seed: int, density: float) -> Plan:
     walls = [add_tinted_material(plan, "plaster0", "plaster0", white, 3.0, "paint"),
              add_tinted_material(plan, "plaster1", "plaster0", white * float(trng.uniform(*LEVEL_CORRIDOR)), 3.0, "paint")]
     open_wall = add_tinted_material(plan, "plaster_open", "plaster0", white * float(trng.uniform(*LEVEL_OPEN)), 3.0, "paint")
-    add_texture_material(plan, "floor", tx.carpet(trng, density), tile_m=2.0)
+    # Contract carpet: greys and dull blues, greens and browns.
+    add_texture_material(plan, "floor", tx.carpet(trng, density, sat=(0.03, 0.3), val=(0.3, 0.55)), tile_m=2.0)
     add_texture_material(plan, "ceiling", tx.ceiling_tiles(trng, density), tile_m=1.2, emission=0.25)
     add_texture_material(plan, "partition", tx.fabric(trng, density, 256), tile_m=0.6)
-    add_texture_material(plan, "roomfloor", tx.carpet(trng, density), tile_m=2.0)
+    add_texture_material(plan, "roomfloor", tx.carpet(trng, density, sat=(0.03, 0.3), val=(0.3, 0.55)), tile_m=2.0)
     add_texture_material(plan, "window", tx.window_view(trng), uniform=False, emission=1.0)
     add_flat_material(plan, "casing", (0.8, 0.8, 0.8))
     add_flat_material(plan, "lamp", (1.0, 1.0, 0.97), emission=0.8)
@@ -161,7 +162,7 @@ def generate(streams: Streams, seed: int, density: float) -> Plan:
         window(plan, rng, (x + 0.9, 0.0), (0, 1), 1.8, 0.9, min(2.3, plan.wall_height_m - 0.3), "window", "casing")
         wins.append((x, 0.0, x + 1.8, 0.35))
     decorate_walls(plan, drng, (0.0, 0.0, W, y_open - WALL_T / 2), posters, density, keep + wins, per_m=0.2, frame="dark")
-    ceiling_clutter(plan, rng, (0.0, 0.0, W, D), 0.35, "dark", "metal")
+    ceiling_clutter(plan, rng, (0.0, 0.0, W, D), 0.35, "light", "metal")  # white diffuser frames, grey slots
     standard_lights(plan, rng, brightness=1.05)
     plan.headlight_ambient = float(rng.uniform(0.42, 0.52))
     plan.headlight_diffuse = float(rng.uniform(0.35, 0.45))

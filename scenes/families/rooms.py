@@ -28,7 +28,11 @@ def make_palette(plan: Plan, rng: np.random.Generator, density: float) -> Palett
     add_flat_material(plan, "metal", (0.55, 0.56, 0.58))
     screens = [add_texture_material(plan, f"screen{k}", tx.poster(rng), uniform=False) for k in range(2)]
     books = [add_texture_material(plan, f"books{k}", tx.book_spines(rng), uniform=False) for k in range(3)]
-    return Palette(wood="wood", fabric=fabrics, flats=flats, dark="dark", light="light", metal="metal", screen=screens, books=books)
+    add_texture_material(plan, "leaves", tx.foliage(rng), tile_m=0.5)
+    pot = tx.random_color(rng, hue_range=(0.03, 0.08), sat=(0.5, 0.7), val=(0.5, 0.75)) if rng.random() < 0.5 else np.array([0.9, 0.9, 0.88])
+    add_flat_material(plan, "pot", pot)  # terracotta or glazed white
+    return Palette(wood="wood", fabric=fabrics, flats=flats, dark="dark", light="light", metal="metal", screen=screens,
+                   books=books, leaves="leaves", pot="pot")
 
 
 class Blocker:
