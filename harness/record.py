@@ -315,7 +315,9 @@ class SensorLogReader:
         if load_images and noise and self.meta.get("noise") is not None:
             from harness.sim.sensors import camera_noise_for
 
-            cfg = camera_noise or CameraNoiseConfig.model_validate(self.meta["noise"]["camera_noise"])
+            # Logs from before sensors 0.3.0 had no exposure model: replay them without one.
+            recorded = {"auto_exposure_tau_s": 0.0, "vignetting": 0.0} | self.meta["noise"]["camera_noise"]
+            cfg = camera_noise or CameraNoiseConfig.model_validate(recorded)
             model = camera_noise_for(cfg, self.rig_true.cameras["left"].intrinsics, int(self.meta["noise"]["seed"]),
                                      self.rig_true.camera_rate_hz)
         for r in self._frame_rows():

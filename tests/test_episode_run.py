@@ -16,7 +16,7 @@ SMALL_RIG = {"camera": {"width": 160, "height": 120}}
 
 
 def small_spec(**kw) -> EpisodeSpec:
-    base = dict(scene="apartment", seed=3, tour_length_m=6.0, duration_s=25.0, rig=SMALL_RIG)
+    base = dict(scene="apartment", seed=3, tour_length_m=6.0, duration_s=30.0, rig=SMALL_RIG)  # scenes 0.2.0: this tour takes 26.4 s
     base.update(kw)
     return EpisodeSpec.model_validate(base)
 

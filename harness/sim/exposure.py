@@ -6,8 +6,8 @@ shutter) toward a target grey level over a few frames: stepping from a dim corri
 over-exposes the first frames, and back again under-exposes them. The model:
 
     exposure for frame k:  g_k (applied to the render: out = render * g_k * vignette)
-    metered brightness:    m_k = centre-weighted mean grey of render_k * g_k (before saturation)
-    update:                log g_{k+1} = log g_k + a * (log(target / m_k) + ...)   a = 1 - exp(-dt / tau)
+    metered brightness:    m_k = min(255, centre-weighted mean grey of render_k * g_k)   (it saturates)
+    update:                log g_{k+1} = log g_k + a * log(target / m_k),   a = 1 - exp(-dt / tau)
 
 i.e. a first-order lag of time constant tau_s on the log exposure, clamped to [MIN_GAIN, MAX_GAIN].
 The first frame starts converged (the camera has been on before the episode). Each episode draws its

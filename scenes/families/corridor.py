@@ -11,11 +11,12 @@ import numpy as np
 from .. import textures as tx
 from ..layout import Streams, Plan
 from .common import add_flat_material, add_texture_material, add_tinted_material, decorate_walls, paint_colour
-from .common import hang_on_wall, poster_pool, standard_lights
+from .common import hang_on_wall, poster_pool, standard_lights, window
 
 OUTER_T, WALL_T = 0.2, 0.15
 TEXTURE_SCALE = 0.5  # the corridor's surfaces carry half the usual marks
 LEVEL = (0.75, 1.0)  # each straight's light level: lamps and daylight differ along a ring
+END_WINDOW_P = 0.6  # share of the ring's corridor ends with a window
 EXIT_EVERY = 3  # an identical exit sign over every 3rd door: repeated signs alias, as in real corridors
 
 
@@ -34,6 +35,7 @@ def generate(streams: Streams, seed: int, density: float) -> Plan:
     add_texture_material(plan, "ceiling", tx.paint(trng, 0.5 * d), tile_m=3.0, emission=0.3)
     add_texture_material(plan, "door", tx.wood_planks(trng, d, 256), tile_m=1.0)
     add_flat_material(plan, "frame", base * 0.8)
+    add_texture_material(plan, "window", tx.window_view(trng), uniform=False, emission=1.0)
     add_texture_material(plan, "exit", tx.text_sign(trng, "EXIT", bg=(20, 150, 60), ink=(245, 245, 245)), uniform=False, emission=0.6)
     add_flat_material(plan, "lamp", (1.0, 1.0, 0.97), emission=0.7)
     add_flat_material(plan, "red", (0.75, 0.08, 0.06))
@@ -70,6 +72,13 @@ def generate(streams: Streams, seed: int, density: float) -> Plan:
             if rng.random() < 0.3:
                 plan.box(plan.unique("extinguisher"), (x + dw + 0.4, y_face), (x + dw + 0.6, y_face + sgn * 0.18), 0.4, 0.95, "red")
             x += float(rng.uniform(5.0, 12.0))
+    # Most straights end in a window on the outer wall at the corner ahead, as corridors do; the
+    # others end in a blank wall.
+    ends = [((0.0, cw / 2), (1, 0)), ((L, cw / 2), (-1, 0)), ((0.0, Wd - cw / 2), (1, 0)), ((L, Wd - cw / 2), (-1, 0)),
+            ((cw / 2, 0.0), (0, 1)), ((cw / 2, Wd), (0, -1)), ((L - cw / 2, 0.0), (0, 1)), ((L - cw / 2, Wd), (0, -1))]
+    for xy, normal in ends:
+        if rng.random() < END_WINDOW_P:
+            window(plan, rng, xy, normal, float(rng.uniform(0.8, min(1.4, cw - 0.3))), 0.9, min(2.2, h - 0.3), "window", "frame")
     for room in ((0.0, 0.0, L, cy0), (0.0, cy1, L, Wd)):
         decorate_walls(plan, drng, room, posters, density, [], per_m=0.04)
     for x in np.arange(2.0, L - 1.0, float(rng.uniform(4.0, 7.0))):

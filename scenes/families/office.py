@@ -88,7 +88,7 @@ def generate(streams: Streams, seed: int, density: float) -> Plan:
     pal = make_palette(plan, trng, density)
     posters = poster_pool(plan, trng, int(rng.integers(3, 6)), landscapes=0.4)
     room_walls = []
-    for k in range(len(range(0, 12))):  # one material per possible room (at most 8 fit), drawn up front
+    for k in range(12):  # one material per possible room (at most 8 fit), drawn up front
         colour = paint_colour(trng, white_share=0.75) * float(trng.uniform(*LEVEL_ROOM))
         room_walls.append(add_tinted_material(plan, f"plaster_room{k}", "plaster0", colour, 3.0, "paint"))
 
