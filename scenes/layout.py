@@ -15,6 +15,7 @@ import numpy as np
 BODY_BAND_M = (0.02, 1.9)
 DOOR_HEIGHT_M = 2.1
 MIN_PASSAGE_M = 1.1  # doors and aisles at least this wide (the requirement)
+EPS_M = 0.003  # offset that keeps trim (casings, sills, coats) off the faces it touches: no coplanar faces
 
 
 @dataclass(frozen=True)
@@ -154,10 +155,12 @@ def wall_with_doors(plan: Plan, name: str, a: tuple[float, float], b: tuple[floa
     for k, (lo, hi) in enumerate(cuts):
         slab(f"{name}_lintel{k}", lo, hi, DOOR_HEIGHT_M, h)
         if frame_material is not None:
-            fw, proud = 0.06, thickness / 2 + 0.015
-            for j, (u0, u1) in enumerate(((lo - fw, lo), (hi, hi + fw))):
+            # The casing stands EPS_M proud of the reveal and under the lintel: no face coplanar with
+            # the wall's, so the depth test never flickers between them (the renderer reorders geoms).
+            fw, proud, eps = 0.06, thickness / 2 + 0.015, EPS_M
+            for j, (u0, u1) in enumerate(((lo - fw, lo + eps), (hi - eps, hi + fw))):
                 plan.box(f"{name}_doorjamb{k}_{j}", a + u * u0 - across * proud, a + u * u1 + across * proud, 0.0, DOOR_HEIGHT_M + fw, frame_material)
-            plan.box(f"{name}_doorhead{k}", a + u * lo - across * proud, a + u * hi + across * proud, DOOR_HEIGHT_M, DOOR_HEIGHT_M + fw, frame_material)
+            plan.box(f"{name}_doorhead{k}", a + u * lo - across * proud, a + u * hi + across * proud, DOOR_HEIGHT_M - eps, DOOR_HEIGHT_M + fw, frame_material)
 
 
 @dataclass

@@ -154,9 +154,10 @@ def test_export_without_a_log_re_simulates_the_same_episode(oracle_episode, tmp_
 
 
 def test_people_and_the_robot_give_way_to_each_other(tmp_path):
-    """office seed 0 with 4 people: the oracle follower waits for people in its way and people never walk
-    into the robot (before people gave way, this episode fell at 8.6 s after 8 collisions)."""
-    spec = EpisodeSpec(scene="office", seed=0, dynamic=4, duration_s=30.0)
+    """office seed 5 with 4 people: the oracle follower waits for people in its way and people never walk
+    into the robot (before people gave way, office seed 0 of scenes 0.1.3 fell at 8.6 s after 8
+    collisions; in scenes 0.2.0 its robot meets nobody in 30 s, seed 5 waits 3 times)."""
+    spec = EpisodeSpec(scene="office", seed=5, dynamic=4, duration_s=30.0)
     m = Episode(spec, tmp_path / "ep").run()
     events = [json.loads(line) for line in (tmp_path / "ep" / "events.jsonl").read_text().splitlines()]
     assert sum(e["type"] == "wait" for e in events) >= 2

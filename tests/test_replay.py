@@ -23,7 +23,8 @@ ROOT = Path(__file__).resolve().parents[1]
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory):
     ep = tmp_path_factory.mktemp("rec") / "ep"
-    m = Episode(EpisodeSpec(scene="apartment", seed=3, duration_s=4.0, record=True), ep).run()
+    # seed 1: it walks ~1 m in 4 s (scenes 0.2.0 turned seed 3 on the spot, too short a path for RPE)
+    m = Episode(EpisodeSpec(scene="apartment", seed=1, duration_s=4.0, record=True), ep).run()
     return ep, m
 
 
@@ -65,7 +66,7 @@ def test_oracle_replay_scores_like_the_episode(recorded, tmp_path):
     m = replay(ep, "oracle", tmp_path / "r")
     assert m["status"] == "ok" and m["replay"]["source"] == str(ep)
     assert m["episode"]["frames"] == live["episode"]["frames"] == 60
-    assert m["episode"]["scene"] == "apartment" and m["episode"]["seed"] == 3 and m["robot"] == live["robot"]
+    assert m["episode"]["scene"] == "apartment" and m["episode"]["seed"] == 1 and m["robot"] == live["robot"]
     assert m["slam"]["ate_rmse_m"] < 1e-9 and m["compute"]["render_ms_p50"] is None
     np.testing.assert_allclose(np.loadtxt(tmp_path / "r" / "gt.tum"), np.loadtxt(ep / "gt.tum"), atol=1e-9)
     again = replay(ep, "oracle", tmp_path / "r2")

@@ -181,11 +181,14 @@ def _line_outer_faces(plan: Plan, room, material: str, W: float, D: float) -> No
     """A 5 mm coat of `material` on the room's faces of the outer shell (decor: not in the free map)."""
     from ..layout import Solid
 
-    x0, y0, x1, y1 = room
-    h, t = plan.wall_height_m, 0.0025
-    for on_shell, c, half in ((y0 <= 0.0, ((x0 + x1) / 2, t, h / 2), ((x1 - x0) / 2, t, h / 2)),
-                              (y1 >= D, ((x0 + x1) / 2, D - t, h / 2), ((x1 - x0) / 2, t, h / 2)),
-                              (x0 <= 0.0, (t, (y0 + y1) / 2, h / 2), (t, (y1 - y0) / 2, h / 2)),
-                              (x1 >= W, (W - t, (y0 + y1) / 2, h / 2), (t, (y1 - y0) / 2, h / 2))):
+    from ..layout import EPS_M
+
+    # Short of the room's corners and the ceiling by EPS_M: no face coplanar with a wall's or the ceiling's.
+    x0, y0, x1, y1 = room[0] + EPS_M, room[1] + EPS_M, room[2] - EPS_M, room[3] - EPS_M
+    h, t = plan.wall_height_m - EPS_M, 0.0025
+    for on_shell, c, half in ((y0 <= EPS_M, ((x0 + x1) / 2, t, h / 2), ((x1 - x0) / 2, t, h / 2)),
+                              (y1 >= D - EPS_M, ((x0 + x1) / 2, D - t, h / 2), ((x1 - x0) / 2, t, h / 2)),
+                              (x0 <= EPS_M, (t, (y0 + y1) / 2, h / 2), (t, (y1 - y0) / 2, h / 2)),
+                              (x1 >= W - EPS_M, (W - t, (y0 + y1) / 2, h / 2), (t, (y1 - y0) / 2, h / 2))):
         if on_shell:
             plan.add(Solid(plan.unique("coat"), c, half, material, face="xyz"[int(np.argmin(half))], decor=True))

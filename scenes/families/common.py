@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import textures as tx
-from ..layout import Light, MaterialDef, Plan, Solid
+from ..layout import EPS_M, Light, MaterialDef, Plan, Solid
 
 Rect = tuple[float, float, float, float]  # xmin, ymin, xmax, ymax
 
@@ -64,7 +64,7 @@ def window(plan: Plan, rng: np.random.Generator, wall_xy: tuple[float, float], n
         a, b = (x, y - width / 2 - 0.05), (x + nx * 0.06, y + width / 2 + 0.05)
     else:
         a, b = (x - width / 2 - 0.05, y), (x + width / 2 + 0.05, y + ny * 0.06)
-    plan.box(plan.unique("sill"), a, b, z0 - 0.04, z0, sill)
+    plan.box(plan.unique("sill"), a, b, z0 - 0.04, z0 - EPS_M, sill)  # off the window's bottom face
 
 
 def overlaps(a: Rect, b: Rect, margin: float = 0.0) -> bool:
