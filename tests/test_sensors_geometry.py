@@ -186,6 +186,7 @@ def test_default_calibration_is_a_factory_calibrated_head_and_ideal_turns_it_off
     ideal = ideal_rig(default)
     assert ideal.calibration_error == PERFECT_CALIBRATION
     assert ideal.camera_noise.pixel_noise_std == ideal.camera_noise.exposure_s == 0.0
+    assert ideal.camera_noise.auto_exposure_tau_s == ideal.camera_noise.vignetting == 0.0
     assert ideal.camera_noise.depth_noise_coeff == ideal.camera_noise.depth_dropout_frac == 0.0
     assert ideal.imu.gyro_noise_density == ideal.imu.accel_random_walk == ideal.imu.initial_accel_bias_std == 0.0
     assert ideal.camera == default.camera  # resolution, rate, fov untouched

@@ -15,7 +15,8 @@ from slam.rgbd_vo import RgbdVO
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory):
     ep = tmp_path_factory.mktemp("rec") / "ep"
-    Episode(EpisodeSpec(scene="office", seed=1, duration_s=8.0, record=True), ep).run()
+    # warehouse: racks and cartons give ORB plenty; since scenes 0.2.0 the offices' plain walls do not
+    Episode(EpisodeSpec(scene="warehouse", seed=1, duration_s=8.0, record=True), ep).run()
     return ep
 
 
@@ -27,9 +28,9 @@ def test_tracks_a_recorded_walk(recorded, tmp_path):
     assert s["tracking_lost_frac"] < 0.05
     assert 1e-4 < s["ate_rmse_m"] < 0.05  # an estimate, not ground truth, and a usable one
     # The rotation error the rotations determine: with the default realism (calibration error, blur as
-    # long as the head's motion) the position-only SE3 fit of this 8 s, nearly straight path tilts
-    # slam.ate_rot_rmse_deg to several degrees.
-    assert s["ate_rot_rotalign_rmse_deg"] < 1.0
+    # long as the head's motion, auto-exposure) the position-only SE3 fit of this short, nearly straight
+    # path tilts slam.ate_rot_rmse_deg to several degrees.
+    assert s["ate_rot_rotalign_rmse_deg"] < 1.5
     again = replay(recorded, "rgbd_vo", tmp_path / "b")
     assert (tmp_path / "a" / "est_final.tum").read_bytes() == (tmp_path / "b" / "est_final.tum").read_bytes()
     assert again["slam"] == s

@@ -248,9 +248,10 @@ PERFECT_CALIBRATION = CalibrationErrorConfig(
 
 def ideal_rig(rig: RigConfig) -> RigConfig:
     """rig with noise-free data: perfect calibration, no camera-IMU time offset, no image or depth
-    noise, no motion blur, no depth dropouts, no IMU noise or bias. Resolution, rates, field of view
-    and the depth range stay as they are."""
-    noise_off = {"pixel_noise_std": 0.0, "exposure_s": 0.0, "depth_noise_coeff": 0.0, "depth_dropout_frac": 0.0}
+    noise, no motion blur, no auto-exposure or vignetting, no depth dropouts, no IMU noise or bias.
+    Resolution, rates, field of view and the depth range stay as they are."""
+    noise_off = {"pixel_noise_std": 0.0, "exposure_s": 0.0, "depth_noise_coeff": 0.0, "depth_dropout_frac": 0.0,
+                 "auto_exposure_tau_s": 0.0, "vignetting": 0.0}
     imu_off = {k: 0.0 for k in ("gyro_noise_density", "gyro_random_walk", "accel_noise_density", "accel_random_walk",
                                 "initial_gyro_bias_std", "initial_accel_bias_std")}
     return rig.model_copy(update={

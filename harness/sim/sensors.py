@@ -15,6 +15,7 @@ import numpy as np
 
 from harness.depth_grid import depth_on_mm_grid
 from harness.sim.blur import image_motion_px, motion_blur
+from harness.sim.exposure import AutoExposure
 from harness.sim.rig import (
     RigMount,
     T_world_optical,
@@ -38,6 +39,7 @@ from harness.types import (
 
 # Fixed per-sensor stream ids: np.random.default_rng([seed, id]). Adding a sensor never shifts another's.
 RNG_IMU, RNG_LEFT, RNG_RIGHT, RNG_DEPTH, RNG_CALIB = 101, 102, 103, 104, 105
+RNG_EXPOSURE = 106
 
 
 class ImuModel:
@@ -96,11 +98,17 @@ class NoisePool:
         return w
 
 
-def camera_noise_for(cfg: CameraNoiseConfig, intrinsics: CameraIntrinsics, seed: int) -> "CameraNoiseModel":
+def camera_noise_for(cfg: CameraNoiseConfig, intrinsics: CameraIntrinsics, seed: int,
+                     camera_rate_hz: float = 15.0) -> "CameraNoiseModel":
     """The camera noise model with the rig's own per-stream generators for an episode seed: what
     SensorSuite uses live and what a sensor-log reader uses to re-create the same noise."""
+    exposure = None
+    if cfg.auto_exposure_tau_s > 0 or cfg.vignetting > 0:  # its own stream: changes no other noise
+        exposure = AutoExposure(cfg.auto_exposure_tau_s, 1.0 / camera_rate_hz, cfg.vignetting,
+                                np.random.default_rng([seed, RNG_EXPOSURE]))
     return CameraNoiseModel(
-        cfg, intrinsics, *(np.random.default_rng([seed, i]) for i in (RNG_LEFT, RNG_RIGHT, RNG_DEPTH))
+        cfg, intrinsics, *(np.random.default_rng([seed, i]) for i in (RNG_LEFT, RNG_RIGHT, RNG_DEPTH)),
+        exposure=exposure,
     )
 
 
@@ -121,8 +129,11 @@ class CameraNoiseModel:
 
     POOL_SPARE_FRAMES = 3  # pool = (1 + this) frames of noise per stream
 
-    def __init__(self, cfg: CameraNoiseConfig, intrinsics: CameraIntrinsics, rng_left, rng_right, rng_depth):
+    def __init__(self, cfg: CameraNoiseConfig, intrinsics: CameraIntrinsics, rng_left, rng_right, rng_depth,
+                 exposure: AutoExposure | None = None):
         self.cfg = cfg
+        self.exposure = exposure  # auto-exposure and vignetting (harness/sim/exposure.py), None = off
+        self.last_gain = 1.0  # the exposure gain of the last frame applied
         self.K = intrinsics.K
         self._rng = {STREAM_LEFT: rng_left, STREAM_RIGHT: rng_right, STREAM_DEPTH: rng_depth}
         self._pools: dict[str, NoisePool] = {}
@@ -159,8 +170,11 @@ class CameraNoiseModel:
         blurred = motion_blur(img, self.blur_motion_px(omega_cam), dst=self._scratch("blur", img.shape, np.float32))
         return img if blurred is None else blurred
 
-    def _rgb(self, key: str, img: np.ndarray, omega_cam: np.ndarray) -> np.ndarray:
+    def _rgb(self, key: str, img: np.ndarray, omega_cam: np.ndarray, gain: float = 1.0) -> np.ndarray:
         blurred = self._blur(img, omega_cam)
+        if self.exposure is not None:  # exposure x vignette on the blurred light, before read noise
+            blurred = cv2.multiply(blurred, self.exposure.vignette_map(img.shape),
+                                   dst=self._scratch("exposed", img.shape, np.float32), scale=gain, dtype=cv2.CV_32F)
         noise = self._noise(key, img.shape)
         # one pass: round(blurred + std * noise), saturated to 0..255 (matches np.rint + clip)
         return cv2.addWeighted(blurred, 1.0, noise, float(self.cfg.pixel_noise_std), 0.0, dtype=cv2.CV_8U)
@@ -182,13 +196,19 @@ class CameraNoiseModel:
             zn.reshape(-1)[drop] = 0.0
         return zn
 
-    def apply(self, images: dict, omega_cam: np.ndarray) -> dict:
+    def apply(self, images: dict, omega_cam: np.ndarray, gain: float | None = None) -> dict:
         """Noisy copies of the rendered images. omega_cam: angular velocity (rad/s) in the left optical
-        frame (the right camera is rigidly parallel, so the same). Keys absent from images are skipped."""
+        frame (the right camera is rigidly parallel, so the same). Keys absent from images are skipped.
+        gain: this frame's exposure gain when part of the frame was already applied (the stereo eyes
+        share one exposure); None meters it here, on the left image (else the right), one step a frame."""
         out = {}
+        if gain is None:
+            metered = images.get(STREAM_LEFT, images.get(STREAM_RIGHT))
+            gain = self.exposure.next_gain(metered) if self.exposure is not None and metered is not None else 1.0
+        self.last_gain = gain
         for key in (STREAM_LEFT, STREAM_RIGHT):
             if key in images:
-                out[key] = self._rgb(key, images[key], omega_cam)
+                out[key] = self._rgb(key, images[key], omega_cam, gain)
         if STREAM_DEPTH in images:
             out[STREAM_DEPTH] = self._depth(images[STREAM_DEPTH])
         return out
@@ -239,7 +259,7 @@ class SensorSuite:
         self.imu = ImuModel(rig.imu, np.random.default_rng([seed, RNG_IMU]))
         K = intrinsics_of(model, mount.left_cam, rig.camera.width, rig.camera.height)
         self.seed = int(seed)
-        self.noise = camera_noise_for(rig.camera_noise, K, seed)
+        self.noise = camera_noise_for(rig.camera_noise, K, seed, rig.camera.rate_hz)
         # What a sensor log needs to re-create this frame's noise from its noise-free render.
         self._noise_key = {"seed": self.seed, "camera_noise": rig.camera_noise.model_dump(mode="json")}
         self.renderer = None
@@ -306,9 +326,9 @@ class SensorSuite:
         """Render and corrupt the camera streams (none when the suite has no camera stream). Frame.t = true time + the camera-IMU time offset.
         Ground truth: {"t_true": s, "T_world_left_optical" (alias "T_world_cam"): 4x4, "T_world_imu": 4x4,
         "omega_cam": angular velocity of the left optical frame (rad/s, that frame) used for blur,
-        "clean": the noise-free renders, "noise_key": {"seed", "camera_noise"}} (the last three let a
-        sensor log store compact noise-free images and re-create the noise exactly on reading).
-        The same as finish_frame(begin_frame(data, t, index))."""
+        "clean": the noise-free renders, "noise_key": {"seed", "camera_noise"}, "exposure_gain"} (clean and
+        noise_key let a sensor log store compact noise-free images and re-create the noise exactly on
+        reading). The same as finish_frame(begin_frame(data, t, index))."""
         return self.finish_frame(self.begin_frame(data, t, index))
 
     def begin_frame(self, data: mujoco.MjData, t: float | None = None, index: int = 0) -> dict:
@@ -339,8 +359,12 @@ class SensorSuite:
         images: dict = {}
         clean: dict = {}
         if self.renderer is not None:
+            # With stereo the left/depth noise runs while GL draws the right camera; the right image then
+            # takes the gain the left one metered (one exposure step per frame, both eyes alike).
             clean = self.renderer.collect(between=lambda part: images.update(self.noise.apply(part, omega_cam)))
-            images.update(self.noise.apply({k: v for k, v in clean.items() if k not in images}, omega_cam))
+            rest = {k: v for k, v in clean.items() if k not in images}
+            if rest:
+                images.update(self.noise.apply(rest, omega_cam, gain=self.noise.last_gain if images else None))
         frame = Frame(
             index=pending["index"],
             t=gt["t_true"] + self.rig.calibration_error.camera_imu_time_offset_s,
@@ -348,7 +372,7 @@ class SensorSuite:
             right=images.get(STREAM_RIGHT),
             depth=images.get(STREAM_DEPTH),
         )
-        return frame, {**gt, "clean": clean}
+        return frame, {**gt, "clean": clean, "exposure_gain": self.noise.last_gain}  # 1 when exposure is off
 
     def close(self) -> None:
         if self.renderer is not None:

@@ -21,13 +21,18 @@ def make_palette(plan: Plan, rng: np.random.Generator, density: float) -> Palett
     """Register the furniture materials of a scene and return their names."""
     add_texture_material(plan, "wood", tx.wood_planks(rng, density, 256), tile_m=0.8)
     fabrics = [add_texture_material(plan, f"fabric{k}", tx.fabric(rng, density), tile_m=0.5) for k in range(3)]
-    flats = [add_flat_material(plan, f"flat{k}", tx.random_color(rng, sat=(0.4, 0.95), val=(0.15, 0.95))) for k in range(8)]
+    # Furniture colours as furniture shops sell them: greys, whites, blacks, muted colours.
+    flats = [add_flat_material(plan, f"flat{k}", tx.random_color(rng, sat=(0.05, 0.6), val=(0.2, 0.9))) for k in range(8)]
     add_flat_material(plan, "dark", (0.08, 0.08, 0.09))
     add_flat_material(plan, "light", tx.random_color(rng, sat=(0.0, 0.15), val=(0.8, 0.95)))
     add_flat_material(plan, "metal", (0.55, 0.56, 0.58))
     screens = [add_texture_material(plan, f"screen{k}", tx.poster(rng), uniform=False) for k in range(2)]
     books = [add_texture_material(plan, f"books{k}", tx.book_spines(rng), uniform=False) for k in range(3)]
-    return Palette(wood="wood", fabric=fabrics, flats=flats, dark="dark", light="light", metal="metal", screen=screens, books=books)
+    add_texture_material(plan, "leaves", tx.foliage(rng), tile_m=0.5)
+    pot = tx.random_color(rng, hue_range=(0.03, 0.08), sat=(0.5, 0.7), val=(0.5, 0.75)) if rng.random() < 0.5 else np.array([0.9, 0.9, 0.88])
+    add_flat_material(plan, "pot", pot)  # terracotta or glazed white
+    return Palette(wood="wood", fabric=fabrics, flats=flats, dark="dark", light="light", metal="metal", screen=screens,
+                   books=books, leaves="leaves", pot="pot")
 
 
 class Blocker:
