@@ -271,7 +271,7 @@ def test_exports_replay_with_the_live_scores_with_every_realism_knob_on(tmp_path
     monkeypatch.setattr(slam.registry, "create",
                         lambda name, **kw: _IndexGuess() if name == "index_guess" else real_create(name, **kw))
     monkeypatch.setattr(slam.registry, "names", lambda: [*real_names(), "index_guess"])
-    spec = EpisodeSpec(scene="apartment", seed=4, duration_s=4.0, record=True, slam="index_guess", rig=STRONG_REALISM)
+    spec = EpisodeSpec(scene="apartment", seed=1, duration_s=4.0, record=True, slam="index_guess", rig=STRONG_REALISM)
     ep = tmp_path / "ep"
     live = Episode(spec, ep, extra_streams=frozenset({"right"})).run()
     assert live["status"] == "timeout" and live["slam"]["ate_rmse_m"] > 0.01  # 4 s of a tour; scored, not trivially
@@ -306,7 +306,7 @@ def test_rgbd_vo_scores_the_same_on_the_log_and_on_its_tum_rgbd_export(tmp_path)
 
     ep = tmp_path / "ep"
     rig = {"camera_noise": {"depth_noise_coeff": 0.0}}
-    Episode(EpisodeSpec(scene="apartment", seed=3, duration_s=4.0, record=True, rig=rig), ep).run()
+    Episode(EpisodeSpec(scene="apartment", seed=1, duration_s=4.0, record=True, rig=rig), ep).run()
     export_episode(ep, "tum-rgbd", tmp_path / "tum")
     from_log = replay(ep, "rgbd_vo", tmp_path / "r-hsb")
     from_tum = replay(tmp_path / "tum", "rgbd_vo", tmp_path / "r-tum", "tum-rgbd")
