@@ -246,21 +246,92 @@ def _build_app():
                 context_settings={"allow_extra_args": True, "ignore_unknown_options": True})(eval_)
 
     @app.command("list")
-    def list_(what: str = typer.Argument(..., help="scenes | robots | slam | nav")):
+    def list_(what: str = typer.Argument(..., help="scenes | robots | slam | nav | suites")):
         """List the names a flag accepts."""
         import nav.registry
         import robots
         import scenes
         import slam.registry
 
+        from harness.suite.matrix import suite_names
+
         listings = {"scenes": scenes.names, "robots": robots.names, "slam": slam.registry.names,
-                    "nav": nav.registry.names}
+                    "nav": nav.registry.names, "suites": suite_names}
         if what not in listings:
             raise UsageError(f"cannot list {what!r}; valid: {', '.join(listings)}")
         for name in listings[what]():
             print(name)
 
+    _add_suite_commands(app, typer)
     return app
+
+
+# --- hsb suite / hsb compare (harness/suite/) ---------------------------------------------------------
+def _add_suite_commands(app, typer) -> None:
+    @app.command()
+    def suite(
+        name: str = typer.Argument(..., help="a shipped suite (hsb list suites) or a suite YAML file"),
+        executor: str = typer.Option("local", help="local (process pool) | ray"),
+        address: Optional[str] = typer.Option(None, help="join this Ray cluster instead of starting a local one"),
+        workers: int = typer.Option(os.cpu_count() or 1, min=1, help="episodes in flight at once"),
+        out: Path = typer.Option(DEFAULT_RUNS_DIR, help="runs folder: the suite goes to OUT/<run-id>/"),
+        resume: bool = typer.Option(False, "--resume", help="finish the newest run of this suite in OUT"),
+        baseline: Optional[Path] = typer.Option(None, help="summary.json to compare with (exit 1 on regression)"),
+        tolerances: Optional[Path] = typer.Option(None, help="tolerances YAML (default results/baselines/tolerances.yaml)"),
+        force: bool = typer.Option(False, "--force", help="compare across project/scene/walker/sensor versions"),
+    ):
+        """Run a suite of episodes (each in its own process) and write summary.json/.csv and report.md."""
+        from harness.suite.compare import CompareError, compare, load_summary, load_tolerances, print_comparison
+        from harness.suite.matrix import SuiteError, load_suite
+        from harness.suite.runner import run_suite
+
+        if executor not in ("local", "ray"):
+            raise UsageError(f"unknown executor {executor!r}; valid: local, ray")
+        if address and executor != "ray":
+            raise UsageError("--address is for --executor ray")
+        try:  # everything about the input is checked before a folder is made
+            spec = load_suite(name)
+            for episode in spec.episodes():
+                _validate_names(episode)
+            base, tols = None, None
+            if baseline is not None:
+                base, tols = load_summary(baseline), load_tolerances(tolerances)
+                if base["suite"] != spec.name:
+                    raise UsageError(f"baseline {baseline} is from suite {base['suite']!r}, not {spec.name!r}")
+            result = run_suite(spec, out, executor, workers, address, resume)
+        except (SuiteError, CompareError) as exc:
+            raise UsageError(str(exc)) from None
+        c = result.summary["counts"]
+        print(f"suite {spec.name}: {result.summary['n_episodes']} episodes (ran {len(result.ran)}, "
+              f"{len(result.skipped)} finished before): ok {c['ok']}, fell {c['fell']}, timeout {c['timeout']}, "
+              f"error {c['error']}\nsummary: {result.run_dir / 'summary.json'}\nreport:  {result.run_dir / 'report.md'}")
+        if base is None:
+            return 0
+        try:
+            comparison = compare(result.summary, base, tols, force)
+        except CompareError as exc:
+            raise UsageError(str(exc)) from None
+        print_comparison(comparison)
+        return comparison.exit_code
+
+    @app.command()
+    def compare(
+        current: Path = typer.Argument(..., help="summary.json (or its run folder) of the run to judge"),
+        baseline: Path = typer.Argument(..., help="summary.json (or its run folder) to judge it against"),
+        tolerances: Optional[Path] = typer.Option(None, help="tolerances YAML (default results/baselines/tolerances.yaml)"),
+        force: bool = typer.Option(False, "--force", help="compare across project/scene/walker/sensor versions"),
+    ):
+        """Paired comparison of two suite summaries; exit 1 on a regression, a missing episode or a new error."""
+        from harness.suite.compare import CompareError, compare as compare_summaries, load_summary, load_tolerances
+        from harness.suite.compare import print_comparison
+
+        try:
+            comparison = compare_summaries(load_summary(current), load_summary(baseline),
+                                           load_tolerances(tolerances), force)
+        except CompareError as exc:
+            raise UsageError(str(exc)) from None
+        print_comparison(comparison)
+        return comparison.exit_code
 
 
 def _progress_printer():
