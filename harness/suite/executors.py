@@ -129,11 +129,16 @@ class RayExecutor:
     name = "ray"
 
     def __init__(self, workers: int, address: str | None = None):
+        os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")  # no phoning home from a benchmark run
+        if not address:
+            # Ray rewrites a 127.0.0.1 node address to the machine's IP and then binds its gRPC servers
+            # to all interfaces; with "clusters" off (read when ray is imported) the node is 127.0.0.1
+            # and every server listens on loopback only.
+            os.environ.setdefault("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")
         import ray
 
         self.ray = ray
         self.workers = max(1, int(workers))
-        os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")  # no phoning home from a benchmark run
         env_vars = {k: os.environ[k] for k in ("MUJOCO_GL", "PYOPENGL_PLATFORM", "OPENBLAS_NUM_THREADS",
                                                 "PYTHONPATH") if k in os.environ}
         common = dict(include_dashboard=False, log_to_driver=False, configure_logging=False,
@@ -141,7 +146,7 @@ class RayExecutor:
         if address:
             ray.init(address=address, **common)
         else:  # a private single-node cluster: only 127.0.0.1 sockets, gone when the run ends
-            ray.init(num_cpus=self.workers, _node_ip_address="127.0.0.1", **common)
+            ray.init(num_cpus=self.workers, **common)
         # max_calls=1: a fresh Ray worker per task as well, though the episode itself is a subprocess
         self._task = ray.remote(num_cpus=1, max_calls=1)(_ray_episode)
 
