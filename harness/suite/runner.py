@@ -37,10 +37,11 @@ def run_suite(suite: SuiteSpec, out_root: Path, executor: str = "local", workers
     specs = suite.episodes()
     run_dir = find_resumable(out_root, suite) if resume else _new_run(out_root, suite)
     pending, skipped = _plan(run_dir, specs)
+    timing: dict[str, float] = {}
     ran = _execute(pending, executor, workers, address, len(specs), len(skipped), progress,
-                   initial=_count_statuses(run_dir, skipped))
-    summary = summarize(run_dir, suite, specs, {"executor": executor, "workers": workers,
-                                                "resumed": resume, "skipped": len(skipped)})
+                   initial=_count_statuses(run_dir, skipped), timing=timing)
+    summary = summarize(run_dir, suite, specs, {"executor": executor, "workers": workers, "resumed": resume,
+                                                "skipped": len(skipped), **timing})
     from harness.suite.report import write_report
 
     write_report(run_dir, summary)
@@ -107,7 +108,9 @@ def _count_statuses(run_dir: Path, ids: list[str]) -> dict[str, int]:
 
 
 def _execute(pending: list[Path], kind: str, workers: int, address: str | None, total: int, done: int,
-             progress: bool, initial: dict[str, int]) -> list[str]:
+             progress: bool, initial: dict[str, int], timing: dict[str, float]) -> list[str]:
+    """Run the pending episodes with a progress bar; timing gets executor_start_s (starting the pool or
+    the Ray cluster) and execute_wall_s (from then until the last episode finished), in seconds."""
     from rich.console import Console
     from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn,
                                TimeRemainingColumn)
@@ -117,7 +120,10 @@ def _execute(pending: list[Path], kind: str, workers: int, address: str | None, 
     ran: list[str] = []
     if not pending:
         return ran
+    t0 = time.perf_counter()
     executor = make_executor(kind, workers, address)
+    timing["executor_start_s"] = time.perf_counter() - t0
+    t1 = time.perf_counter()
     columns = (TextColumn("suite"), BarColumn(), MofNCompleteColumn(), TextColumn("eta"), TimeRemainingColumn(),
                TimeElapsedColumn(), TextColumn("{task.fields[counts]}"))
     console = Console(file=sys.stderr)
@@ -132,6 +138,7 @@ def _execute(pending: list[Path], kind: str, workers: int, address: str | None, 
                     print(f"[{done + len(ran)}/{total}] {status:7s} {episode_dir.name}  ({show()})",
                           file=sys.stderr, flush=True)
     finally:
+        timing["execute_wall_s"] = time.perf_counter() - t1
         executor.close()
     return ran
 
