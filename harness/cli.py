@@ -280,7 +280,9 @@ def _add_suite_commands(app, typer) -> None:
         tolerances: Optional[Path] = typer.Option(None, help="tolerances YAML (default results/baselines/tolerances.yaml)"),
         force: bool = typer.Option(False, "--force", help="compare across project/scene/walker/sensor versions"),
     ):
-        """Run a suite of episodes (each in its own process) and write summary.json/.csv and report.md."""
+        """Run a suite of episodes (each in its own process) and write summary.json/.csv and report.md.
+        Exit 0 once every episode has run (falls and errors are results, listed in the summary); with
+        --baseline, the exit code of the comparison."""
         from harness.suite.compare import CompareError, compare, load_summary, load_tolerances, print_comparison
         from harness.suite.matrix import SuiteError, load_suite
         from harness.suite.runner import run_suite

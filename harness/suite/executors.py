@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import subprocess
 import sys
 import tempfile
@@ -47,15 +48,20 @@ def _worker_env() -> dict:
     return env
 
 
-def run_episode_process(episode_dir: Path) -> str:
-    """Run the episode whose spec.yaml is in episode_dir in a fresh Python process; return its status.
-    If the process dies without writing metrics.json (a segfault, the OOM killer), an error episode is
-    recorded for it with the tail of its output as the traceback."""
+def run_episode_process(episode_dir: Path) -> str | None:
+    """Run the episode whose spec.yaml is in episode_dir in a fresh Python process; return its status,
+    or None if it was interrupted (Ctrl-C: left unfinished for --resume). If the process dies without
+    writing metrics.json (a segfault, the OOM killer), an error episode is recorded for it with the tail
+    of its output as the traceback."""
+    from harness.suite.worker import INTERRUPTED
+
     episode_dir = Path(episode_dir)
     with open(episode_dir / WORKER_LOG, "wb") as log:
         proc = subprocess.run([sys.executable, "-m", "harness.suite.worker", str(episode_dir)],
                               stdout=log, stderr=subprocess.STDOUT, env=_worker_env())
     metrics = read_finished(episode_dir)
+    if metrics is None and proc.returncode in (INTERRUPTED, -signal.SIGINT):
+        return None
     if metrics is None:
         tail = (episode_dir / WORKER_LOG).read_bytes()[-4000:].decode(errors="replace")
         how = f"signal {-proc.returncode}" if proc.returncode < 0 else f"exit code {proc.returncode}"
@@ -93,7 +99,9 @@ class LocalExecutor:
             futures = {pool.submit(run_episode_process, d): d for d in episode_dirs}
             try:
                 for fut in _as_completed(futures):
-                    yield futures[fut], fut.result()
+                    status = fut.result()
+                    if status is not None:
+                        yield futures[fut], status
             finally:
                 for fut in futures:
                     fut.cancel()
@@ -161,7 +169,8 @@ class RayExecutor:
             done, _ = ray.wait(list(in_flight), num_returns=1)
             d = in_flight.pop(done[0])
             files = ray.get(done[0])
-            yield d, _unpack(files, d)
+            if "metrics.json" in files:  # absent only when the episode was interrupted: left for --resume
+                yield d, _unpack(files, d)
 
     def close(self) -> None:
         self.ray.shutdown()

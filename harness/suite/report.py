@@ -58,7 +58,7 @@ def plot_metric_per_group(path: Path, summary: dict, metrics: list[str], title: 
     for ax, metric in zip(axes[0], metrics):
         for i, g in enumerate(groups):
             vals = _group_values(summary, g, metric)
-            ax.scatter(np.full(len(vals), i) + np.linspace(-0.12, 0.12, len(vals)) if vals else [], vals,
+            ax.scatter(np.full(len(vals), i) + np.linspace(-0.08, 0.08, len(vals)) if vals else [], vals,
                        s=14, color="0.55", zorder=2)
             s = g["metrics"].get(metric)
             if s and s["n"]:
@@ -69,6 +69,7 @@ def plot_metric_per_group(path: Path, summary: dict, metrics: list[str], title: 
             else:
                 ax.text(i, 0, "no value", ha="center", va="bottom", fontsize=8, color="C3")
         ax.set_xticks(range(len(groups)), [_label(g) for g in groups], fontsize=7)
+        ax.set_xlim(-0.5, len(groups) - 0.5)
         ax.set_ylabel(metric)
         ax.grid(axis="y", alpha=0.3)
     fig.suptitle(title)

@@ -14,6 +14,8 @@ import os
 import sys
 from pathlib import Path
 
+INTERRUPTED = 130  # exit code of an episode stopped by Ctrl-C
+
 
 def _die_with_parent() -> None:
     """Ask Linux to SIGKILL this process when the suite that started it dies (a killed suite must not
@@ -43,6 +45,8 @@ def main(argv: list[str]) -> int:
         Episode(spec, episode_dir).run()
     except EpisodeError:
         pass  # recorded: metrics.json says error, events.jsonl holds the traceback
+    except KeyboardInterrupt:  # Ctrl-C on the suite: unfinished, not an error; --resume reruns it
+        return INTERRUPTED
     return 0
 
 
