@@ -47,19 +47,10 @@ def without_timings(metrics: dict) -> dict:
     return {k: v for k, v in metrics.items() if k not in TIMING_SECTIONS}
 
 
-@pytest.fixture(scope="module")
-def local_run(tmp_path_factory) -> Path:
-    out = tmp_path_factory.mktemp("local")
-    r = hsb("suite", "tiny", "--executor", "local", "--workers", "2", "--out", str(out))
-    assert r.returncode == 0, r.stderr[-3000:]
-    assert "suite tiny: 4 episodes (ran 4, 0 finished before)" in r.stdout
-    return (out / "latest").resolve()
-
-
-def test_ray_gives_the_same_metrics_as_local_and_listens_on_loopback_only(local_run, tmp_path):
-    proc = subprocess.Popen(hsb_cmd("suite", "tiny", "--executor", "ray", "--workers", "2", "--out", str(tmp_path)),
-                            cwd=ROOT, env=dict(os.environ, MUJOCO_GL="egl"), stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+def run_watching_sockets(*args: str) -> tuple[subprocess.CompletedProcess, set[str]]:
+    """Run hsb; also return the addresses of every listening socket its process tree opened."""
+    proc = subprocess.Popen(hsb_cmd(*args), cwd=ROOT, env=dict(os.environ, MUJOCO_GL="egl"),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     listening: set[str] = set()
 
     def watch() -> None:  # every listening socket of the suite's process tree while it runs
@@ -78,7 +69,22 @@ def test_ray_gives_the_same_metrics_as_local_and_listens_on_loopback_only(local_
     watcher.start()
     stdout, stderr = proc.communicate(timeout=600)
     watcher.join()
-    assert proc.returncode == 0, stderr[-3000:]
+    return subprocess.CompletedProcess(proc.args, proc.returncode, stdout, stderr), listening
+
+
+@pytest.fixture(scope="module")
+def local_run(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("local")
+    r, listening = run_watching_sockets("suite", "tiny", "--executor", "local", "--workers", "2", "--out", str(out))
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert "suite tiny: 4 episodes (ran 4, 0 finished before)" in r.stdout
+    assert listening == set()  # the local pool opens no network socket
+    return (out / "latest").resolve()
+
+
+def test_ray_gives_the_same_metrics_as_local_and_listens_on_loopback_only(local_run, tmp_path):
+    r, listening = run_watching_sockets("suite", "tiny", "--executor", "ray", "--workers", "2", "--out", str(tmp_path))
+    assert r.returncode == 0, r.stderr[-3000:]
     ray_run = (tmp_path / "latest").resolve()
     local_eps, ray_eps = episode_dirs(local_run), episode_dirs(ray_run)
     assert [p.name for p in local_eps] == [p.name for p in ray_eps] and len(local_eps) == 4

@@ -58,8 +58,8 @@ def plot_metric_per_group(path: Path, summary: dict, metrics: list[str], title: 
     for ax, metric in zip(axes[0], metrics):
         for i, g in enumerate(groups):
             vals = _group_values(summary, g, metric)
-            ax.scatter(np.full(len(vals), i) + np.linspace(-0.08, 0.08, len(vals)) if vals else [], vals,
-                       s=14, color="0.55", zorder=2)
+            jitter = np.linspace(-0.08, 0.08, len(vals)) if len(vals) > 1 else np.zeros(len(vals))
+            ax.scatter(i + jitter, vals, s=14, color="0.55", zorder=2)
             s = g["metrics"].get(metric)
             if s and s["n"]:
                 lo = s["ci_low"] if s["ci_low"] is not None else s["mean"]
