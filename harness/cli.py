@@ -291,6 +291,11 @@ def _add_suite_commands(app, typer) -> None:
             raise UsageError(f"unknown executor {executor!r}; valid: local, ray")
         if address and executor != "ray":
             raise UsageError("--address is for --executor ray")
+        if executor == "ray":
+            import importlib.util
+
+            if importlib.util.find_spec("ray") is None:
+                raise UsageError("--executor ray needs Ray: pip install -e '.[ray]'")
         try:  # everything about the input is checked before a folder is made
             spec = load_suite(name)
             for episode in spec.episodes():

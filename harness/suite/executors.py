@@ -155,8 +155,9 @@ class RayExecutor:
             ray.init(address=address, **common)
         else:  # a private single-node cluster: only 127.0.0.1 sockets, gone when the run ends
             ray.init(num_cpus=self.workers, **common)
-        # max_calls=1: a fresh Ray worker per task as well, though the episode itself is a subprocess
-        self._task = ray.remote(num_cpus=1, max_calls=1)(_ray_episode)
+        # The Ray worker only waits on the episode's own fresh subprocess, so it is reused across tasks:
+        # max_calls=1 would also start and import a new Ray worker (seconds of CPU) for every episode.
+        self._task = ray.remote(num_cpus=1)(_ray_episode)
 
     def run(self, episode_dirs: Iterable[Path]) -> Iterator[tuple[Path, str]]:
         ray = self.ray
