@@ -4,7 +4,7 @@ description: >
   under 3 minutes on two cores. A quick check that nothing is broken end to end.
 defaults:
   tour_length_m: 8.0
-  duration_s: 40.0
+  duration_s: 60.0
 matrix:
   - scenes: [apartment, corridor, office, warehouse]
     seeds: [0]
