@@ -74,8 +74,11 @@ def _refuse_unbuilt_settings(spec, flags_given: frozenset[str] = frozenset()) ->
     from harness.spec import EpisodeSpec
 
     default = EpisodeSpec()
+    import slam.registry
+
+    if ("--no-loop-closure" in flags_given or not spec.loop_closure) and not slam.registry.has_loop_closure(spec.slam):
+        raise UsageError(f"--no-loop-closure is not supported: SLAM system {spec.slam!r} has no loop closure to turn off")
     unbuilt = (
-        ("--no-loop-closure", "loop_closure", "no SLAM system has loop closure yet"),
         ("--goals", "goals", "goals are for --nav ompl, which is not available yet"),
         ("--planner", "planner", "planners are for --nav ompl, which is not available yet"),
     )
@@ -223,6 +226,7 @@ def _build_app():
         slam: str = typer.Option(..., help="SLAM system (hsb list slam)"),
         format: str = typer.Option("hsb", "--format", help="hsb | tum-rgbd | euroc"),
         out: Path = typer.Option(DEFAULT_RUNS_DIR, help="runs folder: the replay goes to OUT/<run-id>/<episode-id>-replay-<slam>"),
+        no_loop_closure: bool = typer.Option(False, "--no-loop-closure", help="turn the system's loop closure off"),
     ):
         """Feed a recorded sensor log to a SLAM system and print its scores (no simulation, no rendering)."""
         from harness.episode import new_run_dir
@@ -230,7 +234,7 @@ def _build_app():
         from harness.replay import replay as replay_log
 
         try:  # everything about the input is checked before a run folder is made
-            prepared = prepare(sequence_dir, slam, format)
+            prepared = prepare(sequence_dir, slam, format, loop_closure=not no_loop_closure)
         except ReplayError as exc:
             raise UsageError(str(exc)) from None
         name = f"{sequence_dir.resolve().name}-replay-{slam}"

@@ -222,7 +222,7 @@ class Episode:
         from harness.sim.sensors import SensorSuite
 
         spec = self.spec
-        self.slam = slam.registry.create(spec.slam)
+        self.slam = slam.registry.create(spec.slam, **spec.slam_options())
         if spec.nav != "tour":
             raise ValueError(f"navigator {spec.nav!r} is not available yet; valid: tour")
         self.nav = nav.registry.create(spec.nav)
@@ -386,7 +386,8 @@ class Episode:
 
         lg, spec = self.log, self.spec
         self.gt, self.est_online, self.est_final = self._trajectories()
-        slam_scores = score_slam_of_system(self.gt, self.est_final, self.est_online, lg.est_status, self.slam.streams)
+        slam_scores = score_slam_of_system(self.gt, self.est_final, self.est_online, lg.est_status, self.slam.streams,
+                                           getattr(self.slam, "stats", None))
         if "unscored_reason" in slam_scores:  # too short to score (a fall in the first metres, say)
             self.events.log(lg.sim_time_s, "unscored", reason=slam_scores["unscored_reason"])
         head = head_statistics(np.array(lg.head_t), np.array(lg.head_p), np.array(lg.head_R),

@@ -37,7 +37,7 @@ def _samples(log, streams: frozenset[str]) -> Iterator[tuple[str, object, dict |
     return time_ordered(log.imu(), log.frames(load_images=bool(cams), streams=cams))
 
 
-def prepare(episode_dir: Path, slam_name: str, fmt: str = "hsb"):
+def prepare(episode_dir: Path, slam_name: str, fmt: str = "hsb", loop_closure: bool = True):
     """Open the input and make the system: (reader, system, source metrics). Raises ReplayError (a
     one-line reason) on input it cannot use, before anything is written."""
     import slam.registry
@@ -50,6 +50,8 @@ def prepare(episode_dir: Path, slam_name: str, fmt: str = "hsb"):
         raise ReplayError(f"no such folder: {episode_dir}")
     if slam_name not in slam.registry.names():
         raise ReplayError(f"unknown SLAM system {slam_name!r}; valid: {', '.join(slam.registry.names())}")
+    if not loop_closure and not slam.registry.has_loop_closure(slam_name):
+        raise ReplayError(f"--no-loop-closure: SLAM system {slam_name!r} has no loop closure to turn off")
     if fmt == "hsb":
         if not has_sensor_log(episode_dir):
             raise ReplayError(f"{episode_dir} has no finished sensor log (run it with hsb run --record)")
@@ -65,7 +67,7 @@ def prepare(episode_dir: Path, slam_name: str, fmt: str = "hsb"):
             raise ReplayError(str(exc)) from None
         recorded = set(log.streams)
         source = {"episode": {"id": episode_dir.resolve().name, "dataset": fmt}}
-    system = slam.registry.create(slam_name)
+    system = slam.registry.create(slam_name, **({} if loop_closure else {"loop_closure": False}))
     missing = set(system.streams) - recorded
     if missing:
         raise ReplayError(f"SLAM system {slam_name!r} needs streams {sorted(missing)} that the log of "
@@ -130,7 +132,7 @@ def replay(episode_dir: Path, slam_name: str, out_dir: Path, fmt: str = "hsb", p
     with_gt = sorted(gt_of_frame)
     gt = Trajectory.from_matrices(t[with_gt], np.array([gt_of_frame[i] for i in with_gt]).reshape(-1, 4, 4))
     online = Trajectory.from_matrices(t, np.array(est_T).reshape(-1, 4, 4))
-    slam_scores = score_slam_of_system(gt, final, online, statuses, system.streams)
+    slam_scores = score_slam_of_system(gt, final, online, statuses, system.streams, getattr(system, "stats", None))
     if "unscored_reason" in slam_scores:
         events.log(t_last, "unscored", reason=slam_scores["unscored_reason"])
     sim_s = float(source.get("episode", {}).get("duration_s") or (t[-1] if len(t) else 0.0))

@@ -126,6 +126,10 @@ class EpisodeSpec(_Strict):
         anywhere but in what is written (record, rerun) never share a folder."""
         return f"{self.scene}-s{self.seed}-{self.slam}-{self.nav}-{self.settings_hash}"
 
+    def slam_options(self) -> dict:
+        """Constructor options of the SLAM system that the spec sets (--no-loop-closure)."""
+        return {} if self.loop_closure else {"loop_closure": False}
+
     @property
     def settings_hash(self) -> str:
         """8 hex digits of SHA-1 over the spec's data-changing fields as canonical JSON."""

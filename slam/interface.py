@@ -25,3 +25,7 @@ class SlamSystem(Protocol):
     def on_frame(self, frame: Frame) -> Estimate: ...
 
     def finish(self) -> Trajectory: ...
+
+    # Optional, read by the harness when present: `has_loop_closure` (class attribute: the constructor
+    # takes loop_closure=False, which --no-loop-closure passes) and `stats` (a dict whose
+    # "loop_closures" and "loop_closures_rejected" counts become slam.loop_closures[_rejected]).

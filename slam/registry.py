@@ -25,13 +25,24 @@ def is_oracle(name: str) -> bool:
     return name == "oracle"
 
 
-def create(name: str, **options):
-    """A new system instance by registry name; ValueError naming the valid ones otherwise."""
+def factory(name: str) -> Callable:
+    """The class (or factory) of a system by registry name, not instantiated; ValueError naming the
+    valid ones otherwise."""
     if name in _BUILTIN:
         module, attr = _BUILTIN[name].split(":")
-        factory: Callable = getattr(import_module(module), attr)
-        return factory(**options)
+        return getattr(import_module(module), attr)
     eps = _entry_point_systems()
     if name in eps:
-        return eps[name].load()(**options)
+        return eps[name].load()
     raise ValueError(f"unknown SLAM system {name!r}; valid: {', '.join(names())}")
+
+
+def has_loop_closure(name: str) -> bool:
+    """Whether the system declares loop closure that `loop_closure=False` turns off (class attribute
+    `has_loop_closure`, False when absent)."""
+    return bool(getattr(factory(name), "has_loop_closure", False))
+
+
+def create(name: str, **options):
+    """A new system instance by registry name; ValueError naming the valid ones otherwise."""
+    return factory(name)(**options)

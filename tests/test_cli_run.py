@@ -29,7 +29,7 @@ def hsb(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
         (["run", "--gait", "moonwalk"], "unknown gait 'moonwalk'; valid:"),
         (["run", "--duration", "-1"], "invalid duration_s"),
         # accepted but not built yet: refused, never silently ignored
-        (["run", "--no-loop-closure"], "--no-loop-closure is not supported: no SLAM system has loop closure"),
+        (["run", "--no-loop-closure"], "--no-loop-closure is not supported: SLAM system 'oracle' has no loop closure"),
         (["run", "--goals", "3"], "--goals is not supported"),
         (["run", "--planner", "RRTstar"], "--planner is not supported"),
         (["run", "--rerun"], "--rerun is not supported"),

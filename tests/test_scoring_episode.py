@@ -194,3 +194,13 @@ def test_compute_metrics():
     assert 1.0 < measured["peak_rss_mb"] < 1e5  # MiB: a Python process with numpy is tens of MiB
     assert measured["peak_rss_mb"] <= peak_rss_mb()  # a peak never goes down
     assert percentile([], 50) is None
+
+
+def test_loop_closure_counts_come_from_the_system_and_are_null_without_them(gt):
+    est = exact_in_other_frame(gt)
+    with_stats = score_slam_of_system(gt, est, est, None, {"left", "depth"},
+                                      {"loop_closures": 3, "loop_closures_rejected": 2, "keyframes": 40})
+    assert with_stats["loop_closures"] == 3 and with_stats["loop_closures_rejected"] == 2
+    without = score_slam_of_system(gt, est, est, None, {"left", "depth"})
+    assert without["loop_closures"] is None and without["loop_closures_rejected"] is None
+    assert tuple(without) == SLAM_KEYS

@@ -21,7 +21,10 @@ SLAM_KEYS = (
     "rpe_trans_rmse_m", "rpe_rot_rmse_deg", "rpe_online_trans_rmse_m", "rpe_online_rot_rmse_deg",
     "rpe_delta", "rpe_unit", "drift_pct", "kitti_t_err_pct", "kitti_r_err_deg_per_m",
     "coverage", "final_filled_frac", "tracking_lost_frac", "bad_frames_frac",
+    "loop_closures", "loop_closures_rejected",
 )
+# Counts a system reports itself, through an optional `stats` dict attribute (null when it has none).
+SYSTEM_STAT_KEYS = ("loop_closures", "loop_closures_rejected")
 def fill_final_with_online(gt: Trajectory, est_final: Trajectory, est_online: Trajectory,
                            t_max_diff_s: float) -> tuple[Trajectory, float, float]:
     """The trajectory that is scored as final: one pose per ground-truth frame.
@@ -124,6 +127,8 @@ def score_slam(
         "final_filled_frac": filled,
         "tracking_lost_frac": lost_fraction(statuses),
         "bad_frames_frac": online["bad_frames_frac"],
+        "loop_closures": None,  # the system's own counts: score_slam_of_system reads them
+        "loop_closures_rejected": None,
     }
 
 
@@ -175,18 +180,22 @@ def is_monocular(system_streams) -> bool:
 
 
 def score_slam_of_system(gt: Trajectory, est_final: Trajectory, est_online: Trajectory, statuses,
-                         system_streams) -> dict:
+                         system_streams, system_stats: dict | None = None) -> dict:
     """score_slam for a system that consumed `system_streams` (Sim3 alignment for monocular ones), or,
     when the run cannot be scored (too short, say), every accuracy key null and `unscored_reason` set;
-    coverage, the filled fraction and the lost fraction are reported either way."""
+    coverage, the filled fraction and the lost fraction are reported either way. system_stats: the
+    system's own `stats` dict, if it has one: loop closures accepted and rejected are read from it."""
     from harness.metrics.errors import ScoringError
 
     try:
-        return score_slam(gt, est_final, est_online, statuses, monocular=is_monocular(system_streams))
+        scores = score_slam(gt, est_final, est_online, statuses, monocular=is_monocular(system_streams))
     except ScoringError as exc:
         scores = {k: None for k in SLAM_KEYS}
         scores["unscored_reason"] = str(exc)
         if len(gt):
             _, scores["coverage"], scores["final_filled_frac"] = fill_final_with_online(gt, est_final, est_online, 0.01)
         scores["tracking_lost_frac"] = lost_fraction(statuses)
-        return scores
+    for key in SYSTEM_STAT_KEYS:
+        value = (system_stats or {}).get(key)
+        scores[key] = None if value is None else int(value)
+    return scores
