@@ -10,6 +10,9 @@ from typing import Callable
 _BUILTIN: dict[str, str] = {
     "oracle": "slam.oracle:OracleSlam",
     "rgbd_vo": "slam.rgbd_vo:RgbdVO",
+    "seed-vo": "slam.seed_vo:SeedVO",
+    "rgbd": "slam.rgbd:RgbdSlam",
+    "stereo": "slam.stereo:StereoSlam",
 }
 
 
