@@ -1,0 +1,358 @@
+"""The keyframe SLAM shared by `rgbd` and `stereo`: tracking against a local map, keyframes, local
+bundle adjustment, landmark culling, relocalization and loop closure. A subclass says only where the
+depth of a left-image feature comes from (`feature_depths`: the depth image, or the right image).
+
+Per frame (on_frame, one thread, so all of its CPU time is the process's):
+1. ORB features on the left image (slam.frontend).
+2. Track: predict the pose by constant velocity, project the local map's landmarks (the reference
+   keyframe, its covisible keyframes and the newest ones), match by descriptor in a pixel window, PnP
+   RANSAC, then project again at the found pose in a small window and refine (motion only). A pose that
+   jumps further from the last one than a walking head moves in a frame is refused.
+3. Keyframe when the tracked landmarks fall or the camera has moved (parallax): features with depth and
+   no landmark become landmarks; every `ba_every` keyframes a local bundle adjustment (slam.local_ba)
+   and landmark culling; place recognition (slam.place) and, with loop_closure, loop detection.
+4. When tracking fails: `lost`, the last pose held; each lost frame tries to relocalize against the
+   whole map (place recognition + PnP + local-map tracking), refused when the pose found is further
+   from the last good one than walking could take it; success says `relocalized`. After
+   `reinit_after_s` of loss the system starts tracking again from a new keyframe at its held pose.
+Loop closure: a new keyframe's best place-recognition candidates outside its covisible neighbourhood
+are verified by PnP RANSAC (`loop_min_inliers`); the correction the loop implies must agree with the
+odometry (at most `loop_max_corr_m` + `loop_drift_frac` x path walked since the candidate, and
+`loop_max_corr_deg`): the scenes repeat posters on purpose, and a poster elsewhere gives a pose metres
+away; such a candidate counts in stats["loop_closures_rejected"]. An accepted loop adds a Cauchy edge
+to the keyframe pose graph (slam.pose_graph); the optimized keyframes carry their landmarks with them.
+finish() returns every frame's pose relative to its reference keyframe, composed with the keyframe's
+final pose.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from harness.types import Estimate, Frame, ImuSample, RigInfo, TrackingStatus, Trajectory
+from slam.frontend import Features, OrbFrontend, match_descriptors, match_in_window
+from slam.local_ba import LocalBA
+from slam.map import Keyframe, Map
+from slam.place import PlaceDatabase, Vocabulary
+from slam.pnp import pnp_ransac, refine_pose
+
+
+def rotation_angle_rad(R: np.ndarray) -> float:
+    return float(np.arccos(np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)))
+
+
+def inv_T(T: np.ndarray) -> np.ndarray:
+    """Inverse of a rigid 4x4 transform."""
+    out = np.eye(4)
+    out[:3, :3] = T[:3, :3].T
+    out[:3, 3] = -T[:3, :3].T @ T[:3, 3]
+    return out
+
+
+class KeyframeSlam:
+    name = "keyframe-slam"
+    streams: frozenset[str] = frozenset({"left"})
+    oracle = False
+    version = "1"
+
+    def __init__(self, loop_closure: bool = True, n_features: int = 1000, min_tracked: int = 30,
+                 window_px: float = 15.0, refine_window_px: float = 4.0, max_depth_m: float = 6.0,
+                 kf_tracked_frac: float = 0.6, kf_min_tracked: int = 120, kf_dist_m: float = 0.3,
+                 kf_angle_deg: float = 12.0, max_new_landmarks: int = 1000, ba_window: int = 5, ba_every: int = 2, ba_iterations: int = 5,
+                 max_step_m: float = 0.3, max_step_deg: float = 25.0, walk_speed_mps: float = 1.5,
+                 reinit_after_s: float = 1.0, loop_min_inliers: int = 40, loop_max_corr_m: float = 0.3,
+                 loop_drift_frac: float = 0.03, loop_max_corr_deg: float = 10.0, loop_min_gap_kf: int = 20):
+        self.options = {k: v for k, v in locals().items() if k not in ("self", "__class__")}
+        self.loop_closure = loop_closure
+        self.min_tracked, self.window_px, self.refine_window_px = min_tracked, window_px, refine_window_px
+        self.max_depth_m = max_depth_m
+        self.kf_tracked_frac, self.kf_min_tracked = kf_tracked_frac, kf_min_tracked
+        self.kf_dist_m, self.kf_angle_rad = kf_dist_m, np.radians(kf_angle_deg)
+        self.max_new_landmarks = max_new_landmarks
+        self.ba_window, self.ba_every, self.ba_iterations = ba_window, ba_every, ba_iterations
+        self.max_step_m, self.max_step_rad = max_step_m, np.radians(max_step_deg)
+        self.walk_speed_mps, self.reinit_after_s = walk_speed_mps, reinit_after_s
+        self.loop_min_inliers, self.loop_max_corr_m = loop_min_inliers, loop_max_corr_m
+        self.loop_drift_frac, self.loop_max_corr_rad = loop_drift_frac, np.radians(loop_max_corr_deg)
+        self.loop_min_gap_kf = loop_min_gap_kf
+        self.frontend = OrbFrontend(n_features)
+        self.vocab = Vocabulary.load()
+
+    # --------------------------------------------------------------------------------- contract
+    def reset(self, rig: RigInfo) -> None:
+        self._check_rig(rig)
+        intr = rig.cameras["left"].intrinsics
+        self.K = intr.K
+        self.size = (intr.width, intr.height)
+        self.depth_range = rig.depth_range_m
+        self.baseline_m = self._baseline(rig)
+        self.fxb = self.K[0, 0] * self.baseline_m
+        self.map = Map()
+        self.db = PlaceDatabase(len(self.vocab))
+        self.ba = LocalBA(self.K, self.baseline_m, self.frontend.scale, iterations=self.ba_iterations)
+        self.sigma_of_octave = self.frontend.scale ** np.arange(16)
+        self._T = np.eye(4)  # T_world_cam of the last frame
+        self._velocity = np.eye(4)  # T_prev_cam^-1 T_cam of the last tracked step
+        self._ref_kf = -1
+        self._lost_since: float | None = None
+        self._t_last_good = 0.0
+        self._frames_since_kf = 0
+        self._kf_since_ba = 0
+        self._tracked_at_kf = 0
+        self._loop_edges: list[tuple[int, int, np.ndarray]] = []
+        self._last_loop_kf = -10**9
+        self._frame_refs: list[tuple[float, int, np.ndarray]] = []  # (t, ref keyframe, T_kf_cam)
+        self.stats = {"loop_closures": 0, "loop_closures_rejected": 0, "loop_candidates_unverified": 0,
+                      "relocalizations": 0, "reinitializations": 0, "keyframes": 0, "landmarks": 0,
+                      "local_ba_runs": 0, "loop_closure_pairs": []}
+
+    def on_imu(self, sample: ImuSample) -> None:
+        pass
+
+    def on_frame(self, frame: Frame) -> Estimate:
+        if frame.left is None:
+            raise ValueError(f"{self.name}: frame {frame.index} has no left image")
+        feats = self.frontend.extract(frame.left)
+        if self._ref_kf < 0:
+            status = self._initialize(frame, feats)
+        elif self._lost_since is None:
+            status = self._track_and_map(frame, feats)
+        else:
+            status = self._recover(frame, feats)
+        ref = max(self._ref_kf, 0)
+        T_kf = self.map.keyframes[ref].T_world_cam if self.map.keyframes else np.eye(4)
+        self._frame_refs.append((frame.t, ref, inv_T(T_kf) @ self._T))
+        return Estimate(self._T.copy(), status)
+
+    def finish(self) -> Trajectory:
+        kfs = self.map.keyframes
+        T = [(kfs[r].T_world_cam if kfs else np.eye(4)) @ T_kc for _, r, T_kc in self._frame_refs]
+        self.stats["keyframes"] = len(kfs)
+        self.stats["landmarks"] = int(self.map.alive[: self.map.n_landmarks].sum())
+        return Trajectory.from_matrices(np.array([t for t, _, _ in self._frame_refs]), np.array(T).reshape(-1, 4, 4))
+
+    # ------------------------------------------------------------------------- subclass hooks
+    def _check_rig(self, rig: RigInfo) -> None:
+        pass
+
+    def _baseline(self, rig: RigInfo) -> float:
+        raise NotImplementedError
+
+    def feature_depths(self, frame: Frame, feats: Features) -> tuple[np.ndarray, np.ndarray]:
+        """(z (N,) metres, u_right (N,) px) of the left features, NaN where unknown."""
+        raise NotImplementedError
+
+    # ------------------------------------------------------------------------------- internals
+    def _initialize(self, frame: Frame, feats: Features) -> TrackingStatus:
+        if self._new_keyframe(frame, feats, np.full(len(feats), -1), min_new=50) is None:
+            return TrackingStatus.LOST
+        return TrackingStatus.TRACKING
+
+    def _track_and_map(self, frame: Frame, feats: Features) -> TrackingStatus:
+        T_pred = self._T @ self._velocity
+        res = self._track_local_map(feats, T_pred, self._ref_kf, self.window_px)
+        if res is None:
+            res = self._track_local_map(feats, self._T, self._ref_kf, 3 * self.window_px)
+        if res is None or not self._plausible_step(res[0], self._T, 1):
+            self._lost_since = frame.t
+            self._t_last_good = self._frame_refs[-1][0] if self._frame_refs else frame.t
+            return TrackingStatus.LOST
+        self._accept(res[0])
+        self._maybe_keyframe(frame, feats, res[1])
+        return TrackingStatus.TRACKING
+
+    def _recover(self, frame: Frame, feats: Features) -> TrackingStatus:
+        res = self._relocalize(frame, feats)
+        if res is not None:
+            self.stats["relocalizations"] += 1
+            self._lost_since = None
+            self._velocity = np.eye(4)
+            self._T = res[0]
+            self._frames_since_kf = 0
+            return TrackingStatus.RELOCALIZED
+        if frame.t - self._lost_since >= self.reinit_after_s:
+            # start again at the held pose: a new keyframe that the pose graph links to the last one
+            if self._new_keyframe(frame, feats, np.full(len(feats), -1), min_new=50) is not None:
+                self.stats["reinitializations"] += 1
+                self._lost_since = None
+                self._velocity = np.eye(4)
+        return TrackingStatus.LOST
+
+    def _accept(self, T_world_cam: np.ndarray) -> None:
+        self._velocity = inv_T(self._T) @ T_world_cam
+        self._T = T_world_cam
+        self._frames_since_kf += 1
+
+    def _plausible_step(self, T_new: np.ndarray, T_old: np.ndarray, frames: float) -> bool:
+        step = inv_T(T_old) @ T_new
+        return (np.linalg.norm(step[:3, 3]) <= self.max_step_m * frames
+                and rotation_angle_rad(step[:3, :3]) <= self.max_step_rad * frames)
+
+    def _project(self, T_world_cam: np.ndarray, lms: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """uv (M,2) of landmarks lms at pose T_world_cam and a mask of those inside the image, ahead."""
+        T_cw = inv_T(T_world_cam)
+        p = self.map.pos_world[lms] @ T_cw[:3, :3].T + T_cw[:3, 3]
+        z = p[:, 2]
+        zs = np.where(z > 1e-3, z, 1.0)
+        uv = np.stack([self.K[0, 0] * p[:, 0] / zs + self.K[0, 2], self.K[1, 1] * p[:, 1] / zs + self.K[1, 2]], 1)
+        w, h = self.size
+        ok = (z > 0.1) & (uv[:, 0] >= 0) & (uv[:, 0] < w) & (uv[:, 1] >= 0) & (uv[:, 1] < h)
+        return uv, ok
+
+    def _match_and_refine(self, feats: Features, lms: np.ndarray, T_world_cam: np.ndarray, radius: float,
+                          ransac: bool):
+        """(T_world_cam, feature -> landmark ids (N,), n inliers) or None."""
+        uv_pred, vis = self._project(T_world_cam, lms)
+        cand = lms[vis]
+        pi, fi = match_in_window(feats, uv_pred[vis], self.map.desc[cand], radius)
+        if len(pi) < self.min_tracked:
+            return None
+        p_world, uv = self.map.pos_world[cand[pi]], feats.uv[fi]
+        sigma = self.sigma_of_octave[feats.octave[fi]]
+        if ransac:
+            res = pnp_ransac(p_world, uv, sigma, self.K, self.min_tracked)
+            if res is None:
+                return None
+            T_cw, inl = res
+        else:
+            T_cw, inl = refine_pose(inv_T(T_world_cam), p_world, uv, sigma, self.K)
+        if inl.sum() < self.min_tracked:
+            return None
+        feat_lm = np.full(len(feats), -1)
+        feat_lm[fi[inl]] = cand[pi[inl]]
+        return inv_T(T_cw), feat_lm, int(inl.sum()), cand
+
+    def _track_local_map(self, feats: Features, T_guess: np.ndarray, ref_kf: int, radius: float):
+        """Pose and feature -> landmark ids against the local map of ref_kf, or None."""
+        lms = self.map.landmarks_of(self.map.local_keyframes(ref_kf))
+        first = self._match_and_refine(feats, lms, T_guess, radius, ransac=True)
+        if first is None:
+            return None
+        second = self._match_and_refine(feats, lms, first[0], self.refine_window_px, ransac=False)
+        best = second if second is not None and second[2] >= first[2] else first
+        T, feat_lm, n, cand = best
+        self.map.n_visible[cand] += 1
+        self.map.n_found[feat_lm[feat_lm >= 0]] += 1
+        return T, feat_lm, n
+
+    def _maybe_keyframe(self, frame: Frame, feats: Features, feat_lm: np.ndarray) -> None:
+        n = int((feat_lm >= 0).sum())
+        step = inv_T(self.map.keyframes[self._ref_kf].T_world_cam) @ self._T
+        need = (n < self.kf_tracked_frac * self._tracked_at_kf or n < self.kf_min_tracked
+                or np.linalg.norm(step[:3, 3]) > self.kf_dist_m or rotation_angle_rad(step[:3, :3]) > self.kf_angle_rad)
+        if need and (self._frames_since_kf >= 2 or n < 2 * self.min_tracked):
+            self._new_keyframe(frame, feats, feat_lm)
+
+    def _new_keyframe(self, frame: Frame, feats: Features, feat_lm: np.ndarray, min_new: int = 0) -> int | None:
+        z, u_right = self.feature_depths(frame, feats)
+        new = np.flatnonzero((feat_lm < 0) & np.isfinite(z) & (z > self.depth_range[0]) & (z < self.max_depth_m))
+        if len(new) < min_new:
+            return None
+        new = new[np.argsort(z[new], kind="stable")[: self.max_new_landmarks]]  # the nearest: best depth
+        m = self.map
+        kf = Keyframe(len(m.keyframes), frame.index, self._T.copy(), feats, u_right, feat_lm.copy())
+        kf.bow = self.vocab.bow(feats.desc)
+        m.add_keyframe(kf)
+        uv = feats.uv[new]
+        p_cam = np.stack([(uv[:, 0] - self.K[0, 2]) * z[new] / self.K[0, 0],
+                          (uv[:, 1] - self.K[1, 2]) * z[new] / self.K[1, 1], z[new]], 1)
+        m.add_landmarks(kf, new, p_cam @ kf.T_world_cam[:3, :3].T + kf.T_world_cam[:3, 3])
+        self._ref_kf = kf.id
+        self._frames_since_kf = 0
+        self._tracked_at_kf = max(int((feat_lm >= 0).sum()), len(new))
+        if self.loop_closure:
+            self._detect_loop(kf)
+        self.db.add(kf.id, kf.bow)
+        self._kf_since_ba += 1
+        if self._kf_since_ba >= self.ba_every and len(m.keyframes) >= 2:
+            self._local_ba()
+        return kf.id
+
+    def _local_ba(self) -> None:
+        m = self.map
+        T_ref_before = m.keyframes[self._ref_kf].T_world_cam.copy()
+        window = list(range(max(0, len(m.keyframes) - self.ba_window), len(m.keyframes)))
+        self.ba.run(m, window)
+        m.cull(len(m.keyframes) - 1)
+        self._T = m.keyframes[self._ref_kf].T_world_cam @ inv_T(T_ref_before) @ self._T
+        self._kf_since_ba = 0
+        self.stats["local_ba_runs"] += 1
+
+    # ------------------------------------------------------------------ relocalization and loops
+    def _verify_against(self, feats: Features, cand_kf: int, min_inliers: int):
+        """PnP of feats against the landmarks around keyframe cand_kf: (T_world_cam, feat_lm, n) or None."""
+        lms = self.map.landmarks_of(self.map.local_keyframes(cand_kf, 5, 0))
+        fi, li = match_descriptors(feats.desc, self.map.desc[lms])
+        if len(fi) < min_inliers:
+            return None
+        res = pnp_ransac(self.map.pos_world[lms[li]], feats.uv[fi], self.sigma_of_octave[feats.octave[fi]],
+                         self.K, min_inliers, iterations=200)
+        if res is None:
+            return None
+        T_world_cam = inv_T(res[0])
+        tracked = self._track_local_map(feats, T_world_cam, cand_kf, self.refine_window_px)
+        if tracked is None or tracked[2] < min_inliers:
+            return None
+        return tracked
+
+    def _relocalize(self, frame: Frame, feats: Features):
+        if len(feats) < self.min_tracked:
+            return None
+        bow = self.vocab.bow(feats.desc)
+        reach = self.max_step_m + self.walk_speed_mps * (frame.t - self._t_last_good)
+        for kf_id, _ in self.db.query(bow, top=3, min_score=0.01):
+            res = self._verify_against(feats, kf_id, self.min_tracked + 20)
+            if res is None:
+                continue
+            if np.linalg.norm(res[0][:3, 3] - self._T[:3, 3]) > reach:
+                continue  # somewhere walking could not have taken us: an aliased place
+            self._ref_kf = kf_id
+            return res
+        return None
+
+    def _detect_loop(self, kf: Keyframe) -> None:
+        m = self.map
+        if kf.id - self._last_loop_kf < 5:
+            return
+        near = set(m.local_keyframes(kf.id, 30, self.loop_min_gap_kf))
+        neighbours = [k for k in kf.covis if k in near]
+        # ORB-SLAM's threshold: a candidate must look at least as alike as the least alike neighbour
+        min_score = min((float(m.keyframes[k].bow @ kf.bow) for k in neighbours), default=0.05)
+        for cand, _ in self.db.query(kf.bow, top=3, exclude=near, min_score=max(min_score, 0.05)):
+            if cand > kf.id - self.loop_min_gap_kf:
+                continue
+            res = self._verify_against(kf.feats, cand, self.loop_min_inliers)
+            if res is None:
+                self.stats["loop_candidates_unverified"] += 1
+                continue
+            T_loop = res[0]  # where the old map says this keyframe is
+            corr = inv_T(kf.T_world_cam) @ T_loop
+            walked = sum(np.linalg.norm(m.keyframes[i + 1].T_world_cam[:3, 3] - m.keyframes[i].T_world_cam[:3, 3])
+                         for i in range(cand, kf.id))
+            if (np.linalg.norm(corr[:3, 3]) > self.loop_max_corr_m + self.loop_drift_frac * walked
+                    or rotation_angle_rad(corr[:3, :3]) > self.loop_max_corr_rad):
+                self.stats["loop_closures_rejected"] += 1
+                continue
+            self._close_loop(kf, cand, T_loop)
+            return
+
+    def _close_loop(self, kf: Keyframe, cand: int, T_world_cam_loop: np.ndarray) -> None:
+        from slam.pose_graph import optimize_pose_graph
+
+        m = self.map
+        T_old = [k.T_world_cam.copy() for k in m.keyframes]
+        self._loop_edges.append((cand, kf.id, inv_T(T_old[cand]) @ T_world_cam_loop))
+        odom = [(i, i + 1) for i in range(len(T_old) - 1)]
+        odom += [(i, j) for i, k in enumerate(m.keyframes) for j, w in k.covis.items() if j > i + 1 and w >= 100]
+        T_new = optimize_pose_graph(T_old, odom, self._loop_edges)
+        n = m.n_landmarks
+        first = m.first_kf[:n]
+        delta = np.array([T_new[i] @ inv_T(T_old[i]) for i in range(len(T_old))])  # world correction per kf
+        D = delta[first]
+        m.pos_world[:n] = np.einsum("nij,nj->ni", D[:, :3, :3], m.pos_world[:n]) + D[:, :3, 3]
+        for k, T in zip(m.keyframes, T_new):
+            k.T_world_cam = T
+        self._T = delta[self._ref_kf] @ self._T
+        self._last_loop_kf = kf.id
+        self.stats["loop_closures"] += 1
+        self.stats["loop_closure_pairs"].append((m.keyframes[cand].frame_index, kf.frame_index))

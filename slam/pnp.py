@@ -1,0 +1,65 @@
+"""Camera pose from 3-D points and their pixels: PnP RANSAC, then motion-only refinement on inliers
+with an outlier pass (the refinement ORB-SLAM calls pose optimization, here with OpenCV's LM)."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+
+def T_from_rvec(rvec: np.ndarray, tvec: np.ndarray) -> np.ndarray:
+    """T_cam_world from OpenCV's rvec/tvec (x_cam = R x_world + t)."""
+    T = np.eye(4)
+    T[:3, :3] = cv2.Rodrigues(np.asarray(rvec, float))[0]
+    T[:3, 3] = np.asarray(tvec, float).ravel()
+    return T
+
+
+def rvec_from_T(T_cam_world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    return cv2.Rodrigues(T_cam_world[:3, :3])[0], T_cam_world[:3, 3].reshape(3, 1).copy()
+
+
+def reprojection_px(T_cam_world: np.ndarray, p_world: np.ndarray, uv: np.ndarray, K: np.ndarray) -> np.ndarray:
+    """Pixel distance between the projections of p_world (N,3) and uv (N,2); inf behind the camera."""
+    p = p_world @ T_cam_world[:3, :3].T + T_cam_world[:3, 3]
+    z = p[:, 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u = K[0, 0] * p[:, 0] / z + K[0, 2]
+        v = K[1, 1] * p[:, 1] / z + K[1, 2]
+    err = np.hypot(u - uv[:, 0], v - uv[:, 1])
+    return np.where(z > 1e-3, err, np.inf)
+
+
+def refine_pose(T_cam_world: np.ndarray, p_world: np.ndarray, uv: np.ndarray, sigma_px: np.ndarray,
+                K: np.ndarray, chi_px: float = 2.45, rounds: int = 2) -> tuple[np.ndarray, np.ndarray]:
+    """Motion-only LM on the points whose error is within chi_px * sigma_px, `rounds` times (each
+    round re-selects the inliers at the refined pose). Returns (T_cam_world, inlier mask)."""
+    T = T_cam_world
+    inl = reprojection_px(T, p_world, uv, K) < chi_px * sigma_px
+    for _ in range(rounds):
+        if inl.sum() < 6:
+            break
+        rvec, tvec = rvec_from_T(T)
+        rvec, tvec = cv2.solvePnPRefineLM(p_world[inl], uv[inl], K, None, rvec, tvec)
+        T = T_from_rvec(rvec, tvec)
+        inl = reprojection_px(T, p_world, uv, K) < chi_px * sigma_px
+    return T, inl
+
+
+def pnp_ransac(p_world: np.ndarray, uv: np.ndarray, sigma_px: np.ndarray, K: np.ndarray,
+               min_inliers: int, reproj_px: float = 3.0, iterations: int = 100,
+               seed: int = 0) -> tuple[np.ndarray, np.ndarray] | None:
+    """T_cam_world and the inlier mask from 2-D/3-D matches, or None with fewer than min_inliers.
+    OpenCV's RANSAC draws from cv::theRNG, which is reseeded here so the same input gives the same pose."""
+    if len(p_world) < max(min_inliers, 6):
+        return None
+    cv2.setRNGSeed(seed)
+    ok, rvec, tvec, inliers = cv2.solvePnPRansac(p_world, uv, K, None, iterationsCount=iterations,
+                                                 reprojectionError=reproj_px, confidence=0.999,
+                                                 flags=cv2.SOLVEPNP_EPNP)
+    if not ok or inliers is None or len(inliers) < min_inliers:
+        return None
+    T, inl = refine_pose(T_from_rvec(rvec, tvec), p_world, uv, sigma_px, K)
+    if inl.sum() < min_inliers:
+        return None
+    return T, inl
