@@ -47,14 +47,14 @@ class Features:
 
 
 class OrbFrontend:
-    """ORB with a grid: detect 2x the wanted count, keep the strongest per cell so that texture-rich
+    """ORB with a grid: detect 1.5x the wanted count, keep the strongest per cell so that texture-rich
     corners of a room do not take every feature (the pose needs points spread over the view)."""
 
     def __init__(self, n_features: int = 1000, grid_cols: int = 8, grid_rows: int = 6,
-                 scale: float = 1.2, levels: int = 8, fast_threshold: int = 12):
+                 scale: float = 1.2, levels: int = 8, fast_threshold: int = 20):
         self.n_features, self.grid = n_features, (grid_cols, grid_rows)
         self.scale = scale
-        self._orb = cv2.ORB_create(nfeatures=2 * n_features, scaleFactor=scale, nlevels=levels,
+        self._orb = cv2.ORB_create(nfeatures=3 * n_features // 2, scaleFactor=scale, nlevels=levels,
                                    fastThreshold=fast_threshold)
 
     def extract(self, rgb: np.ndarray) -> Features:
@@ -73,7 +73,7 @@ class OrbFrontend:
         sorted_cells = cell[order]
         starts = np.searchsorted(sorted_cells, sorted_cells, side="left")
         rank[order] = np.arange(len(kps)) - starts
-        cap = max(2, int(np.ceil(2.0 * self.n_features / (cols * rows))))
+        cap = max(2, int(np.ceil(1.5 * self.n_features / (cols * rows))))
         # within the per-cell cap, fill by rank (every cell's best first), then by response
         keep = np.flatnonzero(rank < cap)
         keep = keep[np.lexsort((-resp[keep], rank[keep]))][: self.n_features]
@@ -96,10 +96,12 @@ def match_in_window(feats: Features, uv_pred: np.ndarray, desc_pred: np.ndarray,
     k = min(k_nearest, len(feats))
     dist_px, f = feats.tree.query(uv_pred, k=k, distance_upper_bound=radius_px)
     near = np.isfinite(dist_px)  # missing neighbours come back as inf distance and index len(feats)
-    d = np.where(near, hamming(desc_pred[:, None, :], feats.desc[np.minimum(f, len(feats) - 1)]), 256)
+    rows, cols = np.nonzero(near)
+    d = np.full(dist_px.shape, 256, np.int32)
+    d[rows, cols] = hamming(desc_pred[rows], feats.desc[f[rows, cols]])
     order = np.argsort(d, axis=1, kind="stable")[:, :2]
     rows = np.arange(len(uv_pred))
-    best, second = d[rows, order[:, 0]], d[rows, order[:, 1]]
+    best, second = d[rows, order[:, 0]], d[rows, order[:, 1]] if k > 1 else np.full(len(rows), 256)
     ok = (best <= max_hamming) & (best < ratio * second)
     p, f, d = rows[ok], f[rows, order[:, 0]][ok], best[ok]
     order = np.lexsort((d, f))  # one predicted point per feature: the closest in descriptor space

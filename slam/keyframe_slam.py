@@ -58,7 +58,7 @@ class KeyframeSlam:
     def __init__(self, loop_closure: bool = True, n_features: int = 1000, min_tracked: int = 30,
                  window_px: float = 15.0, refine_window_px: float = 4.0, max_depth_m: float = 6.0,
                  kf_tracked_frac: float = 0.6, kf_min_tracked: int = 120, kf_dist_m: float = 0.3,
-                 kf_angle_deg: float = 12.0, max_new_landmarks: int = 1000, ba_window: int = 5, ba_every: int = 2, ba_iterations: int = 5,
+                 kf_angle_deg: float = 12.0, max_new_landmarks: int = 1000, ba_window: int = 5, ba_every: int = 3, ba_iterations: int = 4,
                  max_step_m: float = 0.3, max_step_deg: float = 25.0, walk_speed_mps: float = 1.5,
                  reinit_after_s: float = 1.0, loop_min_inliers: int = 40, loop_max_corr_m: float = 0.3,
                  loop_drift_frac: float = 0.03, loop_max_corr_deg: float = 10.0, loop_min_gap_kf: int = 20):
@@ -89,7 +89,8 @@ class KeyframeSlam:
         self.fxb = self.K[0, 0] * self.baseline_m
         self.map = Map()
         self.db = PlaceDatabase(len(self.vocab))
-        self.ba = LocalBA(self.K, self.baseline_m, self.frontend.scale, iterations=self.ba_iterations)
+        self.ba = LocalBA(self.K, self.baseline_m, self.frontend.scale, self._disparity_sigma_px(),
+                          iterations=self.ba_iterations)
         self.sigma_of_octave = self.frontend.scale ** np.arange(16)
         self._T = np.eye(4)  # T_world_cam of the last frame
         self._velocity = np.eye(4)  # T_prev_cam^-1 T_cam of the last tracked step
@@ -136,6 +137,10 @@ class KeyframeSlam:
         pass
 
     def _baseline(self, rig: RigInfo) -> float:
+        raise NotImplementedError
+
+    def _disparity_sigma_px(self) -> float:
+        """Sigma (px) of a feature's disparity u - u_right (after reset: self.fxb is known)."""
         raise NotImplementedError
 
     def feature_depths(self, frame: Frame, feats: Features) -> tuple[np.ndarray, np.ndarray]:
@@ -318,23 +323,31 @@ class KeyframeSlam:
         neighbours = [k for k in kf.covis if k in near]
         # ORB-SLAM's threshold: a candidate must look at least as alike as the least alike neighbour
         min_score = min((float(m.keyframes[k].bow @ kf.bow) for k in neighbours), default=0.05)
-        for cand, _ in self.db.query(kf.bow, top=3, exclude=near, min_score=max(min_score, 0.05)):
+        for cand, _ in self.db.query(kf.bow, top=2, exclude=near, min_score=max(min_score, 0.05)):
             if cand > kf.id - self.loop_min_gap_kf:
                 continue
-            res = self._verify_against(kf.feats, cand, self.loop_min_inliers)
-            if res is None:
-                self.stats["loop_candidates_unverified"] += 1
-                continue
-            T_loop = res[0]  # where the old map says this keyframe is
-            corr = inv_T(kf.T_world_cam) @ T_loop
-            walked = sum(np.linalg.norm(m.keyframes[i + 1].T_world_cam[:3, 3] - m.keyframes[i].T_world_cam[:3, 3])
-                         for i in range(cand, kf.id))
-            if (np.linalg.norm(corr[:3, 3]) > self.loop_max_corr_m + self.loop_drift_frac * walked
-                    or rotation_angle_rad(corr[:3, :3]) > self.loop_max_corr_rad):
-                self.stats["loop_closures_rejected"] += 1
-                continue
-            self._close_loop(kf, cand, T_loop)
-            return
+            if self.try_loop(kf, cand) == "accepted":
+                return
+
+    def try_loop(self, kf: Keyframe, cand: int) -> str:
+        """Verify loop candidate keyframe cand for keyframe kf; close the loop when it holds.
+        Returns "accepted", "rejected" (verified by PnP but inconsistent with the odometry: an aliased
+        place) or "unverified" (too few PnP inliers)."""
+        m = self.map
+        res = self._verify_against(kf.feats, cand, self.loop_min_inliers)
+        if res is None:
+            self.stats["loop_candidates_unverified"] += 1
+            return "unverified"
+        T_loop = res[0]  # where the old map says this keyframe is
+        corr = inv_T(kf.T_world_cam) @ T_loop
+        walked = sum(np.linalg.norm(m.keyframes[i + 1].T_world_cam[:3, 3] - m.keyframes[i].T_world_cam[:3, 3])
+                     for i in range(cand, min(kf.id, len(m.keyframes) - 1)))
+        if (np.linalg.norm(corr[:3, 3]) > self.loop_max_corr_m + self.loop_drift_frac * walked
+                or rotation_angle_rad(corr[:3, :3]) > self.loop_max_corr_rad):
+            self.stats["loop_closures_rejected"] += 1
+            return "rejected"
+        self._close_loop(kf, cand, T_loop)
+        return "accepted"
 
     def _close_loop(self, kf: Keyframe, cand: int, T_world_cam_loop: np.ndarray) -> None:
         from slam.pose_graph import optimize_pose_graph
@@ -355,4 +368,6 @@ class KeyframeSlam:
         self._T = delta[self._ref_kf] @ self._T
         self._last_loop_kf = kf.id
         self.stats["loop_closures"] += 1
-        self.stats["loop_closure_pairs"].append((m.keyframes[cand].frame_index, kf.frame_index))
+        # (older frame, newer frame, measured T_old_new) so that a benchmark can judge it against truth
+        self.stats["loop_closure_pairs"].append((m.keyframes[cand].frame_index, kf.frame_index,
+                                                 self._loop_edges[-1][2].tolist()))

@@ -19,10 +19,18 @@ class RgbdSlam(KeyframeSlam):
     streams: frozenset[str] = frozenset({"left", "depth"})
     version = "1"
 
-    def __init__(self, virtual_baseline_m: float = 0.08, **options):
+    def __init__(self, virtual_baseline_m: float = 0.08, depth_noise_coeff: float = 0.0015,
+                 min_disparity_sigma_px: float = 0.05, **options):
         super().__init__(**options)
-        self.options["virtual_baseline_m"] = virtual_baseline_m
+        self.options.update(virtual_baseline_m=virtual_baseline_m, depth_noise_coeff=depth_noise_coeff,
+                            min_disparity_sigma_px=min_disparity_sigma_px)
         self.virtual_baseline_m = virtual_baseline_m
+        # depth sigma = coeff * z^2 (a structured-light sensor's datasheet form) is a disparity sigma
+        # of fx * b * coeff px whatever z; floored for the depth image's 1 mm steps
+        self.depth_noise_coeff, self.min_disparity_sigma_px = depth_noise_coeff, min_disparity_sigma_px
+
+    def _disparity_sigma_px(self) -> float:
+        return max(self.fxb * self.depth_noise_coeff, self.min_disparity_sigma_px)
 
     def _check_rig(self, rig: RigInfo) -> None:
         if not rig.has_depth:

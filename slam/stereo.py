@@ -26,9 +26,10 @@ class StereoSlam(KeyframeSlam):
     streams: frozenset[str] = frozenset({"left", "right"})
     version = "1"
 
-    def __init__(self, max_hamming: int = 60, **options):
+    def __init__(self, max_hamming: int = 60, disparity_sigma_px: float = 0.3, **options):
         super().__init__(**options)
-        self.options["max_hamming"] = max_hamming
+        self.options.update(max_hamming=max_hamming, disparity_sigma_px=disparity_sigma_px)
+        self.disparity_sigma = disparity_sigma_px  # sub-pixel SAD on a noisy, blurred pair
         self.max_hamming = max_hamming
         self._matcher = cv2.BFMatcher(cv2.NORM_HAMMING)
 
@@ -38,6 +39,9 @@ class StereoSlam(KeyframeSlam):
 
     def _baseline(self, rig: RigInfo) -> float:
         return rig.baseline_m
+
+    def _disparity_sigma_px(self) -> float:
+        return self.disparity_sigma
 
     def feature_depths(self, frame: Frame, feats: Features) -> tuple[np.ndarray, np.ndarray]:
         if frame.right is None:

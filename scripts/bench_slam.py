@@ -1,0 +1,154 @@
+"""The SLAM benchmark table: record each (family, seed) tour once, replay it into every system.
+
+    python scripts/bench_slam.py [--families apartment office] [--seeds 1 2 3] [--duration S]
+                                 [--systems seed-vo rgbd_vo rgbd stereo] [--recordings DIR] [--out DIR]
+
+Recordings (default rig and realism, `--nav tour`, left + depth + right) are reused when their folder
+already holds a finished episode. Each replay runs in its own process so that its peak RSS and CPU
+time are its own; `rgbd` and `stereo` run with loop closure on and off. A loop closure is counted wrong
+when its relative pose disagrees with ground truth by more than 0.3 m or 5 deg (the issue's rule).
+The table goes to stdout and, with every metric, to OUT/bench_slam.json.
+On_frame times are wall-clock (harness compute.slam_ms_*); under a loaded machine the CPU figure
+(CPU ms per frame = compute.slam_cpu_s_per_sim_s / camera rate) is the steadier one.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from harness.atomic import write_json_atomic  # noqa: E402
+
+MAP_SYSTEMS = ("rgbd", "stereo")  # the ones with a loop-closure switch
+WRONG_LOOP_M, WRONG_LOOP_DEG = 0.3, 5.0
+
+
+def record(family: str, seed: int, duration_s: float | None, recordings: Path) -> Path:
+    from harness.episode import Episode
+    from harness.spec import EpisodeSpec
+
+    spec = EpisodeSpec(scene=family, seed=seed, record=True, **({"duration_s": duration_s} if duration_s else {}))
+    d = recordings / f"{family}-s{seed}-{spec.settings_hash}"
+    if not (d / "metrics.json").exists():
+        print(f"recording {d.name} ...", flush=True)
+        Episode(spec, d, extra_streams=frozenset({"right"})).run()
+    return d
+
+
+def replay_one(episode_dir: Path, name: str, loop_closure: bool, out_dir: Path) -> dict:
+    """Replay in this process (the child of run_replay); returns metrics plus the system's stats."""
+    import slam.registry
+    from harness.replay import prepare, replay
+
+    log, system, source = prepare(episode_dir, name)
+    if name in MAP_SYSTEMS:
+        system = slam.registry.create(name, loop_closure=loop_closure)
+    metrics = replay(episode_dir, name, out_dir, prepared=(log, system, source))
+    stats = dict(getattr(system, "stats", {}))
+    metrics["slam_stats"] = stats
+    metrics["loops_wrong"] = wrong_loops(out_dir, stats.get("loop_closure_pairs", []))
+    write_json_atomic(out_dir / "bench.json", metrics)
+    return metrics
+
+
+def wrong_loops(out_dir: Path, pairs) -> int:
+    """Accepted closures whose measured relative pose is off ground truth by > 0.3 m or 5 deg."""
+    from harness.formats.tum import read_tum
+
+    if not pairs:
+        return 0
+    gt = read_tum(out_dir / "gt.tum").matrices()
+    wrong = 0
+    for i_old, i_new, T_old_new in pairs:
+        G = np.linalg.inv(gt[i_old]) @ gt[i_new]
+        E = np.linalg.inv(G) @ np.asarray(T_old_new)
+        angle = np.degrees(np.arccos(np.clip((np.trace(E[:3, :3]) - 1) / 2, -1, 1)))
+        wrong += int(np.linalg.norm(E[:3, 3]) > WRONG_LOOP_M or angle > WRONG_LOOP_DEG)
+    return wrong
+
+
+def run_replay(episode_dir: Path, name: str, loop_closure: bool, out: Path) -> dict:
+    tag = f"{name}{'' if loop_closure or name not in MAP_SYSTEMS else '-nolc'}"
+    out_dir = out / episode_dir.name / tag
+    if not (out_dir / "bench.json").exists():
+        cmd = [sys.executable, __file__, "--one", str(episode_dir), name, str(int(loop_closure)), str(out_dir)]
+        subprocess.run(cmd, check=True)
+    m = json.loads((out_dir / "bench.json").read_text())
+    m["tag"] = tag
+    return m
+
+
+def row(m: dict, family: str, seed: int) -> dict:
+    s, c, st = m["slam"], m["compute"], m.get("slam_stats", {})
+    path = float(m["robot"].get("distance_m") or np.nan)
+    rate = 15.0
+    ate, online = s.get("ate_rmse_m"), s.get("ate_online_rmse_m")
+    return {
+        "family": family, "seed": seed, "system": m["tag"], "path_m": path,
+        "ate_m": ate, "ate_pct": 100 * ate / path if ate is not None else None,
+        "online_ate_m": online, "online_ate_pct": 100 * online / path if online is not None else None,
+        "rpe_m_per_m": s.get("rpe_trans_rmse_m"), "drift_pct": s.get("drift_pct"),
+        "lost_pct": 100 * s["tracking_lost_frac"], "bad_pct": 100 * s["bad_frames_frac"],
+        "loops": st.get("loop_closures"), "loops_rejected": st.get("loop_closures_rejected"),
+        "loops_wrong": m.get("loops_wrong"),
+        "ms_p50": c["slam_ms_p50"], "ms_p95": c["slam_ms_p95"],
+        "cpu_ms_per_frame": 1e3 * c["slam_cpu_s_per_sim_s"] / rate,
+        "cpu_s_per_sim_s": c["slam_cpu_s_per_sim_s"], "rss_mb": c["peak_rss_mb"],
+    }
+
+
+COLUMNS = [("family", "{}"), ("seed", "{}"), ("system", "{}"), ("path_m", "{:.1f}"), ("ate_m", "{:.4f}"),
+           ("ate_pct", "{:.3f}"), ("online_ate_m", "{:.3f}"), ("online_ate_pct", "{:.2f}"),
+           ("rpe_m_per_m", "{:.4f}"), ("drift_pct", "{:.2f}"), ("lost_pct", "{:.1f}"), ("bad_pct", "{:.1f}"),
+           ("loops", "{}"), ("loops_rejected", "{}"), ("loops_wrong", "{}"), ("ms_p50", "{:.0f}"),
+           ("ms_p95", "{:.0f}"), ("cpu_ms_per_frame", "{:.1f}"), ("cpu_s_per_sim_s", "{:.2f}"), ("rss_mb", "{:.0f}")]
+
+
+def table(rows: list[dict]) -> str:
+    def fmt(v, f):
+        return "-" if v is None or (isinstance(v, float) and not np.isfinite(v)) else f.format(v)
+
+    lines = ["| " + " | ".join(c for c, _ in COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
+    lines += ["| " + " | ".join(fmt(r[c], f) for c, f in COLUMNS) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ["--one"]:
+        episode_dir, name, lc, out_dir = argv[1:5]
+        replay_one(Path(episode_dir), name, bool(int(lc)), Path(out_dir))
+        return 0
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--families", nargs="+", default=["apartment", "office", "warehouse", "corridor"])
+    ap.add_argument("--seeds", nargs="+", type=int, default=[1, 2, 3])
+    ap.add_argument("--duration", type=float, default=None, help="cap on sim s (default: the whole 60 m tour)")
+    ap.add_argument("--systems", nargs="+", default=["seed-vo", "rgbd_vo", "rgbd", "stereo"])
+    ap.add_argument("--no-lc-runs", action="store_true", help="skip the loop-closure-off replays")
+    ap.add_argument("--recordings", type=Path, default=ROOT / "results" / "bench_slam" / "recordings")
+    ap.add_argument("--out", type=Path, default=ROOT / "results" / "bench_slam")
+    a = ap.parse_args(argv)
+    rows = []
+    for family in a.families:
+        for seed in a.seeds:
+            ep = record(family, seed, a.duration, a.recordings)
+            for name in a.systems:
+                for lc in ((True, False) if name in MAP_SYSTEMS and not a.no_lc_runs else (True,)):
+                    m = run_replay(ep, name, lc, a.out)
+                    rows.append(row(m, family, seed))
+                    print(table(rows[-1:]).splitlines()[-1], flush=True)
+    print(table(rows))
+    write_json_atomic(a.out / "bench_slam.json", rows)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

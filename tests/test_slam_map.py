@@ -1,0 +1,184 @@
+"""The map-based systems (`rgbd`, `stereo`) and the floor (`seed-vo`) on a short recorded walk.
+
+One walk is simulated and recorded once (office seed 1, 8 s, default rig, its default realism) with
+`rgbd` running live; the tests replay it. Each bound below is one a broken system cannot meet: the
+depth scaled by 1.05, the principal point told 5 px off, or the answer inverted each exceed it (shown
+in test_broken_inputs_fail_the_bound).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from harness.episode import Episode
+from harness.replay import prepare, replay
+from harness.spec import EpisodeSpec
+from harness.types import CameraCalib, CameraIntrinsics, Estimate, Frame, ImuNoise, RigInfo
+from slam.keyframe_slam import inv_T
+from slam.map import Keyframe
+from slam.rgbd import RgbdSlam
+from slam.stereo import StereoSlam
+
+# final ATE bounds on the 8 s walk (about 2.5 m of path), metres
+ATE_BOUND_M = {"rgbd": 0.01, "stereo": 0.02, "seed-vo": 0.5}
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    ep = tmp_path_factory.mktemp("rec") / "ep"
+    Episode(EpisodeSpec(scene="office", seed=1, duration_s=8.0, slam="rgbd", record=True), ep,
+            extra_streams=frozenset({"right"})).run()
+    return ep
+
+
+def _replay_with(recorded, out, name, wrap=None):
+    log, system, source = prepare(recorded, name)
+    return replay(recorded, name, out, prepared=(log, wrap(system) if wrap else system, source))["slam"]
+
+
+@pytest.mark.parametrize("name", ["rgbd", "stereo", "seed-vo"])
+def test_tracks_the_walk_within_its_bound(recorded, tmp_path, name):
+    s = _replay_with(recorded, tmp_path, name)
+    print(name, {k: s[k] for k in ("ate_rmse_m", "ate_online_rmse_m", "rpe_trans_rmse_m", "tracking_lost_frac")})
+    assert s["coverage"] == 1.0
+    assert 1e-5 < s["ate_rmse_m"] < ATE_BOUND_M[name]  # an estimate, not ground truth, and a good one
+    if name != "seed-vo":
+        assert s["tracking_lost_frac"] == 0.0 and s["ate_rot_rmse_deg"] < 1.0
+
+
+def test_replay_gives_the_live_run_byte_for_byte_and_is_repeatable(recorded, tmp_path):
+    _replay_with(recorded, tmp_path / "a", "rgbd")
+    _replay_with(recorded, tmp_path / "b", "rgbd")
+    live = (recorded / "est_final.tum").read_bytes()
+    assert (tmp_path / "a" / "est_final.tum").read_bytes() == live
+    assert (tmp_path / "b" / "est_final.tum").read_bytes() == live
+
+
+class _Broken:
+    """A system with one thing wrong: depth scaled, principal point told wrong, or its answer inverted."""
+
+    def __init__(self, inner, how):
+        self.inner, self.how = inner, how
+        self.name, self.streams, self.oracle = inner.name, inner.streams, False
+
+    def reset(self, rig):
+        if self.how == "principal_point":
+            left = rig.cameras["left"]
+            i = left.intrinsics
+            bad = CameraIntrinsics(i.width, i.height, i.fx, i.fy, i.cx + 5.0, i.cy)
+            cams = dict(rig.cameras, left=CameraCalib("left", bad, left.T_imu_cam))
+            if "right" in cams:
+                r = cams["right"]
+                cams["right"] = CameraCalib("right", bad, r.T_imu_cam)
+            rig = RigInfo(cams, rig.camera_rate_hz, rig.imu_rate_hz, rig.imu_noise, rig.has_depth,
+                          rig.has_right, rig.has_imu, rig.gravity_mps2, rig.depth_range_m)
+        self.inner.reset(rig)
+
+    def on_imu(self, s):
+        self.inner.on_imu(s)
+
+    def on_frame(self, f):
+        if self.how == "depth_scale" and f.depth is not None:
+            f = Frame(f.index, f.t, f.left, f.right, f.depth * 1.05)
+        e = self.inner.on_frame(f)
+        return Estimate(inv_T(e.T_world_cam), e.status) if self.how == "inverted" else e
+
+    def finish(self):
+        from harness.types import Trajectory
+
+        traj = self.inner.finish()
+        if self.how == "inverted":
+            traj = Trajectory.from_matrices(traj.t, np.array([inv_T(T) for T in traj.matrices()]))
+        return traj
+
+
+@pytest.mark.parametrize("name,how", [("rgbd", "depth_scale"), ("rgbd", "principal_point"), ("rgbd", "inverted"),
+                                      ("stereo", "principal_point"), ("stereo", "inverted")])
+def test_broken_inputs_fail_the_bound(recorded, tmp_path, name, how):
+    s = _replay_with(recorded, tmp_path, name, wrap=lambda sys_: _Broken(sys_, how))
+    print(name, how, s["ate_rmse_m"], s["ate_online_rmse_m"])
+    assert s["ate_rmse_m"] > ATE_BOUND_M[name]
+
+
+def _frames(recorded, streams):
+    from harness.record import SensorLogReader
+
+    return [f for f, _ in SensorLogReader(recorded).frames(streams=frozenset(streams))]
+
+
+def test_blank_frames_say_lost_and_the_next_good_frames_relocalized(recorded):
+    from harness.record import SensorLogReader
+
+    log = SensorLogReader(recorded)
+    frames = [(f, gt) for f, gt in log.frames(streams=frozenset({"left", "depth"}))]
+    for blank_frames in (1, 45):  # one frame, then 3 s at 15 Hz
+        system = RgbdSlam()
+        system.reset(log.rig_nominal)
+        statuses, est = [], {}
+        for f, _ in frames:
+            if 50 <= f.index < 50 + blank_frames:
+                f = Frame(f.index, f.t, np.zeros_like(f.left), None, np.zeros_like(f.depth))
+            e = system.on_frame(f)
+            statuses.append(e.status.value)
+            est[f.index] = e.T_world_cam
+        assert statuses[:50] == ["tracking"] * 50
+        assert statuses[50:50 + blank_frames] == ["lost"] * blank_frames
+        assert statuses[50 + blank_frames] == "relocalized"
+        assert "lost" not in statuses[50 + blank_frames:]
+        # the relocalized pose is where the camera is: ground truth relative to frame 0
+        i = 50 + blank_frames
+        G0, Gi = (np.asarray(frames[k][1]["T_world_left_optical"]) for k in (0, i))
+        err = np.linalg.norm((inv_T(G0) @ Gi)[:3, 3] - (inv_T(est[0]) @ est[i])[:3, 3])
+        assert err < 0.03, err
+
+
+def test_a_repeated_place_far_from_the_odometry_is_rejected_and_the_true_one_accepted(recorded):
+    from harness.record import SensorLogReader
+
+    log = SensorLogReader(recorded)
+    system = RgbdSlam(loop_min_gap_kf=1)
+    system.reset(log.rig_nominal)
+    first = None
+    for f, _ in log.frames(streams=frozenset({"left", "depth"})):
+        system.on_frame(f)
+        first = first or f
+    m = system.map
+    feats = system.frontend.extract(first.left)
+    z, ur = system.feature_depths(first, feats)
+    # the view of keyframe 0 again, as a repeated poster would show it: once where the odometry says
+    # the camera is (a true revisit), once 2 m away (the same appearance at another place)
+    for offset_m, want in ((2.0, "rejected"), (0.0, "accepted")):
+        T = m.keyframes[0].T_world_cam.copy()
+        T[:3, 3] += [offset_m, 0.0, 0.0]
+        kf = Keyframe(len(m.keyframes), first.index, T, feats, ur, np.full(len(feats), -1))
+        m.add_keyframe(kf)
+        assert system.try_loop(kf, 0) == want
+    assert system.stats["loop_closures_rejected"] == 1 and system.stats["loop_closures"] == 1
+
+
+def _rig(has_depth, has_right):
+    intr = CameraIntrinsics.from_fovy(320, 240, 60.0)
+    cams = {"left": CameraCalib("left", intr, np.eye(4))}
+    if has_right:
+        T = np.eye(4)
+        T[0, 3] = 0.08
+        cams["right"] = CameraCalib("right", intr, T)
+    return RigInfo(cams, 15.0, 200.0, ImuNoise(), has_depth, has_right, False)
+
+
+def test_a_missing_stream_is_a_one_line_error_naming_it():
+    with pytest.raises(ValueError, match="depth"):
+        RgbdSlam().reset(_rig(has_depth=False, has_right=True))
+    with pytest.raises(ValueError, match="right"):
+        StereoSlam().reset(_rig(has_depth=True, has_right=False))
+    img = np.zeros((240, 320, 3), np.uint8)
+    rgbd = RgbdSlam()
+    rgbd.reset(_rig(True, False))
+    with pytest.raises(ValueError, match="depth") as e:
+        rgbd.on_frame(Frame(0, 0.0, img, None, None))
+    assert "\n" not in str(e.value)
+    stereo = StereoSlam()
+    stereo.reset(_rig(False, True))
+    with pytest.raises(ValueError, match="right"):
+        stereo.on_frame(Frame(0, 0.0, img, None, None))
