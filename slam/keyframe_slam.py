@@ -60,7 +60,7 @@ class KeyframeSlam:
                  kf_tracked_frac: float = 0.6, kf_min_tracked: int = 120, kf_dist_m: float = 0.3,
                  kf_angle_deg: float = 12.0, max_new_landmarks: int = 1000, ba_window: int = 5, ba_every: int = 3, ba_iterations: int = 4,
                  max_step_m: float = 0.3, max_step_deg: float = 25.0, walk_speed_mps: float = 1.5,
-                 reinit_after_s: float = 1.0, loop_min_inliers: int = 40, loop_max_corr_m: float = 0.3,
+                 reinit_after_s: float = 5.0, loop_min_inliers: int = 40, loop_max_corr_m: float = 0.3,
                  loop_drift_frac: float = 0.03, loop_max_corr_deg: float = 10.0, loop_min_gap_kf: int = 20):
         self.options = {k: v for k, v in locals().items() if k not in ("self", "__class__")}
         self.loop_closure = loop_closure
@@ -285,17 +285,20 @@ class KeyframeSlam:
 
     # ------------------------------------------------------------------ relocalization and loops
     def _verify_against(self, feats: Features, cand_kf: int, min_inliers: int):
-        """PnP of feats against the landmarks around keyframe cand_kf: (T_world_cam, feat_lm, n) or None."""
-        lms = self.map.landmarks_of(self.map.local_keyframes(cand_kf, 5, 0))
-        fi, li = match_descriptors(feats.desc, self.map.desc[lms])
-        if len(fi) < min_inliers:
+        """PnP of feats against keyframe cand_kf's landmarks, confirmed by tracking its local map:
+        (T_world_cam, feat_lm, n) or None. The candidate's own landmarks only, and a loose ratio test:
+        against a whole neighbourhood the ratio test drowns in look-alike descriptors."""
+        kf = self.map.keyframes[cand_kf]
+        lms = kf.lm_ids[kf.lm_ids >= 0]
+        lms = lms[self.map.alive[lms]]
+        fi, li = match_descriptors(feats.desc, self.map.desc[lms], ratio=0.9, max_hamming=80)
+        if len(fi) < min_inliers // 2:
             return None
         res = pnp_ransac(self.map.pos_world[lms[li]], feats.uv[fi], self.sigma_of_octave[feats.octave[fi]],
-                         self.K, min_inliers, iterations=200)
+                         self.K, min_inliers // 2, iterations=300)
         if res is None:
             return None
-        T_world_cam = inv_T(res[0])
-        tracked = self._track_local_map(feats, T_world_cam, cand_kf, self.refine_window_px)
+        tracked = self._track_local_map(feats, inv_T(res[0]), cand_kf, self.refine_window_px)
         if tracked is None or tracked[2] < min_inliers:
             return None
         return tracked

@@ -11,7 +11,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+import harness.record
 from harness.episode import Episode
+from harness.record import SensorLogWriter
 from harness.replay import prepare, replay
 from harness.spec import EpisodeSpec
 from harness.types import CameraCalib, CameraIntrinsics, Estimate, Frame, ImuNoise, RigInfo
@@ -24,11 +26,21 @@ from slam.stereo import StereoSlam
 ATE_BOUND_M = {"rgbd": 0.01, "stereo": 0.02, "seed-vo": 0.5}
 
 
+class _LosslessLog(SensorLogWriter):
+    """The recorder with PNG images: JPEG (its default) changes RGB by a few grey levels, so only a
+    lossless log can replay to the live run's trajectory byte for byte (harness/record.py)."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **{**kwargs, "image_format": "png"})
+
+
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory):
     ep = tmp_path_factory.mktemp("rec") / "ep"
-    Episode(EpisodeSpec(scene="office", seed=1, duration_s=8.0, slam="rgbd", record=True), ep,
-            extra_streams=frozenset({"right"})).run()
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(harness.record, "SensorLogWriter", _LosslessLog)
+        Episode(EpisodeSpec(scene="office", seed=1, duration_s=8.0, slam="rgbd", record=True), ep,
+                extra_streams=frozenset({"right"})).run()
     return ep
 
 
@@ -44,7 +56,7 @@ def test_tracks_the_walk_within_its_bound(recorded, tmp_path, name):
     assert s["coverage"] == 1.0
     assert 1e-5 < s["ate_rmse_m"] < ATE_BOUND_M[name]  # an estimate, not ground truth, and a good one
     if name != "seed-vo":
-        assert s["tracking_lost_frac"] == 0.0 and s["ate_rot_rmse_deg"] < 1.0
+        assert s["tracking_lost_frac"] == 0.0 and s["ate_rot_rotalign_rmse_deg"] < 1.0
 
 
 def test_replay_gives_the_live_run_byte_for_byte_and_is_repeatable(recorded, tmp_path):
@@ -108,29 +120,37 @@ def _frames(recorded, streams):
 
 
 def test_blank_frames_say_lost_and_the_next_good_frames_relocalized(recorded):
+    """The camera covered for one frame, then for 3 s (the walk paused meanwhile: the frames after
+    the gap are the recorded ones, later in time): lost while covered, relocalized on the next good
+    frame, at the pose ground truth gives it, and tracking from then on."""
     from harness.record import SensorLogReader
 
     log = SensorLogReader(recorded)
     frames = [(f, gt) for f, gt in log.frames(streams=frozenset({"left", "depth"}))]
+    dt = 1.0 / log.rig_nominal.camera_rate_hz
     for blank_frames in (1, 45):  # one frame, then 3 s at 15 Hz
         system = RgbdSlam()
         system.reset(log.rig_nominal)
         statuses, est = [], {}
         for f, _ in frames:
-            if 50 <= f.index < 50 + blank_frames:
-                f = Frame(f.index, f.t, np.zeros_like(f.left), None, np.zeros_like(f.depth))
-            e = system.on_frame(f)
+            if f.index == 50:
+                for b in range(blank_frames):
+                    blank = np.zeros_like(f.left)
+                    statuses.append(system.on_frame(Frame(f.index + b, f.t + b * dt, blank, None,
+                                                          np.zeros_like(f.depth))).status.value)
+            shift = blank_frames if f.index >= 50 else 0
+            e = system.on_frame(Frame(f.index + shift, f.t + shift * dt, f.left, None, f.depth))
             statuses.append(e.status.value)
             est[f.index] = e.T_world_cam
         assert statuses[:50] == ["tracking"] * 50
         assert statuses[50:50 + blank_frames] == ["lost"] * blank_frames
         assert statuses[50 + blank_frames] == "relocalized"
-        assert "lost" not in statuses[50 + blank_frames:]
+        assert set(statuses[51 + blank_frames:]) == {"tracking"}
+        assert system.stats["relocalizations"] == 1
         # the relocalized pose is where the camera is: ground truth relative to frame 0
-        i = 50 + blank_frames
-        G0, Gi = (np.asarray(frames[k][1]["T_world_left_optical"]) for k in (0, i))
-        err = np.linalg.norm((inv_T(G0) @ Gi)[:3, 3] - (inv_T(est[0]) @ est[i])[:3, 3])
-        assert err < 0.03, err
+        G0, G50 = (np.asarray(frames[k][1]["T_world_left_optical"]) for k in (0, 50))
+        err = np.linalg.norm((inv_T(G0) @ G50)[:3, 3] - (inv_T(est[0]) @ est[50])[:3, 3])
+        assert err < 0.02, err
 
 
 def test_a_repeated_place_far_from_the_odometry_is_rejected_and_the_true_one_accepted(recorded):
@@ -153,8 +173,10 @@ def test_a_repeated_place_far_from_the_odometry_is_rejected_and_the_true_one_acc
         T[:3, 3] += [offset_m, 0.0, 0.0]
         kf = Keyframe(len(m.keyframes), first.index, T, feats, ur, np.full(len(feats), -1))
         m.add_keyframe(kf)
+        before = dict(system.stats)
         assert system.try_loop(kf, 0) == want
-    assert system.stats["loop_closures_rejected"] == 1 and system.stats["loop_closures"] == 1
+        assert system.stats["loop_closures_rejected"] - before["loop_closures_rejected"] == (want == "rejected")
+        assert system.stats["loop_closures"] - before["loop_closures"] == (want == "accepted")
 
 
 def _rig(has_depth, has_right):
