@@ -75,7 +75,10 @@ class SeedVO:
             return None
         p_kf = kf_uv[[m.queryIdx for m in good]]
         p_cam = uv[[m.trainIdx for m in good]]
-        E, mask = cv2.findEssentialMat(p_kf, p_cam, self.K, cv2.RANSAC, 0.999, self.ransac_px)
+        try:
+            E, mask = cv2.findEssentialMat(p_kf, p_cam, self.K, cv2.RANSAC, 0.999, self.ransac_px)
+        except cv2.error:  # degenerate matches (OpenCV's five-point solver asserts): the step fails
+            return None
         if E is None or E.shape != (3, 3):
             return None
         # distanceThresh: triangulated points farther than this (unit baseline) count as at infinity
