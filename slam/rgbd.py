@@ -1,0 +1,49 @@
+"""`rgbd`: keyframe SLAM (slam.keyframe_slam) whose landmarks take their depth from the depth image.
+
+A feature's depth is the depth pixel under it (0 = no return, outside depth_range_m: none); in bundle
+adjustment it is a stereo factor with a virtual right camera `virtual_baseline_m` to the right
+(u_right = u - fx * b / z, ORB-SLAM's RGB-D formulation), so depth and pixels share one noise model.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from harness.types import Frame, RigInfo
+from slam.frontend import Features
+from slam.keyframe_slam import KeyframeSlam
+
+
+class RgbdSlam(KeyframeSlam):
+    name = "rgbd"
+    streams: frozenset[str] = frozenset({"left", "depth"})
+    version = "1"
+
+    def __init__(self, virtual_baseline_m: float = 0.08, depth_noise_coeff: float = 0.0015,
+                 min_disparity_sigma_px: float = 0.05, **options):
+        super().__init__(**options)
+        self.options.update(virtual_baseline_m=virtual_baseline_m, depth_noise_coeff=depth_noise_coeff,
+                            min_disparity_sigma_px=min_disparity_sigma_px)
+        self.virtual_baseline_m = virtual_baseline_m
+        # depth sigma = coeff * z^2 (a structured-light sensor's datasheet form) is a disparity sigma
+        # of fx * b * coeff px whatever z; floored for the depth image's 1 mm steps
+        self.depth_noise_coeff, self.min_disparity_sigma_px = depth_noise_coeff, min_disparity_sigma_px
+
+    def _disparity_sigma_px(self) -> float:
+        return max(self.fxb * self.depth_noise_coeff, self.min_disparity_sigma_px)
+
+    def _check_rig(self, rig: RigInfo) -> None:
+        if not rig.has_depth:
+            raise ValueError("rgbd needs the depth stream (RigInfo.has_depth is false)")
+
+    def _baseline(self, rig: RigInfo) -> float:
+        return self.virtual_baseline_m
+
+    def feature_depths(self, frame: Frame, feats: Features) -> tuple[np.ndarray, np.ndarray]:
+        if frame.depth is None:
+            raise ValueError(f"rgbd: frame {frame.index} has no depth image (stream 'depth')")
+        h, w = frame.depth.shape
+        px = np.clip(np.rint(feats.uv).astype(int), [0, 0], [w - 1, h - 1])
+        z = frame.depth[px[:, 1], px[:, 0]].astype(np.float64)
+        z = np.where((z > self.depth_range[0]) & (z < self.depth_range[1]), z, np.nan)
+        return z, feats.uv[:, 0] - self.fxb / z
