@@ -84,6 +84,15 @@ class OrbFrontend:
                         np.array([k.octave for k in kps], dtype=int), desc)
 
 
+def orb_uv_desc(orb, rgb: np.ndarray, dtype=np.float64) -> tuple[np.ndarray, np.ndarray]:
+    """ORB keypoints of an RGB image as pixel positions (N,2) of `dtype` and descriptors (N,32) uint8,
+    with OpenCV's own detector (no grid): the seed systems' plain front end."""
+    kps, desc = orb.detectAndCompute(cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY), None)
+    if desc is None:
+        return np.zeros((0, 2), dtype), np.zeros((0, 32), np.uint8)
+    return np.array([k.pt for k in kps], dtype=dtype), desc
+
+
 def match_in_window(feats: Features, uv_pred: np.ndarray, desc_pred: np.ndarray, radius_px: float,
                     max_hamming: int = 64, ratio: float = 0.8, k_nearest: int = 6) -> tuple[np.ndarray, np.ndarray]:
     """Match predicted points (uv_pred (M,2) px with descriptors (M,32)) to the frame's features:

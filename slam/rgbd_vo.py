@@ -18,6 +18,7 @@ import cv2
 import numpy as np
 
 from harness.types import Estimate, Frame, ImuSample, RigInfo, TrackingStatus, Trajectory
+from slam.frontend import orb_uv_desc
 
 
 class RgbdVO:
@@ -52,11 +53,7 @@ class RgbdVO:
         pass
 
     def _features(self, frame: Frame):
-        grey = cv2.cvtColor(frame.left, cv2.COLOR_RGB2GRAY)
-        kps, desc = self._orb.detectAndCompute(grey, None)
-        if desc is None:
-            return np.zeros((0, 2), np.float32), np.zeros((0, 32), np.uint8)
-        return np.array([k.pt for k in kps], dtype=np.float32), desc
+        return orb_uv_desc(self._orb, frame.left, np.float32)
 
     def _make_keyframe(self, frame: Frame, uv: np.ndarray, desc: np.ndarray, T_world_cam: np.ndarray) -> None:
         h, w = frame.depth.shape

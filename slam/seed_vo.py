@@ -21,6 +21,7 @@ import cv2
 import numpy as np
 
 from harness.types import Estimate, Frame, ImuSample, RigInfo, TrackingStatus, Trajectory
+from slam.frontend import orb_uv_desc
 
 
 def rotation_angle_rad(R: np.ndarray) -> float:
@@ -59,10 +60,7 @@ class SeedVO:
     def _features(self, frame: Frame):
         if frame.left is None or frame.depth is None:
             raise ValueError(f"seed-vo: frame {frame.index} has no {'left' if frame.left is None else 'depth'} image")
-        kps, desc = self._orb.detectAndCompute(cv2.cvtColor(frame.left, cv2.COLOR_RGB2GRAY), None)
-        if desc is None:
-            return np.zeros((0, 2)), np.zeros((0, 32), np.uint8)
-        return np.array([k.pt for k in kps], dtype=np.float64), desc
+        return orb_uv_desc(self._orb, frame.left, np.float64)
 
     def _step(self, uv: np.ndarray, desc: np.ndarray) -> np.ndarray | None:
         """T_kf_cam, or None when the two-view geometry or the scale fails."""
