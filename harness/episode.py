@@ -1,8 +1,14 @@
-"""One benchmark episode, start to finish: build the world, simulate, score, write the episode folder.
+"""One benchmark episode, start to finish, as DESIGN.md walks it: the spec; the scene; the task (tour or
+pointnav); the robot with its sensor rig, scanned for support; the sim loop (physics at 600 Hz, the
+walker before every step, IMU and camera samples at rates that divide it, the SLAM system on every
+sample, the navigator at the camera rate, ground truth and events); slam.finish(); the scores; the
+episode folder.
 
-`Episode.run()` reads as the story of the job (KISS-ICP's pipeline is the model): each step is one short
-method. The sim loop is the only hot path: physics at 600 Hz, IMU and camera samples at rates that divide
-it, the walker's controller before every physics step, navigation at the camera rate.
+`Episode.run()` reads as that story (KISS-ICP's pipeline is the model): each step is one short method.
+The parts it composes: harness/tasks/ (sampling, termination, nav.*), harness/driver.py (the SLAM
+system, shared with `hsb replay`), harness/base_pose.py (what a navigator is handed as its pose),
+harness/results.py (metrics.json), harness/sim/sensors.py (the rig). Observers (on_imu, on_frame,
+on_step, on_end) watch the loop without changing it: the sensor log is one, a rerun recorder can be one.
 """
 
 from __future__ import annotations
@@ -20,12 +26,15 @@ from typing import Callable
 import numpy as np
 
 from harness.atomic import write_json_atomic, write_text_atomic
+from harness.driver import frame_for_streams
+from harness.metrics.walk import walked_distance
 from harness.spec import PHYSICS_RATE_HZ, EpisodeSpec
-from harness.types import STREAM_IMU, Frame, NavTask, Pose2D, Trajectory, WalkCommand, wrap_angle
+from harness.tasks import Decision, to_start_frame
+from harness.types import STREAM_IMU, Frame, NavGroundTruth, Pose2D, Trajectory, wrap_angle
 
 # Random streams of an episode, each from the episode seed and its own fixed key, so adding a consumer
-# never changes another stream's draws. The sensors own keys 101-105 (harness/sim/sensors.py).
-RNG_TOUR = 201
+# never changes another stream's draws: the sensors own keys 101-106 (harness/sim/sensors.py), the
+# tasks 201-202 (harness/tasks/), the scene and the walker their own.
 
 CONTACT_CHECK_EVERY_STEPS = 6  # falls and collisions (and the base path) at 100 Hz
 CONTACT_CHECK_PERIOD_S = CONTACT_CHECK_EVERY_STEPS / PHYSICS_RATE_HZ
@@ -62,20 +71,16 @@ def _json_default(o):
 
 @dataclass
 class _Log:
-    """What the sim loop accumulates for scoring and the episode files."""
+    """What the sim loop accumulates for scoring and the episode files (the SLAM system's answers and
+    timings are kept by its driver)."""
 
-    frame_t: list[float] = field(default_factory=list)  # the stamps the SLAM system saw
     gt_T_world_cam: list[np.ndarray] = field(default_factory=list)
-    est_T: list[np.ndarray] = field(default_factory=list)
-    est_status: list[str] = field(default_factory=list)
     imu_rows: list[np.ndarray] = field(default_factory=list)
     head_t: list[float] = field(default_factory=list)
     head_p: list[np.ndarray] = field(default_factory=list)
     head_R: list[np.ndarray] = field(default_factory=list)
     base_xy: list[np.ndarray] = field(default_factory=list)
     render_ms: list[float] = field(default_factory=list)
-    slam_ms: list[float] = field(default_factory=list)
-    slam_cpu_s: float = 0.0
     collisions: int = 0
     status: str = "ok"
     support_check: str = "ok"  # robot.support_check: "ok" or why something else held the robot up
@@ -84,32 +89,61 @@ class _Log:
     loop_cpu_s: float = 0.0  # CPU seconds of this process (all threads, the renderer's included)
 
 
-def checked_estimate(est, system: str, index: int) -> tuple[np.ndarray, str]:
-    """(T_world_cam 4x4, status string) of a SLAM estimate; ValueError naming the system and frame if
-    the pose is not a finite 4x4 matrix."""
-    T = np.asarray(est.T_world_cam, dtype=float)
-    if T.shape != (4, 4) or not np.all(np.isfinite(T)):
-        raise ValueError(f"SLAM system {system!r} returned a non-finite or non-4x4 pose at frame {index}")
-    return T, str(getattr(est.status, "value", est.status))
-
-
 def yaw_of(R: np.ndarray) -> float:
     """Heading of a body whose +x points forward: atan2 of its x axis in the world's xy plane."""
     return math.atan2(R[1, 0], R[0, 0])
 
 
-def to_start_frame(T_world_start: np.ndarray, xy_world: np.ndarray) -> np.ndarray:
-    """World xy points (N,2) into the start frame (x forward, y left at the start)."""
-    c, s = T_world_start[0, 0], T_world_start[1, 0]
-    d = np.asarray(xy_world, dtype=float) - T_world_start[:2, 3]
-    return np.stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]], axis=1)
-
-
 def planar_pose(x: float, y: float, yaw: float) -> np.ndarray:
+    """4x4 pose of a frame at (x, y) m on the floor, heading yaw rad."""
     T = np.eye(4)
     T[:2, :2] = [[math.cos(yaw), -math.sin(yaw)], [math.sin(yaw), math.cos(yaw)]]
     T[:2, 3] = [x, y]
     return T
+
+
+class Observer:
+    """Watches an episode's loop without changing it; subclass and override what you need. Called with
+    harness types (and `episode`, for tools that need the sim state: never hand it to a SLAM system or a
+    navigator). on_step runs at the contact-check rate (100 Hz), not every physics step."""
+
+    def on_start(self, episode: "Episode") -> None: ...
+
+    def on_imu(self, sample, gt: dict) -> None: ...
+
+    def on_frame(self, frame: Frame, gt: dict, T_est: np.ndarray, status: str) -> None: ...
+
+    def on_step(self, episode: "Episode", t: float) -> None: ...
+
+    def on_end(self, episode: "Episode", metrics: dict) -> None: ...
+
+    def close(self) -> None: ...
+
+
+class _SensorLogObserver(Observer):
+    """--record: every IMU sample and frame, with its ground truth, into the sensor log."""
+
+    def __init__(self, writer) -> None:
+        self.writer = writer
+
+    def on_imu(self, sample, gt: dict) -> None:
+        self.writer.write_imu(sample, gt)
+
+    def on_frame(self, frame: Frame, gt: dict, T_est: np.ndarray, status: str) -> None:
+        self.writer.write_frame(frame, gt)
+
+    def close(self) -> None:
+        self.writer.close()
+
+
+class _FrameHook(Observer):
+    """A plain callable on every frame (after the SLAM system has seen it): benchmarks, tools."""
+
+    def __init__(self, hook: Callable[[Frame], None]) -> None:
+        self.hook = hook
+
+    def on_frame(self, frame: Frame, gt: dict, T_est: np.ndarray, status: str) -> None:
+        self.hook(frame)
 
 
 class Episode:
@@ -120,14 +154,16 @@ class Episode:
         progress: Callable[[float, float], None] | None = None,
         extra_streams: frozenset[str] = frozenset(),
         frame_hook: Callable[[Frame], None] | None = None,
+        observers: tuple[Observer, ...] = (),
     ):
-        """extra_streams: camera streams to render beyond what the consumers ask (benchmarks, tools);
-        frame_hook: called with every frame after the SLAM system has seen it."""
+        """extra_streams: camera streams to render (and record) beyond what the consumers ask
+        (benchmarks, tools); frame_hook: called with every frame after the SLAM system has seen it;
+        observers: more watchers of the loop (see Observer)."""
         self.spec = spec
         self.dir = Path(episode_dir)
         self.progress = progress
         self.extra_streams = frozenset(extra_streams)
-        self.frame_hook = frame_hook
+        self.observers: list[Observer] = list(observers) + ([_FrameHook(frame_hook)] if frame_hook else [])
         self.log = _Log()
         self._wall_start = time.perf_counter()
 
@@ -139,21 +175,23 @@ class Episode:
         self.events = EventLog(self.dir / "events.jsonl")
         try:
             self._write_spec()
-            self._build_world()
+            self._build_world()        # scene, robot and rig, walker, support scan
             self._save_model()
-            self._make_consumers()
+            self._make_task()          # tour | pointnav: route or goals, termination, nav.*
+            self._make_systems()       # SLAM driver, navigator, sensors, sensor log
             self._simulate()
-            metrics = self._score()
+            metrics = self._score()    # slam.finish() inside
             self._write_trajectories()
         except Exception as exc:  # noqa: BLE001 - any crash becomes a recorded error episode
             self.events.log(self.log.sim_time_s, "error", error=f"{type(exc).__name__}: {exc}",
                             traceback=traceback.format_exc())
-            metrics = self._error_metrics(exc)
-            write_json_atomic(self.dir / "metrics.json", metrics)
+            write_json_atomic(self.dir / "metrics.json", self._error_metrics(exc))
             self.events.close()
             self._close()
             raise EpisodeError(f"episode {self.spec.episode_id} failed: {type(exc).__name__}: {exc}") from exc
         write_json_atomic(self.dir / "metrics.json", metrics)
+        for obs in self.observers:
+            obs.on_end(self, metrics)
         self.events.close()
         self._close()
         return metrics
@@ -168,6 +206,7 @@ class Episode:
         import robots
         import scenes
         from harness.sim.rig import mount_rig
+        from robots.walker import Walker
 
         spec = self.spec
         self.robot = robots.get(spec.robot)
@@ -181,8 +220,6 @@ class Episode:
         self.scene.spec.option.timestep = 1.0 / PHYSICS_RATE_HZ
         self.model = self.scene.spec.compile()
         self.data = mujoco.MjData(self.model)
-
-        from robots.walker import Walker
 
         self.walker = Walker(self.model, self.data, self.handle, gait=spec.gait, seed=spec.seed)
         self.walker.reset(self.data)
@@ -216,56 +253,68 @@ class Episode:
         xml = re.sub(r'texturedir="[^"]*"', 'texturedir="assets/"', xml)
         write_text_atomic(self.dir / "model.xml", xml)
 
-    def _make_consumers(self) -> None:
+    def _make_task(self) -> None:
+        from harness.tasks import make_task
+
+        self.task = make_task(self.spec, self.scene, self.T_world_start)
+
+    def _make_systems(self) -> None:
+        """The SLAM system (through its driver), the navigator, the sensors that both need, the log."""
         import nav.registry
         import slam.registry
+        from harness.driver import SlamDriver
         from harness.sim.sensors import SensorSuite
 
         spec = self.spec
-        self.slam = slam.registry.create(spec.slam, **spec.slam_options())
-        if spec.nav != "tour":
-            raise ValueError(f"navigator {spec.nav!r} is not available yet; valid: tour")
+        self.slam = SlamDriver(slam.registry.create(spec.slam, **spec.slam_options()), spec.slam)
         self.nav = nav.registry.create(spec.nav)
+        self.nav_oracle = bool(self.nav.oracle)  # read once: only an oracle is told the truth
+        self.nav_streams = frozenset(self.nav.streams)
 
-        streams = set(self.slam.streams) | set(self.nav.streams) | set(self.extra_streams) | {STREAM_IMU}
+        streams = set(self.slam.streams) | set(self.nav_streams) | set(self.extra_streams) | {STREAM_IMU}
         if spec.record:
             streams |= {"left", "depth"} | ({"right"} if self.slam.streams & {"right"} else set())
         self.streams = frozenset(streams)
         self.sensors = SensorSuite(self.model, self.data, self.mount, spec.rig, self.streams, spec.seed)
-        self.camera_streams = self.streams - {STREAM_IMU}
-
-        if getattr(self.slam, "oracle", False):
-            # Ground truth through the SLAM interface: the oracle is given the true pose of each frame.
-            self.slam.attach_ground_truth(lambda i: self.log.gt_T_world_cam[i])
-        self.slam.reset(self.sensors.rig_nominal)
-
-        if getattr(self.nav, "oracle", False) and hasattr(self.nav, "attach_ground_truth_obstacles") \
-                and self.scene.dynamic_body_names:
-            # The oracle route follower waits for people in its way; it is told where they truly are.
-            self.nav.attach_ground_truth_obstacles(lambda: to_start_frame(self.T_world_start, self.scene.people_xy()))
-        tour_rng = np.random.default_rng([spec.seed, RNG_TOUR])
-        self.route_world = self.scene.sample_tour(spec.tour_length_m, tour_rng)
-        route_start = to_start_frame(self.T_world_start, self.route_world)
-        self.nav.reset(NavTask(goals=route_start[-1:], success_radius_m=spec.success_radius_m, route=route_start))
-        self.recorder = None
+        self.slam.reset(self.sensors.rig_nominal, lambda i: self.log.gt_T_world_cam[i])
+        self.base_pose = self._base_pose_from_slam()
+        self.task.start(self.nav)
         if spec.record:
             from harness.record import SensorLogWriter
 
-            self.recorder = SensorLogWriter(self.dir, self.sensors.rig_true, self.sensors.rig_nominal, self.streams)
+            writer = SensorLogWriter(self.dir, self.sensors.rig_true, self.sensors.rig_nominal, self.streams)
+            self.observers.insert(0, _SensorLogObserver(writer))
+        for obs in self.observers:
+            obs.on_start(self)
+
+    def _base_pose_from_slam(self):
+        """SLAM estimate -> base Pose2D in the start frame, through the nominal camera extrinsic."""
+        from harness.base_pose import BasePoseFromSlam
+        from harness.sim.rig import T_world_site
+
+        T_world_trunk = np.eye(4)
+        T_world_trunk[:3, :3] = self.data.xmat[self.trunk_id].reshape(3, 3)
+        T_world_trunk[:3, 3] = self.data.xpos[self.trunk_id]
+        # The robot's build at its start posture, not a measurement of the run: the IMU's mount on the base.
+        T_base_imu = np.linalg.inv(T_world_trunk) @ T_world_site(self.model, self.data, self.mount.imu_site)
+        T_base_cam = T_base_imu @ self.sensors.rig_nominal.cameras["left"].T_imu_cam
+        return BasePoseFromSlam(np.linalg.inv(self.T_world_start) @ T_world_trunk, T_base_cam)
 
     # ------------------------------------------------------------------------------------------
     def _simulate(self) -> None:
+        """The sim loop: physics, people, walker, sensors into the SLAM system, checks at 100 Hz, the
+        navigator and the task at the camera rate. Sets log.status (ok | fell | timeout | error)."""
         import mujoco
+
+        from robots.torque import TorqueMonitor
 
         m, d, lg = self.model, self.data, self.log
         dt = m.opt.timestep
         max_steps = int(round(self.spec.duration_s * PHYSICS_RATE_HZ))
         cam_every = self.sensors.camera_every_steps
-        has_dynamic = bool(getattr(self.scene, "dynamic_body_names", None))
-        in_collision = False
+        has_dynamic = bool(self.scene.dynamic_body_names)
         frame_index = 0
-        from robots.torque import TorqueMonitor
-
+        self._in_collision = False
         self.torque = TorqueMonitor(m, self.handle)  # |actuator + passive| per joint, every physics step
         wall0, cpu0 = time.perf_counter(), time.process_time()
         for k in range(1, max_steps + 1):
@@ -278,145 +327,141 @@ class Episode:
             self.sensors.on_physics_step(d)
 
             if self.sensors.imu_due(k):
-                sample, gt = self.sensors.sample_imu(d)  # stamped with the state's own time
-                self._deliver_imu(sample, gt)
-                lg.imu_rows.append(np.concatenate([[sample.t], sample.gyro, sample.accel, gt["bg"], gt["ba"]]))
-                lg.head_t.append(sample.t)  # d.xpos is the same state
-                lg.head_p.append(d.xpos[self.head_id].copy())
-                lg.head_R.append(d.xmat[self.head_id].reshape(3, 3).copy())
-
-            if k % CONTACT_CHECK_EVERY_STEPS == 0:
-                lg.base_xy.append(d.xpos[self.trunk_id][:2].copy())
-                pushed = self.support_watch.support_violation(d)
-                if pushed:
-                    lg.status, lg.support_check = "error", pushed
-                    self.events.log(t, "support_violation", reason=pushed)
-                    break
-                fall = self.walker.fall_reason(d) or self.support_watch.contact_fall(d, t)
-                if fall:
-                    lg.status = "fell"
-                    self.events.log(t, "fall", reason=fall, base_xy=d.xpos[self.trunk_id][:2].tolist())
-                    break
-                contact = _obstacle_contact(d, self._collision_geoms)
-                if contact and not in_collision:
-                    lg.collisions += 1
-                    self.events.log(t, "collision", robot_geom=m.geom(contact[0]).name,
-                                    obstacle_geom=m.geom(contact[1]).name)
-                in_collision = contact is not None
-
+                self._on_imu(d)
+            if k % CONTACT_CHECK_EVERY_STEPS == 0 and self._check_robot(d, t):
+                break
             if k % cam_every == 0:  # a camera tick even when nothing is rendered (frame_due is render-only)
-                cmd = self._on_camera_tick(d, t, frame_index)
+                decision = self._on_camera_tick(d, t, frame_index)
                 frame_index += 1
-                if cmd.stop:
-                    self.events.log(t, "stop", reason="navigator arrived")
+                if decision.end:
                     break
-                self.walker.set_command(cmd.vx, cmd.vy, cmd.yaw_rate)
+                cmd = decision.command
+                self.walker.set_command(0.0, 0.0, 0.0) if decision.stand else \
+                    self.walker.set_command(cmd.vx, cmd.vy, cmd.yaw_rate)
                 if self.progress and frame_index % 15 == 0:
                     self.progress(t, self.spec.duration_s)
         else:
             lg.status = "timeout"
             self.events.log(max_steps * dt, "timeout", duration_s=self.spec.duration_s)
         lg.sim_time_s = k * dt
+        lg.loop_wall_s = time.perf_counter() - wall0
+        lg.loop_cpu_s = time.process_time() - cpu0
+        self._end_of_loop(d)
+
+    def _on_imu(self, d) -> None:
+        """An IMU sample to the SLAM system and the observers; the head's true motion for robot.head_*."""
+        lg = self.log
+        sample, gt = self.sensors.sample_imu(d)  # stamped with the state's own time
+        self.slam.on_imu(sample)
+        for obs in self.observers:
+            obs.on_imu(sample, gt)
+        lg.imu_rows.append(np.concatenate([[sample.t], sample.gyro, sample.accel, gt["bg"], gt["ba"]]))
+        lg.head_t.append(sample.t)  # d.xpos is the same state
+        lg.head_p.append(d.xpos[self.head_id].copy())
+        lg.head_R.append(d.xmat[self.head_id].reshape(3, 3).copy())
+
+    def _check_robot(self, d, t: float) -> bool:
+        """The 100 Hz checks: support (status error), falls (fell), collisions (counted). True = stop."""
+        lg, m = self.log, self.model
+        lg.base_xy.append(d.xpos[self.trunk_id][:2].copy())
+        for obs in self.observers:
+            obs.on_step(self, t)
+        pushed = self.support_watch.support_violation(d)
+        if pushed:
+            lg.status, lg.support_check = "error", pushed
+            self.events.log(t, "support_violation", reason=pushed)
+            return True
+        fall = self.walker.fall_reason(d) or self.support_watch.contact_fall(d, t)
+        if fall:
+            lg.status = "fell"
+            self.events.log(t, "fall", reason=fall, base_xy=d.xpos[self.trunk_id][:2].tolist())
+            return True
+        contact = _obstacle_contact(d, self._collision_geoms)
+        if contact and not self._in_collision:
+            lg.collisions += 1
+            self.events.log(t, "collision", robot_geom=m.geom(contact[0]).name, obstacle_geom=m.geom(contact[1]).name)
+        self._in_collision = contact is not None
+        return False
+
+    def _end_of_loop(self, d) -> None:
+        """After the loop: the run's last support check, the task's open leg, the end event."""
+        lg = self.log
         changed = self.support_watch.finish(lg.sim_time_s)
         if changed:
             lg.status, lg.support_check = "error", changed
             self.events.log(lg.sim_time_s, "support_violation", reason=changed)
-        lg.loop_wall_s = time.perf_counter() - wall0
-        lg.loop_cpu_s = time.process_time() - cpu0
+        self.task.finish(self._true_base_pose(d)[:2])
         self.events.log(lg.sim_time_s, "end", status=lg.status)
 
-    def _deliver_imu(self, sample, gt) -> None:
-        """An IMU sample to the SLAM system and the recorder."""
-        self.slam.on_imu(sample)
-        if self.recorder:
-            self.recorder.write_imu(sample, gt)
-
-    def _on_camera_tick(self, d, t: float, index: int) -> WalkCommand:
+    def _on_camera_tick(self, d, t: float, index: int) -> Decision:
+        """One frame: rendered, to the SLAM system and observers; then the navigator and the task."""
         # Rendering a frame behind physics (SLAM one camera tick late) was measured and dropped: on two
         # cores it was slower (apartment 15 s, left+depth: RTF 1.31/1.59 overlapped vs 1.91/2.51 not).
         r0 = time.perf_counter()
         frame, gt = self.sensors.capture_frame(d, index=index)
-        self._consume_frame(frame, gt, time.perf_counter() - r0)
-        return self._navigate(d, t, frame if self.nav.streams else None)
+        self.log.render_ms.append(1e3 * (time.perf_counter() - r0))
+        self.log.gt_T_world_cam.append(gt["T_world_cam"])
+        T_est, status = self.slam.on_frame(frame)
+        for obs in self.observers:
+            obs.on_frame(frame, gt, T_est, status)
+        return self._navigate(d, t, frame, T_est, status)
 
-    def _consume_frame(self, frame: Frame, gt: dict, render_s: float) -> None:
-        """A finished frame to the log, the recorder, the SLAM system and the frame hook."""
-        lg = self.log
-        index = frame.index
-        lg.render_ms.append(1e3 * render_s)
-        lg.gt_T_world_cam.append(gt["T_world_cam"])
-        lg.frame_t.append(frame.t)
-        if self.recorder:
-            self.recorder.write_frame(frame, gt)
+    def _navigate(self, d, t: float, frame: Frame, T_est: np.ndarray, status: str) -> Decision:
+        """The navigator's step on the SLAM pose (an oracle is told the truth first), then the task's."""
+        true_xy_yaw = self._true_base_pose(d)
+        if self.nav_oracle:
+            true_pose = Pose2D(*(float(v) for v in true_xy_yaw))
+            people = to_start_frame(self.T_world_start, self.scene.people_xy())
+            self.nav.set_ground_truth(NavGroundTruth(true_pose, people))
+        nav_frame = frame_for_streams(frame, self.nav_streams) if self.nav_streams else None
+        cmd = self.nav.step(t, self.base_pose.pose(T_est), status, nav_frame)
+        if cmd.event:
+            self.events.log(t, cmd.event, reason=cmd.reason)
+        decision = self.task.after_step(t, true_xy_yaw[:2], cmd)
+        for kind, fields in decision.events:
+            self.events.log(t, kind, **fields)
+        decision.command = cmd
+        return decision
 
-        c0, w0 = time.process_time(), time.perf_counter()
-        est = self.slam.on_frame(frame)
-        lg.slam_ms.append(1e3 * (time.perf_counter() - w0))
-        lg.slam_cpu_s += time.process_time() - c0
-        T, status = checked_estimate(est, self.spec.slam, index)
-        lg.est_T.append(T)
-        lg.est_status.append(status)
-        if self.frame_hook:
-            self.frame_hook(frame)
-
-    def _navigate(self, d, t: float, frame: Frame | None) -> WalkCommand:
-        # The tour follower is an oracle: it steers on the true base pose in the start frame.
+    def _true_base_pose(self, d) -> np.ndarray:
+        """(x, y, yaw) of the base in the start frame, ground truth: for oracles and scoring only."""
         R = d.xmat[self.trunk_id].reshape(3, 3)
         p = to_start_frame(self.T_world_start, d.xpos[self.trunk_id][None, :2])[0]
-        pose = Pose2D(float(p[0]), float(p[1]), float(wrap_angle(yaw_of(R) - yaw_of(self.T_world_start))))
-        waits = getattr(self.nav, "waits", 0)
-        cmd = self.nav.step(t, pose, frame)
-        if getattr(self.nav, "waits", 0) > waits:
-            self.events.log(t, "wait", reason="someone in the way")
-        return cmd
+        return np.array([p[0], p[1], wrap_angle(yaw_of(R) - yaw_of(self.T_world_start))])
 
     # ------------------------------------------------------------------------------------------
-    def _trajectories(self) -> tuple[Trajectory, Trajectory, Trajectory]:
-        lg = self.log
-        t = np.array(lg.frame_t)
-        gt = Trajectory.from_matrices(t, np.array(lg.gt_T_world_cam).reshape(-1, 4, 4))
-        online = Trajectory.from_matrices(t, np.array(lg.est_T).reshape(-1, 4, 4))
-        final = self.slam.finish()
-        return gt, online, final
-
     def _score(self) -> dict:
-        from harness.metrics.episode import score_compute, score_slam_of_system
-        from harness.metrics.navigation import no_navigation
-        from robots.head_stats import head_statistics
+        """metrics.json from its parts (harness/results.py); slam.finish() is called (and timed) here."""
+        import scenes
+        from harness.results import EpisodeInfo, compute_part, episode_result, slam_part
+        from harness.versions import versions
 
         lg, spec = self.log, self.spec
-        self.gt, self.est_online, self.est_final = self._trajectories()
-        slam_scores = score_slam_of_system(self.gt, self.est_final, self.est_online, lg.est_status, self.slam.streams,
-                                           getattr(self.slam, "stats", None))
+        self.gt = Trajectory.from_matrices(np.array(self.slam.frame_t),
+                                           np.array(lg.gt_T_world_cam).reshape(-1, 4, 4))
+        self.est_final = self.slam.finish()
+        self.est_online = self.slam.online()
+        slam_scores = slam_part(self.slam, self.gt, self.est_final)
         if "unscored_reason" in slam_scores:  # too short to score (a fall in the first metres, say)
             self.events.log(lg.sim_time_s, "unscored", reason=slam_scores["unscored_reason"])
+        info = EpisodeInfo(id=spec.episode_id, scene=spec.scene, seed=spec.seed, robot=spec.robot, slam=spec.slam,
+                           nav=spec.nav, duration_s=lg.sim_time_s, oracle_slam=self.slam.oracle,
+                           oracle_nav=self.nav_oracle, frames=len(self.slam.frame_t))
+        compute = compute_part(time.perf_counter() - self._wall_start, lg.sim_time_s, lg.render_ms, self.slam)
+        return episode_result(lg.status, versions(scenes.SCENES_VERSION, self.robot.version), info,
+                              self.task.episode_fields(), slam_scores, self.task.nav_metrics(lg.collisions),
+                              self._robot_metrics(), compute)
+
+    def _robot_metrics(self) -> dict:
+        """robot.*: falls, collisions, distance, support check, head motion, joint torques."""
+        from robots.head_stats import head_statistics
+
+        lg = self.log
         head = head_statistics(np.array(lg.head_t), np.array(lg.head_p), np.array(lg.head_R),
                                self.walker.touchdown_times)
         distance = walked_distance(np.array(lg.base_xy).reshape(-1, 2), 1.0 / CONTACT_CHECK_PERIOD_S)
-        compute = score_compute(
-            wall_s=time.perf_counter() - self._wall_start, sim_s=lg.sim_time_s,
-            render_ms=lg.render_ms, slam_ms=lg.slam_ms, slam_cpu_s=lg.slam_cpu_s,
-        )
-        import scenes
-
-        from harness.versions import versions
-
-        return {
-            "status": lg.status,
-            "versions": versions(scenes.SCENES_VERSION, self.robot.version),
-            "episode": {
-                "id": spec.episode_id, "scene": spec.scene, "seed": spec.seed, "robot": spec.robot,
-                "slam": spec.slam, "nav": spec.nav, "duration_s": lg.sim_time_s,
-                "oracle_slam": bool(getattr(self.slam, "oracle", False)),
-                "oracle_nav": bool(getattr(self.nav, "oracle", False)),
-                "frames": len(lg.frame_t), "tour_length_m": _path_length(self.route_world),
-            },
-            "slam": slam_scores,
-            "nav": no_navigation(),  # --nav tour is an oracle route follower: nothing to score
-            "robot": {"falls": int(lg.status == "fell"), "collisions": lg.collisions, "distance_m": distance,
-                      "support_check": lg.support_check, **head, **self.torque.summary()},
-            "compute": compute,
-        }
+        return {"falls": int(lg.status == "fell"), "collisions": lg.collisions, "distance_m": distance,
+                "support_check": lg.support_check, **head, **self.torque.summary()}
 
     def _write_trajectories(self) -> None:
         from harness.formats.tum import write_tum
@@ -430,40 +475,22 @@ class Episode:
         write_text_atomic(self.dir / "imu.csv", "\n".join(lines) + "\n")
 
     def _error_metrics(self, exc: BaseException) -> dict:
+        from harness.results import error_result
         from robots.scan import SupportViolation
 
-        metrics = {
-            "status": "error",
-            "error": f"{type(exc).__name__}: {exc}",
-            "episode": {"id": self.spec.episode_id, "scene": self.spec.scene, "seed": self.spec.seed,
-                        "robot": self.spec.robot, "slam": self.spec.slam, "nav": self.spec.nav,
-                        "duration_s": self.log.sim_time_s},
-        }
-        if isinstance(exc, SupportViolation):  # refused before the first step
-            metrics["robot"] = {"support_check": "; ".join(exc.violations)}
-        return metrics
+        spec = self.spec
+        episode = {"id": spec.episode_id, "scene": spec.scene, "seed": spec.seed, "robot": spec.robot,
+                   "slam": spec.slam, "nav": spec.nav, "duration_s": self.log.sim_time_s}
+        robot = {"support_check": "; ".join(exc.violations)} if isinstance(exc, SupportViolation) else None
+        return error_result(exc, episode=episode, robot=robot)  # robot: refused before the first step
 
     def _close(self) -> None:
-        for name in ("recorder", "sensors"):
-            obj = getattr(self, name, None)
-            if obj is not None:
-                obj.close()
-                setattr(self, name, None)
-
-
-def walked_distance(base_xy: np.ndarray, rate_hz: float, window_s: float = 1.0) -> float:
-    """Path length of the base (m), after a moving average over about one stride: the trunk's sideways
-    sway with every step is not distance walked (it would add some 20 % at 0.45 m/s)."""
-    n = max(1, int(round(window_s * rate_hz)))
-    if len(base_xy) <= n:
-        return _path_length(base_xy) if len(base_xy) > 1 else 0.0
-    kernel = np.ones(n) / n
-    smooth = np.stack([np.convolve(base_xy[:, i], kernel, mode="valid") for i in range(2)], axis=1)
-    return _path_length(smooth)
-
-
-def _path_length(xy: np.ndarray) -> float:
-    return float(np.sum(np.linalg.norm(np.diff(np.asarray(xy), axis=0), axis=1)))
+        for obs in self.observers:
+            obs.close()
+        self.observers = []
+        if getattr(self, "sensors", None) is not None:
+            self.sensors.close()
+            self.sensors = None
 
 
 def _obstacle_geom_ids(model, handle) -> tuple[np.ndarray, np.ndarray]:

@@ -80,82 +80,73 @@ def replay(episode_dir: Path, slam_name: str, out_dir: Path, fmt: str = "hsb", p
     """Replay the samples in episode_dir (a sensor log or a dataset of format fmt) into SLAM system
     slam_name; write the replay folder out_dir and return its metrics. prepared: what prepare() gave
     for these arguments (else it is called here)."""
-    from harness.episode import EventLog, checked_estimate
-    from harness.formats.tum import write_tum
-    from harness.metrics.episode import score_compute, score_slam_of_system
-    from harness.metrics.navigation import no_navigation
+    from harness.driver import SlamDriver
+    from harness.episode import EventLog
+    from harness.results import error_result
 
     episode_dir = Path(episode_dir)
     log, system, source = prepared or prepare(episode_dir, slam_name, fmt)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     events = EventLog(out_dir / "events.jsonl")
-    wall0 = time.perf_counter()
-    gt_of_frame: dict[int, np.ndarray] = {}  # frames without ground truth (outside a dataset's) have none
-    frame_t: list[float] = []
-    est_T: list[np.ndarray] = []
-    statuses: list[str] = []
-    slam_ms: list[float] = []
-    slam_cpu = 0.0
+    driver = SlamDriver(system, slam_name)
     try:
-        if getattr(system, "oracle", False):
-            system.attach_ground_truth(lambda i: gt_of_frame[i])
-        system.reset(log.rig_nominal)
-        events.log(0.0, "start", replay_of=str(episode_dir), slam=slam_name)
-        t_last = 0.0
-        for kind, item, gt in _samples(log, frozenset(system.streams)):
-            if kind == "imu":
-                system.on_imu(item)
-                continue
-            if gt.get("T_world_left_optical") is not None:
-                gt_of_frame[item.index] = np.asarray(gt["T_world_left_optical"], dtype=float)
-            frame_t.append(item.t)
-            c0, w0 = time.process_time(), time.perf_counter()
-            est = system.on_frame(item)
-            slam_ms.append(1e3 * (time.perf_counter() - w0))
-            slam_cpu += time.process_time() - c0
-            T, status = checked_estimate(est, slam_name, item.index)
-            est_T.append(T)
-            statuses.append(status)
-            t_last = item.t
-        final = system.finish()
+        gt_of_frame, final, wall_s = _drive(log, driver, events, episode_dir)
+        metrics = _result(log, driver, source, gt_of_frame, final, wall_s, episode_dir, fmt, out_dir, events)
     except Exception as exc:
         import traceback
 
         events.log(None, "error", error=f"{type(exc).__name__}: {exc}", traceback=traceback.format_exc())
         events.close()
-        metrics = {"status": "error", "error": f"{type(exc).__name__}: {exc}",
-                   "replay": {"source": str(episode_dir), "format": fmt}}
-        write_json_atomic(out_dir / "metrics.json", metrics)
+        write_json_atomic(out_dir / "metrics.json",
+                          error_result(exc, replay={"source": str(episode_dir), "format": fmt}))
         raise
-    t = np.array(frame_t)
-    with_gt = sorted(gt_of_frame)
-    gt = Trajectory.from_matrices(t[with_gt], np.array([gt_of_frame[i] for i in with_gt]).reshape(-1, 4, 4))
-    online = Trajectory.from_matrices(t, np.array(est_T).reshape(-1, 4, 4))
-    slam_scores = score_slam_of_system(gt, final, online, statuses, system.streams, getattr(system, "stats", None))
-    if "unscored_reason" in slam_scores:
-        events.log(t_last, "unscored", reason=slam_scores["unscored_reason"])
-    sim_s = float(source.get("episode", {}).get("duration_s") or (t[-1] if len(t) else 0.0))
-    episode = dict(source.get("episode", {}))
-    episode.update({"slam": slam_name, "oracle_slam": bool(getattr(system, "oracle", False)), "frames": len(t)})
-    metrics = {
-        "status": "ok",
-        "versions": source.get("versions"),
-        "episode": episode,
-        "replay": {"source": str(episode_dir), "format": fmt, "recorded_status": source.get("status"),
-                   "frames_with_gt": len(with_gt), "t0_ns": getattr(log, "t0_ns", None)},
-        "slam": slam_scores,
-        "nav": no_navigation(),
-        "robot": source.get("robot") or {},
-        "compute": score_compute(wall_s=time.perf_counter() - wall0, sim_s=sim_s, render_ms=None,
-                                 slam_ms=slam_ms, slam_cpu_s=slam_cpu),
-    }
-    write_tum(out_dir / "gt.tum", gt)
-    write_tum(out_dir / "est_online.tum", online)
-    write_tum(out_dir / "est_final.tum", final)
-    events.log(t_last, "end", status="ok")
     events.close()
     write_json_atomic(out_dir / "metrics.json", metrics)
+    return metrics
+
+
+def _drive(log, driver, events, episode_dir: Path) -> tuple[dict[int, np.ndarray], Trajectory, float]:
+    """Every recorded sample into the system, in time order: (ground truth by frame index, the final
+    trajectory, wall seconds). Frames without ground truth (outside a dataset's) have none."""
+    wall0 = time.perf_counter()
+    gt_of_frame: dict[int, np.ndarray] = {}
+    driver.reset(log.rig_nominal, lambda i: gt_of_frame[i])
+    events.log(0.0, "start", replay_of=str(episode_dir), slam=driver.name)
+    for kind, item, gt in _samples(log, driver.streams):
+        if kind == "imu":
+            driver.on_imu(item)
+            continue
+        if gt.get("T_world_left_optical") is not None:
+            gt_of_frame[item.index] = np.asarray(gt["T_world_left_optical"], dtype=float)
+        driver.on_frame(item)
+    final = driver.finish()
+    return gt_of_frame, final, time.perf_counter() - wall0
+
+
+def _result(log, driver, source: dict, gt_of_frame: dict, final: Trajectory, wall_s: float, episode_dir: Path,
+            fmt: str, out_dir: Path, events) -> dict:
+    """Score the replay, write its trajectories and end event; its metrics (harness/results.py)."""
+    from harness.formats.tum import write_tum
+    from harness.metrics.navigation import no_navigation
+    from harness.results import compute_part, replay_result, slam_part
+
+    t = np.array(driver.frame_t)
+    t_last = float(t[-1]) if len(t) else 0.0
+    with_gt = sorted(gt_of_frame)
+    gt = Trajectory.from_matrices(t[with_gt], np.array([gt_of_frame[i] for i in with_gt]).reshape(-1, 4, 4))
+    slam_scores = slam_part(driver, gt, final)
+    if "unscored_reason" in slam_scores:
+        events.log(t_last, "unscored", reason=slam_scores["unscored_reason"])
+    sim_s = float(source.get("episode", {}).get("duration_s") or t_last)
+    replay_info = {"source": str(episode_dir), "format": fmt, "recorded_status": source.get("status"),
+                   "frames_with_gt": len(with_gt), "t0_ns": getattr(log, "t0_ns", None), "frames": len(t)}
+    metrics = replay_result(source, driver.name, driver.oracle, replay_info, slam_scores, no_navigation(),
+                            compute_part(wall_s, sim_s, None, driver))
+    write_tum(out_dir / "gt.tum", gt)
+    write_tum(out_dir / "est_online.tum", driver.online())
+    write_tum(out_dir / "est_final.tum", final)
+    events.log(t_last, "end", status="ok")
     return metrics
 
 

@@ -226,18 +226,23 @@ class Pose2D:
 class WalkCommand:
     """Body-frame walking velocity: vx forward m/s, vy left m/s, yaw_rate rad/s (counter-clockwise).
 
-    stop=True means "I have arrived" (Habitat's STOP): the episode scores arrival at this moment.
+    stop=True means "I have arrived" (Habitat's STOP): the task scores arrival at the current goal at
+    this moment. event, reason: optional, a navigator's own happening at this step that the episode
+    writes to events.jsonl as {"type": event, "reason": reason} (e.g. "wait", "someone in the way").
     """
 
     vx: float = 0.0
     vy: float = 0.0
     yaw_rate: float = 0.0
     stop: bool = False
+    event: str | None = None
+    reason: str | None = None
 
 
 @dataclass(frozen=True)
 class NavTask:
-    """What a navigator is told in reset(task): goals in the start frame, no map unless an oracle mode.
+    """What a navigator is told in reset(task): all K goals (K,2) in the start frame (metres, x forward,
+    y left at the start), in the order begin_goal(index) will ask for them; no map unless an oracle mode.
 
     route: only for oracle route followers (`--nav tour`), the (M,2) waypoints to follow, start frame.
     """
@@ -246,3 +251,12 @@ class NavTask:
     success_radius_m: float = 0.5
     route: np.ndarray | None = None
     extras: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class NavGroundTruth:
+    """What an oracle navigator is told before each step (OracleNavigator.set_ground_truth), and only an
+    oracle: the true base pose and the true positions of moving people, (K,2), both in the start frame."""
+
+    base: Pose2D
+    people_xy: np.ndarray

@@ -1,10 +1,18 @@
-"""The navigator contract: goals relative to the start, a 2-D pose from SLAM, a walk command back."""
+"""The navigator contract: goals relative to the start, a 2-D pose from SLAM, a walk command back.
+
+The task (harness/tasks/) calls reset(task) once with all K goals, then begin_goal(index) at the start
+of each leg (0 first); the navigator heads for task.goals[index] and says WalkCommand(stop=True) when it
+believes it has arrived. step() gets the SLAM system's online estimate turned into the base's 2-D pose
+in the start frame (through the rig's nominal extrinsics) and that estimate's status ("tracking",
+"lost", "relocalized": harness.types.TrackingStatus; "lost" for a step with no estimate). Ground truth
+reaches only a navigator whose `oracle` is True, through OracleNavigator.set_ground_truth.
+"""
 
 from __future__ import annotations
 
 from typing import Protocol, runtime_checkable
 
-from harness.types import Frame, NavTask, Pose2D, WalkCommand
+from harness.types import Frame, NavGroundTruth, NavTask, Pose2D, WalkCommand
 
 
 @runtime_checkable
@@ -17,4 +25,13 @@ class Navigator(Protocol):
 
     def reset(self, task: NavTask) -> None: ...
 
-    def step(self, t: float, pose: Pose2D, frame: Frame | None) -> WalkCommand: ...
+    def begin_goal(self, index: int) -> None: ...
+
+    def step(self, t: float, pose: "Pose2D", status: str, frame: Frame | None) -> WalkCommand: ...
+
+
+@runtime_checkable
+class OracleNavigator(Navigator, Protocol):
+    """A navigator with oracle = True: before every step the harness tells it the truth."""
+
+    def set_ground_truth(self, truth: NavGroundTruth) -> None: ...

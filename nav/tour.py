@@ -2,8 +2,9 @@
 system sees the same sensor data for the same seed. Labelled oracle in every table.
 
 Pure pursuit with a look-ahead point on the route, yaw-rate limited for the walker; turns in place when
-the heading error is large; says stop after the last waypoint. With people in the scene the harness
-attaches their true positions (attach_ground_truth_obstacles): the follower stands and waits while a
+the heading error is large; says stop after the last waypoint. It steers on the true base pose and the
+true positions of people that the harness gives it before every step (set_ground_truth: it is an
+oracle), not on the SLAM pose that step() is handed. It stands and waits while a
 person is just ahead on its way, as people in the scene do for it; after waiting `backoff_after_s` it
 steps back for `backoff_s` to give them room (again while it waits, never beyond `backoff_max_m`) (a person never walks closer than 0.8 m to it, so one it
 came close to can be hemmed in until it does).
@@ -15,7 +16,10 @@ import math
 
 import numpy as np
 
-from harness.types import Frame, NavTask, Pose2D, WalkCommand, in_lane_ahead, wrap_angle
+from harness.types import Frame, NavGroundTruth, NavTask, Pose2D, WalkCommand, in_lane_ahead, wrap_angle
+
+
+_WAIT_REASON = "someone in the way"
 
 
 class TourFollower:
@@ -50,19 +54,16 @@ class TourFollower:
         self._wait_at = np.zeros(2)  # where the current wait began
         self._wait_since = None  # sim time the current wait began
         self._progress = 0  # index of the route segment we are on: the route is followed in order
-        self._obstacles = None  # oracle hook: () -> (K, 2) people in the start frame
+        self._truth: NavGroundTruth | None = None  # set before every step by the harness
         self.waits = 0  # times it stopped for someone in its way
         self._waiting = False
-        self.done = False
 
-    def attach_ground_truth_obstacles(self, people_xy) -> None:
-        """Oracle: people_xy() returns the (K, 2) true positions of moving obstacles in the start frame."""
-        self._obstacles = people_xy
+    def set_ground_truth(self, truth: NavGroundTruth) -> None:
+        """Oracle: the true base pose and people (K, 2), start frame, for the next step."""
+        self._truth = truth
 
     def _someone_in_the_way(self, p: np.ndarray, yaw: float) -> bool:
-        if self._obstacles is None:
-            return False
-        return in_lane_ahead(p, yaw, self._obstacles(), self.wait_ahead_m, self.wait_half_width_m)
+        return in_lane_ahead(p, yaw, self._truth.people_xy, self.wait_ahead_m, self.wait_half_width_m)
 
     def reset(self, task: NavTask) -> None:
         if task.route is None or len(task.route) < 2:
@@ -71,7 +72,9 @@ class TourFollower:
         self._progress = 0
         self.waits = 0
         self._waiting = False
-        self.done = False
+
+    def begin_goal(self, index: int) -> None:
+        """The tour has one goal, the route's end (the start again): nothing to switch."""
 
     def _advance(self, p: np.ndarray) -> None:
         # Move the progress index forward past waypoints we are already near or beyond; never back.
@@ -87,17 +90,22 @@ class TourFollower:
                 return r[i]
         return r[-1]
 
-    def step(self, t: float, pose: Pose2D, frame: Frame | None) -> WalkCommand:
+    def step(self, t: float, pose: Pose2D, status: str, frame: Frame | None) -> WalkCommand:
+        """pose, status: the SLAM estimate's, unused (this follower steers on set_ground_truth's pose)."""
+        if self._truth is None:
+            raise RuntimeError("the tour follower is an oracle: set_ground_truth() must come before step()")
+        pose = self._truth.base
         p = np.array([pose.x, pose.y])
         self._advance(p)
         if self._progress >= len(self._route) - 3 and np.linalg.norm(self._route[-1] - p) < self.arrive_radius_m:
-            self.done = True
             return WalkCommand(stop=True)
         blocked = self._someone_in_the_way(p, pose.yaw)
         if blocked:
+            event = None
             if not self._waiting:
                 self.waits += 1
                 self._wait_since, self._wait_at = t, p.copy()
+                event = "wait"
             self._waiting = True
             waited = t - self._wait_since
             # Back along the way it came (free: it just walked it) to give them room, again every
@@ -107,8 +115,8 @@ class TourFollower:
                 self._wait_since, waited = t, 0.0
             room = np.linalg.norm(p - self._wait_at) < self.backoff_max_m
             if room and self.backoff_after_s <= waited < self.backoff_after_s + self.backoff_s:
-                return WalkCommand(-self.backoff_speed_mps, 0.0, 0.0)
-            return WalkCommand(0.0, 0.0, 0.0)
+                return WalkCommand(-self.backoff_speed_mps, 0.0, 0.0, event=event, reason=_WAIT_REASON)
+            return WalkCommand(0.0, 0.0, 0.0, event=event, reason=_WAIT_REASON)
         self._waiting = False
         target = self._lookahead_point(p)
         dx, dy = target - p

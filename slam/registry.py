@@ -24,10 +24,6 @@ def names() -> list[str]:
     return sorted(set(_BUILTIN) | set(_entry_point_systems()))
 
 
-def is_oracle(name: str) -> bool:
-    return name == "oracle"
-
-
 def factory(name: str) -> Callable:
     """The class (or factory) of a system by registry name, not instantiated; ValueError naming the
     valid ones otherwise."""
