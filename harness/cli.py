@@ -49,6 +49,7 @@ def _click_exceptions():
 
 def _validate_names(spec) -> None:
     """Unknown names get one line that lists the valid ones, before any folder is made."""
+    import nav.registry
     import robots
     import scenes
     import slam.registry
@@ -59,12 +60,11 @@ def _validate_names(spec) -> None:
         ("robot", spec.robot, robots.names()),
         ("SLAM system", spec.slam, slam.registry.names()),
         ("gait", spec.gait, list(Walker.gaits)),
+        ("navigator", spec.nav, nav.registry.names()),
     )
     for what, value, valid in checks:
         if value not in valid:
             raise UsageError(f"unknown {what} {value!r}; valid: {', '.join(valid)}")
-    if spec.nav != "tour":
-        raise UsageError(f"navigator {spec.nav!r} is not available yet; valid: tour")
     _refuse_unbuilt_settings(spec)
 
 
@@ -78,12 +78,15 @@ def _refuse_unbuilt_settings(spec, flags_given: frozenset[str] = frozenset()) ->
 
     if ("--no-loop-closure" in flags_given or not spec.loop_closure) and not slam.registry.has_loop_closure(spec.slam):
         raise UsageError(f"--no-loop-closure is not supported: SLAM system {spec.slam!r} has no loop closure to turn off")
+    from harness.tasks import task_name_for
+
+    tour = task_name_for(spec.nav) == "tour"
     unbuilt = (
-        ("--goals", "goals", "goals are for --nav ompl, which is not available yet"),
-        ("--planner", "planner", "planners are for --nav ompl, which is not available yet"),
+        ("--goals", "goals", tour, "goals are for point-goal navigators (--nav other than tour)"),
+        ("--planner", "planner", True, "planners are for --nav ompl, which is not available yet"),
     )
-    for flag, field, why in unbuilt:
-        if flag in flags_given or getattr(spec, field) != getattr(default, field):
+    for flag, field, refused, why in unbuilt:
+        if refused and (flag in flags_given or getattr(spec, field) != getattr(default, field)):
             raise UsageError(f"{flag} is not supported: {why}")
 
 
@@ -110,32 +113,14 @@ def _print_metrics_table(metrics: dict, episode_dir: Path) -> None:
     from rich.console import Console
     from rich.table import Table
 
-    ep = metrics.get("episode", {})
-    slam_label = ep.get("slam", "?") + (" (oracle)" if ep.get("oracle_slam") else "")
-    nav_label = ep.get("nav", "?") + (" (oracle)" if ep.get("oracle_nav") else "")
-    table = Table(title=f"{ep.get('id')}: status {metrics['status']}",
+    from harness.results import labels, table_rows
+
+    slam_label, nav_label = labels(metrics)
+    table = Table(title=f"{metrics.get('episode', {}).get('id')}: status {metrics['status']}",
                   caption=f"slam={slam_label}  nav={nav_label}", min_width=64)
     table.add_column("metric")
     table.add_column("value", justify="right")
-    # Accuracy never stands alone: coverage, filled, lost and bad-frame shares sit beside it.
-    slam_rows = ("ate_rmse_m", "ate_rot_rotalign_rmse_deg", "ate_online_rmse_m", "rpe_trans_rmse_m",
-                 "rpe_rot_rmse_deg", "rpe_online_trans_rmse_m", "drift_pct", "coverage", "final_filled_frac",
-                 "tracking_lost_frac", "bad_frames_frac")
-    rows = [(f"slam.{k}", metrics["slam"].get(k)) for k in slam_rows] + [
-        ("robot.falls", metrics["robot"].get("falls")),
-        ("robot.collisions", metrics["robot"].get("collisions")),
-        ("robot.support_check", metrics["robot"].get("support_check")),
-        ("robot.joint_torque_max_nm", metrics["robot"].get("joint_torque_max_nm")),
-        ("robot.torque_saturation_frac", metrics["robot"].get("torque_saturation_frac")),
-        ("robot.distance_m", metrics["robot"].get("distance_m")),
-        ("robot.step_freq_hz", metrics["robot"].get("step_freq_hz")),
-        ("robot.head_vert_acc_p95_g", metrics["robot"].get("head_vert_acc_p95_g")),
-        ("episode.duration_s", ep.get("duration_s")),
-        ("compute.wall_s", metrics["compute"].get("wall_s")),
-        ("compute.rtf", metrics["compute"].get("rtf")),
-        ("compute.peak_rss_mb", metrics["compute"].get("peak_rss_mb")),
-    ]
-    for name, value in rows:
+    for name, value in table_rows(metrics):
         table.add_row(name, "-" if value is None else (f"{value:.4g}" if isinstance(value, float) else str(value)))
     console = Console()
     console.print(table)
@@ -155,10 +140,11 @@ def _build_app():
         robot: Optional[str] = typer.Option(None, help="robot model (hsb list robots)"),
         slam: Optional[str] = typer.Option(None, help="SLAM system (hsb list slam)"),
         no_loop_closure: bool = typer.Option(False, "--no-loop-closure"),
-        nav: Optional[str] = typer.Option(None, help="tour (oracle route follower) | ompl"),
+        nav: Optional[str] = typer.Option(None, help="navigator (hsb list nav): tour (oracle route follower) "
+                                          "runs the tour task, any other the pointnav task"),
         tour_length: Optional[float] = typer.Option(None, help="tour length, m (default 60)"),
-        goals: Optional[int] = typer.Option(None),
-        success_radius: Optional[float] = typer.Option(None),
+        goals: Optional[int] = typer.Option(None, help="pointnav: number of goals K (default 3)"),
+        success_radius: Optional[float] = typer.Option(None, help="pointnav: success radius, m (default 0.5)"),
         planner: Optional[str] = typer.Option(None),
         dynamic: Optional[int] = typer.Option(None, help="people-like moving obstacles"),
         gait: Optional[str] = typer.Option(None, help="steady | human | aggressive"),

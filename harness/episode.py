@@ -33,7 +33,7 @@ from harness.tasks import Decision, to_start_frame
 from harness.types import STREAM_IMU, Frame, NavGroundTruth, Pose2D, Trajectory, wrap_angle
 
 # Random streams of an episode, each from the episode seed and its own fixed key, so adding a consumer
-# never changes another stream's draws: the sensors own keys 101-106 (harness/sim/sensors.py), the
+# never changes another stream's draws: the sensors own keys 101-106 (harness/sensor_models/), the
 # tasks 201-202 (harness/tasks/), the scene and the walker their own.
 
 CONTACT_CHECK_EVERY_STEPS = 6  # falls and collisions (and the base path) at 100 Hz

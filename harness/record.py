@@ -313,7 +313,7 @@ class SensorLogReader:
         own noise generator, so leaving one out changes none of the others."""
         model = None
         if load_images and noise and self.meta.get("noise") is not None:
-            from harness.sim.sensors import camera_noise_for
+            from harness.sensor_models.camera import camera_noise_for
 
             # Logs from before sensors 0.3.0 had no exposure model: replay them without one.
             recorded = {"auto_exposure_tau_s": 0.0, "vignetting": 0.0} | self.meta["noise"]["camera_noise"]

@@ -7,7 +7,6 @@ folder is this model dumped, and reloading it re-runs the same episode bit for b
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
@@ -98,7 +97,7 @@ class EpisodeSpec(_Strict):
     robot: str = "hsb_humanoid"
     slam: str = "oracle"
     loop_closure: bool = True
-    nav: Literal["tour", "ompl"] = "tour"
+    nav: str = "tour"
     tour_length_m: float = Field(60.0, gt=0.0)
     goals: int = Field(3, ge=1)
     success_radius_m: float = Field(0.5, gt=0.0)
@@ -112,11 +111,29 @@ class EpisodeSpec(_Strict):
     rerun: bool = False
     rig: RigConfig = RigConfig()
 
-    @field_validator("scene", "robot", "slam", "gait", "planner")
+    @field_validator("scene", "robot", "slam", "nav", "gait", "planner")
     @classmethod
     def _not_empty(cls, v: str) -> str:
         if not v.strip():
             raise ValueError("must not be empty")
+        return v
+
+    @field_validator("slam")
+    @classmethod
+    def _known_slam(cls, v: str) -> str:
+        import slam.registry  # names only: no system is imported
+
+        if v not in slam.registry.names():
+            raise ValueError(f"unknown SLAM system {v!r}; valid: {', '.join(slam.registry.names())}")
+        return v
+
+    @field_validator("nav")
+    @classmethod
+    def _known_nav(cls, v: str) -> str:
+        import nav.registry
+
+        if v not in nav.registry.names():
+            raise ValueError(f"unknown navigator {v!r}; valid: {', '.join(nav.registry.names())}")
         return v
 
     @property

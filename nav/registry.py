@@ -1,10 +1,11 @@
-"""Navigators by name."""
+"""Navigators by name: "module:factory" strings imported only when asked (or a factory itself)."""
 
 from __future__ import annotations
 
 from importlib import import_module
+from typing import Callable
 
-_BUILTIN: dict[str, str] = {
+_BUILTIN: dict[str, str | Callable] = {
     "tour": "nav.tour:TourFollower",
 }
 
@@ -13,8 +14,17 @@ def names() -> list[str]:
     return sorted(_BUILTIN)
 
 
-def create(name: str, **options):
+def factory(name: str) -> Callable:
+    """The class (or factory) of a navigator by name, not instantiated; ValueError naming the valid ones."""
     if name not in _BUILTIN:
         raise ValueError(f"unknown navigator {name!r}; valid: {', '.join(names())}")
-    module, attr = _BUILTIN[name].split(":")
-    return getattr(import_module(module), attr)(**options)
+    target = _BUILTIN[name]
+    if callable(target):
+        return target
+    module, attr = target.split(":")
+    return getattr(import_module(module), attr)
+
+
+def create(name: str, **options):
+    """A new navigator by name; ValueError naming the valid ones otherwise."""
+    return factory(name)(**options)

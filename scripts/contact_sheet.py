@@ -4,7 +4,7 @@ judge whether the scenes look like buildings.
 Frames are 640x480 renders of the kinematic head camera of scripts/scene_features.py (1.55 m high,
 5 deg down, looking along a seeded tour), taken at evenly spaced points of the tour, scaled down to
 `--thumb` width and written as one JPEG per family (docs/scenes_<family>.jpg by default). The
-camera's vignetting (harness/sim/exposure.py) is applied as the rig applies it; no noise, no blur.
+camera's vignetting (harness/sensor_models/exposure.py) is applied as the rig applies it; no noise, no blur.
 
     MUJOCO_GL=egl .venv/bin/python scripts/contact_sheet.py                # all families, seeds 0 1 2
     MUJOCO_GL=egl .venv/bin/python scripts/contact_sheet.py --family office --seeds 3 4 5 --out /tmp/sheets
@@ -29,7 +29,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "scripts"))
 import scenes  # noqa: E402
 from harness.atomic import write_bytes_atomic  # noqa: E402
-from harness.sim.exposure import vignette_gain  # noqa: E402
+from harness.sensor_models.exposure import vignette_gain  # noqa: E402
 from scene_features import FOVY, HEIGHT, HEIGHT_M, RATE_HZ, SPEED_MPS, WIDTH, head_poses  # noqa: E402
 
 VIGNETTE_STRENGTH = 0.25  # the rig's default (CameraNoiseConfig.vignetting)

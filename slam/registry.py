@@ -6,8 +6,8 @@ from importlib import import_module
 from importlib.metadata import entry_points
 from typing import Callable
 
-# name -> "module:factory"; imported lazily so listing names costs nothing.
-_BUILTIN: dict[str, str] = {
+# name -> "module:factory" (or a factory itself); imported lazily so listing names costs nothing.
+_BUILTIN: dict[str, str | Callable] = {
     "oracle": "slam.oracle:OracleSlam",
     "rgbd_vo": "slam.rgbd_vo:RgbdVO",
     "seed-vo": "slam.seed_vo:SeedVO",
@@ -28,6 +28,8 @@ def factory(name: str) -> Callable:
     """The class (or factory) of a system by registry name, not instantiated; ValueError naming the
     valid ones otherwise."""
     if name in _BUILTIN:
+        if callable(_BUILTIN[name]):
+            return _BUILTIN[name]
         module, attr = _BUILTIN[name].split(":")
         return getattr(import_module(module), attr)
     eps = _entry_point_systems()

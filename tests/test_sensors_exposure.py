@@ -1,4 +1,4 @@
-"""Camera auto-exposure with lag and vignetting (harness/sim/exposure.py) and its place in the sensor
+"""Camera auto-exposure with lag and vignetting (harness/sensor_models/exposure.py) and its place in the sensor
 noise model: a step from a dim to a bright view over-exposes for a few frames, then settles; the
 corners are darker by the vignetting strength; everything is seeded and can be switched off."""
 
@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from harness.sim.exposure import MAX_GAIN, MIN_GAIN, AutoExposure, vignette_gain
+from harness.sensor_models.exposure import MAX_GAIN, MIN_GAIN, AutoExposure, vignette_gain
 from harness.sim.sensors import camera_noise_for
 from harness.spec import CameraNoiseConfig
 from harness.types import CameraIntrinsics

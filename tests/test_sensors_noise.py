@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from harness.sim.blur import MAX_LINE_PX, line_kernel, motion_blur
+from harness.sensor_models.blur import MAX_LINE_PX, line_kernel, motion_blur
 from harness.sim.demo_scene import build_demo_rig
 from harness.sim.render import RigRenderer
 from harness.sim.rig import T_body_optical, T_world_optical, true_rig_info

@@ -9,5 +9,5 @@ Import the submodules directly; this package imports nothing so that light comma
 # 0.3.0: calibration error and camera-IMU time offset on by default (factory-calibrated head); the
 #        right camera's nominal extrinsic is the left's times a stereo error (another calibration draw);
 #        motion blur as a line kernel as long as the head's measured motion across the exposure;
-#        auto-exposure with lag and vignetting (harness/sim/exposure.py), on by default.
+#        auto-exposure with lag and vignetting (harness/sensor_models/exposure.py), on by default.
 SENSORS_VERSION = "0.3.0"

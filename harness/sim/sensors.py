@@ -1,4 +1,5 @@
-"""Sensor models of the head rig (IMU, camera noise) and the SensorSuite that the episode loop drives.
+"""The SensorSuite that the episode loop drives: the head rig's MuJoCo side (sensors, clock, renderer),
+with the noise models of harness/sensor_models/ (pure numpy / OpenCV, shared with the sensor-log reader).
 
 Timing convention. mj_step computes kinematics and sensors *before* it integrates, so after mj_step
 everything MuJoCo derived (poses, sensordata, what the renderer draws) describes the state at
@@ -9,13 +10,17 @@ one state, whether or not the caller ran mj_forward in between.
 
 from __future__ import annotations
 
-import cv2
 import mujoco
 import numpy as np
 
-from harness.depth_grid import depth_on_mm_grid
-from harness.sim.blur import image_motion_px, motion_blur
-from harness.sim.exposure import AutoExposure
+from harness.sensor_models.camera import (  # noqa: F401  (CameraNoiseModel, NoisePool: re-exported for callers)
+    RNG_CALIB,
+    RNG_IMU,
+    CameraNoiseModel,
+    NoisePool,
+    camera_noise_for,
+)
+from harness.sensor_models.imu import ImuModel
 from harness.sim.rig import (
     RigMount,
     T_world_optical,
@@ -25,193 +30,8 @@ from harness.sim.rig import (
     nominal_rig_info,
     true_rig_info,
 )
-from harness.spec import PHYSICS_RATE_HZ, CameraNoiseConfig, ImuConfig, RigConfig
-from harness.types import (
-    ALL_STREAMS,
-    STREAM_DEPTH,
-    STREAM_IMU,
-    STREAM_LEFT,
-    STREAM_RIGHT,
-    CameraIntrinsics,
-    Frame,
-    ImuSample,
-)
-
-# Fixed per-sensor stream ids: np.random.default_rng([seed, id]). Adding a sensor never shifts another's.
-RNG_IMU, RNG_LEFT, RNG_RIGHT, RNG_DEPTH, RNG_CALIB = 101, 102, 103, 104, 105
-RNG_EXPOSURE = 106
-
-
-class ImuModel:
-    """Discrete-time IMU noise as Kalibr/EuRoC define it, at the IMU rate.
-
-    Each sample: measured = true + b_k + sigma_d * n, sigma_d = density * sqrt(rate); then the bias
-    walks: b_{k+1} = b_k + sigma_b * n', sigma_b = random_walk * sqrt(1/rate). Initial biases are drawn
-    once per episode with ImuConfig.initial_*_std. gyro rad/s, accel m/s^2 (specific force).
-    """
-
-    def __init__(self, cfg: ImuConfig, rng: np.random.Generator):
-        self.cfg = cfg
-        self._rng = rng
-        dt = 1.0 / cfg.rate_hz
-        self.sigma_gyro = cfg.gyro_noise_density * np.sqrt(cfg.rate_hz)
-        self.sigma_accel = cfg.accel_noise_density * np.sqrt(cfg.rate_hz)
-        self.sigma_bg = cfg.gyro_random_walk * np.sqrt(dt)
-        self.sigma_ba = cfg.accel_random_walk * np.sqrt(dt)
-        self.bg = rng.normal(0.0, cfg.initial_gyro_bias_std, 3)
-        self.ba = rng.normal(0.0, cfg.initial_accel_bias_std, 3)
-
-    def sample(self, t: float, gyro_true: np.ndarray, accel_true: np.ndarray) -> tuple[ImuSample, dict]:
-        """One noisy reading at time t (s). Returns the sample and its truth:
-        {"gyro_true", "accel_true", "bg", "ba"} (the biases contained in this reading)."""
-        n = self._rng.standard_normal(12)  # one draw of fixed size per sample: a stable stream
-        bg, ba = self.bg.copy(), self.ba.copy()
-        gyro = np.asarray(gyro_true, dtype=np.float64) + bg + self.sigma_gyro * n[0:3]
-        accel = np.asarray(accel_true, dtype=np.float64) + ba + self.sigma_accel * n[3:6]
-        self.bg = bg + self.sigma_bg * n[6:9]
-        self.ba = ba + self.sigma_ba * n[9:12]
-        gt = {"gyro_true": np.array(gyro_true, dtype=np.float64), "accel_true": np.array(accel_true, dtype=np.float64),
-              "bg": bg, "ba": ba}
-        return ImuSample(float(t), gyro, accel), gt
-
-
-class NoisePool:
-    """Gaussian noise for whole images, cheaply: one pool of standard normals drawn once per episode
-    from the stream's generator, and per frame a window of it at a random offset (one draw per frame).
-
-    Drawing a fresh normal per pixel cost more than rendering the frame. A window of the pool is
-    independent of the image content and, at a random offset, of the previous frames' windows unless
-    two offsets coincide (1 in `spare` per pair); what it gives up is that two frames' noise can be
-    shifted copies of each other, which no camera model here or SLAM system can use.
-    """
-
-    def __init__(self, rng: np.random.Generator, size: int, spare: int):
-        self.size, self.spare = int(size), int(spare)
-        self._rng = rng
-        self._pool = rng.standard_normal(self.size + self.spare, dtype=np.float32)
-
-    def window(self, shape) -> np.ndarray:
-        """A read-only float32 view of `shape` (prod(shape) == size), standard normal values."""
-        off = int(self._rng.integers(0, self.spare + 1))
-        w = self._pool[off:off + self.size].reshape(shape)
-        w.flags.writeable = False
-        return w
-
-
-def camera_noise_for(cfg: CameraNoiseConfig, intrinsics: CameraIntrinsics, seed: int,
-                     camera_rate_hz: float = 15.0) -> "CameraNoiseModel":
-    """The camera noise model with the rig's own per-stream generators for an episode seed: what
-    SensorSuite uses live and what a sensor-log reader uses to re-create the same noise."""
-    exposure = None
-    if cfg.auto_exposure_tau_s > 0 or cfg.vignetting > 0:  # its own stream: changes no other noise
-        exposure = AutoExposure(cfg.auto_exposure_tau_s, 1.0 / camera_rate_hz, cfg.vignetting,
-                                np.random.default_rng([seed, RNG_EXPOSURE]))
-    return CameraNoiseModel(
-        cfg, intrinsics, *(np.random.default_rng([seed, i]) for i in (RNG_LEFT, RNG_RIGHT, RNG_DEPTH)),
-        exposure=exposure,
-    )
-
-
-class CameraNoiseModel:
-    """Image realism: rotational motion blur across the exposure, Gaussian read noise (8-bit levels),
-    depth noise sigma = coeff * z^2 (m), depth range limits and random dropouts (0 = no return).
-
-    Blur (harness/sim/blur.py): a line kernel as long as the image moves during the exposure at the
-    head's measured angular rate, centred on the frame time (the frame's pose is the mid-exposure pose):
-    a still head gets none and costs nothing. Translation blur is neglected (0.5 m/s * 8 ms = 4 mm).
-    Depth is not blurred. cfg.blur_samples is not used (the kernel is continuous).
-    Depth is first put on the sensor's 1 mm grid (depth_on_mm_grid), then corrupted; dropouts are
-    round(depth_dropout_frac * pixels) pixels drawn per frame (with repeats, so slightly fewer).
-    Gaussian noise comes from a NoisePool per stream, built on the stream's first frame.
-    Each image stream has its own generator and draws a fixed amount per frame, so the noise of frame k
-    is re-created exactly by applying a fresh model (same seed) to frames 0..k in order.
-    """
-
-    POOL_SPARE_FRAMES = 3  # pool = (1 + this) frames of noise per stream
-
-    def __init__(self, cfg: CameraNoiseConfig, intrinsics: CameraIntrinsics, rng_left, rng_right, rng_depth,
-                 exposure: AutoExposure | None = None):
-        self.cfg = cfg
-        self.exposure = exposure  # auto-exposure and vignetting (harness/sim/exposure.py), None = off
-        self.last_gain = 1.0  # the exposure gain of the last frame applied
-        self.K = intrinsics.K
-        self._rng = {STREAM_LEFT: rng_left, STREAM_RIGHT: rng_right, STREAM_DEPTH: rng_depth}
-        self._pools: dict[str, NoisePool] = {}
-        self._acc: dict[tuple, np.ndarray] = {}  # scratch buffers by (use, shape, dtype)
-        self._fx, self._fy = float(intrinsics.fx), float(intrinsics.fy)
-
-    def blur_motion_px(self, omega_cam: np.ndarray) -> np.ndarray:
-        """Image motion (dx, dy) px of the principal point across the exposure at angular rate
-        omega_cam (rad/s, left optical frame): the blur line."""
-        return image_motion_px(omega_cam, self._fx, self._fy, self.cfg.exposure_s)
-
-    def blur_extent_px(self, omega_cam: np.ndarray) -> float:
-        """Length (px) of the blur line for angular rate omega_cam (rad/s); 0 for a still head."""
-        return float(np.hypot(*self.blur_motion_px(omega_cam)))
-
-    def _scratch(self, use: str, shape, dtype) -> np.ndarray:
-        key = (use, tuple(shape), np.dtype(dtype).str)
-        buf = self._acc.get(key)
-        if buf is None:  # reused frame after frame: fresh multi-MB arrays cost page faults every frame
-            buf = self._acc[key] = np.empty(shape, dtype=dtype)
-        return buf
-
-    def _noise(self, key: str, shape) -> np.ndarray:
-        size = int(np.prod(shape))
-        pool = self._pools.get(key)
-        if pool is None or pool.size != size:
-            pool = self._pools[key] = NoisePool(self._rng[key], size, self.POOL_SPARE_FRAMES * size)
-        return pool.window(shape)
-
-    def _blur(self, img: np.ndarray, omega_cam: np.ndarray) -> np.ndarray:
-        """The blurred image as float32, or img itself when the line is shorter than MIN_BLUR_PX."""
-        if self.cfg.exposure_s <= 0.0:
-            return img
-        blurred = motion_blur(img, self.blur_motion_px(omega_cam), dst=self._scratch("blur", img.shape, np.float32))
-        return img if blurred is None else blurred
-
-    def _rgb(self, key: str, img: np.ndarray, omega_cam: np.ndarray, gain: float = 1.0) -> np.ndarray:
-        blurred = self._blur(img, omega_cam)
-        if self.exposure is not None:  # exposure x vignette on the blurred light, before read noise
-            blurred = cv2.multiply(blurred, self.exposure.vignette_map(img.shape),
-                                   dst=self._scratch("exposed", img.shape, np.float32), scale=gain, dtype=cv2.CV_32F)
-        noise = self._noise(key, img.shape)
-        # one pass: round(blurred + std * noise), saturated to 0..255 (matches np.rint + clip)
-        return cv2.addWeighted(blurred, 1.0, noise, float(self.cfg.pixel_noise_std), 0.0, dtype=cv2.CV_8U)
-
-    def _depth(self, z: np.ndarray) -> np.ndarray:
-        c = self.cfg
-        zg = depth_on_mm_grid(z)  # the sensor measures on a 1 mm grid (and the log stores exactly that)
-        n = self._noise(STREAM_DEPTH, zg.shape)
-        n_drop = int(round(c.depth_dropout_frac * zg.size))
-        drop = self._rng[STREAM_DEPTH].integers(0, zg.size, n_drop) if n_drop else None
-        zn = zg * zg
-        zn *= np.float32(c.depth_noise_coeff)
-        zn *= n
-        zn += zg
-        # in range or no return; no return (zg = 0) stays 0 < depth_min_m, so it needs no test of its own
-        in_range = cv2.inRange(zn, float(c.depth_min_m), float(c.depth_max_m))
-        zn = cv2.bitwise_and(zn, zn, mask=in_range)
-        if drop is not None:
-            zn.reshape(-1)[drop] = 0.0
-        return zn
-
-    def apply(self, images: dict, omega_cam: np.ndarray, gain: float | None = None) -> dict:
-        """Noisy copies of the rendered images. omega_cam: angular velocity (rad/s) in the left optical
-        frame (the right camera is rigidly parallel, so the same). Keys absent from images are skipped.
-        gain: this frame's exposure gain when part of the frame was already applied (the stereo eyes
-        share one exposure); None meters it here, on the left image (else the right), one step a frame."""
-        out = {}
-        if gain is None:
-            metered = images.get(STREAM_LEFT, images.get(STREAM_RIGHT))
-            gain = self.exposure.next_gain(metered) if self.exposure is not None and metered is not None else 1.0
-        self.last_gain = gain
-        for key in (STREAM_LEFT, STREAM_RIGHT):
-            if key in images:
-                out[key] = self._rgb(key, images[key], omega_cam, gain)
-        if STREAM_DEPTH in images:
-            out[STREAM_DEPTH] = self._depth(images[STREAM_DEPTH])
-        return out
+from harness.spec import PHYSICS_RATE_HZ, RigConfig
+from harness.types import ALL_STREAMS, STREAM_DEPTH, STREAM_IMU, STREAM_LEFT, STREAM_RIGHT, Frame, ImuSample
 
 
 class SensorSuite:

@@ -56,18 +56,56 @@ def sample_goals(fm, start_xy, k: int, rng: np.random.Generator) -> np.ndarray:
 
 
 def geodesic_m(fm, a_xy, b_xy) -> float:
-    """Geodesic distance (m) from a to b on the map inflated by the robot radius; an end off the inflated
-    map is joined to the nearest reachable cell within SNAP_M by a straight step; inf beyond that."""
-    field = fm.distance_field(b_xy, ROBOT_RADIUS_M)
-    r, c = fm.world_to_cell(a_xy)
-    if fm.in_bounds(r, c) and np.isfinite(field[r, c]):
-        return float(field[r, c])
-    cells = np.argwhere(np.isfinite(field))
+    """Geodesic distance (m) from a to b on the map inflated by the robot radius: the grid's shortest
+    path, string-pulled (the 8-connected grid alone overstates a diagonal by up to 8 %, which a walker
+    cutting corners beats: SPL 1 for a walk longer than the true shortest path). An end off the
+    inflated map (brushing a wall) is joined to the nearest traversable cell within SNAP_M by a
+    straight step; inf beyond that or when b is unreachable."""
+    trav = fm.traversable(ROBOT_RADIUS_M)
+    ends, gaps = [], 0.0
+    for p in (a_xy, b_xy):
+        snapped, gap = _snap(fm, trav, np.asarray(p, dtype=float))
+        if snapped is None:
+            return float("inf")
+        ends.append(snapped)
+        gaps += gap
+    path = fm.shortest_path(ends[0], ends[1], ROBOT_RADIUS_M)
+    return float("inf") if path is None else gaps + _pulled_length(fm, trav, path)
+
+
+def _snap(fm, trav: np.ndarray, p: np.ndarray) -> tuple[np.ndarray | None, float]:
+    """(p, 0) when p's cell is traversable, else (the nearest traversable cell centre within SNAP_M, its
+    distance), else (None, inf)."""
+    r, c = fm.world_to_cell(p)
+    if fm.in_bounds(r, c) and trav[r, c]:
+        return p, 0.0
+    cells = np.argwhere(trav)
     if len(cells) == 0:
-        return float("inf")
-    gap = np.linalg.norm(fm.cell_to_world(cells) - np.asarray(a_xy, dtype=float), axis=1)
+        return None, float("inf")
+    xy = fm.cell_to_world(cells)
+    gap = np.linalg.norm(xy - p, axis=1)
     i = int(np.argmin(gap))
-    return float(field[cells[i][0], cells[i][1]] + gap[i]) if gap[i] <= SNAP_M else float("inf")
+    return (xy[i], float(gap[i])) if gap[i] <= SNAP_M else (None, float("inf"))
+
+
+def _pulled_length(fm, trav: np.ndarray, path: np.ndarray) -> float:
+    """Length (m) of path after greedy string pulling: from each kept point, the farthest point on
+    from it reached by a straight traversable segment (sampled every half cell)."""
+
+    def clear(p, q) -> bool:
+        n = int(np.ceil(np.linalg.norm(q - p) / (0.5 * fm.resolution_m))) + 1
+        r, c = fm.world_to_cell(np.linspace(p, q, n))
+        ok = fm.in_bounds(r, c)
+        return bool(np.all(ok) and np.all(trav[r, c]))
+
+    total, i = 0.0, 0
+    while i < len(path) - 1:
+        j = i + 1
+        while j + 1 < len(path) and clear(path[i], path[j + 1]):
+            j += 1
+        total += float(np.linalg.norm(path[j] - path[i]))
+        i = j
+    return total
 
 
 class PointNavTask:
@@ -123,7 +161,7 @@ class PointNavTask:
         from harness.metrics.walk import walked_distance
 
         self.end_xy[i], self.stopped[i] = base_xy, stopped
-        self.path_m[i] = walked_distance(np.array(self._leg_path), self.nav_rate_hz)
+        self.path_m[i] = walked_distance(np.array(self._leg_path), self.nav_rate_hz, keep_ends=True)
         here = to_world_frame(self.T_world_start, base_xy)[0]
         self.end_dist_m[i] = geodesic_m(self.fm, here, self.goals_world[i])
 
