@@ -66,6 +66,11 @@ def _validate_names(spec) -> None:
         if value not in valid:
             raise UsageError(f"unknown {what} {value!r}; valid: {', '.join(valid)}")
     _refuse_unbuilt_settings(spec)
+    try:  # the systems' own signatures judge their options, before anything runs
+        slam.registry.check_options(spec.slam, spec.slam_constructor_options())
+        nav.registry.check_options(spec.nav, spec.nav_options)
+    except ValueError as exc:
+        raise UsageError(f"invalid slam_options / nav_options: {exc}") from None
 
 
 def _refuse_unbuilt_settings(spec, flags_given: frozenset[str] = frozenset()) -> None:
@@ -133,6 +138,15 @@ def _build_app():
     app = typer.Typer(add_completion=False, no_args_is_help=False,
                       help="humanoid-slam-bench: visual SLAM and navigation on a walking humanoid.")
 
+    for add in (_add_run_command, _add_replay_command, _add_tool_commands, _add_suite_commands,
+                _add_compare_command):
+        add(app, typer)
+    return app
+
+
+# Each _add_* registers commands on the app: typer needs them as functions defined where `typer` is
+# imported (lazily, so that `hsb eval` starts fast).
+def _add_run_command(app, typer) -> None:
     @app.command()
     def run(
         scene: Optional[str] = typer.Option(None, help="scene family (hsb list scenes)"),
@@ -191,6 +205,8 @@ def _build_app():
         _print_metrics_table(metrics, episode_dir)
         return 0 if metrics["status"] == "ok" else 1  # a fall or a timeout fails a nightly job
 
+
+def _add_tool_commands(app, typer) -> None:
     @app.command()
     def export(
         episode_dir: Path = typer.Argument(..., help="an episode folder that hsb run wrote"),
@@ -205,35 +221,6 @@ def _build_app():
         except (FileNotFoundError, ValueError) as exc:
             raise UsageError(str(exc)) from None
         print(f"exported {episode_dir} as {format} to {out}")
-
-    @app.command()
-    def replay(
-        sequence_dir: Path = typer.Argument(..., help="an episode folder that hsb run --record wrote, or a dataset"),
-        slam: str = typer.Option(..., help="SLAM system (hsb list slam)"),
-        format: str = typer.Option("hsb", "--format", help="hsb | tum-rgbd | euroc"),
-        out: Path = typer.Option(DEFAULT_RUNS_DIR, help="runs folder: the replay goes to OUT/<run-id>/<episode-id>-replay-<slam>"),
-        no_loop_closure: bool = typer.Option(False, "--no-loop-closure", help="turn the system's loop closure off"),
-    ):
-        """Feed a recorded sensor log to a SLAM system and print its scores (no simulation, no rendering)."""
-        from harness.episode import new_run_dir
-        from harness.replay import ReplayError, prepare
-        from harness.replay import replay as replay_log
-
-        try:  # everything about the input is checked before a run folder is made
-            prepared = prepare(sequence_dir, slam, format, loop_closure=not no_loop_closure)
-        except ReplayError as exc:
-            raise UsageError(str(exc)) from None
-        name = f"{sequence_dir.resolve().name}-replay-{slam}"
-        out_dir = new_run_dir(out) / name
-        try:
-            metrics = replay_log(sequence_dir, slam, out_dir, format, prepared=prepared)
-        except Exception as exc:  # the SLAM system crashed: error metrics and traceback are in the folder
-            print(f"hsb: error: replay failed: {type(exc).__name__}: {exc} (see {out_dir / 'events.jsonl'})",
-                  file=sys.stderr)
-            return 1
-        metrics.setdefault("episode", {})["id"] = name
-        _print_metrics_table(metrics, out_dir)
-        return 0
 
     def eval_(ctx):
         """Score an estimated trajectory file against ground truth: ATE, RPE, drift (hsb eval --help)."""
@@ -264,8 +251,37 @@ def _build_app():
         for name in listings[what]():
             print(name)
 
-    _add_suite_commands(app, typer)
-    return app
+
+def _add_replay_command(app, typer) -> None:
+    @app.command()
+    def replay(
+        sequence_dir: Path = typer.Argument(..., help="an episode folder that hsb run --record wrote, or a dataset"),
+        slam: str = typer.Option(..., help="SLAM system (hsb list slam)"),
+        format: str = typer.Option("hsb", "--format", help="hsb | tum-rgbd | euroc"),
+        out: Path = typer.Option(DEFAULT_RUNS_DIR, help="runs folder: the replay goes to OUT/<run-id>/<episode-id>-replay-<slam>"),
+        no_loop_closure: bool = typer.Option(False, "--no-loop-closure", help="turn the system's loop closure off"),
+    ):
+        """Feed a recorded sensor log to a SLAM system and print its scores (no simulation, no rendering)."""
+        from harness.episode import new_run_dir
+        from harness.replay import ReplayError, prepare
+        from harness.replay import replay as replay_log
+
+        try:  # everything about the input is checked before a run folder is made
+            prepared = prepare(sequence_dir, slam, format, loop_closure=not no_loop_closure)
+        except ReplayError as exc:
+            raise UsageError(str(exc)) from None
+        name = f"{sequence_dir.resolve().name}-replay-{slam}"
+        out_dir = new_run_dir(out) / name
+        try:
+            metrics = replay_log(sequence_dir, slam, out_dir, format, prepared=prepared)
+        except Exception as exc:  # the SLAM system crashed: error metrics and traceback are in the folder
+            print(f"hsb: error: replay failed: {type(exc).__name__}: {exc} (see {out_dir / 'events.jsonl'})",
+                  file=sys.stderr)
+            return 1
+        metrics.setdefault("episode", {})["id"] = name
+        _print_metrics_table(metrics, out_dir)
+        return 0
+
 
 
 # --- hsb suite / hsb compare (harness/suite/) ---------------------------------------------------------
@@ -323,6 +339,8 @@ def _add_suite_commands(app, typer) -> None:
         print_comparison(comparison)
         return comparison.exit_code
 
+
+def _add_compare_command(app, typer) -> None:
     @app.command()
     def compare(
         current: Path = typer.Argument(..., help="summary.json (or its run folder) of the run to judge"),

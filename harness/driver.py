@@ -52,7 +52,9 @@ class SlamDriver:
         self.system = system
         self.name = name
         self.streams = frozenset(system.streams)
-        self.oracle = bool(system.oracle)
+        if not isinstance(getattr(system, "oracle", None), bool):  # the protocol's attribute, checked once
+            raise TypeError(f"SLAM system {name!r} must declare `oracle = True | False` (slam/interface.py)")
+        self.oracle = system.oracle
         self.frame_t: list[float] = []
         self.est_T: list[np.ndarray] = []
         self.statuses: list[str] = []

@@ -47,14 +47,14 @@ class EpisodeError(RuntimeError):
     """An episode that crashed: its metrics.json says status error and events.jsonl has the traceback."""
 
 
-class EventLog:
+class EventWriter:
     """events.jsonl: one JSON object a line, flushed as it happens so a crash loses nothing."""
 
     def __init__(self, path: Path) -> None:
         self.path = path
         self._f = open(path, "w", buffering=1)
 
-    def log(self, t: float | None, kind: str, **fields) -> None:
+    def write(self, t: float | None, kind: str, **fields) -> None:
         self._f.write(json.dumps({"t": t, "type": kind, **fields}, default=_json_default) + "\n")
 
     def close(self) -> None:
@@ -70,7 +70,7 @@ def _json_default(o):
 
 
 @dataclass
-class _Log:
+class _Trace:
     """What the sim loop accumulates for scoring and the episode files (the SLAM system's answers and
     timings are kept by its driver)."""
 
@@ -164,7 +164,7 @@ class Episode:
         self.progress = progress
         self.extra_streams = frozenset(extra_streams)
         self.observers: list[Observer] = list(observers) + ([_FrameHook(frame_hook)] if frame_hook else [])
-        self.log = _Log()
+        self.trace = _Trace()
         self._wall_start = time.perf_counter()
 
     # ------------------------------------------------------------------------------------------
@@ -172,7 +172,7 @@ class Episode:
         """Run the episode; return metrics (also written to metrics.json). Raises EpisodeError on a crash,
         after writing metrics.json with status error and the traceback in events.jsonl."""
         self.dir.mkdir(parents=True, exist_ok=True)
-        self.events = EventLog(self.dir / "events.jsonl")
+        self.events = EventWriter(self.dir / "events.jsonl")
         try:
             self._write_spec()
             self._build_world()        # scene, robot and rig, walker, support scan
@@ -183,7 +183,7 @@ class Episode:
             metrics = self._score()    # slam.finish() inside
             self._write_trajectories()
         except Exception as exc:  # noqa: BLE001 - any crash becomes a recorded error episode
-            self.events.log(self.log.sim_time_s, "error", error=f"{type(exc).__name__}: {exc}",
+            self.events.write(self.trace.sim_time_s, "error", error=f"{type(exc).__name__}: {exc}",
                             traceback=traceback.format_exc())
             write_json_atomic(self.dir / "metrics.json", self._error_metrics(exc))
             self.events.close()
@@ -234,7 +234,7 @@ class Episode:
         p0 = self.data.xpos[self.trunk_id]
         self.T_world_start = planar_pose(p0[0], p0[1], yaw_of(R0))
         self._collision_geoms = _obstacle_geom_ids(self.model, self.handle)
-        self.events.log(0.0, "start", scene=spec.scene, seed=spec.seed, start=list(self.scene.start))
+        self.events.write(0.0, "start", scene=spec.scene, seed=spec.seed, start=list(self.scene.start))
 
     def _scan_for_support(self) -> None:
         """Refuse a model that anything but the robot's own motors could hold up; watch the run for the rest."""
@@ -244,7 +244,7 @@ class Episode:
         violations = scan_model_for_support(self.model, self.handle)
         if violations:
             raise SupportViolation(violations)
-        self.support_watch = SupportWatch(self.model, self.handle, self.events.log)
+        self.support_watch = SupportWatch(self.model, self.handle, self.events.write)
 
     def _save_model(self) -> None:
         """model.xml, reopenable in MuJoCo with the generated textures in assets/ beside it."""
@@ -266,8 +266,10 @@ class Episode:
         from harness.sim.sensors import SensorSuite
 
         spec = self.spec
-        self.slam = SlamDriver(slam.registry.create(spec.slam, **spec.slam_options()), spec.slam)
-        self.nav = nav.registry.create(spec.nav)
+        slam.registry.check_options(spec.slam, spec.slam_constructor_options())
+        nav.registry.check_options(spec.nav, spec.nav_options)
+        self.slam = SlamDriver(slam.registry.create(spec.slam, **spec.slam_constructor_options()), spec.slam)
+        self.nav = nav.registry.create(spec.nav, **spec.nav_options)
         self.nav_oracle = bool(self.nav.oracle)  # read once: only an oracle is told the truth
         self.nav_streams = frozenset(self.nav.streams)
 
@@ -276,7 +278,7 @@ class Episode:
             streams |= {"left", "depth"} | ({"right"} if self.slam.streams & {"right"} else set())
         self.streams = frozenset(streams)
         self.sensors = SensorSuite(self.model, self.data, self.mount, spec.rig, self.streams, spec.seed)
-        self.slam.reset(self.sensors.rig_nominal, lambda i: self.log.gt_T_world_cam[i])
+        self.slam.reset(self.sensors.rig_nominal, lambda i: self.trace.gt_T_world_cam[i])
         self.base_pose = self._base_pose_from_slam()
         self.task.start(self.nav)
         if spec.record:
@@ -308,7 +310,7 @@ class Episode:
 
         from robots.torque import TorqueMonitor
 
-        m, d, lg = self.model, self.data, self.log
+        m, d, tr = self.model, self.data, self.trace
         dt = m.opt.timestep
         max_steps = int(round(self.spec.duration_s * PHYSICS_RATE_HZ))
         cam_every = self.sensors.camera_every_steps
@@ -341,57 +343,57 @@ class Episode:
                 if self.progress and frame_index % 15 == 0:
                     self.progress(t, self.spec.duration_s)
         else:
-            lg.status = "timeout"
-            self.events.log(max_steps * dt, "timeout", duration_s=self.spec.duration_s)
-        lg.sim_time_s = k * dt
-        lg.loop_wall_s = time.perf_counter() - wall0
-        lg.loop_cpu_s = time.process_time() - cpu0
+            tr.status = "timeout"
+            self.events.write(max_steps * dt, "timeout", duration_s=self.spec.duration_s)
+        tr.sim_time_s = k * dt
+        tr.loop_wall_s = time.perf_counter() - wall0
+        tr.loop_cpu_s = time.process_time() - cpu0
         self._end_of_loop(d)
 
     def _on_imu(self, d) -> None:
         """An IMU sample to the SLAM system and the observers; the head's true motion for robot.head_*."""
-        lg = self.log
+        tr = self.trace
         sample, gt = self.sensors.sample_imu(d)  # stamped with the state's own time
         self.slam.on_imu(sample)
         for obs in self.observers:
             obs.on_imu(sample, gt)
-        lg.imu_rows.append(np.concatenate([[sample.t], sample.gyro, sample.accel, gt["bg"], gt["ba"]]))
-        lg.head_t.append(sample.t)  # d.xpos is the same state
-        lg.head_p.append(d.xpos[self.head_id].copy())
-        lg.head_R.append(d.xmat[self.head_id].reshape(3, 3).copy())
+        tr.imu_rows.append(np.concatenate([[sample.t], sample.gyro, sample.accel, gt["bg"], gt["ba"]]))
+        tr.head_t.append(sample.t)  # d.xpos is the same state
+        tr.head_p.append(d.xpos[self.head_id].copy())
+        tr.head_R.append(d.xmat[self.head_id].reshape(3, 3).copy())
 
     def _check_robot(self, d, t: float) -> bool:
         """The 100 Hz checks: support (status error), falls (fell), collisions (counted). True = stop."""
-        lg, m = self.log, self.model
-        lg.base_xy.append(d.xpos[self.trunk_id][:2].copy())
+        tr, m = self.trace, self.model
+        tr.base_xy.append(d.xpos[self.trunk_id][:2].copy())
         for obs in self.observers:
             obs.on_step(self, t)
         pushed = self.support_watch.support_violation(d)
         if pushed:
-            lg.status, lg.support_check = "error", pushed
-            self.events.log(t, "support_violation", reason=pushed)
+            tr.status, tr.support_check = "error", pushed
+            self.events.write(t, "support_violation", reason=pushed)
             return True
         fall = self.walker.fall_reason(d) or self.support_watch.contact_fall(d, t)
         if fall:
-            lg.status = "fell"
-            self.events.log(t, "fall", reason=fall, base_xy=d.xpos[self.trunk_id][:2].tolist())
+            tr.status = "fell"
+            self.events.write(t, "fall", reason=fall, base_xy=d.xpos[self.trunk_id][:2].tolist())
             return True
         contact = _obstacle_contact(d, self._collision_geoms)
         if contact and not self._in_collision:
-            lg.collisions += 1
-            self.events.log(t, "collision", robot_geom=m.geom(contact[0]).name, obstacle_geom=m.geom(contact[1]).name)
+            tr.collisions += 1
+            self.events.write(t, "collision", robot_geom=m.geom(contact[0]).name, obstacle_geom=m.geom(contact[1]).name)
         self._in_collision = contact is not None
         return False
 
     def _end_of_loop(self, d) -> None:
         """After the loop: the run's last support check, the task's open leg, the end event."""
-        lg = self.log
-        changed = self.support_watch.finish(lg.sim_time_s)
+        tr = self.trace
+        changed = self.support_watch.finish(tr.sim_time_s)
         if changed:
-            lg.status, lg.support_check = "error", changed
-            self.events.log(lg.sim_time_s, "support_violation", reason=changed)
+            tr.status, tr.support_check = "error", changed
+            self.events.write(tr.sim_time_s, "support_violation", reason=changed)
         self.task.finish(self._true_base_pose(d)[:2])
-        self.events.log(lg.sim_time_s, "end", status=lg.status)
+        self.events.write(tr.sim_time_s, "end", status=tr.status)
 
     def _on_camera_tick(self, d, t: float, index: int) -> Decision:
         """One frame: rendered, to the SLAM system and observers; then the navigator and the task."""
@@ -399,8 +401,8 @@ class Episode:
         # cores it was slower (apartment 15 s, left+depth: RTF 1.31/1.59 overlapped vs 1.91/2.51 not).
         r0 = time.perf_counter()
         frame, gt = self.sensors.capture_frame(d, index=index)
-        self.log.render_ms.append(1e3 * (time.perf_counter() - r0))
-        self.log.gt_T_world_cam.append(gt["T_world_cam"])
+        self.trace.render_ms.append(1e3 * (time.perf_counter() - r0))
+        self.trace.gt_T_world_cam.append(gt["T_world_cam"])
         T_est, status = self.slam.on_frame(frame)
         for obs in self.observers:
             obs.on_frame(frame, gt, T_est, status)
@@ -416,10 +418,10 @@ class Episode:
         nav_frame = frame_for_streams(frame, self.nav_streams) if self.nav_streams else None
         cmd = self.nav.step(t, self.base_pose.pose(T_est), status, nav_frame)
         if cmd.event:
-            self.events.log(t, cmd.event, reason=cmd.reason)
+            self.events.write(t, cmd.event, reason=cmd.reason)
         decision = self.task.after_step(t, true_xy_yaw[:2], cmd)
         for kind, fields in decision.events:
-            self.events.log(t, kind, **fields)
+            self.events.write(t, kind, **fields)
         decision.command = cmd
         return decision
 
@@ -434,34 +436,35 @@ class Episode:
         """metrics.json from its parts (harness/results.py); slam.finish() is called (and timed) here."""
         import scenes
         from harness.results import EpisodeInfo, compute_part, episode_result, slam_part
-        from harness.versions import versions
+        from harness.versions import system_version, versions
 
-        lg, spec = self.log, self.spec
+        tr, spec = self.trace, self.spec
         self.gt = Trajectory.from_matrices(np.array(self.slam.frame_t),
-                                           np.array(lg.gt_T_world_cam).reshape(-1, 4, 4))
+                                           np.array(tr.gt_T_world_cam).reshape(-1, 4, 4))
         self.est_final = self.slam.finish()
         self.est_online = self.slam.online()
         slam_scores = slam_part(self.slam, self.gt, self.est_final)
         if "unscored_reason" in slam_scores:  # too short to score (a fall in the first metres, say)
-            self.events.log(lg.sim_time_s, "unscored", reason=slam_scores["unscored_reason"])
+            self.events.write(tr.sim_time_s, "unscored", reason=slam_scores["unscored_reason"])
         info = EpisodeInfo(id=spec.episode_id, scene=spec.scene, seed=spec.seed, robot=spec.robot, slam=spec.slam,
-                           nav=spec.nav, duration_s=lg.sim_time_s, oracle_slam=self.slam.oracle,
+                           nav=spec.nav, duration_s=tr.sim_time_s, oracle_slam=self.slam.oracle,
                            oracle_nav=self.nav_oracle, frames=len(self.slam.frame_t))
-        compute = compute_part(time.perf_counter() - self._wall_start, lg.sim_time_s, lg.render_ms, self.slam)
-        return episode_result(lg.status, versions(scenes.SCENES_VERSION, self.robot.version), info,
-                              self.task.episode_fields(), slam_scores, self.task.nav_metrics(lg.collisions),
+        compute = compute_part(time.perf_counter() - self._wall_start, tr.sim_time_s, tr.render_ms, self.slam)
+        own = {"slam": system_version(self.slam.system), "nav": system_version(self.nav)}
+        return episode_result(tr.status, versions(scenes.SCENES_VERSION, self.robot.version, **own), info,
+                              self.task.episode_fields(), slam_scores, self.task.nav_metrics(tr.collisions),
                               self._robot_metrics(), compute)
 
     def _robot_metrics(self) -> dict:
         """robot.*: falls, collisions, distance, support check, head motion, joint torques."""
         from robots.head_stats import head_statistics
 
-        lg = self.log
-        head = head_statistics(np.array(lg.head_t), np.array(lg.head_p), np.array(lg.head_R),
+        tr = self.trace
+        head = head_statistics(np.array(tr.head_t), np.array(tr.head_p), np.array(tr.head_R),
                                self.walker.touchdown_times)
-        distance = walked_distance(np.array(lg.base_xy).reshape(-1, 2), 1.0 / CONTACT_CHECK_PERIOD_S)
-        return {"falls": int(lg.status == "fell"), "collisions": lg.collisions, "distance_m": distance,
-                "support_check": lg.support_check, **head, **self.torque.summary()}
+        distance = walked_distance(np.array(tr.base_xy).reshape(-1, 2), 1.0 / CONTACT_CHECK_PERIOD_S)
+        return {"falls": int(tr.status == "fell"), "collisions": tr.collisions, "distance_m": distance,
+                "support_check": tr.support_check, **head, **self.torque.summary()}
 
     def _write_trajectories(self) -> None:
         from harness.formats.tum import write_tum
@@ -470,7 +473,7 @@ class Episode:
         write_tum(self.dir / "est_online.tum", self.est_online)
         write_tum(self.dir / "est_final.tum", self.est_final)
         header = "t,gyro_x,gyro_y,gyro_z,accel_x,accel_y,accel_z,true_bg_x,true_bg_y,true_bg_z,true_ba_x,true_ba_y,true_ba_z"
-        rows = np.array(self.log.imu_rows).reshape(-1, 13)
+        rows = np.array(self.trace.imu_rows).reshape(-1, 13)
         lines = [header] + [",".join(f"{v:.9g}" for v in r) for r in rows]
         write_text_atomic(self.dir / "imu.csv", "\n".join(lines) + "\n")
 
@@ -480,7 +483,7 @@ class Episode:
 
         spec = self.spec
         episode = {"id": spec.episode_id, "scene": spec.scene, "seed": spec.seed, "robot": spec.robot,
-                   "slam": spec.slam, "nav": spec.nav, "duration_s": self.log.sim_time_s}
+                   "slam": spec.slam, "nav": spec.nav, "duration_s": self.trace.sim_time_s}
         robot = {"support_check": "; ".join(exc.violations)} if isinstance(exc, SupportViolation) else None
         return error_result(exc, episode=episode, robot=robot)  # robot: refused before the first step
 

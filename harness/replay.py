@@ -81,14 +81,14 @@ def replay(episode_dir: Path, slam_name: str, out_dir: Path, fmt: str = "hsb", p
     slam_name; write the replay folder out_dir and return its metrics. prepared: what prepare() gave
     for these arguments (else it is called here)."""
     from harness.driver import SlamDriver
-    from harness.episode import EventLog
+    from harness.episode import EventWriter
     from harness.results import error_result
 
     episode_dir = Path(episode_dir)
     log, system, source = prepared or prepare(episode_dir, slam_name, fmt)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    events = EventLog(out_dir / "events.jsonl")
+    events = EventWriter(out_dir / "events.jsonl")
     driver = SlamDriver(system, slam_name)
     try:
         gt_of_frame, final, wall_s = _drive(log, driver, events, episode_dir)
@@ -96,7 +96,7 @@ def replay(episode_dir: Path, slam_name: str, out_dir: Path, fmt: str = "hsb", p
     except Exception as exc:
         import traceback
 
-        events.log(None, "error", error=f"{type(exc).__name__}: {exc}", traceback=traceback.format_exc())
+        events.write(None, "error", error=f"{type(exc).__name__}: {exc}", traceback=traceback.format_exc())
         events.close()
         write_json_atomic(out_dir / "metrics.json",
                           error_result(exc, replay={"source": str(episode_dir), "format": fmt}))
@@ -112,7 +112,7 @@ def _drive(log, driver, events, episode_dir: Path) -> tuple[dict[int, np.ndarray
     wall0 = time.perf_counter()
     gt_of_frame: dict[int, np.ndarray] = {}
     driver.reset(log.rig_nominal, lambda i: gt_of_frame[i])
-    events.log(0.0, "start", replay_of=str(episode_dir), slam=driver.name)
+    events.write(0.0, "start", replay_of=str(episode_dir), slam=driver.name)
     for kind, item, gt in _samples(log, driver.streams):
         if kind == "imu":
             driver.on_imu(item)
@@ -137,7 +137,7 @@ def _result(log, driver, source: dict, gt_of_frame: dict, final: Trajectory, wal
     gt = Trajectory.from_matrices(t[with_gt], np.array([gt_of_frame[i] for i in with_gt]).reshape(-1, 4, 4))
     slam_scores = slam_part(driver, gt, final)
     if "unscored_reason" in slam_scores:
-        events.log(t_last, "unscored", reason=slam_scores["unscored_reason"])
+        events.write(t_last, "unscored", reason=slam_scores["unscored_reason"])
     sim_s = float(source.get("episode", {}).get("duration_s") or t_last)
     replay_info = {"source": str(episode_dir), "format": fmt, "recorded_status": source.get("status"),
                    "frames_with_gt": len(with_gt), "t0_ns": getattr(log, "t0_ns", None), "frames": len(t)}
@@ -146,7 +146,7 @@ def _result(log, driver, source: dict, gt_of_frame: dict, final: Trajectory, wal
     write_tum(out_dir / "gt.tum", gt)
     write_tum(out_dir / "est_online.tum", driver.online())
     write_tum(out_dir / "est_final.tum", final)
-    events.log(t_last, "end", status="ok")
+    events.write(t_last, "end", status="ok")
     return metrics
 
 

@@ -7,8 +7,11 @@ folder is this model dumped, and reloading it re-runs the same episode bit for b
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+
+from harness.types import ImuNoise
 
 PHYSICS_RATE_HZ = 600.0
 
@@ -43,12 +46,15 @@ class CameraNoiseConfig(_Strict):
     vignetting: float = Field(0.25, ge=0.0, lt=1.0, description="corner brightness loss of the lens (0 = off)")
 
 
+_IMU_NOISE = ImuNoise()  # the one place the default IMU noise figures live (harness/types.py)
+
+
 class ImuConfig(_Strict):
     rate_hz: float = Field(200.0, gt=0.0)
-    gyro_noise_density: float = Field(1.6968e-4, ge=0.0)
-    gyro_random_walk: float = Field(1.9393e-5, ge=0.0)
-    accel_noise_density: float = Field(2.0e-3, ge=0.0)
-    accel_random_walk: float = Field(3.0e-3, ge=0.0)
+    gyro_noise_density: float = Field(_IMU_NOISE.gyro_noise_density, ge=0.0)
+    gyro_random_walk: float = Field(_IMU_NOISE.gyro_random_walk, ge=0.0)
+    accel_noise_density: float = Field(_IMU_NOISE.accel_noise_density, ge=0.0)
+    accel_random_walk: float = Field(_IMU_NOISE.accel_random_walk, ge=0.0)
     initial_gyro_bias_std: float = Field(1.0e-3, ge=0.0, description="rad/s, drawn per episode")
     initial_accel_bias_std: float = Field(2.0e-2, ge=0.0, description="m/s^2, drawn per episode")
 
@@ -89,6 +95,7 @@ class RigConfig(_Strict):
 
 # Settings that change only what is written, never the simulated data or the scores.
 _OUTPUT_ONLY_FIELDS = {"record", "rerun"}
+_HASHED_WHEN_SET = {"slam_options", "nav_options"}
 
 
 class EpisodeSpec(_Strict):
@@ -97,7 +104,10 @@ class EpisodeSpec(_Strict):
     robot: str = "hsb_humanoid"
     slam: str = "oracle"
     loop_closure: bool = True
+    slam_options: dict[str, Any] = Field(default_factory=dict, description="the SLAM system's constructor "
+                                         "options (checked against its signature before the run)")
     nav: str = "tour"
+    nav_options: dict[str, Any] = Field(default_factory=dict, description="the navigator's constructor options")
     tour_length_m: float = Field(60.0, gt=0.0)
     goals: int = Field(3, ge=1)
     success_radius_m: float = Field(0.5, gt=0.0)
@@ -143,17 +153,19 @@ class EpisodeSpec(_Strict):
         anywhere but in what is written (record, rerun) never share a folder."""
         return f"{self.scene}-s{self.seed}-{self.slam}-{self.nav}-{self.settings_hash}"
 
-    def slam_options(self) -> dict:
-        """Constructor options of the SLAM system that the spec sets (--no-loop-closure)."""
-        return {} if self.loop_closure else {"loop_closure": False}
+    def slam_constructor_options(self) -> dict:
+        """Constructor options of the SLAM system: slam_options, and loop_closure=False for --no-loop-closure."""
+        return {**self.slam_options, **({} if self.loop_closure else {"loop_closure": False})}
 
     @property
     def settings_hash(self) -> str:
-        """8 hex digits of SHA-1 over the spec's data-changing fields as canonical JSON."""
+        """8 hex digits of SHA-1 over the spec's data-changing fields as canonical JSON. Option mappings
+        are hashed only when set, so that a spec that sets none keeps the id it had before they existed."""
         import hashlib
         import json
 
-        fields = self.model_dump(mode="json", exclude=_OUTPUT_ONLY_FIELDS)
+        unset = {k for k in _HASHED_WHEN_SET if not getattr(self, k)}
+        fields = self.model_dump(mode="json", exclude=_OUTPUT_ONLY_FIELDS | unset)
         return hashlib.sha1(json.dumps(fields, sort_keys=True).encode()).hexdigest()[:8]
 
     def to_yaml(self) -> str:

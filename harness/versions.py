@@ -19,7 +19,14 @@ def package_versions() -> dict[str, str | None]:
     return out
 
 
-def versions(scenes_version: str, walker_version: str) -> dict:
+def system_version(obj) -> str | None:
+    """A SLAM system's or navigator's own `version` (a class attribute it may declare), else None."""
+    v = getattr(obj, "version", None)
+    return None if v is None else str(v)
+
+
+def versions(scenes_version: str, walker_version: str, slam: str | None = None, nav: str | None = None) -> dict:
+    """versions.* of metrics.json; slam, nav: the SLAM system's and the navigator's own versions."""
     from harness.sim import SENSORS_VERSION
 
     return {
@@ -28,4 +35,6 @@ def versions(scenes_version: str, walker_version: str) -> dict:
         "walker": walker_version,
         "sensors": SENSORS_VERSION,
         "packages": package_versions(),
+        "slam": slam,
+        "nav": nav,
     }

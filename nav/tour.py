@@ -26,6 +26,7 @@ class TourFollower:
     name = "tour"
     streams: frozenset[str] = frozenset()
     oracle = True
+    version = "1.0"  # recorded as versions.slam / versions.nav: bump when what it answers changes
 
     def __init__(
         self,

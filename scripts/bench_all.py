@@ -132,23 +132,23 @@ def episode_rtf(streams: frozenset[str], sim_seconds: float, scene: str = "apart
             ep = Recording(spec, Path(tmp) / "ep", extra_streams=streams)
             ep.frame_states = []
             m = ep.run()
-            run = {"rtf": ep.log.sim_time_s / ep.log.loop_wall_s, "sim_s": ep.log.sim_time_s,
-                   "wall_s": ep.log.loop_wall_s, "rtf_cpu": ep.log.sim_time_s / ep.log.loop_cpu_s,
+            run = {"rtf": ep.trace.sim_time_s / ep.trace.loop_wall_s, "sim_s": ep.trace.sim_time_s,
+                   "wall_s": ep.trace.loop_wall_s, "rtf_cpu": ep.trace.sim_time_s / ep.trace.loop_cpu_s,
                    "render_ms_p50": m["compute"]["render_ms_p50"], "status": m["status"]}
             if raster and streams and ep.frame_states:
                 r_s, r_cpu = raster_seconds(ep, streams)
                 run["raster_ms_per_frame"] = 1e3 * r_s / len(ep.frame_states)
-                run["raster_limit"] = ep.log.sim_time_s / r_s
+                run["raster_limit"] = ep.trace.sim_time_s / r_s
                 run["rtf_of_limit"] = run["rtf"] / run["raster_limit"]
                 # The same in CPU time, which other guests' load moves far less than wall time: the
                 # raster's share of all the episode's CPU (the ratio on one idle core), and the bound
                 # with two idle cores, raster / the busier of the episode's two threads.
-                run["of_limit_cpu_one_core"] = r_cpu / ep.log.loop_cpu_s
-                raster_thread = max(ep.log.loop_cpu_s - ep.main_cpu_s, 1e-9)
+                run["of_limit_cpu_one_core"] = r_cpu / ep.trace.loop_cpu_s
+                raster_thread = max(ep.trace.loop_cpu_s - ep.main_cpu_s, 1e-9)
                 run["of_limit_cpu_two_cores"] = r_cpu / max(ep.main_cpu_s, raster_thread)
-                run["cpu_ms_per_sim_s"] = {"raster_pass": 1e3 * r_cpu / ep.log.sim_time_s,
-                                           "episode": 1e3 * ep.log.loop_cpu_s / ep.log.sim_time_s,
-                                           "episode_main_thread": 1e3 * ep.main_cpu_s / ep.log.sim_time_s}
+                run["cpu_ms_per_sim_s"] = {"raster_pass": 1e3 * r_cpu / ep.trace.sim_time_s,
+                                           "episode": 1e3 * ep.trace.loop_cpu_s / ep.trace.sim_time_s,
+                                           "episode_main_thread": 1e3 * ep.main_cpu_s / ep.trace.sim_time_s}
         runs.append(run)
 
     def median(key):

@@ -18,6 +18,7 @@ class OracleSlam:
     name = "oracle"
     streams: frozenset[str] = frozenset()
     oracle = True
+    version = "1.0"  # recorded as versions.slam / versions.nav: bump when what it answers changes
 
     def __init__(self) -> None:
         self._truth: Callable[[int], np.ndarray] | None = None

@@ -47,3 +47,17 @@ def has_loop_closure(name: str) -> bool:
 def create(name: str, **options):
     """A new system instance by registry name; ValueError naming the valid ones otherwise."""
     return factory(name)(**options)
+
+
+def check_options(name: str, options: dict) -> None:
+    """ValueError naming the option that the SLAM system `name` does not take (its constructor's signature
+    decides; a constructor taking **kwargs accepts any)."""
+    import inspect
+
+    params = inspect.signature(factory(name)).parameters
+    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
+        return
+    unknown = sorted(set(options) - set(params))
+    if unknown:
+        valid = ", ".join(k for k in params if k != "self") or "none"
+        raise ValueError(f"SLAM system {name!r} has no option {unknown[0]!r}; its options: {valid}")

@@ -105,6 +105,7 @@ def test_adding_the_right_camera_leaves_the_imu_unchanged(tmp_path):
 class _CrashingSlam:
     name = "crasher"
     streams = frozenset()
+    oracle = False
 
     def reset(self, rig):
         self.n = 0

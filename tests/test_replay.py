@@ -32,7 +32,7 @@ class _Counting:
     """Guesses a walk at 0.4 m/s along the optical axis with a sway, and counts and checks what it is fed."""
 
     name = "counting"
-    streams = frozenset({"left", "depth"})
+    streams = frozenset({"left", "depth", "imu"})  # imu declared: only then is it fed IMU samples
     oracle = False
 
     def reset(self, rig):
@@ -143,7 +143,7 @@ def test_euroc_export_replays_with_the_same_samples(recorded, tmp_path, monkeypa
     fed = {}
     for fmt, src in (("hsb", ep), ("euroc", tmp_path / "euroc")):
         system = fed[fmt] = _Counting()
-        system.streams = frozenset({"left"})
+        system.streams = frozenset({"left", "imu"})
         monkeypatch.setattr(slam.registry, "names", lambda: ["counting"])
         monkeypatch.setattr(slam.registry, "create", lambda name, **kw: fed[fmt])
         replay(src, "counting", tmp_path / f"c-{fmt}", fmt)
@@ -169,6 +169,8 @@ def test_tum_rgbd_export_replays_with_the_same_frames(recorded, tmp_path, monkey
     fed = {}
     for fmt, src in (("hsb", ep), ("tum-rgbd", tmp_path / "tum")):
         class Keep(_Counting):
+            streams = frozenset({"left", "depth"})  # TUM RGB-D holds no IMU
+
             def on_frame(self, f, keep=fed.setdefault(fmt, [])):
                 keep.append((f.left.copy(), f.depth.copy()))
                 return super().on_frame(f)
@@ -267,10 +269,7 @@ def _assert_same_slam_scores(a: dict, b: dict, what: str):
 def test_exports_replay_with_the_live_scores_with_every_realism_knob_on(tmp_path, monkeypatch):
     from harness.export_episode import export_episode
 
-    real_create, real_names = slam.registry.create, slam.registry.names
-    monkeypatch.setattr(slam.registry, "create",
-                        lambda name, **kw: _IndexGuess() if name == "index_guess" else real_create(name, **kw))
-    monkeypatch.setattr(slam.registry, "names", lambda: [*real_names(), "index_guess"])
+    monkeypatch.setitem(slam.registry._BUILTIN, "index_guess", _IndexGuess)
     spec = EpisodeSpec(scene="apartment", seed=1, duration_s=4.0, record=True, slam="index_guess", rig=STRONG_REALISM)
     ep = tmp_path / "ep"
     live = Episode(spec, ep, extra_streams=frozenset({"right"})).run()

@@ -84,6 +84,10 @@ class CameraNoiseModel:
         self._pools: dict[str, NoisePool] = {}
         self._acc: dict[tuple, np.ndarray] = {}  # scratch buffers by (use, shape, dtype)
         self._fx, self._fy = float(intrinsics.fx), float(intrinsics.fy)
+        # RGB realism as a list of steps, each (key, image, omega_cam, gain) -> image: blur (a no-op at
+        # exposure_s = 0), exposure x vignetting (only with an exposure model), read noise.
+        self.rgb_steps = [self._blur_step] + ([self._exposure_step] if exposure is not None else []) \
+            + [self._read_noise_step]
 
     def blur_motion_px(self, omega_cam: np.ndarray) -> np.ndarray:
         """Image motion (dx, dy) px of the principal point across the exposure at angular rate
@@ -116,13 +120,24 @@ class CameraNoiseModel:
         return img if blurred is None else blurred
 
     def _rgb(self, key: str, img: np.ndarray, omega_cam: np.ndarray, gain: float = 1.0) -> np.ndarray:
-        blurred = self._blur(img, omega_cam)
-        if self.exposure is not None:  # exposure x vignette on the blurred light, before read noise
-            blurred = cv2.multiply(blurred, self.exposure.vignette_map(img.shape),
-                                   dst=self._scratch("exposed", img.shape, np.float32), scale=gain, dtype=cv2.CV_32F)
+        for step in self.rgb_steps:
+            img = step(key, img, omega_cam, gain)
+        return img
+
+    def _blur_step(self, key: str, img: np.ndarray, omega_cam: np.ndarray, gain: float) -> np.ndarray:
+        """Motion blur along the head's motion across the exposure (float32, or img when too short)."""
+        return self._blur(img, omega_cam)
+
+    def _exposure_step(self, key: str, img: np.ndarray, omega_cam: np.ndarray, gain: float) -> np.ndarray:
+        """Exposure gain x vignette on the (blurred) light, before read noise; float32."""
+        return cv2.multiply(img, self.exposure.vignette_map(img.shape),
+                            dst=self._scratch("exposed", img.shape, np.float32), scale=gain, dtype=cv2.CV_32F)
+
+    def _read_noise_step(self, key: str, img: np.ndarray, omega_cam: np.ndarray, gain: float) -> np.ndarray:
+        """Gaussian read noise from the stream's pool; uint8. One pass: round(img + std * noise),
+        saturated to 0..255 (matches np.rint + clip)."""
         noise = self._noise(key, img.shape)
-        # one pass: round(blurred + std * noise), saturated to 0..255 (matches np.rint + clip)
-        return cv2.addWeighted(blurred, 1.0, noise, float(self.cfg.pixel_noise_std), 0.0, dtype=cv2.CV_8U)
+        return cv2.addWeighted(img, 1.0, noise, float(self.cfg.pixel_noise_std), 0.0, dtype=cv2.CV_8U)
 
     def _depth(self, z: np.ndarray) -> np.ndarray:
         c = self.cfg
