@@ -259,7 +259,7 @@ class Episode:
         self.task = make_task(self.spec, self.scene, self.T_world_start)
 
     def _make_systems(self) -> None:
-        """The SLAM system (through its driver), the navigator, the sensors that both need, the log."""
+        """The SLAM system (through its driver), the navigator, the sensors both need, the sensor log."""
         import nav.registry
         import slam.registry
         from harness.driver import SlamDriver
@@ -338,7 +338,9 @@ class Episode:
                 if decision.end:
                     break
                 cmd = decision.command
-                self.walker.set_command(0.0, 0.0, 0.0) if decision.stand else \
+                if decision.stand:  # a leg just ended: stand for this tick, the next leg's command follows
+                    self.walker.set_command(0.0, 0.0, 0.0)
+                else:
                     self.walker.set_command(cmd.vx, cmd.vy, cmd.yaw_rate)
                 if self.progress and frame_index % 15 == 0:
                     self.progress(t, self.spec.duration_s)
