@@ -1,10 +1,11 @@
-"""Navigators by name."""
+"""Navigators by name: "module:factory" strings imported only when asked (or a factory itself)."""
 
 from __future__ import annotations
 
 from importlib import import_module
+from typing import Callable
 
-_BUILTIN: dict[str, str] = {
+_BUILTIN: dict[str, str | Callable] = {
     "tour": "nav.tour:TourFollower",
 }
 
@@ -13,8 +14,31 @@ def names() -> list[str]:
     return sorted(_BUILTIN)
 
 
-def create(name: str, **options):
+def factory(name: str) -> Callable:
+    """The class (or factory) of a navigator by name, not instantiated; ValueError naming the valid ones."""
     if name not in _BUILTIN:
         raise ValueError(f"unknown navigator {name!r}; valid: {', '.join(names())}")
-    module, attr = _BUILTIN[name].split(":")
-    return getattr(import_module(module), attr)(**options)
+    target = _BUILTIN[name]
+    if callable(target):
+        return target
+    module, attr = target.split(":")
+    return getattr(import_module(module), attr)
+
+
+def create(name: str, **options):
+    """A new navigator by name; ValueError naming the valid ones otherwise."""
+    return factory(name)(**options)
+
+
+def check_options(name: str, options: dict) -> None:
+    """ValueError naming the option that the navigator `name` does not take (its constructor's signature
+    decides; a constructor taking **kwargs accepts any)."""
+    import inspect
+
+    params = inspect.signature(factory(name)).parameters
+    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
+        return
+    unknown = sorted(set(options) - set(params))
+    if unknown:
+        valid = ", ".join(k for k in params if k != "self") or "none"
+        raise ValueError(f"navigator {name!r} has no option {unknown[0]!r}; its options: {valid}")

@@ -6,8 +6,8 @@ from importlib import import_module
 from importlib.metadata import entry_points
 from typing import Callable
 
-# name -> "module:factory"; imported lazily so listing names costs nothing.
-_BUILTIN: dict[str, str] = {
+# name -> "module:factory" (or a factory itself); imported lazily so listing names costs nothing.
+_BUILTIN: dict[str, str | Callable] = {
     "oracle": "slam.oracle:OracleSlam",
     "rgbd_vo": "slam.rgbd_vo:RgbdVO",
     "seed-vo": "slam.seed_vo:SeedVO",
@@ -24,14 +24,12 @@ def names() -> list[str]:
     return sorted(set(_BUILTIN) | set(_entry_point_systems()))
 
 
-def is_oracle(name: str) -> bool:
-    return name == "oracle"
-
-
 def factory(name: str) -> Callable:
     """The class (or factory) of a system by registry name, not instantiated; ValueError naming the
     valid ones otherwise."""
     if name in _BUILTIN:
+        if callable(_BUILTIN[name]):
+            return _BUILTIN[name]
         module, attr = _BUILTIN[name].split(":")
         return getattr(import_module(module), attr)
     eps = _entry_point_systems()
@@ -49,3 +47,17 @@ def has_loop_closure(name: str) -> bool:
 def create(name: str, **options):
     """A new system instance by registry name; ValueError naming the valid ones otherwise."""
     return factory(name)(**options)
+
+
+def check_options(name: str, options: dict) -> None:
+    """ValueError naming the option that the SLAM system `name` does not take (its constructor's signature
+    decides; a constructor taking **kwargs accepts any)."""
+    import inspect
+
+    params = inspect.signature(factory(name)).parameters
+    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
+        return
+    unknown = sorted(set(options) - set(params))
+    if unknown:
+        valid = ", ".join(k for k in params if k != "self") or "none"
+        raise ValueError(f"SLAM system {name!r} has no option {unknown[0]!r}; its options: {valid}")
