@@ -16,6 +16,7 @@ MuJoCo-touching part. People are kinematic (nothing pushes them), so they give w
 
 from __future__ import annotations
 
+import bisect
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -39,6 +40,10 @@ ASIDE_SPEED_MPS = 0.6
 CLEAR_M = 1.8  # a person who stepped aside steps back once no agent is this close
 ASIDE_PATIENCE_S = 4.0  # standing aside this long with the agent still there: turn round
 CONTACT_M = 0.8  # closest a person walks up to an agent's centre (robot ~0.35 m + person 0.22 m + margin)
+# A person walking their route with no agent this close cannot be in anyone's way (the lane ahead reaches
+# hypot(YIELD_AHEAD_M, YIELD_HALF_WIDTH_M)) nor step inside CONTACT_M of one: they take the plain walk,
+# computed without the checks. The 0.1 m covers rounding; the step's own length is added per update.
+PLAIN_WALK_CLEAR_M = max(float(np.hypot(YIELD_AHEAD_M, YIELD_HALF_WIDTH_M)), CONTACT_M) + 0.1
 
 
 @dataclass(frozen=True)
@@ -69,6 +74,29 @@ class PersonRoute:
     def pose_at(self, t: float) -> tuple[np.ndarray, float]:
         """(xy (2,), yaw rad) at sim time t seconds if nothing was in the way."""
         return self.pose_at_s(self.offset_m + self.speed_mps * t)
+
+    @cached_property
+    def _tables(self) -> tuple[list[float], list[tuple[float, float]], list[float]]:
+        """(arc lengths, route points, segment yaws) as Python floats, for plain_walk_at_s."""
+        yaws = []
+        for a, b in zip(self.route_xy[:-1], self.route_xy[1:]):
+            d = b - a
+            yaws.append(float(np.arctan2(d[1], d[0])))  # as pose_at_s computes it
+        return self._arc.tolist(), [tuple(p) for p in self.route_xy.tolist()], yaws
+
+    def plain_walk_at_s(self, s_m: float) -> tuple[float, float, int]:
+        """(x, y, segment index) of pose_at_s(s_m), equal to it bit for bit (the same IEEE operations on
+        Python floats, the segment's yaw from a table: about 10x cheaper than the numpy scalars)."""
+        acc, pts, _ = self._tables
+        s = s_m % acc[-1]
+        i = min(max(bisect.bisect_right(acc, s) - 1, 0), len(acc) - 2)
+        f = (s - acc[i]) / max(acc[i + 1] - acc[i], 1e-9)
+        (ax, ay), (bx, by) = pts[i], pts[i + 1]
+        return ax + f * (bx - ax), ay + f * (by - ay), i
+
+    def segment_yaw(self, i: int) -> float:
+        """Heading (rad) of segment i, as pose_at_s gives it."""
+        return self._tables[2][i]
 
 
 def in_the_way(xy: np.ndarray, yaw: float, others_xy: np.ndarray) -> bool:
@@ -136,6 +164,7 @@ class Walkers:
         self._aside_dir = [1.0] * n  # the direction they walked when they stepped aside
         self._xy = [r.pose_at_s(s)[0] for r, s in zip(self.routes, self._s)]
         self._t = 0.0
+        self._quat: list[dict] = [{} for _ in range(n)]  # (segment, direction) -> mocap quaternion
 
     def positions(self) -> np.ndarray:
         """(N, 2) world xy of the people as of the last update (where they are drawn)."""
@@ -236,8 +265,54 @@ class Walkers:
         dt = t - self._t
         self._t = t
         others = None if others_xy is None else np.asarray(others_xy, dtype=np.float64).reshape(-1, 2)
-        for k, mid in enumerate(self._ids[key]):
+        plain = self._plain_walkers(dt, others)
+        ids = self._ids[key]
+        pos = np.zeros((len(ids), 3))
+        quat = np.zeros((len(ids), 4))
+        for k in range(len(ids)):
+            step = self._plain_step(k, dt) if plain[k] else None
+            if step is not None:
+                pos[k, :2], quat[k] = step
+                continue
             xy, yaw = self._step(k, dt, others)
             self._xy[k] = xy
-            data.mocap_pos[mid] = (xy[0], xy[1], 0.0)
-            data.mocap_quat[mid] = (np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2))
+            pos[k, :2] = xy
+            quat[k] = (np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2))
+        data.mocap_pos[ids] = pos  # one write for everyone
+        data.mocap_quat[ids] = quat
+
+    def _plain_walkers(self, dt: float, others: np.ndarray | None) -> np.ndarray:
+        """(N,) bool: who walks plainly on this update (on their route, not aside, no agent within
+        PLAIN_WALK_CLEAR_M plus their step), for all people in one numpy pass. _step would take the
+        same walk for them; _plain_step makes it without the checks."""
+        n = len(self.routes)
+        walking = np.array([a is None for a in self._aside_to], dtype=bool)
+        if others is None or len(others) == 0:
+            return walking
+        here = np.array(self._xy, dtype=np.float64).reshape(n, 2)
+        rel = here[:, None, :] - others[None, :, :]
+        d2_min = np.min(rel[..., 0] * rel[..., 0] + rel[..., 1] * rel[..., 1], axis=1)
+        speed = np.array([r.speed_mps for r in self.routes])
+        clear = np.maximum(PLAIN_WALK_CLEAR_M, CONTACT_M + 0.1 + speed * abs(dt))
+        return walking & (d2_min > clear * clear)
+
+    def _plain_step(self, k: int, dt: float) -> tuple[tuple[float, float], tuple] | None:
+        """The walk on of a person with nobody near (what _step does then: waited reset, s advanced):
+        ((x, y), mocap quaternion), the quaternion cached per segment and direction. None, with nothing
+        changed, when the move is longer than the walk (a route that does not close jumps at its end):
+        the clearance no longer proves it allowed, so _step decides."""
+        r = self.routes[k]
+        s_new = self._s[k] + self._dir[k] * r.speed_mps * dt
+        x, y, seg = r.plain_walk_at_s(s_new)
+        here = self._xy[k]
+        if (x - here[0]) ** 2 + (y - here[1]) ** 2 > (r.speed_mps * abs(dt) + 0.05) ** 2:
+            return None
+        self._waited[k] = 0.0
+        self._s[k] = s_new
+        self._xy[k] = np.array((x, y))
+        q = self._quat[k].get((seg, self._dir[k]))
+        if q is None:
+            yaw = r.segment_yaw(seg)
+            yaw = yaw if self._dir[k] > 0 else yaw + np.pi
+            q = self._quat[k][(seg, self._dir[k])] = (np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2))
+        return (x, y), q
