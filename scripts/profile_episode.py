@@ -129,14 +129,29 @@ CAUSES = {
 
 
 def _install(timer: SplitTimer, ep) -> None:
-    """Wrap the calls of a built episode (after _make_consumers) and the MuJoCo calls it makes."""
+    """Wrap the calls of a built episode (after _make_consumers) and the MuJoCo calls it makes. A call
+    this tree does not have is skipped (the script also profiles older checkouts, for A/B splits)."""
+    import importlib
+
     import mujoco
 
     import harness.episode as episode_mod
     import harness.sim.render as render_mod
-    from robots.support_watch import SupportWatch
-    from robots.torque import TorqueMonitor
 
+    def optional(module: str, name: str):
+        try:
+            return getattr(importlib.import_module(module), name)
+        except (ImportError, AttributeError):
+            return None
+
+    SupportWatch, TorqueMonitor = optional("robots.support_watch", "SupportWatch"), optional("robots.torque", "TorqueMonitor")
+    real_wrap = timer.wrap
+
+    def wrap(owner, name, label, after=None):
+        if owner is not None and hasattr(owner, name):
+            real_wrap(owner, name, label, after)
+
+    timer.wrap = wrap
     timer.wrap(mujoco, "mj_step", "mj_step")
     timer.wrap(ep.walker, "before_step", "walker")
     timer.wrap(ep.walker, "set_command", "walker")
@@ -151,11 +166,12 @@ def _install(timer: SplitTimer, ep) -> None:
     timer.wrap(ep.scene, "update_dynamic", "people")
     timer.wrap(ep.sensors, "begin_frame", "frame_gt")
     timer.wrap(ep.sensors, "finish_frame", "noise_other")
+    timer.wrap(ep.sensors, "capture_frame", "noise_other")
     timer.wrap(ep.sensors.noise, "apply", "noise_other")
     timer.wrap(ep.sensors.noise, "_blur", "blur")
     timer.wrap(ep.sensors.noise, "_rgb", "rgb_noise")
     timer.wrap(ep.sensors.noise, "_depth", "depth_noise")
-    if ep.sensors.noise.exposure is not None:
+    if getattr(ep.sensors.noise, "exposure", None) is not None:
         timer.wrap(ep.sensors.noise.exposure, "next_gain", "exposure_meter")
     timer.wrap(ep.slam, "on_frame", "slam_frame")
     timer.wrap(ep, "_navigate", "nav")
@@ -172,6 +188,8 @@ def _install(timer: SplitTimer, ep) -> None:
         timer.wrap(render_mod, "depth_buffer_to_metres", "depth_to_m")
         timer.wrap(r, "submit", "flip_copy")
         timer.wrap(r, "collect", "flip_copy")
+        timer.wrap(r, "render", "flip_copy")
+    timer.wrap = real_wrap
 
 
 def profile_episode(streams: frozenset[str], sim_seconds: float, scene: str = "apartment", seed: int = 0,

@@ -128,6 +128,12 @@ class CameraNoiseModel:
     """
 
     POOL_SPARE_FRAMES = 3  # pool = (1 + this) frames of noise per stream
+    # Depth noise runs over bands of this many rows, each band start to finish: its float32 intermediates
+    # (80 KB at 640 px) stay in cache instead of 1.2 MB frames going to memory and back between its nine
+    # steps. Each step is one correctly rounded float32 operation or a compare, so the values are those of
+    # whole-frame passes bit for bit. (Not for RGB: OpenCV's mixed-type multiply/addWeighted round a few
+    # values differently where a band boundary moves its vector/scalar split: 2 of 921600 measured.)
+    BAND_ROWS = 32
 
     def __init__(self, cfg: CameraNoiseConfig, intrinsics: CameraIntrinsics, rng_left, rng_right, rng_depth,
                  exposure: AutoExposure | None = None):
@@ -180,21 +186,27 @@ class CameraNoiseModel:
         return cv2.addWeighted(blurred, 1.0, noise, float(self.cfg.pixel_noise_std), 0.0, dtype=cv2.CV_8U)
 
     def _depth(self, z: np.ndarray) -> np.ndarray:
+        """1 mm grid -> + noise sigma = coeff * z^2 -> range limits -> dropouts, band by band (BAND_ROWS)."""
         c = self.cfg
-        zg = depth_on_mm_grid(z)  # the sensor measures on a 1 mm grid (and the log stores exactly that)
-        n = self._noise(STREAM_DEPTH, zg.shape)
-        n_drop = int(round(c.depth_dropout_frac * zg.size))
-        drop = self._rng[STREAM_DEPTH].integers(0, zg.size, n_drop) if n_drop else None
-        zn = zg * zg
-        zn *= np.float32(c.depth_noise_coeff)
-        zn *= n
-        zn += zg
-        # in range or no return; no return (zg = 0) stays 0 < depth_min_m, so it needs no test of its own
-        in_range = cv2.inRange(zn, float(c.depth_min_m), float(c.depth_max_m))
-        zn = cv2.bitwise_and(zn, zn, mask=in_range)
+        n = self._noise(STREAM_DEPTH, z.shape)
+        n_drop = int(round(c.depth_dropout_frac * z.size))
+        drop = self._rng[STREAM_DEPTH].integers(0, z.size, n_drop) if n_drop else None
+        coeff, lo, hi = np.float32(c.depth_noise_coeff), float(c.depth_min_m), float(c.depth_max_m)
+        out = np.zeros(z.shape, dtype=np.float32)  # zeros: the masked copy below leaves no return at 0
+        band = self.BAND_ROWS
+        noisy = self._scratch("depth_band", (band,) + z.shape[1:], np.float32)
+        for r0 in range(0, z.shape[0], band):
+            r1 = min(z.shape[0], r0 + band)
+            zg = depth_on_mm_grid(z[r0:r1])  # the sensor measures on a 1 mm grid (the log stores exactly that)
+            zn = np.multiply(zg, zg, out=noisy[:r1 - r0])
+            zn *= coeff
+            zn *= n[r0:r1]
+            zn += zg
+            # in range or no return; no return (zg = 0) stays 0 < depth_min_m, so it needs no test of its own
+            cv2.copyTo(zn, cv2.inRange(zn, lo, hi), out[r0:r1])
         if drop is not None:
-            zn.reshape(-1)[drop] = 0.0
-        return zn
+            out.reshape(-1)[drop] = 0.0
+        return out
 
     def apply(self, images: dict, omega_cam: np.ndarray, gain: float | None = None) -> dict:
         """Noisy copies of the rendered images. omega_cam: angular velocity (rad/s) in the left optical
@@ -272,6 +284,7 @@ class SensorSuite:
         self._acc_gyro = np.zeros(3)
         self._acc_accel = np.zeros(3)
         self._acc_n = 0
+        self._bound = None  # (data, gyro view, accel view): sensordata slices made once, not every step
 
     # -- timing -------------------------------------------------------------------------------------
     def state_time(self, data: mujoco.MjData) -> float:
@@ -289,9 +302,12 @@ class SensorSuite:
     def on_physics_step(self, data: mujoco.MjData) -> None:
         """Accumulate the instantaneous gyro and accelerometer of this state: the IMU reports their box
         average over its interval, as an IMU's internal decimation filter does."""
-        s = data.sensordata
-        self._acc_gyro += s[self._gyro_adr:self._gyro_adr + 3]
-        self._acc_accel += s[self._accel_adr:self._accel_adr + 3]
+        if self._bound is None or self._bound[0] is not data:
+            s = data.sensordata
+            self._bound = (data, s[self._gyro_adr:self._gyro_adr + 3], s[self._accel_adr:self._accel_adr + 3])
+        _, gyro, accel = self._bound
+        np.add(self._acc_gyro, gyro, out=self._acc_gyro)
+        np.add(self._acc_accel, accel, out=self._acc_accel)
         self._acc_n += 1
 
     def sample_imu(self, data: mujoco.MjData, t: float | None = None) -> tuple[ImuSample, dict]:
@@ -311,13 +327,12 @@ class SensorSuite:
         self._acc_accel = np.zeros(3)
         self._acc_n = 0
         sample, gt = self.imu.sample(t, gyro_true, accel_true)
-        T = T_world_site(self.model, data, self.mount.imu_site)
         q = np.zeros(4)
-        mujoco.mju_mat2Quat(q, T[:3, :3].reshape(9))
+        mujoco.mju_mat2Quat(q, data.site_xmat[self._imu_site])  # the site id is cached: no name look-up
         vel = np.zeros(6)
         mujoco.mj_objectVelocity(self.model, data, mujoco.mjtObj.mjOBJ_SITE, self._imu_site, vel, 0)
         s = data.sensordata
-        gt.update({"t": t, "p": T[:3, 3].copy(), "q_wxyz": q, "v": vel[3:].copy(),
+        gt.update({"t": t, "p": data.site_xpos[self._imu_site].copy(), "q_wxyz": q, "v": vel[3:].copy(),
                    "omega": s[self._gyro_adr:self._gyro_adr + 3].copy(), "n_substeps": n})
         return sample, gt
 
