@@ -33,6 +33,7 @@ test-slow: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) scripts/bench_all.py
+	$(PY) scripts/profile_episode.py --streams left,depth --sim-seconds 10
 	$(PY) scripts/bench_eval.py
 
 clean:

@@ -297,7 +297,8 @@ class Episode:
                     lg.status = "fell"
                     self.events.log(t, "fall", reason=fall, base_xy=d.xpos[self.trunk_id][:2].tolist())
                     break
-                contact = _obstacle_contact(d, self._collision_geoms)
+                # soles on the floor only (the support watch just classified every contact): no obstacle
+                contact = None if self.support_watch.soles_on_floor_only else _obstacle_contact(d, self._collision_geoms)
                 if contact and not in_collision:
                     lg.collisions += 1
                     self.events.log(t, "collision", robot_geom=m.geom(contact[0]).name,

@@ -62,9 +62,12 @@ def _physics_array_names(model: mujoco.MjModel) -> list[str]:
     return _ARRAY_NAMES
 
 
+_CALLBACK_GETTERS = tuple((f"mjcb_{c}", getattr(mujoco, f"get_mjcb_{c}")) for c in _CALLBACKS)  # looked up once
+
+
 def installed_callbacks() -> list[str]:
     """Names of the MuJoCo global callbacks that are set (mjcb_control, ...)."""
-    return [f"mjcb_{c}" for c in _CALLBACKS if getattr(mujoco, f"get_mjcb_{c}")() is not None]
+    return [name for name, get in _CALLBACK_GETTERS if get() is not None]
 
 
 class SupportWatch:
@@ -91,6 +94,9 @@ class SupportWatch:
         self._resting: dict[tuple[int, int], float] = {}  # (robot body, other geom) -> since when it rests there
         self._force = np.zeros(6)
         self._calls = 0
+        # after contact_fall: True when every contact was a sole on the floor (then the episode's
+        # obstacle-contact test has nothing to find either)
+        self.soles_on_floor_only = False
 
     def support_violation(self, d: mujoco.MjData) -> str:
         """'' while nothing pushes the robot from outside and the model is unchanged; otherwise the
@@ -113,11 +119,11 @@ class SupportWatch:
     def contact_fall(self, d: mujoco.MjData, t: float) -> str:
         """Log contacts with non-floor things; '' or the reason the robot counts as fallen (resting on
         something other than its feet for more than RESTING_LIMIT_S)."""
-        if not (self._open or self._resting):  # the common case, soles on the floor: one table look-up
-            n = d.ncon
-            k = self._kind[d.contact.geom[:n]]
-            if np.count_nonzero(self._ordinary[4 * k[:, 0] + k[:, 1]]) == n:
-                return ""
+        n = d.ncon
+        k = self._kind[d.contact.geom[:n]]
+        self.soles_on_floor_only = np.count_nonzero(self._ordinary[4 * k[:, 0] + k[:, 1]]) == n
+        if self.soles_on_floor_only and not (self._open or self._resting):  # the common case: nothing to log
+            return ""
         touching, resting = self._classify(d)
         for key in [k for k in self._open if k not in touching]:
             self._log_end(key, t)

@@ -3,6 +3,8 @@ core as in a suite that runs one episode per core; --two-cores gives them two) a
 pass/fail: the targets are printed beside them.
 
   rtf_walker   walker on a flat floor, no rendering                    (target >= 20x)
+  rtf_nocam    the render-free episode (`hsb run`'s default path: physics, walker, torque monitor,
+               support watch, IMU, contact checks, oracle SLAM and tour follower; apartment seed 0)
   rtf_rgbd     episode with left RGB + depth at 640x480, 15 Hz, IMU      (target >= 5x)
   rtf_stereo   the same plus right RGB                                   (target >= 4x)
   raster_limit_rgbd / raster_limit_stereo   the RTF that the raster pass alone would allow at 15 Hz:
@@ -246,6 +248,10 @@ def main() -> int:
     if not args.skip_walker:
         results["rtf_walker"] = bench_walker(args.sim_seconds)["rtf_walker"]
         print(f"rtf_walker  {results['rtf_walker']:6.1f}x   (target >= 20x)", flush=True)
+    nocam = episode_rtf(frozenset(), args.sim_seconds, repeats=args.repeats, camera=camera, raster=False)
+    results["rtf_nocam"] = nocam["rtf"]
+    results.setdefault("rtf_runs", {})["nocam"] = nocam["rtf_runs"]
+    print(f"rtf_nocam   {nocam['rtf']:6.1f}x   (render-free episode; per CPU second {nocam['rtf_cpu_median']:.1f}x)", flush=True)
     rgbd = episode_rtf(frozenset({"left", "depth"}), args.sim_seconds, repeats=args.repeats, camera=camera)
     results["rtf_rgbd"] = rgbd["rtf"]
     print(f"rtf_rgbd    {rgbd['rtf']:6.1f}x   (target >= 5x; render+noise {rgbd['render_ms_p50']:.1f} ms p50;"
@@ -255,7 +261,7 @@ def main() -> int:
     print(f"rtf_stereo  {stereo['rtf']:6.1f}x   (target >= 4x; render+noise {stereo['render_ms_p50']:.1f} ms p50;"
           f" per CPU second {stereo['rtf_cpu_median']:.1f}x)", flush=True)
     results["episode_status"] = {"rgbd": rgbd["status"], "stereo": stereo["status"]}
-    results["rtf_runs"] = {"rgbd": rgbd["rtf_runs"], "stereo": stereo["rtf_runs"]}
+    results["rtf_runs"].update({"rgbd": rgbd["rtf_runs"], "stereo": stereo["rtf_runs"]})
     results["rtf_cpu_runs"] = {"rgbd": rgbd["rtf_cpu_runs"], "stereo": stereo["rtf_cpu_runs"]}
     results["render_ms_p50"] = {"rgbd": rgbd["render_ms_p50"], "stereo": stereo["render_ms_p50"]}
     for name, r in (("rgbd", rgbd), ("stereo", stereo)):
