@@ -151,6 +151,7 @@ class Walkers:
         self.routes = routes
         self.free_map = free_map
         self._ids: dict[int, list[int]] = {}
+        self._rows: dict[int, slice | list[int]] = {}
         self.reset()
 
     def reset(self) -> None:
@@ -162,13 +163,13 @@ class Walkers:
         self._aside_to = [None] * n  # target offset while standing aside, None when not
         self._aside_t = [0.0] * n  # how long they have stood aside
         self._aside_dir = [1.0] * n  # the direction they walked when they stepped aside
-        self._xy = [r.pose_at_s(s)[0] for r, s in zip(self.routes, self._s)]
+        self._xy = np.array([r.pose_at_s(s)[0] for r, s in zip(self.routes, self._s)], dtype=np.float64).reshape(n, 2)
         self._t = 0.0
         self._quat: list[dict] = [{} for _ in range(n)]  # (segment, direction) -> mocap quaternion
 
     def positions(self) -> np.ndarray:
         """(N, 2) world xy of the people as of the last update (where they are drawn)."""
-        return np.array(self._xy, dtype=np.float64).reshape(-1, 2)
+        return self._xy.copy()
 
     def _pose(self, k: int) -> tuple[np.ndarray, float]:
         xy, yaw = self.routes[k].pose_at_s(self._s[k])
@@ -260,6 +261,10 @@ class Walkers:
                     raise ValueError(f"body {r.body_name} is not a mocap body in this model")
                 ids.append(int(b.mocapid[0]))
             self._ids = {key: ids}
+            # a slice when the people's mocap rows run in order (they do: add_people_bodies adds them so),
+            # cheaper to write than an index list
+            contiguous = ids == list(range(ids[0], ids[0] + len(ids)))
+            self._rows = {key: slice(ids[0], ids[0] + len(ids)) if contiguous else ids}
         if t < self._t:
             self.reset()
         dt = t - self._t
@@ -267,40 +272,40 @@ class Walkers:
         others = None if others_xy is None else np.asarray(others_xy, dtype=np.float64).reshape(-1, 2)
         plain = self._plain_walkers(dt, others)
         ids = self._ids[key]
-        pos = np.zeros((len(ids), 3))
-        quat = np.zeros((len(ids), 4))
+        quat = []
         for k in range(len(ids)):
-            step = self._plain_step(k, dt) if plain[k] else None
-            if step is not None:
-                pos[k, :2], quat[k] = step
-                continue
-            xy, yaw = self._step(k, dt, others)
-            self._xy[k] = xy
-            pos[k, :2] = xy
-            quat[k] = (np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2))
-        data.mocap_pos[ids] = pos  # one write for everyone
-        data.mocap_quat[ids] = quat
+            q = self._plain_step(k, dt) if plain[k] else None
+            if q is None:
+                xy, yaw = self._step(k, dt, others)
+                self._xy[k] = xy
+                q = (np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2))
+            quat.append(q)
+        rows = self._rows[key]
+        pos = np.zeros((len(ids), 3))  # they walk on the floor: z = 0
+        pos[:, :2] = self._xy
+        data.mocap_pos[rows] = pos  # one write for everyone
+        data.mocap_quat[rows] = quat
 
-    def _plain_walkers(self, dt: float, others: np.ndarray | None) -> np.ndarray:
-        """(N,) bool: who walks plainly on this update (on their route, not aside, no agent within
-        PLAIN_WALK_CLEAR_M plus their step), for all people in one numpy pass. _step would take the
-        same walk for them; _plain_step makes it without the checks."""
-        n = len(self.routes)
-        walking = np.array([a is None for a in self._aside_to], dtype=bool)
+    def _plain_walkers(self, dt: float, others: np.ndarray | None) -> list[bool]:
+        """Who walks plainly on this update: on their route, not aside, and no agent within
+        PLAIN_WALK_CLEAR_M plus their step. _step would take the same walk for them; _plain_step makes it
+        without the checks. Plain Python floats: for a handful of people and agents that is several times
+        cheaper than numpy's per-call cost (a numpy version of this test took 49 us for 4 people)."""
+        walking = [a is None for a in self._aside_to]
         if others is None or len(others) == 0:
             return walking
-        here = np.array(self._xy, dtype=np.float64).reshape(n, 2)
-        rel = here[:, None, :] - others[None, :, :]
-        d2_min = np.min(rel[..., 0] * rel[..., 0] + rel[..., 1] * rel[..., 1], axis=1)
-        speed = np.array([r.speed_mps for r in self.routes])
-        clear = np.maximum(PLAIN_WALK_CLEAR_M, CONTACT_M + 0.1 + speed * abs(dt))
-        return walking & (d2_min > clear * clear)
+        agents = others.tolist()
+        plain = []
+        for k, (x, y) in enumerate(self._xy.tolist()):
+            clear = max(PLAIN_WALK_CLEAR_M, CONTACT_M + 0.1 + self.routes[k].speed_mps * abs(dt))
+            plain.append(walking[k] and all((x - ax) ** 2 + (y - ay) ** 2 > clear * clear for ax, ay in agents))
+        return plain
 
-    def _plain_step(self, k: int, dt: float) -> tuple[tuple[float, float], tuple] | None:
-        """The walk on of a person with nobody near (what _step does then: waited reset, s advanced):
-        ((x, y), mocap quaternion), the quaternion cached per segment and direction. None, with nothing
-        changed, when the move is longer than the walk (a route that does not close jumps at its end):
-        the clearance no longer proves it allowed, so _step decides."""
+    def _plain_step(self, k: int, dt: float) -> tuple | None:
+        """The walk on of a person with nobody near (what _step does then: waited reset, s advanced,
+        self._xy[k] moved); returns their mocap quaternion, cached per segment and direction. None, with
+        nothing changed, when the move is longer than the walk (a route that does not close jumps at its
+        end): the clearance no longer proves it allowed, so _step decides."""
         r = self.routes[k]
         s_new = self._s[k] + self._dir[k] * r.speed_mps * dt
         x, y, seg = r.plain_walk_at_s(s_new)
@@ -309,10 +314,10 @@ class Walkers:
             return None
         self._waited[k] = 0.0
         self._s[k] = s_new
-        self._xy[k] = np.array((x, y))
+        here[0], here[1] = x, y  # here is self._xy's row k
         q = self._quat[k].get((seg, self._dir[k]))
         if q is None:
             yaw = r.segment_yaw(seg)
             yaw = yaw if self._dir[k] > 0 else yaw + np.pi
             q = self._quat[k][(seg, self._dir[k])] = (np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2))
-        return (x, y), q
+        return q
