@@ -380,7 +380,8 @@ class Episode:
             tr.status = "fell"
             self.events.write(t, "fall", reason=fall, base_xy=d.xpos[self.trunk_id][:2].tolist())
             return True
-        contact = _obstacle_contact(d, self._collision_geoms)
+        # soles on the floor only (the support watch just classified every contact): no obstacle
+        contact = None if self.support_watch.soles_on_floor_only else _obstacle_contact(d, self._collision_geoms)
         if contact and not self._in_collision:
             tr.collisions += 1
             self.events.write(t, "collision", robot_geom=m.geom(contact[0]).name, obstacle_geom=m.geom(contact[1]).name)

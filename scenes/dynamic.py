@@ -16,6 +16,7 @@ MuJoCo-touching part. People are kinematic (nothing pushes them), so they give w
 
 from __future__ import annotations
 
+import bisect
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -39,6 +40,10 @@ ASIDE_SPEED_MPS = 0.6
 CLEAR_M = 1.8  # a person who stepped aside steps back once no agent is this close
 ASIDE_PATIENCE_S = 4.0  # standing aside this long with the agent still there: turn round
 CONTACT_M = 0.8  # closest a person walks up to an agent's centre (robot ~0.35 m + person 0.22 m + margin)
+# A person walking their route with no agent this close cannot be in anyone's way (the lane ahead reaches
+# hypot(YIELD_AHEAD_M, YIELD_HALF_WIDTH_M)) nor step inside CONTACT_M of one: they take the plain walk,
+# computed without the checks. The 0.1 m covers rounding; the step's own length is added per update.
+PLAIN_WALK_CLEAR_M = max(float(np.hypot(YIELD_AHEAD_M, YIELD_HALF_WIDTH_M)), CONTACT_M) + 0.1
 
 
 @dataclass(frozen=True)
@@ -69,6 +74,29 @@ class PersonRoute:
     def pose_at(self, t: float) -> tuple[np.ndarray, float]:
         """(xy (2,), yaw rad) at sim time t seconds if nothing was in the way."""
         return self.pose_at_s(self.offset_m + self.speed_mps * t)
+
+    @cached_property
+    def _tables(self) -> tuple[list[float], list[tuple[float, float]], list[float]]:
+        """(arc lengths, route points, segment yaws) as Python floats, for plain_walk_at_s."""
+        yaws = []
+        for a, b in zip(self.route_xy[:-1], self.route_xy[1:]):
+            d = b - a
+            yaws.append(float(np.arctan2(d[1], d[0])))  # as pose_at_s computes it
+        return self._arc.tolist(), [tuple(p) for p in self.route_xy.tolist()], yaws
+
+    def plain_walk_at_s(self, s_m: float) -> tuple[float, float, int]:
+        """(x, y, segment index) of pose_at_s(s_m), equal to it bit for bit (the same IEEE operations on
+        Python floats, the segment's yaw from a table: about 10x cheaper than the numpy scalars)."""
+        acc, pts, _ = self._tables
+        s = s_m % acc[-1]
+        i = min(max(bisect.bisect_right(acc, s) - 1, 0), len(acc) - 2)
+        f = (s - acc[i]) / max(acc[i + 1] - acc[i], 1e-9)
+        (ax, ay), (bx, by) = pts[i], pts[i + 1]
+        return ax + f * (bx - ax), ay + f * (by - ay), i
+
+    def segment_yaw(self, i: int) -> float:
+        """Heading (rad) of segment i, as pose_at_s gives it."""
+        return self._tables[2][i]
 
 
 def in_the_way(xy: np.ndarray, yaw: float, others_xy: np.ndarray) -> bool:
@@ -123,6 +151,7 @@ class Walkers:
         self.routes = routes
         self.free_map = free_map
         self._ids: dict[int, list[int]] = {}
+        self._rows: dict[int, slice | list[int]] = {}
         self.reset()
 
     def reset(self) -> None:
@@ -134,12 +163,13 @@ class Walkers:
         self._aside_to = [None] * n  # target offset while standing aside, None when not
         self._aside_t = [0.0] * n  # how long they have stood aside
         self._aside_dir = [1.0] * n  # the direction they walked when they stepped aside
-        self._xy = [r.pose_at_s(s)[0] for r, s in zip(self.routes, self._s)]
+        self._xy = np.array([r.pose_at_s(s)[0] for r, s in zip(self.routes, self._s)], dtype=np.float64).reshape(n, 2)
         self._t = 0.0
+        self._quat: list[dict] = [{} for _ in range(n)]  # (segment, direction) -> mocap quaternion
 
     def positions(self) -> np.ndarray:
         """(N, 2) world xy of the people as of the last update (where they are drawn)."""
-        return np.array(self._xy, dtype=np.float64).reshape(-1, 2)
+        return self._xy.copy()
 
     def _pose(self, k: int) -> tuple[np.ndarray, float]:
         xy, yaw = self.routes[k].pose_at_s(self._s[k])
@@ -231,13 +261,63 @@ class Walkers:
                     raise ValueError(f"body {r.body_name} is not a mocap body in this model")
                 ids.append(int(b.mocapid[0]))
             self._ids = {key: ids}
+            # a slice when the people's mocap rows run in order (they do: add_people_bodies adds them so),
+            # cheaper to write than an index list
+            contiguous = ids == list(range(ids[0], ids[0] + len(ids)))
+            self._rows = {key: slice(ids[0], ids[0] + len(ids)) if contiguous else ids}
         if t < self._t:
             self.reset()
         dt = t - self._t
         self._t = t
         others = None if others_xy is None else np.asarray(others_xy, dtype=np.float64).reshape(-1, 2)
-        for k, mid in enumerate(self._ids[key]):
-            xy, yaw = self._step(k, dt, others)
-            self._xy[k] = xy
-            data.mocap_pos[mid] = (xy[0], xy[1], 0.0)
-            data.mocap_quat[mid] = (np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2))
+        plain = self._plain_walkers(dt, others)
+        ids = self._ids[key]
+        quat = []
+        for k in range(len(ids)):
+            q = self._plain_step(k, dt) if plain[k] else None
+            if q is None:
+                xy, yaw = self._step(k, dt, others)
+                self._xy[k] = xy
+                q = (np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2))
+            quat.append(q)
+        rows = self._rows[key]
+        pos = np.zeros((len(ids), 3))  # they walk on the floor: z = 0
+        pos[:, :2] = self._xy
+        data.mocap_pos[rows] = pos  # one write for everyone
+        data.mocap_quat[rows] = quat
+
+    def _plain_walkers(self, dt: float, others: np.ndarray | None) -> list[bool]:
+        """Who walks plainly on this update: on their route, not aside, and no agent within
+        PLAIN_WALK_CLEAR_M plus their step. _step would take the same walk for them; _plain_step makes it
+        without the checks. Plain Python floats: for a handful of people and agents that is several times
+        cheaper than numpy's per-call cost (a numpy version of this test took 49 us for 4 people)."""
+        walking = [a is None for a in self._aside_to]
+        if others is None or len(others) == 0:
+            return walking
+        agents = others.tolist()
+        plain = []
+        for k, (x, y) in enumerate(self._xy.tolist()):
+            clear = max(PLAIN_WALK_CLEAR_M, CONTACT_M + 0.1 + self.routes[k].speed_mps * abs(dt))
+            plain.append(walking[k] and all((x - ax) ** 2 + (y - ay) ** 2 > clear * clear for ax, ay in agents))
+        return plain
+
+    def _plain_step(self, k: int, dt: float) -> tuple | None:
+        """The walk on of a person with nobody near (what _step does then: waited reset, s advanced,
+        self._xy[k] moved); returns their mocap quaternion, cached per segment and direction. None, with
+        nothing changed, when the move is longer than the walk (a route that does not close jumps at its
+        end): the clearance no longer proves it allowed, so _step decides."""
+        r = self.routes[k]
+        s_new = self._s[k] + self._dir[k] * r.speed_mps * dt
+        x, y, seg = r.plain_walk_at_s(s_new)
+        here = self._xy[k]
+        if (x - here[0]) ** 2 + (y - here[1]) ** 2 > (r.speed_mps * abs(dt) + 0.05) ** 2:
+            return None
+        self._waited[k] = 0.0
+        self._s[k] = s_new
+        here[0], here[1] = x, y  # here is self._xy's row k
+        q = self._quat[k].get((seg, self._dir[k]))
+        if q is None:
+            yaw = r.segment_yaw(seg)
+            yaw = yaw if self._dir[k] > 0 else yaw + np.pi
+            q = self._quat[k][(seg, self._dir[k])] = (np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2))
+        return q

@@ -92,6 +92,7 @@ class SensorSuite:
         self._acc_gyro = np.zeros(3)
         self._acc_accel = np.zeros(3)
         self._acc_n = 0
+        self._bound = None  # (data, gyro view, accel view): sensordata slices made once, not every step
 
     # -- timing -------------------------------------------------------------------------------------
     def state_time(self, data: mujoco.MjData) -> float:
@@ -109,9 +110,12 @@ class SensorSuite:
     def on_physics_step(self, data: mujoco.MjData) -> None:
         """Accumulate the instantaneous gyro and accelerometer of this state: the IMU reports their box
         average over its interval, as an IMU's internal decimation filter does."""
-        s = data.sensordata
-        self._acc_gyro += s[self._gyro_adr:self._gyro_adr + 3]
-        self._acc_accel += s[self._accel_adr:self._accel_adr + 3]
+        if self._bound is None or self._bound[0] is not data:
+            s = data.sensordata
+            self._bound = (data, s[self._gyro_adr:self._gyro_adr + 3], s[self._accel_adr:self._accel_adr + 3])
+        _, gyro, accel = self._bound
+        np.add(self._acc_gyro, gyro, out=self._acc_gyro)
+        np.add(self._acc_accel, accel, out=self._acc_accel)
         self._acc_n += 1
 
     def sample_imu(self, data: mujoco.MjData, t: float | None = None) -> tuple[ImuSample, dict]:
@@ -131,13 +135,12 @@ class SensorSuite:
         self._acc_accel = np.zeros(3)
         self._acc_n = 0
         sample, gt = self.imu.sample(t, gyro_true, accel_true)
-        T = T_world_site(self.model, data, self.mount.imu_site)
         q = np.zeros(4)
-        mujoco.mju_mat2Quat(q, T[:3, :3].reshape(9))
+        mujoco.mju_mat2Quat(q, data.site_xmat[self._imu_site])  # the site id is cached: no name look-up
         vel = np.zeros(6)
         mujoco.mj_objectVelocity(self.model, data, mujoco.mjtObj.mjOBJ_SITE, self._imu_site, vel, 0)
         s = data.sensordata
-        gt.update({"t": t, "p": T[:3, 3].copy(), "q_wxyz": q, "v": vel[3:].copy(),
+        gt.update({"t": t, "p": data.site_xpos[self._imu_site].copy(), "q_wxyz": q, "v": vel[3:].copy(),
                    "omega": s[self._gyro_adr:self._gyro_adr + 3].copy(), "n_substeps": n})
         return sample, gt
 
