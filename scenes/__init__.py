@@ -18,11 +18,12 @@ from .dynamic import add_people_bodies, plan_people
 from .families import apartment, corridor, office, warehouse
 from .free_space import FreeSpaceMap
 from .layout import Streams
+from .lighting import bake_light
 from .scene import Scene
 from .tours import choose_start
 
 # Bump on any change that alters generated scenes (layouts, textures, lights, maps, tours).
-SCENES_VERSION = "0.2.0"
+SCENES_VERSION = "0.3.0"
 
 _FAMILIES = {"apartment": apartment, "corridor": corridor, "office": office, "warehouse": warehouse}
 _FAMILY_STREAM = {"apartment": 1, "corridor": 2, "office": 3, "warehouse": 4}
@@ -48,7 +49,9 @@ def generate(family: str, seed: int, asset_dir: pathlib.Path, texture_density: f
     if int(dynamic) != dynamic or dynamic < 0:
         raise ValueError(f"dynamic must be a non-negative integer number of people, got {dynamic!r}")
     stream = _FAMILY_STREAM[family]
-    plan = _FAMILIES[family].generate(Streams.for_scene(stream, int(seed)), int(seed), float(texture_density))
+    streams = Streams.for_scene(stream, int(seed))
+    plan = _FAMILIES[family].generate(streams, int(seed), float(texture_density))
+    plan.light_figures = bake_light(plan, streams.light)  # after the plan is whole: lamps and windows are in it
     free_map = build_free_map(plan)
     start = choose_start(free_map, np.random.default_rng([stream, int(seed), 1]))
     spec = build_spec(plan, pathlib.Path(asset_dir))

@@ -39,7 +39,8 @@ def build_spec(plan: Plan, asset_dir: pathlib.Path) -> mujoco.MjSpec:
     # MuJoCo maps a 2-D texture by projecting along the geom's local z axis (tiled in metres with
     # texuniform); a cube texture with one image and texuniform off is stretched once over every face.
     # Tiled surfaces use the first, pictures (posters, screens, labels) the second.
-    stretched = {m.texture for m in plan.materials.values() if m.texture is not None and not m.uniform}
+    # Baked light maps (scenes/lighting.py) are 2-D textures drawn once over the local-z faces.
+    stretched = {m.texture for m in plan.materials.values() if m.texture is not None and not m.uniform and not m.baked}
     tiled = {m.texture for m in plan.materials.values() if m.texture is not None and m.uniform}
     if stretched & tiled:
         raise ValueError(f"textures {sorted(stretched & tiled)} are used both tiled and stretched; give each use its own texture")

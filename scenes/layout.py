@@ -69,6 +69,9 @@ class MaterialDef:
     emission: float = 0.0
     specular: float = 0.1
     finish: str = ""  # what surface it imitates on walls ("paint", "wallpaper", "brick", ...), for the share figures
+    # A light-mapped texture (scenes/lighting.py): drawn once over the geom's local-z faces (a 2-D texture,
+    # columns along local x, top row at local +y), not tiled and not a cube.
+    baked: bool = False
 
 
 @dataclass
@@ -85,6 +88,7 @@ class Plan:
     ceiling_material: str | None = "ceiling"
     headlight_ambient: float = 0.3
     headlight_diffuse: float = 0.4
+    light_figures: dict = field(default_factory=dict)  # what scenes.lighting.bake_light did (figures)
 
     def add(self, solid: Solid) -> None:
         self.solids.append(solid)
@@ -171,7 +175,8 @@ class Streams:
     layout: np.random.Generator
     texture: np.random.Generator
     decor: np.random.Generator
+    light: np.random.Generator  # lamp powers, daylight, indirect share (scenes/lighting.py)
 
     @staticmethod
     def for_scene(family_stream: int, seed: int) -> "Streams":
-        return Streams(*(np.random.default_rng([family_stream, seed, k]) for k in (0, 3, 4)))
+        return Streams(*(np.random.default_rng([family_stream, seed, k]) for k in (0, 3, 4, 5)))

@@ -285,7 +285,9 @@ def painted_metal(rng: np.random.Generator, density: float, color: np.ndarray, s
 
 def write_png(path, img: Image) -> None:
     """Write an RGB image as PNG (OpenCV wants BGR). Raises OSError naming the path on failure."""
-    if not cv2.imwrite(str(path), cv2.cvtColor(img, cv2.COLOR_RGB2BGR)):
+    # Fastest zlib level: the light-mapped scenes write several megapixels per episode (level 3, the
+    # default, took 2 s of an apartment's generation for files a third smaller)
+    if not cv2.imwrite(str(path), cv2.cvtColor(img, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_PNG_COMPRESSION, 1]):
         raise OSError(f"could not write texture PNG {path}")
 
 

@@ -4,7 +4,8 @@ judge whether the scenes look like buildings.
 Frames are 640x480 renders of the kinematic head camera of scripts/scene_features.py (1.55 m high,
 5 deg down, looking along a seeded tour), taken at evenly spaced points of the tour, scaled down to
 `--thumb` width and written as one JPEG per family (docs/scenes_<family>.jpg by default). The
-camera's vignetting (harness/sim/exposure.py) is applied as the rig applies it; no noise, no blur.
+camera's exposure and vignetting (harness/sim/exposure.py) are applied as the rig applies them, the
+exposure settled on each shot (the auto-exposure's first frame, a mid target grey); no noise, no blur.
 
     MUJOCO_GL=egl .venv/bin/python scripts/contact_sheet.py                # all families, seeds 0 1 2
     MUJOCO_GL=egl .venv/bin/python scripts/contact_sheet.py --family office --seeds 3 4 5 --out /tmp/sheets
@@ -29,7 +30,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "scripts"))
 import scenes  # noqa: E402
 from harness.atomic import write_bytes_atomic  # noqa: E402
-from harness.sim.exposure import vignette_gain  # noqa: E402
+from harness.sim.exposure import TARGET_GREY, AutoExposure, vignette_gain  # noqa: E402
 from scene_features import FOVY, HEIGHT, HEIGHT_M, RATE_HZ, SPEED_MPS, WIDTH, head_poses  # noqa: E402
 
 VIGNETTE_STRENGTH = 0.25  # the rig's default (CameraNoiseConfig.vignetting)
@@ -60,7 +61,10 @@ def family_frames(family: str, seed: int, n: int, asset_dir: pathlib.Path) -> li
             data.mocap_pos[mid], data.mocap_quat[mid] = pos, quat
             mujoco.mj_forward(model, data)
             renderer.update_scene(data, camera="sheetcam")
-            out.append(np.clip(renderer.render() * gain, 0, 255).astype(np.uint8))
+            img = renderer.render()
+            exposure = AutoExposure(0.0, 1.0 / RATE_HZ, VIGNETTE_STRENGTH, np.random.default_rng(0))
+            exposure.target_grey = float(np.mean(TARGET_GREY))
+            out.append(np.clip(img * (exposure.next_gain(img) * gain), 0, 255).astype(np.uint8))
     return out
 
 

@@ -7,6 +7,13 @@ scenes.features functions.
 
     MUJOCO_GL=egl .venv/bin/python scripts/scene_features.py --family apartment --seed 0 --frames 120
     MUJOCO_GL=egl .venv/bin/python scripts/scene_features.py --family all --seed 0 1 2 --json out.json
+    MUJOCO_GL=egl .venv/bin/python scripts/scene_features.py --render-cost --family all --seed 0 1 --frames 60
+
+--render-cost draws the same head poses through the harness's own renderer (harness/sim/render.py: left
+RGB + depth in one pass, culled and sorted, llvmpipe on one raster thread) and prints CPU ms per frame
+per family, its ratio to the mean over the families of that run, geoms drawn, and texture sizes: the
+figures behind "family X renders slower" (wall-clock speed on a shared VM drifts up to 2x; CPU time
+of this process, raster thread included, drifts less, and families are interleaved frame by frame).
 """
 
 from __future__ import annotations
@@ -19,6 +26,7 @@ import tempfile
 import time
 
 os.environ.setdefault("MUJOCO_GL", "egl")
+os.environ.setdefault("LP_NUM_THREADS", "1")  # llvmpipe rasterizes on one thread, as bench_all measures
 
 import cv2  # noqa: E402
 import mujoco  # noqa: E402
@@ -115,6 +123,75 @@ def measure(family: str, seed: int, frames: int, segments: int, density: float, 
     return summary
 
 
+def _rig_scene(family: str, seed: int, density: float, tour_m: float, asset_dir: pathlib.Path):
+    """(model, data, mocap id, RigRenderer for left + depth, tour) of a scene with the harness's rig
+    mounted on a mocap head (looking along its +x, as head_poses' featcam)."""
+    from harness.sim.render import RigRenderer
+    from harness.sim.rig import mount_rig
+    from harness.spec import RigConfig
+
+    scene = scenes.generate(family, seed, asset_dir, texture_density=density)
+    scene.spec.worldbody.add_body(name="benchhead", mocap=True, pos=[0, 0, HEIGHT_M])
+    rig = RigConfig(camera={"width": WIDTH, "height": HEIGHT, "fovy_deg": FOVY})
+    mount = mount_rig(scene.spec, "benchhead", (0.0, 0.0, 0.0), rig)
+    model = scene.spec.compile()
+    data = mujoco.MjData(model)
+    renderer = RigRenderer(model, mount, rig, frozenset({"left", "depth"}))
+    tour = scene.sample_tour(tour_m, np.random.default_rng([seed, 99]))
+    return model, data, int(model.body("benchhead").mocapid[0]), renderer, tour
+
+
+def texture_figures(model: mujoco.MjModel) -> dict:
+    """Texture count, the largest side (px) and the total megatexels (cube textures count 6 faces)."""
+    if model.ntex == 0:
+        return {"textures": 0, "tex_max_px": 0, "tex_mtexels": 0.0}
+    faces = np.where(model.tex_type == mujoco.mjtTexture.mjTEXTURE_CUBE, 6, 1)
+    return {"textures": int(model.ntex), "tex_max_px": int(max(model.tex_width.max(), model.tex_height.max())),
+            "tex_mtexels": float((model.tex_width * model.tex_height * faces).sum() / 1e6)}
+
+
+def render_cost(families: list[str], seeds: list[int], frames: int, density: float, tour_m: float,
+                asset_dir: pathlib.Path) -> dict:
+    """CPU ms per left + depth frame through RigRenderer, per family (frames of all seeds pooled), with
+    the families' frames interleaved one by one so that host load falls on all of them alike."""
+    rigs = {(f, s): _rig_scene(f, s, density, tour_m, asset_dir) for f in families for s in seeds}
+    poses = {}
+    for key, (model, data, mid, renderer, tour) in rigs.items():
+        total = float(np.linalg.norm(np.diff(tour, axis=0), axis=1).sum())
+        # frames spread over the whole tour (every room), not one stretch of it
+        step = max(total - 1.0, 0.0) / max(frames - 1, 1)
+        poses[key] = [head_poses(tour, 1, k * step, t0=k * 0.37)[0] for k in range(frames)]
+        data.mocap_pos[mid], data.mocap_quat[mid] = poses[key][0]
+        mujoco.mj_kinematics(model, data)
+        mujoco.mj_camlight(model, data)
+        renderer.render(data)  # warm-up: the first frame uploads textures
+    cpu = {k: [] for k in rigs}
+    drawn = {k: [] for k in rigs}
+    for i in range(frames):
+        for key, (model, data, mid, renderer, _) in rigs.items():
+            data.mocap_pos[mid], data.mocap_quat[mid] = poses[key][i]
+            mujoco.mj_kinematics(model, data)
+            mujoco.mj_camlight(model, data)
+            c0 = time.process_time()
+            renderer.render(data)
+            cpu[key].append(time.process_time() - c0)
+            drawn[key].append(renderer.geoms_drawn)
+    out = {}
+    for fam in families:
+        keys = [(fam, s) for s in seeds]
+        ms = 1000.0 * np.concatenate([cpu[k] for k in keys])
+        out[fam] = {"cpu_ms_mean": float(ms.mean()), "cpu_ms_p50": float(np.median(ms)),
+                    "geoms_drawn_p50": float(np.median(np.concatenate([drawn[k] for k in keys]))),
+                    "ngeom_mean": float(np.mean([rigs[k][0].ngeom for k in keys])),
+                    **{n: float(np.mean([texture_figures(rigs[k][0])[n] for k in keys])) for n in ("textures", "tex_max_px", "tex_mtexels")}}
+    ref = float(np.mean([v["cpu_ms_mean"] for v in out.values()]))
+    for v in out.values():
+        v["ratio_to_mean"] = v["cpu_ms_mean"] / ref
+    for _, _, _, renderer, _ in rigs.values():
+        renderer.close()
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--family", default="all", help=f"one of {scenes.names()} or 'all'")
@@ -125,10 +202,23 @@ def main(argv=None) -> int:
     ap.add_argument("--tour-length", type=float, default=60.0)
     ap.add_argument("--save-frames", type=pathlib.Path, default=None, help="folder for one sample frame per segment")
     ap.add_argument("--json", type=pathlib.Path, default=None)
+    ap.add_argument("--render-cost", action="store_true", help="only time the harness renderer per family (see above)")
     a = ap.parse_args(argv)
     if a.family != "all" and a.family not in scenes.names():
         ap.error(f"unknown family {a.family!r}; valid: {', '.join(scenes.names())} or all")
     fams = scenes.names() if a.family == "all" else [a.family]
+    if a.render_cost:
+        with tempfile.TemporaryDirectory() as tmp:
+            cost = render_cost(fams, a.seed, a.frames, a.texture_density, a.tour_length, pathlib.Path(tmp))
+        print(f"render cost, left RGB + depth {WIDTH}x{HEIGHT} through harness/sim/render.py, seeds {a.seed}, {a.frames} frames each "
+              f"(CPU ms of this process per frame; ratio to the mean of these families, same run):")
+        for fam, v in cost.items():
+            print(f"  {fam:10s} cpu {v['cpu_ms_mean']:.1f} ms mean ({v['cpu_ms_p50']:.1f} p50)  ratio {v['ratio_to_mean']:.2f}  "
+                  f"geoms drawn p50 {v['geoms_drawn_p50']:.0f} of {v['ngeom_mean']:.0f}  textures {v['textures']:.0f} "
+                  f"(max {v['tex_max_px']:.0f} px, {v['tex_mtexels']:.2f} Mtexels)")
+        if a.json:
+            write_json_atomic(a.json, {"render_cost": cost})
+        return 0
     results = []
     with tempfile.TemporaryDirectory() as tmp:
         for fam in fams:

@@ -187,6 +187,9 @@ def test_texture_density_changes_detail_not_layout(tmp_path):
     assert layout(lo) == layout(hi)
     n_post = lambda sc: sum(s.name.startswith("poster") for s in sc.plan.solids)  # noqa: E731
     assert n_post(lo) == 0 and n_post(hi) > 5
-    # Texture images differ in detail: the high-density plaster has far more local contrast.
+    # Texture images differ in detail: the high-density plaster has far more local contrast (the walls'
+    # light-mapped textures: the same light, over plaster of a different detail).
     lap = lambda im: float(np.abs(np.diff(im.astype(float), axis=1)).mean())  # noqa: E731
-    assert lap(hi.plan.textures["plaster0"]) > 2 * lap(lo.plan.textures["plaster0"])
+    key = "lit_outer_n"
+    assert lo.plan.materials[key].finish == "paint"
+    assert lap(hi.plan.textures[key]) > 2 * lap(lo.plan.textures[key])
