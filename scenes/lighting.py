@@ -45,7 +45,8 @@ REF_PERCENTILE = 85.0
 # paint has no detail to lose (its own is 85 px/m); floors carry the grain ORB finds.
 WALL_PX_PER_M = 128
 FLOOR_PX_PER_M = 128
-MAX_SIDE_PX = 2048
+MAX_SIDE_PX = 4096
+MAX_FACE_TEXELS = 1.5e6  # the largest faces trade resolution for size (texture upload, PNG writing)
 LAMP_MATERIAL = "lamp"  # the families' emissive fixtures; solids of it named lamp*/panel* are ceiling lamps
 
 
@@ -238,11 +239,11 @@ def _sample_grid(face: Face, normal: np.ndarray) -> tuple[np.ndarray, tuple[int,
     return pts.reshape(-1, 3), (nv, nu)
 
 
-def _bake_px_per_m(tile: np.ndarray, tile_m: float, size_m: tuple[float, float], px_per_m: float) -> float | None:
-    """Resolution of a face's baked texture: the tile's own, at most px_per_m; None when the face is too
-    big for MAX_SIDE_PX at that (a warehouse's 30 m walls: they keep their tiled finish, unlit)."""
-    ppm = min(px_per_m, tile.shape[1] / tile_m)
-    return None if max(size_m) * ppm > MAX_SIDE_PX else ppm
+def _bake_px_per_m(tile: np.ndarray, tile_m: float, size_m: tuple[float, float], px_per_m: float) -> float:
+    """Resolution of a face's baked texture: the tile's own, at most px_per_m, lower where the face is
+    so big that it would exceed MAX_SIDE_PX or MAX_FACE_TEXELS (a warehouse's 30 x 7 m walls)."""
+    return float(min(px_per_m, tile.shape[1] / tile_m, MAX_SIDE_PX / max(size_m),
+                     np.sqrt(MAX_FACE_TEXELS / (size_m[0] * size_m[1]))))
 
 
 def _resample_tile(tile: np.ndarray, tile_m: float, size_m: tuple[float, float], ppm: float) -> np.ndarray:
@@ -267,8 +268,7 @@ def bake_light(plan: Plan, rng: np.random.Generator) -> dict:
         m = plan.materials[f.solid.material]
         size_m = (2 * f.solid.half[f.u_axis], 2 * f.solid.half[f.v_axis])
         ppm = _bake_px_per_m(plan.textures[m.texture], m.tile_m, size_m, FLOOR_PX_PER_M if f.v_axis == 1 else WALL_PX_PER_M)
-        if ppm is not None:
-            faces.append((f, size_m, ppm))
+        faces.append((f, size_m, ppm))
     pts, nrm, parts = [], [], []
     for i, (f, _, _) in enumerate(faces):
         for n in f.normals:

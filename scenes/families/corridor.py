@@ -81,9 +81,14 @@ def generate(streams: Streams, seed: int, density: float) -> Plan:
             window(plan, rng, xy, normal, float(rng.uniform(0.8, min(1.4, cw - 0.3))), 0.9, min(2.2, h - 0.3), "window", "frame")
     for room in ((0.0, 0.0, L, cy0), (0.0, cy1, L, Wd)):
         decorate_walls(plan, drng, room, posters, density, [], per_m=0.04)
-    for x in np.arange(2.0, L - 1.0, float(rng.uniform(4.0, 7.0))):
+    spacing = float(rng.uniform(4.0, 7.0))
+    for x in np.arange(2.0, L - 1.0, spacing):
         for y in (cw / 2, Wd - cw / 2):
             plan.box(plan.unique("lamp"), (x - 0.6, y - 0.15), (x + 0.6, y + 0.15), h - 0.03, h, "lamp")
+    # The short straights too (scenes 0.3.0: with light that falls off, a straight without lamps is dark)
+    for y in np.arange(cw + 1.5, Wd - cw - 0.5, spacing):
+        for x in (cw / 2, L - cw / 2):
+            plan.box(plan.unique("lamp"), (x - 0.15, y - 0.6), (x + 0.15, y + 0.6), h - 0.03, h, "lamp")
     standard_lights(plan, rng, brightness=1.0)
     plan.headlight_ambient = float(rng.uniform(0.35, 0.45))
     plan.headlight_diffuse = float(rng.uniform(0.3, 0.4))
