@@ -1,8 +1,10 @@
 """ORB feature figures of scene families along a tour, seen by a kinematic head camera (for tuning).
 
 The camera moves along a seeded tour at 1.55 m height and 0.45 m/s, 15 Hz, 640x480, fovy 60 deg, with a
-walking head's bob (16 mm peak to peak at 2 Hz) and yaw wobble (10 deg peak to peak at 1 Hz), plus
-2 grey levels of pixel noise. The benchmark later measures the walking robot's real frames with the same
+walking head's bob (16 mm peak to peak at 2 Hz) and yaw wobble (10 deg peak to peak at 1 Hz), the rig's
+auto-exposure with its lag and vignetting (harness/sim/exposure.py, the rig's defaults; --no-exposure
+for the raw render), plus 2 grey levels of pixel noise. "grey" is the raw render's mean grey level
+(the light in the scene, before exposure): its p10/p90 across frames is the contrast between places. The benchmark later measures the walking robot's real frames with the same
 scenes.features functions.
 
     MUJOCO_GL=egl .venv/bin/python scripts/scene_features.py --family apartment --seed 0 --frames 120
@@ -35,6 +37,8 @@ import numpy as np  # noqa: E402
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 import scenes  # noqa: E402
 from harness.atomic import write_json_atomic  # noqa: E402
+from harness.sim.exposure import AutoExposure  # noqa: E402
+from harness.spec import CameraNoiseConfig  # noqa: E402
 from scenes.appearance import decor_repetition, wall_finish_shares  # noqa: E402
 from scenes.features import TEXTURELESS_RMS_GRAD, frame_feature_stats, summarize_feature_stats, textureless_fraction  # noqa: E402
 
@@ -78,7 +82,7 @@ def head_poses(tour: np.ndarray, n: int, start_s: float, t0: float = 0.0) -> lis
 
 
 def measure(family: str, seed: int, frames: int, segments: int, density: float, tour_m: float,
-            asset_dir: pathlib.Path, save_dir: pathlib.Path | None) -> dict:
+            asset_dir: pathlib.Path, save_dir: pathlib.Path | None, exposure: bool = True) -> dict:
     t_gen = time.perf_counter()
     scene = scenes.generate(family, seed, asset_dir, texture_density=density)
     cam_body = scene.spec.worldbody.add_body(name="featcam", mocap=True, pos=[0, 0, HEIGHT_M])
@@ -96,9 +100,11 @@ def measure(family: str, seed: int, frames: int, segments: int, density: float, 
     noise_rng = np.random.default_rng([seed, 7])
     stats, render_s = [], []
     with mujoco.Renderer(model, HEIGHT, WIDTH) as renderer:
+        cam = CameraNoiseConfig()
         for si, s0 in enumerate(starts):
             seq = []
             prev = None
+            ae = AutoExposure(cam.auto_exposure_tau_s, 1.0 / RATE_HZ, cam.vignetting, np.random.default_rng([seed, 11, si])) if exposure else None
             for k, (pos, quat) in enumerate(head_poses(tour, per, float(s0), t0=si * 3.1)):
                 data.mocap_pos[mid], data.mocap_quat[mid] = pos, quat
                 mujoco.mj_forward(model, data)
@@ -106,9 +112,13 @@ def measure(family: str, seed: int, frames: int, segments: int, density: float, 
                 renderer.update_scene(data, camera="featcam")
                 rgb = renderer.render()
                 render_s.append(time.perf_counter() - t)
+                grey_raw = float(rgb.mean())
+                if ae is not None:
+                    g = ae.next_gain(rgb)
+                    rgb = np.clip(rgb * (g * ae.vignette_map(rgb.shape)), 0, 255).astype(np.uint8)
                 clean = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
                 gray = np.clip(clean.astype(np.float32) + noise_rng.normal(0.0, 2.0, clean.shape), 0, 255).astype(np.uint8)
-                seq.append(frame_feature_stats(prev, gray) | {"textureless": textureless_fraction(clean)})
+                seq.append(frame_feature_stats(prev, gray) | {"textureless": textureless_fraction(clean), "grey": grey_raw})
                 if save_dir is not None and k == per // 2:
                     save_dir.mkdir(parents=True, exist_ok=True)
                     cv2.imwrite(str(save_dir / f"{family}_s{seed}_seg{si}.png"), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
@@ -202,6 +212,7 @@ def main(argv=None) -> int:
     ap.add_argument("--tour-length", type=float, default=60.0)
     ap.add_argument("--save-frames", type=pathlib.Path, default=None, help="folder for one sample frame per segment")
     ap.add_argument("--json", type=pathlib.Path, default=None)
+    ap.add_argument("--no-exposure", action="store_true", help="measure the raw render (no auto-exposure, no vignetting)")
     ap.add_argument("--render-cost", action="store_true", help="only time the harness renderer per family (see above)")
     a = ap.parse_args(argv)
     if a.family != "all" and a.family not in scenes.names():
@@ -223,7 +234,8 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         for fam in fams:
             for seed in a.seed:
-                r = measure(fam, seed, a.frames, a.segments, a.texture_density, a.tour_length, pathlib.Path(tmp), a.save_frames)
+                r = measure(fam, seed, a.frames, a.segments, a.texture_density, a.tour_length, pathlib.Path(tmp), a.save_frames,
+                            exposure=not a.no_exposure)
                 results.append(r)
                 print(f"{fam:10s} seed {seed:3d}  frac_ok {r['frac_ok']:.3f}  (kp {r['frac_keypoints']:.2f} cells {r['frac_cells']:.2f} "
                       f"inl {r['frac_inliers']:.2f})  p5: kp {r['keypoints_p5']:.0f} cells {r['cells_p5']:.0f} inl {r['inliers_p5']:.0f}  "
@@ -232,11 +244,16 @@ def main(argv=None) -> int:
     pooled = {}
     for fam in fams:
         rs = [r for r in results if r["family"] == fam]
-        p = summarize_feature_stats([{}] + [d for r in rs for d in r.pop("per_frame")])  # [{}]: no first frame to drop again
+        frames_all = [d for r in rs for d in r.pop("per_frame")]
+        p = summarize_feature_stats([{}] + frames_all)  # [{}]: no first frame to drop again
+        grey = np.array([d["grey"] for d in frames_all])
+        p |= {"grey_p10": float(np.percentile(grey, 10)), "grey_p50": float(np.median(grey)), "grey_p90": float(np.percentile(grey, 90))}
         pooled[fam] = p | {"render_ms_p50": float(np.median([r["render_ms_p50"] for r in rs])), "ngeom_mean": float(np.mean([r["ngeom"] for r in rs]))}
         print(f"  {fam:10s} keypoints p5/p50/p95 {p['keypoints_p5']:.0f}/{p['keypoints_p50']:.0f}/{p['keypoints_p95']:.0f}  "
               f"frames < 300 kp {p['frac_below_300']:.3f}  textureless area {p['textureless_mean']:.3f}  frac_ok {p['frac_ok']:.3f}  "
               f"render p50 {pooled[fam]['render_ms_p50']:.1f} ms  ngeom {pooled[fam]['ngeom_mean']:.0f}  ({p['frames']} frames, {len(rs)} seeds)")
+        print(f"  {'':10s} raw render grey p10/p50/p90 {p['grey_p10']:.0f}/{p['grey_p50']:.0f}/{p['grey_p90']:.0f} "
+              f"(p10/p90 = {p['grey_p10'] / p['grey_p90']:.2f}: the dim places against the bright ones)")
         finishes = sorted({k for r in rs for k in r["wall_finish"]})
         pooled[fam]["wall_finish"] = {k: float(np.mean([r["wall_finish"].get(k, 0.0) for r in rs])) for k in finishes}
         pooled[fam]["decor"] = {k: float(np.mean([r["decor"][k] for r in rs])) for k in rs[0]["decor"]}
