@@ -1,7 +1,7 @@
 """Light that falls off: ceiling lamps and windows baked into the walls' and floors' textures (a light map).
 
-Why baked: the renderer's fixed-function lights are lit per vertex and at most 8 are active at once
-(headlight included); a point light makes every box face be drawn subdivided (numquads, see
+Why baked: the renderer's fixed-function lights are lit per vertex and OpenGL has GL_MAX_LIGHTS = 8 of
+them (llvmpipe, measured; MuJoCo's headlight is one); a point light makes every box face be drawn subdivided (numquads, see
 harness/sim/render.py) and an apartment has a dozen lamps and windows. Baked into textures, fall-off
 costs nothing per frame: each wall face and floor cover gets its own texture, its tiled finish
 resampled over the face and multiplied by the light reaching it.
@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from .layout import MaterialDef, Plan, Solid
+from .layout import Plan, Solid
 
 SAMPLE_M = 0.25  # light is computed on a grid this fine on each face, then smoothly upsampled
 OFFSET_M = 0.03  # samples sit this far in front of the face (off the wall's own footprint)
