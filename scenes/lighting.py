@@ -259,7 +259,8 @@ def _resample_tile(tile: np.ndarray, tile_m: float, size_m: tuple[float, float],
 def bake_light(plan: Plan, rng: np.random.Generator) -> dict:
     """Give every wall face and floor cover of the plan its own texture with the light falling on it
     (in place: new textures and materials "lit_<solid>", the solids re-pointed to them). Returns
-    figures: {"sources", "lamps_off", "faces", "gain_p5", "gain_p50", "gain_p95", "mtexels"}."""
+    figures: {"sources", "lamps_off", "faces", "gain_p5", "gain_p50", "gain_p95", "mtexels",
+    "floor_gain": {floor cover name: mean gain}} (gains of all baked texels' light, 0-1)."""
     rects = _blockers(plan)
     sources = light_sources(plan, rng)
     indirect = float(rng.uniform(*INDIRECT))
@@ -287,18 +288,21 @@ def bake_light(plan: Plan, rng: np.random.Generator) -> dict:
     # Both big faces of a free-standing wall show the same texels: they share the mean light.
     grids = [np.mean(g, axis=0) for g in per_face]
     if not grids:
-        return {"sources": len(sources), "lamps_off": 0, "faces": 0, "gain_p5": 1.0, "gain_p50": 1.0, "gain_p95": 1.0, "mtexels": 0.0}
+        return {"sources": len(sources), "lamps_off": 0, "faces": 0, "gain_p5": 1.0, "gain_p50": 1.0, "gain_p95": 1.0, "mtexels": 0.0,
+                "floor_gain": {}}
     # The reference is the floors' light where there are floor covers: ceiling lamps put hot spots on
     # the walls just beside them, which would otherwise set the scale and leave the floors dim.
     floors = [g.ravel() for (f, _, _), g in zip(faces, grids) if f.v_axis == 1]
     e_ref = float(np.percentile(np.concatenate(floors or [g.ravel() for g in grids]), REF_PERCENTILE))
     e_ref = e_ref if e_ref > 0 else 1.0
     by_name = {s.name: i for i, s in enumerate(plan.solids)}
-    gains, texels = [], 0
+    gains, texels, floor_gain = [], 0, {}
     for (f, size_m, ppm), grid in zip(faces, grids):
         gain = np.clip(indirect + (1.0 - indirect) * grid / e_ref, GAIN_MIN, 1.0).astype(np.float32)
         gains.append(gain.ravel())
         s = f.solid
+        if f.v_axis == 1:
+            floor_gain[s.name] = float(gain.mean())
         m = plan.materials[s.material]
         img = _resample_tile(plan.textures[m.texture], m.tile_m, size_m, ppm)
         g = cv2.resize(gain, (img.shape[1], img.shape[0]), interpolation=cv2.INTER_LINEAR)
@@ -311,7 +315,7 @@ def bake_light(plan: Plan, rng: np.random.Generator) -> dict:
     allg = np.concatenate(gains)
     return {"sources": len(sources), "lamps_off": sum(1 for s in sources if s.kind == "lamp" and s.power == 0.0),
             "faces": len(faces), "gain_p5": float(np.percentile(allg, 5)), "gain_p50": float(np.median(allg)),
-            "gain_p95": float(np.percentile(allg, 95)), "mtexels": texels / 1e6}
+            "gain_p95": float(np.percentile(allg, 95)), "mtexels": texels / 1e6, "floor_gain": floor_gain}
 
 
 def _drop_unused(plan: Plan) -> None:
