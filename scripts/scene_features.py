@@ -1,12 +1,21 @@
 """ORB feature figures of scene families along a tour, seen by a kinematic head camera (for tuning).
 
 The camera moves along a seeded tour at 1.55 m height and 0.45 m/s, 15 Hz, 640x480, fovy 60 deg, with a
-walking head's bob (16 mm peak to peak at 2 Hz) and yaw wobble (10 deg peak to peak at 1 Hz), plus
-2 grey levels of pixel noise. The benchmark later measures the walking robot's real frames with the same
+walking head's bob (16 mm peak to peak at 2 Hz) and yaw wobble (10 deg peak to peak at 1 Hz), the rig's
+auto-exposure with its lag and vignetting (harness/sensor_models/exposure.py, the rig's defaults; --no-exposure
+for the raw render), plus 2 grey levels of pixel noise. "grey" is the raw render's mean grey level
+(the light in the scene, before exposure): its p10/p90 across frames is the contrast between places. The benchmark later measures the walking robot's real frames with the same
 scenes.features functions.
 
     MUJOCO_GL=egl .venv/bin/python scripts/scene_features.py --family apartment --seed 0 --frames 120
     MUJOCO_GL=egl .venv/bin/python scripts/scene_features.py --family all --seed 0 1 2 --json out.json
+    MUJOCO_GL=egl .venv/bin/python scripts/scene_features.py --render-cost --family all --seed 0 1 --frames 60
+
+--render-cost draws the same head poses through the harness's own renderer (harness/sim/render.py: left
+RGB + depth in one pass, culled and sorted, llvmpipe on one raster thread) and prints CPU ms per frame
+per family, its ratio to the mean over the families of that run, geoms drawn, and texture sizes: the
+figures behind "family X renders slower" (wall-clock speed on a shared VM drifts up to 2x; CPU time
+of this process, raster thread included, drifts less, and families are interleaved frame by frame).
 """
 
 from __future__ import annotations
@@ -19,6 +28,7 @@ import tempfile
 import time
 
 os.environ.setdefault("MUJOCO_GL", "egl")
+os.environ.setdefault("LP_NUM_THREADS", "1")  # llvmpipe rasterizes on one thread, as bench_all measures
 
 import cv2  # noqa: E402
 import mujoco  # noqa: E402
@@ -27,6 +37,8 @@ import numpy as np  # noqa: E402
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 import scenes  # noqa: E402
 from harness.atomic import write_json_atomic  # noqa: E402
+from harness.sensor_models.exposure import AutoExposure  # noqa: E402
+from harness.spec import CameraNoiseConfig  # noqa: E402
 from scenes.appearance import decor_repetition, wall_finish_shares  # noqa: E402
 from scenes.features import TEXTURELESS_RMS_GRAD, frame_feature_stats, summarize_feature_stats, textureless_fraction  # noqa: E402
 
@@ -70,7 +82,7 @@ def head_poses(tour: np.ndarray, n: int, start_s: float, t0: float = 0.0) -> lis
 
 
 def measure(family: str, seed: int, frames: int, segments: int, density: float, tour_m: float,
-            asset_dir: pathlib.Path, save_dir: pathlib.Path | None) -> dict:
+            asset_dir: pathlib.Path, save_dir: pathlib.Path | None, exposure: bool = True) -> dict:
     t_gen = time.perf_counter()
     scene = scenes.generate(family, seed, asset_dir, texture_density=density)
     cam_body = scene.spec.worldbody.add_body(name="featcam", mocap=True, pos=[0, 0, HEIGHT_M])
@@ -88,9 +100,11 @@ def measure(family: str, seed: int, frames: int, segments: int, density: float, 
     noise_rng = np.random.default_rng([seed, 7])
     stats, render_s = [], []
     with mujoco.Renderer(model, HEIGHT, WIDTH) as renderer:
+        cam = CameraNoiseConfig()
         for si, s0 in enumerate(starts):
             seq = []
             prev = None
+            ae = AutoExposure(cam.auto_exposure_tau_s, 1.0 / RATE_HZ, cam.vignetting, np.random.default_rng([seed, 11, si])) if exposure else None
             for k, (pos, quat) in enumerate(head_poses(tour, per, float(s0), t0=si * 3.1)):
                 data.mocap_pos[mid], data.mocap_quat[mid] = pos, quat
                 mujoco.mj_forward(model, data)
@@ -98,9 +112,13 @@ def measure(family: str, seed: int, frames: int, segments: int, density: float, 
                 renderer.update_scene(data, camera="featcam")
                 rgb = renderer.render()
                 render_s.append(time.perf_counter() - t)
+                grey_raw = float(rgb.mean())
+                if ae is not None:
+                    g = ae.next_gain(rgb)
+                    rgb = np.clip(rgb * (g * ae.vignette_map(rgb.shape)), 0, 255).astype(np.uint8)
                 clean = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
                 gray = np.clip(clean.astype(np.float32) + noise_rng.normal(0.0, 2.0, clean.shape), 0, 255).astype(np.uint8)
-                seq.append(frame_feature_stats(prev, gray) | {"textureless": textureless_fraction(clean)})
+                seq.append(frame_feature_stats(prev, gray) | {"textureless": textureless_fraction(clean), "grey": grey_raw})
                 if save_dir is not None and k == per // 2:
                     save_dir.mkdir(parents=True, exist_ok=True)
                     cv2.imwrite(str(save_dir / f"{family}_s{seed}_seg{si}.png"), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
@@ -115,6 +133,75 @@ def measure(family: str, seed: int, frames: int, segments: int, density: float, 
     return summary
 
 
+def _rig_scene(family: str, seed: int, density: float, tour_m: float, asset_dir: pathlib.Path):
+    """(model, data, mocap id, RigRenderer for left + depth, tour) of a scene with the harness's rig
+    mounted on a mocap head (looking along its +x, as head_poses' featcam)."""
+    from harness.sim.render import RigRenderer
+    from harness.sim.rig import mount_rig
+    from harness.spec import RigConfig
+
+    scene = scenes.generate(family, seed, asset_dir, texture_density=density)
+    scene.spec.worldbody.add_body(name="benchhead", mocap=True, pos=[0, 0, HEIGHT_M])
+    rig = RigConfig(camera={"width": WIDTH, "height": HEIGHT, "fovy_deg": FOVY})
+    mount = mount_rig(scene.spec, "benchhead", (0.0, 0.0, 0.0), rig)
+    model = scene.spec.compile()
+    data = mujoco.MjData(model)
+    renderer = RigRenderer(model, mount, rig, frozenset({"left", "depth"}))
+    tour = scene.sample_tour(tour_m, np.random.default_rng([seed, 99]))
+    return model, data, int(model.body("benchhead").mocapid[0]), renderer, tour
+
+
+def texture_figures(model: mujoco.MjModel) -> dict:
+    """Texture count, the largest side (px) and the total megatexels (cube textures count 6 faces)."""
+    if model.ntex == 0:
+        return {"textures": 0, "tex_max_px": 0, "tex_mtexels": 0.0}
+    faces = np.where(model.tex_type == mujoco.mjtTexture.mjTEXTURE_CUBE, 6, 1)
+    return {"textures": int(model.ntex), "tex_max_px": int(max(model.tex_width.max(), model.tex_height.max())),
+            "tex_mtexels": float((model.tex_width * model.tex_height * faces).sum() / 1e6)}
+
+
+def render_cost(families: list[str], seeds: list[int], frames: int, density: float, tour_m: float,
+                asset_dir: pathlib.Path) -> dict:
+    """CPU ms per left + depth frame through RigRenderer, per family (frames of all seeds pooled), with
+    the families' frames interleaved one by one so that host load falls on all of them alike."""
+    rigs = {(f, s): _rig_scene(f, s, density, tour_m, asset_dir) for f in families for s in seeds}
+    poses = {}
+    for key, (model, data, mid, renderer, tour) in rigs.items():
+        total = float(np.linalg.norm(np.diff(tour, axis=0), axis=1).sum())
+        # frames spread over the whole tour (every room), not one stretch of it
+        step = max(total - 1.0, 0.0) / max(frames - 1, 1)
+        poses[key] = [head_poses(tour, 1, k * step, t0=k * 0.37)[0] for k in range(frames)]
+        data.mocap_pos[mid], data.mocap_quat[mid] = poses[key][0]
+        mujoco.mj_kinematics(model, data)
+        mujoco.mj_camlight(model, data)
+        renderer.render(data)  # warm-up: the first frame uploads textures
+    cpu = {k: [] for k in rigs}
+    drawn = {k: [] for k in rigs}
+    for i in range(frames):
+        for key, (model, data, mid, renderer, _) in rigs.items():
+            data.mocap_pos[mid], data.mocap_quat[mid] = poses[key][i]
+            mujoco.mj_kinematics(model, data)
+            mujoco.mj_camlight(model, data)
+            c0 = time.process_time()
+            renderer.render(data)
+            cpu[key].append(time.process_time() - c0)
+            drawn[key].append(renderer.geoms_drawn)
+    out = {}
+    for fam in families:
+        keys = [(fam, s) for s in seeds]
+        ms = 1000.0 * np.concatenate([cpu[k] for k in keys])
+        out[fam] = {"cpu_ms_mean": float(ms.mean()), "cpu_ms_p50": float(np.median(ms)),
+                    "geoms_drawn_p50": float(np.median(np.concatenate([drawn[k] for k in keys]))),
+                    "ngeom_mean": float(np.mean([rigs[k][0].ngeom for k in keys])),
+                    **{n: float(np.mean([texture_figures(rigs[k][0])[n] for k in keys])) for n in ("textures", "tex_max_px", "tex_mtexels")}}
+    ref = float(np.mean([v["cpu_ms_mean"] for v in out.values()]))
+    for v in out.values():
+        v["ratio_to_mean"] = v["cpu_ms_mean"] / ref
+    for _, _, _, renderer, _ in rigs.values():
+        renderer.close()
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--family", default="all", help=f"one of {scenes.names()} or 'all'")
@@ -125,15 +212,30 @@ def main(argv=None) -> int:
     ap.add_argument("--tour-length", type=float, default=60.0)
     ap.add_argument("--save-frames", type=pathlib.Path, default=None, help="folder for one sample frame per segment")
     ap.add_argument("--json", type=pathlib.Path, default=None)
+    ap.add_argument("--no-exposure", action="store_true", help="measure the raw render (no auto-exposure, no vignetting)")
+    ap.add_argument("--render-cost", action="store_true", help="only time the harness renderer per family (see above)")
     a = ap.parse_args(argv)
     if a.family != "all" and a.family not in scenes.names():
         ap.error(f"unknown family {a.family!r}; valid: {', '.join(scenes.names())} or all")
     fams = scenes.names() if a.family == "all" else [a.family]
+    if a.render_cost:
+        with tempfile.TemporaryDirectory() as tmp:
+            cost = render_cost(fams, a.seed, a.frames, a.texture_density, a.tour_length, pathlib.Path(tmp))
+        print(f"render cost, left RGB + depth {WIDTH}x{HEIGHT} through harness/sim/render.py, seeds {a.seed}, {a.frames} frames each "
+              f"(CPU ms of this process per frame; ratio to the mean of these families, same run):")
+        for fam, v in cost.items():
+            print(f"  {fam:10s} cpu {v['cpu_ms_mean']:.1f} ms mean ({v['cpu_ms_p50']:.1f} p50)  ratio {v['ratio_to_mean']:.2f}  "
+                  f"geoms drawn p50 {v['geoms_drawn_p50']:.0f} of {v['ngeom_mean']:.0f}  textures {v['textures']:.0f} "
+                  f"(max {v['tex_max_px']:.0f} px, {v['tex_mtexels']:.2f} Mtexels)")
+        if a.json:
+            write_json_atomic(a.json, {"render_cost": cost})
+        return 0
     results = []
     with tempfile.TemporaryDirectory() as tmp:
         for fam in fams:
             for seed in a.seed:
-                r = measure(fam, seed, a.frames, a.segments, a.texture_density, a.tour_length, pathlib.Path(tmp), a.save_frames)
+                r = measure(fam, seed, a.frames, a.segments, a.texture_density, a.tour_length, pathlib.Path(tmp), a.save_frames,
+                            exposure=not a.no_exposure)
                 results.append(r)
                 print(f"{fam:10s} seed {seed:3d}  frac_ok {r['frac_ok']:.3f}  (kp {r['frac_keypoints']:.2f} cells {r['frac_cells']:.2f} "
                       f"inl {r['frac_inliers']:.2f})  p5: kp {r['keypoints_p5']:.0f} cells {r['cells_p5']:.0f} inl {r['inliers_p5']:.0f}  "
@@ -142,11 +244,16 @@ def main(argv=None) -> int:
     pooled = {}
     for fam in fams:
         rs = [r for r in results if r["family"] == fam]
-        p = summarize_feature_stats([{}] + [d for r in rs for d in r.pop("per_frame")])  # [{}]: no first frame to drop again
+        frames_all = [d for r in rs for d in r.pop("per_frame")]
+        p = summarize_feature_stats([{}] + frames_all)  # [{}]: no first frame to drop again
+        grey = np.array([d["grey"] for d in frames_all])
+        p |= {"grey_p10": float(np.percentile(grey, 10)), "grey_p50": float(np.median(grey)), "grey_p90": float(np.percentile(grey, 90))}
         pooled[fam] = p | {"render_ms_p50": float(np.median([r["render_ms_p50"] for r in rs])), "ngeom_mean": float(np.mean([r["ngeom"] for r in rs]))}
         print(f"  {fam:10s} keypoints p5/p50/p95 {p['keypoints_p5']:.0f}/{p['keypoints_p50']:.0f}/{p['keypoints_p95']:.0f}  "
               f"frames < 300 kp {p['frac_below_300']:.3f}  textureless area {p['textureless_mean']:.3f}  frac_ok {p['frac_ok']:.3f}  "
               f"render p50 {pooled[fam]['render_ms_p50']:.1f} ms  ngeom {pooled[fam]['ngeom_mean']:.0f}  ({p['frames']} frames, {len(rs)} seeds)")
+        print(f"  {'':10s} raw render grey p10/p50/p90 {p['grey_p10']:.0f}/{p['grey_p50']:.0f}/{p['grey_p90']:.0f} "
+              f"(p10/p90 = {p['grey_p10'] / p['grey_p90']:.2f}: the dim places against the bright ones)")
         finishes = sorted({k for r in rs for k in r["wall_finish"]})
         pooled[fam]["wall_finish"] = {k: float(np.mean([r["wall_finish"].get(k, 0.0) for r in rs])) for k in finishes}
         pooled[fam]["decor"] = {k: float(np.mean([r["decor"][k] for r in rs])) for k in rs[0]["decor"]}
