@@ -162,7 +162,7 @@ def _add_run_command(app, typer) -> None:
         planner: Optional[str] = typer.Option(None),
         dynamic: Optional[int] = typer.Option(None, help="people-like moving obstacles"),
         gait: Optional[str] = typer.Option(None, help="steady | human | aggressive"),
-        look_around: Optional[float] = typer.Option(None, help="head sweeps, deg/s (0 = off, max 90)"),
+        look_around: Optional[float] = typer.Option(None, help="head sweeps, deg/s (0 = off for every gait, max 90)"),
         texture_density: Optional[float] = typer.Option(None),
         duration: Optional[float] = typer.Option(None, help="cap on sim time, s"),
         record: bool = typer.Option(False, "--record", help="write a sensor log for export and replay"),

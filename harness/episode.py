@@ -223,8 +223,9 @@ class Episode:
 
         self.walker = Walker(self.model, self.data, self.handle, gait=spec.gait, seed=spec.seed)
         self.walker.reset(self.data)
-        if spec.look_around_dps > 0 or spec.gait != "aggressive":  # aggressive sweeps by its own default
-            self.walker.set_look_around(spec.look_around_dps)
+        # The spec's sweep speed is the episode's, for every gait (0 = off): a gait's own default sweep
+        # (aggressive: 90 deg/s) is a soak default only, so --look-around 0 means the same whatever the gait.
+        self.walker.set_look_around(spec.look_around_dps)
         mujoco.mj_forward(self.model, self.data)
         self._scan_for_support()
 

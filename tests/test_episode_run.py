@@ -9,7 +9,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from harness.episode import Episode, EpisodeError
+from harness.episode import Episode, EpisodeError, EventWriter
 from harness.spec import EpisodeSpec
 
 SMALL_RIG = {"camera": {"width": 160, "height": 120}}
@@ -163,3 +163,16 @@ def test_people_and_the_robot_give_way_to_each_other(tmp_path):
     events = [json.loads(line) for line in (tmp_path / "ep" / "events.jsonl").read_text().splitlines()]
     assert sum(e["type"] == "wait" for e in events) >= 2
     assert m["robot"]["collisions"] == 0 and m["robot"]["falls"] == 0 and m["status"] == "timeout"
+
+
+@pytest.mark.parametrize("gait", ["steady", "aggressive"])
+def test_look_around_zero_means_off_for_every_gait(gait, tmp_path):
+    # issue 9 part 6: the meaning of --look-around 0 may not depend on the gait's name
+    for dps in (0.0, 60.0):
+        ep = Episode(small_spec(gait=gait, look_around_dps=dps), tmp_path / f"{gait}-{dps}")
+        ep.dir.mkdir(parents=True)
+        ep.events = EventWriter(ep.dir / "events.jsonl")
+        ep._build_world()
+        assert ep.walker.look_around_dps == dps
+        ep.events.close()
+        ep._close()
