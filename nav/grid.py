@@ -1,0 +1,195 @@
+"""Occupancy grid from depth and the online pose estimate: 5 cm cells on the floor plane, log-odds.
+
+Frames: the grid lives in the start frame (x forward, y left at the start, metres); rows run along y,
+columns along x; cell (0, 0) has its centre at `origin_xy`. The camera is taken as level at a known
+height above the floor, looking along the base's heading (the walker's neck holds the gaze level on
+the walking heading, robots/walker/controller.py), so a depth pixel's height above the floor is
+camera height - its optical y.
+
+Update per frame (`integrate_depth`), vectorised numpy:
+- hits: every sampled depth pixel whose point lies in the body's height band (what the humanoid
+  would hit: above the floor's noise, below the top of the head) adds `hit_logodds` to its cell;
+- misses: each sampled image column is a 2-D ray from the camera to its nearest band hit (or to its
+  farthest return when nothing in the column is in the band: the floor was seen that far), and every
+  cell the ray crosses before it adds `miss_logodds`, so a person who walked away is cleared again.
+Log-odds are clamped so a cell can change its mind in a few frames. Unknown cells (log-odds 0) count
+as free for planning: the map is built as the robot goes.
+
+Inflation (`inflated`): a cell is blocked when an occupied cell's centre lies within the robot's radius
+plus a safety margin of its centre (touching a wall can topple the walker). With the defaults
+(0.28 + 0.12 m) a 1.1 m door (the scenes' narrowest) keeps a lane of free centres open
+(tests/test_nav_grid.py checks it).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage
+
+from harness.types import CameraIntrinsics, Pose2D
+
+# The humanoid's half-width: arms at y = +-0.22 m with 0.04 m capsules (robots/humanoid.py) -> 0.26 m.
+ROBOT_RADIUS_M = 0.28
+# Clearance kept beyond the body: pose error and gait sway (the trunk sways some cm sideways a step).
+SAFETY_MARGIN_M = 0.12
+
+
+@dataclass(frozen=True)
+class GridConfig:
+    """Mapping parameters; metres, log-odds units."""
+
+    resolution_m: float = 0.05
+    size_m: float = 48.0  # square grid centred on the start: the largest scene (warehouse) fits
+    band_min_m: float = 0.15  # above the floor: depth noise on the floor stays below it at 4 m
+    band_max_m: float = 1.75  # the top of the head (~1.65 m) plus a little
+    max_range_m: float = 4.5  # depth noise grows with range; farther hits are not trusted
+    min_range_m: float = 0.25
+    pixel_step: int = 4  # use every 4th pixel in each direction: 160 x 120 rays at 640 x 480
+    hit_logodds: float = 0.9
+    miss_logodds: float = -0.4
+    clamp_min: float = -2.0
+    clamp_max: float = 3.5
+    occupied_logodds: float = 0.6  # one hit marks a cell; a few misses clear it
+    robot_radius_m: float = ROBOT_RADIUS_M
+    safety_margin_m: float = SAFETY_MARGIN_M
+
+    @property
+    def inflation_m(self) -> float:
+        return self.robot_radius_m + self.safety_margin_m
+
+
+class OccupancyGrid:
+    """Log-odds occupancy grid in the start frame (see the module docstring)."""
+
+    def __init__(self, config: GridConfig | None = None) -> None:
+        self.cfg = config or GridConfig()
+        n = int(round(self.cfg.size_m / self.cfg.resolution_m))
+        self.logodds = np.zeros((n, n), dtype=np.float32)
+        half = (n - 1) / 2.0 * self.cfg.resolution_m
+        self.origin_xy = np.array([-half, -half])
+        self._inflated: np.ndarray | None = None  # cached until the next update
+
+    # -- coordinates --------------------------------------------------------------------------
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.logodds.shape
+
+    def world_to_cell(self, xy) -> tuple[np.ndarray, np.ndarray]:
+        """Start-frame xy (..., 2) metres -> (row, col) int arrays (may be off the grid: see in_bounds)."""
+        rc = np.rint((np.asarray(xy, dtype=np.float64) - self.origin_xy) / self.cfg.resolution_m).astype(np.int64)
+        return rc[..., 1], rc[..., 0]
+
+    def cell_to_world(self, rows, cols) -> np.ndarray:
+        """Cell centres (..., 2) metres, start frame."""
+        return np.stack([np.asarray(cols, dtype=np.float64), np.asarray(rows, dtype=np.float64)],
+                        axis=-1) * self.cfg.resolution_m + self.origin_xy
+
+    def in_bounds(self, rows, cols) -> np.ndarray:
+        h, w = self.shape
+        rows, cols = np.asarray(rows), np.asarray(cols)
+        return (rows >= 0) & (rows < h) & (cols >= 0) & (cols < w)
+
+    # -- state --------------------------------------------------------------------------------
+    @property
+    def occupied(self) -> np.ndarray:
+        """(H, W) bool: cells the map believes hold an obstacle."""
+        return self.logodds > self.cfg.occupied_logodds
+
+    def inflated(self) -> np.ndarray:
+        """(H, W) bool: cells the robot's centre must not enter (an occupied cell's centre within the
+        inflation radius of the cell's centre; off-grid counts as blocked by the callers)."""
+        if self._inflated is None:
+            occ = self.occupied
+            if not occ.any():
+                self._inflated = occ
+            else:
+                # Only the bounding box of occupied cells plus the radius can be blocked: the EDT on the
+                # whole 960 x 960 grid costs ~40 ms, on the seen part a few ms.
+                r_cells = self.cfg.inflation_m / self.cfg.resolution_m
+                pad = int(np.ceil(r_cells)) + 1
+                rows, cols = np.nonzero(occ)
+                r0, r1 = max(rows.min() - pad, 0), min(rows.max() + pad + 1, occ.shape[0])
+                c0, c1 = max(cols.min() - pad, 0), min(cols.max() + pad + 1, occ.shape[1])
+                d = ndimage.distance_transform_edt(~occ[r0:r1, c0:c1])
+                out = np.zeros_like(occ)
+                out[r0:r1, c0:c1] = d <= r_cells
+                self._inflated = out
+        return self._inflated
+
+    def mark_occupied(self, xy) -> None:
+        """Set the cells holding the points xy (N, 2) to fully occupied (tests and known maps)."""
+        r, c = self.world_to_cell(np.asarray(xy, dtype=np.float64).reshape(-1, 2))
+        ok = self.in_bounds(r, c)
+        self.logodds[r[ok], c[ok]] = self.cfg.clamp_max
+        self._inflated = None
+
+    def clear_around(self, xy, radius_m: float) -> None:
+        """Forget (log-odds 0) every cell within radius_m of xy: recovery after getting stuck, when the
+        map near the robot may hold its own mistakes."""
+        r, c = self.world_to_cell(np.asarray(xy, dtype=np.float64))
+        k = int(np.ceil(radius_m / self.cfg.resolution_m))
+        rr, cc = np.mgrid[r - k:r + k + 1, c - k:c + k + 1]
+        inside = ((rr - r) ** 2 + (cc - c) ** 2 <= k * k) & self.in_bounds(rr, cc)
+        self.logodds[rr[inside], cc[inside]] = 0.0
+        self._inflated = None
+
+    def blocked_at(self, xy) -> np.ndarray:
+        """True where the robot's centre at xy (..., 2) would be inside the inflated map or off the grid."""
+        r, c = self.world_to_cell(xy)
+        ok = self.in_bounds(r, c)
+        out = np.ones(np.shape(r), dtype=bool)
+        inf = self.inflated()
+        out[ok] = inf[r[ok], c[ok]]
+        return out
+
+    # -- update -------------------------------------------------------------------------------
+    def integrate_depth(self, depth_m: np.ndarray, K: CameraIntrinsics, pose: Pose2D, camera_height_m: float) -> None:
+        """Fold one depth image into the map.
+
+        depth_m: (H, W) float planar z-depth in metres, 0 = no return. K: its intrinsics (pixels).
+        pose: the camera's 2-D pose in the start frame (x, y m, yaw rad of its optical axis).
+        camera_height_m: the optical centre's height above the floor, m.
+        """
+        cfg = self.cfg
+        step = cfg.pixel_step
+        z = np.asarray(depth_m, dtype=np.float32)[::step, ::step]
+        v, u = np.mgrid[0:z.shape[0], 0:z.shape[1]]
+        u = (u * step).astype(np.float32)
+        v = (v * step).astype(np.float32)
+        valid = (z > cfg.min_range_m) & np.isfinite(z)
+        x_cam = (u - K.cx) / K.fx * z  # optical x: right
+        y_cam = (v - K.cy) / K.fy * z  # optical y: down
+        height = camera_height_m - y_cam
+        fwd, left = z, -x_cam
+        rng2d = np.hypot(fwd, left)
+        in_band = valid & (height > cfg.band_min_m) & (height < cfg.band_max_m) & (rng2d < cfg.max_range_m)
+
+        c, s = np.cos(pose.yaw), np.sin(pose.yaw)
+        wx = pose.x + c * fwd - s * left
+        wy = pose.y + s * fwd + c * left
+
+        # Misses: one 2-D ray per image column, to its nearest band hit or its farthest return.
+        hit_rng = np.where(in_band, rng2d, np.inf).min(axis=0)
+        seen_rng = np.where(valid, np.minimum(rng2d, cfg.max_range_m), 0.0).max(axis=0)
+        ray_len = np.where(np.isfinite(hit_rng), hit_rng - cfg.resolution_m, seen_rng)
+        col_left = -((u[0] - K.cx) / K.fx)  # left / forward of each column's ray
+        ang = np.arctan2(col_left, 1.0) + pose.yaw
+        n_samp = int(np.ceil(cfg.max_range_m / (0.5 * cfg.resolution_m)))
+        ts = (np.arange(n_samp, dtype=np.float32) + 0.5) * (0.5 * cfg.resolution_m)
+        along = ts[None, :] < ray_len[:, None]
+        mx = pose.x + np.cos(ang)[:, None] * ts[None, :]
+        my = pose.y + np.sin(ang)[:, None] * ts[None, :]
+        self._add(mx[along], my[along], cfg.miss_logodds, unique=True)
+        self._add(wx[in_band], wy[in_band], cfg.hit_logodds, unique=True)
+        np.clip(self.logodds, cfg.clamp_min, cfg.clamp_max, out=self.logodds)
+        self._inflated = None
+
+    def _add(self, x: np.ndarray, y: np.ndarray, amount: float, unique: bool) -> None:
+        r, c = self.world_to_cell(np.stack([x, y], axis=-1))
+        ok = self.in_bounds(r, c)
+        flat = r[ok] * self.shape[1] + c[ok]
+        if unique:  # one update per cell per frame, however many samples fell in it
+            flat = np.unique(flat)
+        self.logodds.reshape(-1)[flat] += np.float32(amount)

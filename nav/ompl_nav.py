@@ -1,0 +1,259 @@
+"""`--nav ompl`: map from depth, plan with OMPL, time with Ruckig, follow, recover. Not an oracle.
+
+It sees what a robot sees: the SLAM online estimate as a 2-D pose in the start frame with its status,
+and the depth camera's frames with the nominal calibration (task.extras["rig"], a RigInfo, and
+task.extras["camera_height_m"], the nominal optical-centre height above the floor).
+
+Modes, one per camera tick:
+- plan: plan on the inflated grid from the current pose to the goal, time the path, follow it;
+- follow: track the trajectory; replan when the map blocks the rest of the path (someone walked in,
+  a wall came into view) or the robot strays from it; stop when within `arrive_radius_m` of the goal;
+- lost: the SLAM status says lost: stop translating and turn in place slowly until it tracks again
+  (a rotating camera re-finds mapped texture), then replan;
+- backoff: stuck (no progress while commanded forward) or the pose inside an inflated obstacle: step
+  back for a moment, forget the map near the robot (it may hold stale or wrong cells) and replan.
+A goal that cannot be planned to after `max_plan_failures` tries ends as failed: the navigator stops
+and records the reason in `events` (the episode writes them to events.jsonl).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from harness.types import Frame, NavTask, Pose2D, WalkCommand
+from nav.follower import CommandLimits, StuckDetector, TrajectoryFollower
+from nav.grid import GridConfig, OccupancyGrid
+from nav.planner import GridPlanner, PlannerConfig, PlanningError, path_is_free, seed_ompl
+from nav.trajectory import MotionLimits, PathTrajectory, time_path
+
+LOST_STATUSES = frozenset({"lost"})
+
+
+@dataclass(frozen=True)
+class NavConfig:
+    arrive_radius_m: float = 0.2  # stop this close (estimated) to the goal; success needs < 0.36 m
+    stray_m: float = 0.6  # replan when the base is this far from the remaining path
+    max_plan_failures: int = 6
+    lost_turn_rate: float = 0.3  # rad/s while re-acquiring tracking
+    backoff_s: float = 2.0
+    backoff_speed_mps: float = 0.12
+    clear_radius_m: float = 1.0  # forgotten around the robot after getting stuck
+    check_every_frames: int = 2  # the remaining path is re-checked against the map this often
+
+
+class OmplNavigator:
+    name = "ompl"
+    streams: frozenset[str] = frozenset({"depth"})
+    oracle = False
+
+    def __init__(self, planner: str = "rrtconnect", seed: int = 0, config: NavConfig | None = None,
+                 grid: GridConfig | None = None, limits: MotionLimits | None = None,
+                 command_limits: CommandLimits | None = None) -> None:
+        self.cfg = config or NavConfig()
+        self.planner = GridPlanner(PlannerConfig(name=planner))
+        self.seed = int(seed)
+        self.grid_cfg = grid or GridConfig()
+        self.limits = limits or MotionLimits()
+        self.command_limits = command_limits or CommandLimits()
+        self.plan_ms: list[float] = []  # every planning call, ms
+        self.events: list[dict] = []  # {t, type, ...}: the episode drains them into events.jsonl
+        self.commands: list[tuple[float, float, float, float]] = []  # t, vx, vy, yaw_rate sent
+        self.map_ms: list[float] = []  # per-frame grid update cost, ms
+
+    # -- protocol -----------------------------------------------------------------------------
+    def reset(self, task: NavTask) -> None:
+        goals = np.asarray(task.goals, dtype=np.float64).reshape(-1, 2)
+        if len(goals) == 0:
+            raise ValueError("ompl navigation needs at least one goal in the task")
+        rig = task.extras.get("rig")
+        if rig is None or "left" not in rig.cameras:
+            raise ValueError("ompl navigation needs the rig (task.extras['rig']) for the depth intrinsics")
+        if "camera_height_m" not in task.extras:
+            raise ValueError("ompl navigation needs task.extras['camera_height_m'] (nominal camera height, m)")
+        seed_ompl(int(task.extras.get("seed", self.seed)))
+        self.goals = goals
+        self.K = rig.cameras["left"].intrinsics
+        self.camera_height_m = float(task.extras["camera_height_m"])
+        self.grid = OccupancyGrid(self.grid_cfg)
+        self.plan_ms.clear(), self.events.clear(), self.commands.clear(), self.map_ms.clear()
+        self.goal_index = -1
+        self.mode = "idle"
+
+    def begin_goal(self, index: int) -> None:
+        if not 0 <= index < len(self.goals):
+            raise ValueError(f"goal index {index} out of range for {len(self.goals)} goals")
+        self.goal_index = index
+        self.goal = self.goals[index]
+        self.mode = "plan"
+        self.failures = 0
+        self.follower: TrajectoryFollower | None = None
+        self.path: np.ndarray | None = None
+        self.stuck = StuckDetector()
+        self._frames = 0
+        self._mode_since = None
+
+    def step(self, t: float, pose: Pose2D, status: str, frame: Frame | None) -> WalkCommand:
+        if self.goal_index < 0:
+            raise RuntimeError("begin_goal(0) must be called before step()")
+        lost = str(status) in LOST_STATUSES
+        if frame is not None and frame.depth is not None and not lost:
+            import time
+
+            t0 = time.perf_counter()
+            self.grid.integrate_depth(frame.depth, self.K, pose, self.camera_height_m)
+            self.map_ms.append(1e3 * (time.perf_counter() - t0))
+        self._frames += 1
+        cmd = self._decide(t, pose, lost)
+        self.commands.append((t, cmd.vx, cmd.vy, cmd.yaw_rate))
+        return cmd
+
+    # -- modes --------------------------------------------------------------------------------
+    def _decide(self, t: float, pose: Pose2D, lost: bool) -> WalkCommand:
+        if self.mode in ("arrived", "failed"):
+            return WalkCommand(stop=True)
+        if lost:
+            if self.mode != "lost":
+                self._event(t, "nav_lost", reason="SLAM lost: turning in place to re-acquire")
+                self._set_mode("lost", t)
+            return WalkCommand(0.0, 0.0, self.cfg.lost_turn_rate)
+        if self.mode == "lost":
+            self._event(t, "nav_replan", reason="SLAM tracking again")
+            self._set_mode("plan", t)
+        here = np.array([pose.x, pose.y])
+        if np.linalg.norm(self.goal - here) < self.cfg.arrive_radius_m:
+            self._set_mode("arrived", t)
+            self._event(t, "nav_arrived", goal=self.goal_index)
+            return WalkCommand(stop=True)
+        if self.mode == "backoff":
+            if t - self._mode_since < self.cfg.backoff_s:
+                return WalkCommand(-self.cfg.backoff_speed_mps, 0.0, 0.0)
+            self.grid.clear_around(here, self.cfg.clear_radius_m)
+            self._set_mode("plan", t)
+        if self.mode == "follow" and self._frames % self.cfg.check_every_frames == 0:
+            why = self._path_invalid(here)
+            if why:
+                self._event(t, "nav_replan", reason=why)
+                self._set_mode("plan", t)
+        if self.mode == "plan":
+            out = self._plan(t, pose)
+            if out is not None:
+                return out
+        cmd = self.follower.command(t, pose)
+        if self.follower.finished and np.linalg.norm(self.goal - here) >= self.cfg.arrive_radius_m:
+            self._set_mode("plan", t)  # trajectory done but not there (tracking error): plan the rest
+        if self.stuck.update(t, pose, cmd):
+            self._event(t, "nav_stuck", reason="no progress while walking: backing off, clearing, replanning")
+            self.stuck.reset()
+            self._set_mode("backoff", t)
+        return cmd
+
+    def _plan(self, t: float, pose: Pose2D) -> WalkCommand | None:
+        """Plan and start following; a WalkCommand when planning did not give a trajectory this tick."""
+        here = np.array([pose.x, pose.y])
+        blocked = self.grid.inflated()
+        start = here
+        if self.grid.blocked_at(here):
+            start = self._nearest_free(here, blocked)
+            if start is None:
+                self._event(t, "nav_backoff", reason="inside an inflated obstacle with no free cell near")
+                self._set_mode("backoff", t)
+                return WalkCommand(-self.cfg.backoff_speed_mps, 0.0, 0.0)
+        goal = self.goal
+        if self.grid.blocked_at(goal):
+            goal = self._nearest_free(goal, blocked, max_m=0.3)
+            if goal is None:
+                return self._plan_failed(t, "goal is inside a mapped obstacle")
+        try:
+            res = self.planner.plan(blocked, self.grid.origin_xy, self.grid_cfg.resolution_m, start, goal)
+        except PlanningError as exc:
+            return self._plan_failed(t, str(exc))
+        self.plan_ms.append(res.plan_ms)
+        if res.path_xy is None:
+            return self._plan_failed(t, res.reason)
+        path = res.path_xy if start is here else np.vstack([here, res.path_xy])
+        traj = time_path(path, pose.yaw, self.limits)
+        ref_xy = traj.sample_grid(0.1)[:, 1:3]
+        on_free = ~self.grid.blocked_at(ref_xy)
+        if not on_free[np.linalg.norm(ref_xy - here, axis=1) > 0.3].all():  # the sampled reference, re-checked
+            return self._plan_failed(t, "sampled trajectory crosses a blocked cell")
+        self.path = path
+        self.follower = TrajectoryFollower(traj, t, limits=self.command_limits)
+        self.failures = 0
+        self._set_mode("follow", t)
+        self._event(t, "nav_plan", plan_ms=round(res.plan_ms, 2), waypoints=len(path),
+                    length_m=round(float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1))), 3))
+        return None
+
+    def _plan_failed(self, t: float, reason: str) -> WalkCommand:
+        self.failures += 1
+        if self.failures >= self.cfg.max_plan_failures:
+            self._set_mode("failed", t)
+            self._event(t, "nav_goal_failed", goal=self.goal_index, reason=reason)
+            return WalkCommand(stop=True)
+        # Look around while the map may still be wrong: a slow turn brings more of it into view.
+        return WalkCommand(0.0, 0.0, self.cfg.lost_turn_rate)
+
+    def _path_invalid(self, here: np.ndarray) -> str | None:
+        x, y, *_ = self.follower.reference()
+        ref = np.array([x, y])
+        rest = _rest_of_path(self.path, ref)
+        if not path_is_free(self.grid.inflated(), self.grid.origin_xy, self.grid_cfg.resolution_m, rest[1:] if
+                            self.grid.blocked_at(rest[0]) else rest):
+            return "map blocks the path"
+        if _distance_to_polyline(here, rest) > self.cfg.stray_m:
+            return "strayed from the path"
+        return None
+
+    def _nearest_free(self, xy: np.ndarray, blocked: np.ndarray, max_m: float = 0.8) -> np.ndarray | None:
+        r, c = self.grid.world_to_cell(xy)
+        k = int(math.ceil(max_m / self.grid_cfg.resolution_m))
+        rr, cc = np.mgrid[r - k:r + k + 1, c - k:c + k + 1]
+        ok = self.grid.in_bounds(rr, cc)
+        ok[ok] = ~blocked[rr[ok], cc[ok]]
+        if not ok.any():
+            return None
+        d2 = (rr - r) ** 2 + (cc - c) ** 2
+        d2 = np.where(ok, d2, np.iinfo(np.int64).max)
+        i = np.unravel_index(int(np.argmin(d2)), d2.shape)  # row-major first minimum: deterministic
+        return self.grid.cell_to_world(rr[i], cc[i])
+
+    def _set_mode(self, mode: str, t: float) -> None:
+        self.mode = mode
+        self._mode_since = t
+
+    def _event(self, t: float, kind: str, **fields) -> None:
+        self.events.append({"t": t, "type": kind, **fields})
+
+    def drain_events(self) -> list[dict]:
+        out, self.events = self.events, []
+        return out
+
+
+def _rest_of_path(path: np.ndarray, ref_xy: np.ndarray) -> np.ndarray:
+    """The polyline from the point nearest ref_xy to its end."""
+    best, best_d, best_p = 0, np.inf, path[0]
+    for i, (a, b) in enumerate(zip(path[:-1], path[1:])):
+        p = _closest_on_segment(ref_xy, a, b)
+        d = np.linalg.norm(p - ref_xy)
+        if d < best_d:
+            best, best_d, best_p = i, d, p
+    return np.vstack([best_p, path[best + 1:]])
+
+
+def _closest_on_segment(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    ab = b - a
+    L2 = float(ab @ ab)
+    f = 0.0 if L2 == 0 else float(np.clip((p - a) @ ab / L2, 0.0, 1.0))
+    return a + f * ab
+
+
+def _distance_to_polyline(p: np.ndarray, path: np.ndarray) -> float:
+    if len(path) == 1:
+        return float(np.linalg.norm(p - path[0]))
+    return float(min(np.linalg.norm(p - _closest_on_segment(p, a, b)) for a, b in zip(path[:-1], path[1:])))
+
+
+__all__ = ["OmplNavigator", "NavConfig", "PathTrajectory"]

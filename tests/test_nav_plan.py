@@ -1,0 +1,104 @@
+"""OMPL planning on a known grid: collision-free, reproducible for a seed, clear failures."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from nav.grid import OccupancyGrid
+from nav.planner import PLANNERS, GridPlanner, PlannerConfig, PlanningError, densify, path_is_free, seed_ompl
+
+
+def rooms_grid() -> OccupancyGrid:
+    """Two 6 m rooms side by side, a wall at x = 3 with a 1.1 m door at y = 2, and a box in room 2."""
+    g = OccupancyGrid()
+    pts = []
+    for y in np.arange(-3.0, 3.0, 0.025):
+        if abs(y - 2.0) > 0.55:
+            pts.append([3.0, y])
+    for x in np.arange(-3.0, 9.0, 0.025):
+        pts += [[x, -3.0], [x, 3.0]]
+    for y in np.arange(-3.0, 3.0, 0.025):
+        pts += [[-3.0, y], [9.0, y]]
+    for x in np.arange(5.0, 6.0, 0.025):
+        for y in np.arange(-1.0, 0.5, 0.025):
+            pts.append([x, y])
+    g.mark_occupied(np.array(pts))
+    return g
+
+
+SCRIPT = """
+import json, sys
+import numpy as np
+sys.path.insert(0, '.')
+from tests.test_nav_plan import rooms_grid
+from nav.planner import GridPlanner, PlannerConfig, seed_ompl
+seed_ompl(int(sys.argv[1]))
+g = rooms_grid()
+res = GridPlanner(PlannerConfig(name=sys.argv[2])).plan(g.inflated(), g.origin_xy, 0.05, [0.0, -1.0], [7.5, -0.5])
+print(json.dumps(res.path_xy.tolist()))
+"""
+
+
+@pytest.mark.parametrize("name", ["rrtconnect", "informedrrtstar"])
+def test_plan_through_the_door_is_collision_free(name):
+    seed_ompl(7)
+    g = rooms_grid()
+    blocked = g.inflated()
+    res = GridPlanner(PlannerConfig(name=name)).plan(blocked, g.origin_xy, 0.05, [0.0, -1.0], [7.5, -0.5])
+    assert res.path_xy is not None, res.reason
+    assert np.allclose(res.path_xy[0], [0.0, -1.0]) and np.allclose(res.path_xy[-1], [7.5, -0.5])
+    # every cell along it is free, checked independently of the planner at 1 cm
+    pts = densify(res.path_xy, 0.01)
+    assert not g.blocked_at(pts).any()
+    # it goes through the door (the only way): some point crosses x = 3 near y = 2
+    crossing = pts[np.argmin(np.abs(pts[:, 0] - 3.0))]
+    assert abs(crossing[1] - 2.0) < 0.55
+    length = float(np.sum(np.linalg.norm(np.diff(res.path_xy, axis=0), axis=1)))
+    assert length < 1.3 * (np.hypot(3.0, 3.0) + np.hypot(4.5, 2.5))  # simplified, not a random walk
+
+
+@pytest.mark.parametrize("name", ["rrtconnect", "rrtstar"])
+def test_same_seed_same_path_in_fresh_processes(name):
+    def run(seed):
+        out = subprocess.run([sys.executable, "-c", SCRIPT, str(seed), name], capture_output=True, text=True,
+                             check=True, cwd=".")
+        return np.array(json.loads(out.stdout.strip().splitlines()[-1]))
+
+    a, b = run(3), run(3)
+    assert a.shape == b.shape and np.array_equal(a, b)
+
+
+def test_unreachable_goal_fails_with_a_reason_and_does_not_hang():
+    seed_ompl(7)
+    g = rooms_grid()
+    # close the door: room 2 cannot be reached
+    g.mark_occupied(np.array([[3.0, y] for y in np.arange(1.4, 2.6, 0.025)]))
+    res = GridPlanner(PlannerConfig(name="rrtconnect", max_iterations=3000)).plan(
+        g.inflated(), g.origin_xy, 0.05, [0.0, -1.0], [7.5, -0.5])
+    assert res.path_xy is None
+    assert "no path" in res.reason
+    assert res.plan_ms < 30_000  # bounded by the iteration count (a generous bound, not a speed test)
+
+
+def test_start_or_goal_inside_an_obstacle_is_a_clear_error():
+    g = rooms_grid()
+    planner = GridPlanner()
+    with pytest.raises(PlanningError, match="start .* inside an obstacle"):
+        planner.plan(g.inflated(), g.origin_xy, 0.05, [5.5, -0.5], [0.0, 0.0])
+    with pytest.raises(PlanningError, match="goal .* inside an obstacle"):
+        planner.plan(g.inflated(), g.origin_xy, 0.05, [0.0, 0.0], [3.0, 0.0])
+    with pytest.raises(ValueError, match="unknown planner"):
+        PlannerConfig(name="astar")
+    assert "prmstar" in PLANNERS
+
+
+def test_path_check_sees_a_corner_clip():
+    blocked = np.zeros((20, 20), dtype=bool)
+    blocked[10, 10] = True
+    origin = np.zeros(2)
+    # a diagonal through the blocked cell's centre and one that passes well clear of it
+    assert not path_is_free(blocked, origin, 0.05, np.array([[0.3, 0.3], [0.7, 0.7]]))
+    assert path_is_free(blocked, origin, 0.05, np.array([[0.1, 0.3], [0.3, 0.9]]))
