@@ -26,6 +26,7 @@ from harness.types import STREAM_IMU, Frame, NavTask, Pose2D, Trajectory, WalkCo
 # Random streams of an episode, each from the episode seed and its own fixed key, so adding a consumer
 # never changes another stream's draws. The sensors own keys 101-105 (harness/sim/sensors.py).
 RNG_TOUR = 201
+RNG_GOALS = 202  # [s4-nav interim] goals of --nav ompl until the pointnav Task (issue 9) owns them
 
 CONTACT_CHECK_EVERY_STEPS = 6  # falls and collisions (and the base path) at 100 Hz
 CONTACT_CHECK_PERIOD_S = CONTACT_CHECK_EVERY_STEPS / PHYSICS_RATE_HZ
@@ -120,6 +121,7 @@ class Episode:
         progress: Callable[[float, float], None] | None = None,
         extra_streams: frozenset[str] = frozenset(),
         frame_hook: Callable[[Frame], None] | None = None,
+        nav_goals_world: np.ndarray | None = None,
     ):
         """extra_streams: camera streams to render beyond what the consumers ask (benchmarks, tools);
         frame_hook: called with every frame after the SLAM system has seen it."""
@@ -128,6 +130,8 @@ class Episode:
         self.progress = progress
         self.extra_streams = frozenset(extra_streams)
         self.frame_hook = frame_hook
+        # [s4-nav interim] (K, 2) world goals for --nav ompl instead of sampled ones (tests, benches)
+        self.nav_goals_world = None if nav_goals_world is None else np.asarray(nav_goals_world, float).reshape(-1, 2)
         self.log = _Log()
         self._wall_start = time.perf_counter()
 
@@ -223,9 +227,11 @@ class Episode:
 
         spec = self.spec
         self.slam = slam.registry.create(spec.slam, **spec.slam_options())
-        if spec.nav != "tour":
-            raise ValueError(f"navigator {spec.nav!r} is not available yet; valid: tour")
-        self.nav = nav.registry.create(spec.nav)
+        if spec.nav not in ("tour", "ompl"):
+            raise ValueError(f"navigator {spec.nav!r} is not available yet; valid: tour, ompl")
+        # [s4-nav interim] --nav ompl gets its planner and the episode seed (OMPL is seeded once per process)
+        options = {"planner": spec.planner.lower(), "seed": spec.seed} if spec.nav == "ompl" else {}
+        self.nav = nav.registry.create(spec.nav, **options)
 
         streams = set(self.slam.streams) | set(self.nav.streams) | set(self.extra_streams) | {STREAM_IMU}
         if spec.record:
@@ -243,15 +249,88 @@ class Episode:
                 and self.scene.dynamic_body_names:
             # The oracle route follower waits for people in its way; it is told where they truly are.
             self.nav.attach_ground_truth_obstacles(lambda: to_start_frame(self.T_world_start, self.scene.people_xy()))
-        tour_rng = np.random.default_rng([spec.seed, RNG_TOUR])
-        self.route_world = self.scene.sample_tour(spec.tour_length_m, tour_rng)
-        route_start = to_start_frame(self.T_world_start, self.route_world)
-        self.nav.reset(NavTask(goals=route_start[-1:], success_radius_m=spec.success_radius_m, route=route_start))
+        if spec.nav == "ompl":
+            self._reset_point_goals()
+        else:
+            tour_rng = np.random.default_rng([spec.seed, RNG_TOUR])
+            self.route_world = self.scene.sample_tour(spec.tour_length_m, tour_rng)
+            route_start = to_start_frame(self.T_world_start, self.route_world)
+            self.nav.reset(NavTask(goals=route_start[-1:], success_radius_m=spec.success_radius_m, route=route_start))
         self.recorder = None
         if spec.record:
             from harness.record import SensorLogWriter
 
             self.recorder = SensorLogWriter(self.dir, self.sensors.rig_true, self.sensors.rig_nominal, self.streams)
+
+    # -- [s4-nav interim] point goals for --nav ompl; the pointnav Task of issue 9 replaces all of this --
+    def _reset_point_goals(self) -> None:
+        """Goals (given or sampled from the scene), the task handed to the navigator, leg bookkeeping."""
+        from harness.sim.rig import T_world_optical
+
+        spec = self.spec
+        goals_world = self.nav_goals_world
+        if goals_world is None:
+            goals_world = self.scene.sample_goals(spec.goals, np.random.default_rng([spec.seed, RNG_GOALS]))
+        self.goals_world = goals_world
+        self.route_world = np.zeros((0, 2))
+        cam_h = float(T_world_optical(self.model, self.data, self.mount.left_cam)[2, 3])  # nominal, standing
+        task = NavTask(goals=to_start_frame(self.T_world_start, goals_world), success_radius_m=spec.success_radius_m,
+                       extras={"rig": self.sensors.rig_nominal, "camera_height_m": cam_h, "seed": spec.seed})
+        self.nav.reset(task)
+        self.legs: list[dict] = []
+        self._begin_leg(0, 0.0)
+
+    def _begin_leg(self, index: int, t: float) -> None:
+        here = self.data.xpos[self.trunk_id][:2].copy()
+        goal = self.goals_world[index]
+        shortest = self.scene.free_map.geodesic_distance(here, goal, 0.28)  # robot radius only (issue 12)
+        if not np.isfinite(shortest):
+            shortest = float(np.linalg.norm(goal - here))
+        budget = 3.0 * shortest / 0.4 + 20.0
+        self.legs.append({"goal": index, "t0": t, "base_i0": len(self.log.base_xy), "shortest_m": shortest,
+                          "deadline": t + budget, "stopped": False, "end_xy": None})
+        self.events.log(t, "goal_begin", goal=index, goal_xy_world=goal.tolist(), shortest_m=round(shortest, 3))
+        self.nav.begin_goal(index)
+
+    def _end_leg(self, t: float, stopped: bool, why: str) -> bool:
+        """Close the current leg; True when another goal follows (it has begun)."""
+        leg = self.legs[-1]
+        leg["stopped"], leg["end_xy"], leg["base_i1"] = stopped, self.data.xpos[self.trunk_id][:2].copy(), len(self.log.base_xy)
+        self.events.log(t, "goal_end", goal=leg["goal"], stopped=stopped, reason=why)
+        if len(self.legs) < len(self.goals_world):
+            self._begin_leg(len(self.legs), t)
+            return True
+        return False
+
+    def _score_point_goals(self) -> dict:
+        from harness.metrics.navigation import score_navigation
+
+        base = np.array(self.log.base_xy).reshape(-1, 2)
+        k = len(self.goals_world)
+        end = np.full((k, 2), np.nan)
+        stopped, path, shortest, dist = np.zeros(k, bool), np.zeros(k), np.ones(k), np.full(k, np.inf)
+        for leg in self.legs:
+            g = leg["goal"]
+            shortest[g] = leg["shortest_m"]
+            if leg["end_xy"] is None:  # the episode ended during this leg
+                leg["end_xy"], leg["base_i1"] = base[-1] if len(base) else leg["end_xy"], len(base)
+            end[g] = to_start_frame(self.T_world_start, leg["end_xy"][None])[0]
+            stopped[g] = leg["stopped"]
+            path[g] = walked_distance(base[leg["base_i0"]:leg["base_i1"]], 1.0 / CONTACT_CHECK_PERIOD_S)
+            dist[g] = self.scene.free_map.geodesic_distance(leg["end_xy"], self.goals_world[g], 0.0)
+            if not np.isfinite(dist[g]):
+                dist[g] = float(np.linalg.norm(leg["end_xy"] - self.goals_world[g]))
+        return score_navigation(to_start_frame(self.T_world_start, self.goals_world), end, stopped, path, shortest,
+                                self.spec.success_radius_m, self.log.collisions, np.array(self.nav.plan_ms), dist)
+
+    def _nav_pose_from_estimate(self) -> tuple[Pose2D, str]:
+        """The SLAM online estimate as the camera's 2-D pose in the start frame (its optical axis' heading),
+        anchored where the first frame's camera truly was (the harness's anchoring of the SLAM world)."""
+        lg = self.log
+        if not hasattr(self, "_T_start_slam"):
+            self._T_start_slam = np.linalg.inv(self.T_world_start) @ lg.gt_T_world_cam[0] @ np.linalg.inv(lg.est_T[0])
+        T = self._T_start_slam @ lg.est_T[-1]
+        return Pose2D(float(T[0, 3]), float(T[1, 3]), float(math.atan2(T[1, 2], T[0, 2]))), lg.est_status[-1]
 
     # ------------------------------------------------------------------------------------------
     def _simulate(self) -> None:
@@ -307,8 +386,18 @@ class Episode:
             if k % cam_every == 0:  # a camera tick even when nothing is rendered (frame_due is render-only)
                 cmd = self._on_camera_tick(d, t, frame_index)
                 frame_index += 1
+                legs = getattr(self, "legs", None)  # [s4-nav interim] point goals in sequence
+                if legs is not None and not cmd.stop and t > legs[-1]["deadline"]:
+                    if self._end_leg(t, False, "time budget spent"):
+                        continue
+                    lg.status = "timeout"
+                    self.events.log(t, "timeout", reason="last goal's time budget spent")
+                    break
                 if cmd.stop:
                     self.events.log(t, "stop", reason="navigator arrived")
+                    if legs is not None and self._end_leg(t, True, "navigator stopped"):
+                        self.walker.set_command(0.0, 0.0, 0.0)
+                        continue
                     break
                 self.walker.set_command(cmd.vx, cmd.vy, cmd.yaw_rate)
                 if self.progress and frame_index % 15 == 0:
@@ -365,6 +454,12 @@ class Episode:
         p = to_start_frame(self.T_world_start, d.xpos[self.trunk_id][None, :2])[0]
         pose = Pose2D(float(p[0]), float(p[1]), float(wrap_angle(yaw_of(R) - yaw_of(self.T_world_start))))
         waits = getattr(self.nav, "waits", 0)
+        if self.spec.nav == "ompl":  # [s4-nav interim] the SLAM estimate and its status, not ground truth
+            pose, status = self._nav_pose_from_estimate()
+            cmd = self.nav.step(t, pose, status, frame)
+            for ev in self.nav.drain_events():
+                self.events.log(ev.pop("t"), ev.pop("type"), **ev)
+            return cmd
         cmd = self.nav.step(t, pose, frame)
         if getattr(self.nav, "waits", 0) > waits:
             self.events.log(t, "wait", reason="someone in the way")
@@ -412,7 +507,8 @@ class Episode:
                 "frames": len(lg.frame_t), "tour_length_m": _path_length(self.route_world),
             },
             "slam": slam_scores,
-            "nav": no_navigation(),  # --nav tour is an oracle route follower: nothing to score
+            # [s4-nav interim] --nav ompl scored on its goals; --nav tour is an oracle route follower
+            "nav": self._score_point_goals() if self.spec.nav == "ompl" else no_navigation(),
             "robot": {"falls": int(lg.status == "fell"), "collisions": lg.collisions, "distance_m": distance,
                       "support_check": lg.support_check, **head, **self.torque.summary()},
             "compute": compute,

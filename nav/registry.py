@@ -6,6 +6,7 @@ from importlib import import_module
 
 _BUILTIN: dict[str, str] = {
     "tour": "nav.tour:TourFollower",
+    "ompl": "nav.ompl_nav:OmplNavigator",
 }
 
 
