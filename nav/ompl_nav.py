@@ -26,7 +26,7 @@ import numpy as np
 from harness.types import Frame, NavTask, Pose2D, WalkCommand
 from nav.follower import CommandLimits, StuckDetector, TrajectoryFollower
 from nav.grid import GridConfig, OccupancyGrid
-from nav.planner import GridPlanner, PlannerConfig, PlanningError, path_is_free, seed_ompl
+from nav.planner import GridPlanner, PlannerConfig, PlanningError, densify, seed_ompl
 from nav.trajectory import MotionLimits, PathTrajectory, time_path
 
 LOST_STATUSES = frozenset({"lost"})
@@ -42,6 +42,10 @@ class NavConfig:
     backoff_speed_mps: float = 0.12
     clear_radius_m: float = 1.0  # forgotten around the robot after getting stuck
     check_every_frames: int = 2  # the remaining path is re-checked against the map this often
+    replan_near_m: float = 2.0  # a block this close ahead replans at once; farther ones ...
+    replan_min_interval_s: float = 2.0  # ... at most this often (each replan costs a plan and a re-timing)
+    keep_going_rad: float = 0.25  # a replan within this of the heading keeps walking (no turn in place)
+    plan_margin_m: float = 3.0  # the planner samples the seen map's box plus this, start and goal included
 
 
 class OmplNavigator:
@@ -81,6 +85,8 @@ class OmplNavigator:
         self.plan_ms.clear(), self.events.clear(), self.commands.clear(), self.map_ms.clear()
         self.goal_index = -1
         self.mode = "idle"
+        self._last_plan_t = -np.inf
+        self._last_cmd = WalkCommand()
 
     def begin_goal(self, index: int) -> None:
         if not 0 <= index < len(self.goals):
@@ -108,6 +114,7 @@ class OmplNavigator:
         self._frames += 1
         cmd = self._decide(t, pose, lost)
         self.commands.append((t, cmd.vx, cmd.vy, cmd.yaw_rate))
+        self._last_cmd = cmd
         return cmd
 
     # -- modes --------------------------------------------------------------------------------
@@ -133,7 +140,7 @@ class OmplNavigator:
             self.grid.clear_around(here, self.cfg.clear_radius_m)
             self._set_mode("plan", t)
         if self.mode == "follow" and self._frames % self.cfg.check_every_frames == 0:
-            why = self._path_invalid(here)
+            why = self._path_invalid(here, t)
             if why:
                 self._event(t, "nav_replan", reason=why)
                 self._set_mode("plan", t)
@@ -167,14 +174,17 @@ class OmplNavigator:
             if goal is None:
                 return self._plan_failed(t, "goal is inside a mapped obstacle")
         try:
-            res = self.planner.plan(blocked, self.grid.origin_xy, self.grid_cfg.resolution_m, start, goal)
+            res = self.planner.plan(blocked, self.grid.origin_xy, self.grid_cfg.resolution_m, start, goal,
+                                    bounds_xy=self._plan_bounds())
         except PlanningError as exc:
             return self._plan_failed(t, str(exc))
         self.plan_ms.append(res.plan_ms)
         if res.path_xy is None:
             return self._plan_failed(t, res.reason)
         path = res.path_xy if start is here else np.vstack([here, res.path_xy])
-        traj = time_path(path, pose.yaw, self.limits)
+        self._last_plan_t = t
+        traj = time_path(path, pose.yaw, self.limits, v0=max(self._last_cmd.vx, 0.0), keep_going_rad=self.cfg.keep_going_rad,
+                         yaw_rate0=self._last_cmd.yaw_rate if abs(self._last_cmd.vx) < 0.05 else 0.0)
         ref_xy = traj.sample_grid(0.1)[:, 1:3]
         on_free = ~self.grid.blocked_at(ref_xy)
         if not on_free[np.linalg.norm(ref_xy - here, axis=1) > 0.3].all():  # the sampled reference, re-checked
@@ -196,13 +206,25 @@ class OmplNavigator:
         # Look around while the map may still be wrong: a slow turn brings more of it into view.
         return WalkCommand(0.0, 0.0, self.cfg.lost_turn_rate)
 
-    def _path_invalid(self, here: np.ndarray) -> str | None:
+    def _plan_bounds(self) -> tuple[np.ndarray, np.ndarray] | None:
+        rows, cols = np.nonzero(self.grid.logodds != 0)
+        if not len(rows):
+            return None
+        lo = self.grid.cell_to_world(rows.min(), cols.min()) - self.cfg.plan_margin_m
+        hi = self.grid.cell_to_world(rows.max(), cols.max()) + self.cfg.plan_margin_m
+        return lo, hi
+
+    def _path_invalid(self, here: np.ndarray, t: float) -> str | None:
         x, y, *_ = self.follower.reference()
         ref = np.array([x, y])
         rest = _rest_of_path(self.path, ref)
-        if not path_is_free(self.grid.inflated(), self.grid.origin_xy, self.grid_cfg.resolution_m, rest[1:] if
-                            self.grid.blocked_at(rest[0]) else rest):
-            return "map blocks the path"
+        pts = densify(rest, 0.25 * self.grid_cfg.resolution_m)
+        hit = self.grid.blocked_at(pts)
+        hit[: int(np.argmax(~hit))] = False  # a reference already inside a blocked cell: judge what follows
+        if hit.any():
+            ahead_m = float(np.sum(np.linalg.norm(np.diff(pts[: int(np.argmax(hit)) + 1], axis=0), axis=1)))
+            if ahead_m < self.cfg.replan_near_m or t - self._last_plan_t >= self.cfg.replan_min_interval_s:
+                return f"map blocks the path {ahead_m:.1f} m ahead"
         if _distance_to_polyline(here, rest) > self.cfg.stray_m:
             return "strayed from the path"
         return None

@@ -37,6 +37,7 @@ class PlannerConfig:
     optimal_iterations: int = 1500  # rrtstar / informedrrtstar / bitstar: iterations spent improving
     range_m: float = 1.5  # RRT step
     goal_tolerance_m: float = 0.05
+    prm_seconds: float = 0.08  # PRM*'s wall-clock budget
 
     def __post_init__(self) -> None:
         if self.name not in PLANNERS:
@@ -80,6 +81,20 @@ def path_is_free(blocked: np.ndarray, origin_xy: np.ndarray, resolution_m: float
     return not bool(blocked[r, c].any())
 
 
+def shortcut(blocked: np.ndarray, origin_xy: np.ndarray, resolution_m: float, path_xy: np.ndarray) -> np.ndarray:
+    """Greedy line of sight on the grid: from each kept vertex jump to the farthest later vertex reachable
+    in a free straight line. Fewer corners means fewer turns in place for the walker; deterministic."""
+    path = np.asarray(path_xy, dtype=np.float64)
+    out, i = [path[0]], 0
+    while i < len(path) - 1:
+        j = len(path) - 1
+        while j > i + 1 and not path_is_free(blocked, origin_xy, resolution_m, path[[i, j]]):
+            j -= 1
+        out.append(path[j])
+        i = j
+    return np.array(out)
+
+
 def densify(path_xy: np.ndarray, step_m: float) -> np.ndarray:
     """The polyline's vertices plus points every step_m metres along each segment."""
     path = np.asarray(path_xy, dtype=np.float64).reshape(-1, 2)
@@ -99,8 +114,12 @@ class GridPlanner:
     def __init__(self, config: PlannerConfig | None = None) -> None:
         self.cfg = config or PlannerConfig()
 
-    def plan(self, blocked: np.ndarray, origin_xy: np.ndarray, resolution_m: float, start_xy, goal_xy) -> PlanResult:
+    def plan(self, blocked: np.ndarray, origin_xy: np.ndarray, resolution_m: float, start_xy, goal_xy,
+             bounds_xy: tuple[np.ndarray, np.ndarray] | None = None) -> PlanResult:
         """A collision-free path from start_xy to goal_xy (metres, start frame) on `blocked`.
+
+        bounds_xy: (low (2,), high (2,)) metres to sample in (default the whole grid): the navigator
+        passes the seen part of the map plus a margin, which keeps RRT from exploring empty unknown space.
 
         Raises PlanningError when the start or the goal is blocked or off the grid (say which);
         returns a PlanResult with path None and a reason when no path was found in the budget."""
@@ -129,13 +148,18 @@ class GridPlanner:
 
         space = ob.RealVectorStateSpace(2)
         bounds = ob.RealVectorBounds(2)
-        bounds.setLow(0, origin[0]), bounds.setHigh(0, origin[0] + (w - 1) * res)
-        bounds.setLow(1, origin[1]), bounds.setHigh(1, origin[1] + (h - 1) * res)
+        lo, hi = origin.copy(), origin + np.array([w - 1, h - 1]) * res
+        if bounds_xy is not None:
+            lo = np.maximum(lo, np.minimum(np.minimum(bounds_xy[0], start), goal))
+            hi = np.minimum(hi, np.maximum(np.maximum(bounds_xy[1], start), goal))
+        bounds.setLow(0, lo[0]), bounds.setHigh(0, hi[0])
+        bounds.setLow(1, lo[1]), bounds.setHigh(1, hi[1])
         space.setBounds(bounds)
         si = ob.SpaceInformation(space)
         si.setStateValidityChecker(lambda s: not cell_blocked(s[0], s[1]))
-        # Motion checks every half cell of the space's extent: ~ a quarter of a 5 cm cell per check.
-        si.setStateValidityCheckingResolution(0.5 * res / max(space.getMaximumExtent(), 1e-9))
+        # Motion checks every cell (the validity checker is a Python call, the planner's main cost); the
+        # corners this can clip are caught by the cell-by-cell re-check of the final path.
+        si.setStateValidityCheckingResolution(res / max(space.getMaximumExtent(), 1e-9))
         si.setup()
         pdef = ob.ProblemDefinition(si)
         s, g = space.allocState(), space.allocState()
@@ -152,7 +176,10 @@ class GridPlanner:
             checks[0] += 1
             return checks[0] > cap
 
-        planner.solve(ob.PlannerTerminationCondition(stop))
+        ptc = ob.PlannerTerminationCondition(stop)
+        if self.cfg.name == "prmstar":  # its roadmap thread ignores the count: bound it by time (not reproducible)
+            ptc = ob.plannerOrTerminationCondition(ptc, ob.timedPlannerTerminationCondition(self.cfg.prm_seconds))
+        planner.solve(ptc)
         if not pdef.hasExactSolution():
             return PlanResult(None, f"no path found in {cap} planner iterations ({self.cfg.name})",
                               1e3 * (time.perf_counter() - t0))
@@ -163,6 +190,7 @@ class GridPlanner:
         simplifier.ropeShortcutPath(path)
         for xy in (_states_xy(path, start, goal), raw):  # simplified first; the raw path if it clips
             if path_is_free(blocked, origin, res, xy):
+                xy = shortcut(blocked, origin, res, xy)
                 return PlanResult(xy, "ok", 1e3 * (time.perf_counter() - t0))
         # Discrete motion checks clipped a grid corner on both.
         return PlanResult(None, "path crosses a blocked cell in the cell-by-cell re-check",

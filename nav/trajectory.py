@@ -98,20 +98,34 @@ class TrajectoryError(RuntimeError):
 
 
 def time_path(path_xy: np.ndarray, yaw0: float, limits: MotionLimits | None = None,
-              collinear_rad: float = 0.03, final_yaw: float | None = None) -> PathTrajectory:
-    """Ruckig timing of the polyline path_xy (N, 2) m starting at heading yaw0 (rad), from rest to rest.
+              collinear_rad: float = 0.03, final_yaw: float | None = None, v0: float = 0.0,
+              keep_going_rad: float = 0.0, yaw_rate0: float = 0.0) -> PathTrajectory:
+    """Ruckig timing of the polyline path_xy (N, 2) m starting at heading yaw0 (rad), ending at rest.
 
-    final_yaw: turn to this heading at the end (None: keep the last segment's heading)."""
+    final_yaw: turn to this heading at the end (None: keep the last segment's heading).
+    v0, keep_going_rad: a replanned path whose first segment lies within keep_going_rad of the current
+    heading starts moving at v0 m/s without a turn in place (the follower's heading feedback takes up the
+    small difference), so a replan while walking does not stop the walker; otherwise it starts at rest.
+    yaw_rate0: the yaw rate (rad/s) the first turn in place starts from (a replan during a turn)."""
     lim = limits or MotionLimits()
     path = _drop_repeats(np.asarray(path_xy, dtype=np.float64).reshape(-1, 2))
     traj = PathTrajectory()
     t, yaw = 0.0, float(yaw0)
     runs = _collinear_runs(path, collinear_rad)
-    for run in runs:
+    for k, run in enumerate(runs):
         heading = _heading(run[0], run[1])
-        t, yaw = _add_turn(traj, t, run[0], yaw, heading, lim)
+        v_start = 0.0
+        if k == 0 and v0 > 0.0 and abs(wrap_angle(heading - yaw)) <= keep_going_rad:
+            yaw, v_start = heading, min(float(v0), lim.v_max)
+        t, yaw = _add_turn(traj, t, run[0], yaw, heading, lim, yaw_rate0 if k == 0 and v_start == 0.0 else 0.0)
         seg = np.linalg.norm(np.diff(run, axis=0), axis=1)
-        prof = _profile(0.0, 0.0, float(seg.sum()), 0.0, lim.v_max, lim.a_max, lim.j_max)
+        try:
+            prof = _profile(0.0, v_start, float(seg.sum()), 0.0, lim.v_max, lim.a_max, lim.j_max, forward=True)
+        except TrajectoryError:  # too short to stop from v0 without reversing: start this one at rest
+            if v_start == 0.0:
+                raise
+            t, yaw = _add_turn(traj, t, run[0], float(yaw0), heading, lim)
+            prof = _profile(0.0, 0.0, float(seg.sum()), 0.0, lim.v_max, lim.a_max, lim.j_max, forward=True)
         traj.pieces.append(_Piece("move", t, prof.duration, run[0].copy(), heading, prof, run))
         t += prof.duration
     if final_yaw is not None:
@@ -123,24 +137,28 @@ def time_path(path_xy: np.ndarray, yaw0: float, limits: MotionLimits | None = No
 
 
 def _add_turn(traj: PathTrajectory, t: float, xy: np.ndarray, yaw: float, heading: float,
-              lim: MotionLimits) -> tuple[float, float]:
+              lim: MotionLimits, w0: float = 0.0) -> tuple[float, float]:
     target = yaw + wrap_angle(heading - yaw)  # unwrapped: the shortest way round
-    if abs(target - yaw) < 1e-6:
+    if abs(target - yaw) < 1e-6 and w0 == 0.0:
         return t, target
-    prof = _profile(yaw, 0.0, target, 0.0, lim.yaw_rate_max, lim.yaw_acc_max, lim.yaw_jerk_max)
+    w0 = float(np.clip(w0, -lim.yaw_rate_max, lim.yaw_rate_max))
+    prof = _profile(yaw, w0, target, 0.0, lim.yaw_rate_max, lim.yaw_acc_max, lim.yaw_jerk_max)
     traj.pieces.append(_Piece("turn", t, prof.duration, xy.copy(), yaw, prof))
     return t + prof.duration, target
 
 
-def _profile(p0: float, v0: float, p1: float, v1: float, v_max: float, a_max: float, j_max: float):
-    """One-DOF Ruckig profile from (p0, v0, a=0) to (p1, v1, a=0), velocity in [0, v_max] when moving
-    forward (never backwards along a path), else [-v_max, v_max]."""
+def _profile(p0: float, v0: float, p1: float, v1: float, v_max: float, a_max: float, j_max: float,
+             forward: bool = False):
+    """One-DOF Ruckig profile from (p0, v0, a=0) to (p1, v1, a=0), velocity in [0, v_max] when forward
+    (never backwards along a path), else [-v_max, v_max]."""
     from ruckig import InputParameter, Result, Ruckig, Trajectory
 
     inp = InputParameter(1)
     inp.current_position, inp.current_velocity, inp.current_acceleration = [p0], [v0], [0.0]
     inp.target_position, inp.target_velocity, inp.target_acceleration = [p1], [v1], [0.0]
     inp.max_velocity, inp.max_acceleration, inp.max_jerk = [v_max], [a_max], [j_max]
+    if forward:
+        inp.min_velocity = [0.0]
     traj = Trajectory(1)
     result = Ruckig(1).calculate(inp, traj)
     if result != Result.Working:

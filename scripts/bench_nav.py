@@ -1,0 +1,124 @@
+"""Point-goal navigation benchmark: `--nav ompl` over scene families x seeds x planners (x SLAM systems).
+
+Each episode runs in its own process (OMPL is seeded once per process, so one process per episode keeps
+a seed's plans reproducible) and prints one JSON line; the parent prints per (planner, SLAM) rows:
+success, SPL, planning time p50/p95, commands inside the walker's range, commanded and head yaw rate
+p95, falls and collisions. Goals come from the scene's goal sampler (scenes/tours.py sample_goals) until
+the pointnav Task (issue 9) owns them; SPL is harness/metrics/navigation.py on those goals.
+
+    python scripts/bench_nav.py --scenes apartment office warehouse --seeds 0 1 --goals 2 --slam oracle
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def run_one(scene: str, seed: int, goals: int, slam: str, planner: str, dynamic: int, out: Path) -> dict:
+    """One episode; its scores as a flat dict (JSON-ready)."""
+    from harness.episode import Episode, EpisodeError
+    from harness.spec import EpisodeSpec
+    from robots.walker import VX_RANGE_MPS, VY_RANGE_MPS, YAW_RATE_RANGE_RAD_S
+
+    spec = EpisodeSpec(scene=scene, seed=seed, slam=slam, nav="ompl", goals=goals, planner=planner,
+                       dynamic=dynamic, success_radius_m=0.36, duration_s=600.0)
+    ep = Episode(spec, out / f"{scene}-s{seed}-{slam}-{planner}-d{dynamic}")
+    t0 = time.perf_counter()
+    try:
+        m = ep.run()
+    except EpisodeError as exc:
+        return {"scene": scene, "seed": seed, "slam": slam, "planner": planner, "dynamic": dynamic,
+                "status": "error", "error": str(exc)}
+    nav = ep.nav
+    cmd = np.array(nav.commands).reshape(-1, 4)
+    inside = ((cmd[:, 1] >= VX_RANGE_MPS[0]) & (cmd[:, 1] <= VX_RANGE_MPS[1]) & (np.abs(cmd[:, 2]) <= VY_RANGE_MPS[1])
+              & (np.abs(cmd[:, 3]) <= YAW_RATE_RANGE_RAD_S[1]))
+    return {
+        "scene": scene, "seed": seed, "slam": slam, "planner": planner, "dynamic": dynamic,
+        "status": m["status"], "wall_s": time.perf_counter() - t0, "sim_s": m["episode"]["duration_s"],
+        "success": m["nav"]["success"], "spl": m["nav"]["spl"], "goals_reached": m["nav"]["goals_reached"],
+        "goals_total": m["nav"]["goals_total"], "plan_ms": list(map(float, nav.plan_ms)),
+        "map_ms": list(map(float, nav.map_ms)), "cmd_inside_frac": float(inside.mean()) if len(cmd) else 1.0,
+        "cmd_yaw_abs": list(map(float, np.abs(cmd[:, 3]))),
+        "head_yaw_rate_p95_rad_s": float(np.deg2rad(m["robot"]["head_yaw_rate_p95_dps"])),
+        "falls": m["robot"]["falls"], "collisions": m["robot"]["collisions"],
+    }
+
+
+def _table(rows: list[dict]) -> str:
+    keys = sorted({(r["planner"], r["slam"], r["dynamic"]) for r in rows})
+    lines = ["planner         slam    dyn  episodes  goals  success  SPL    plan p50/p95 ms  map p95 ms  "
+             "cmd inside  cmd yaw p95  head yaw p95  falls  collisions  errors"]
+    for planner, slam, dyn in keys:
+        rs = [r for r in rows if (r["planner"], r["slam"], r["dynamic"]) == (planner, slam, dyn)]
+        ok = [r for r in rs if r["status"] != "error"]
+        reached = sum(r["goals_reached"] for r in ok)
+        total = sum(r["goals_total"] for r in ok)
+        plan = np.concatenate([r["plan_ms"] for r in ok]) if ok else np.zeros(0)
+        maps = np.concatenate([r["map_ms"] for r in ok]) if ok else np.zeros(0)
+        yaw = np.concatenate([r["cmd_yaw_abs"] for r in ok]) if ok else np.zeros(0)
+        # SPL per goal is what Habitat averages; an episode's spl is the mean over its goals
+        spl = np.average([r["spl"] for r in ok], weights=[r["goals_total"] for r in ok]) if ok else float("nan")
+        pct = (lambda a, q: float(np.percentile(a, q)) if len(a) else float("nan"))
+        lines.append(
+            f"{planner:<15} {slam:<7} {dyn:>3}  {len(rs):>8}  {total:>5}  {reached / max(total, 1):>6.0%}  {spl:>5.2f}  "
+            f"{pct(plan, 50):>6.1f} / {pct(plan, 95):>5.1f}  {pct(maps, 95):>10.1f}  "
+            f"{np.mean([r['cmd_inside_frac'] for r in ok]) if ok else float('nan'):>10.3f}  {pct(yaw, 95):>11.2f}  "
+            f"{max([r['head_yaw_rate_p95_rad_s'] for r in ok], default=float('nan')):>12.2f}  "
+            f"{sum(r['falls'] for r in ok):>5}  {sum(r['collisions'] for r in ok):>10}  {len(rs) - len(ok):>6}")
+    return "\n".join(lines)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scenes", nargs="+", default=["apartment", "office", "warehouse"])
+    ap.add_argument("--seeds", nargs="+", type=int, default=[0, 1])
+    ap.add_argument("--goals", type=int, default=2)
+    ap.add_argument("--slam", nargs="+", default=["oracle"])
+    ap.add_argument("--planners", nargs="+", default=["rrtconnect"])
+    ap.add_argument("--dynamic", type=int, default=0)
+    ap.add_argument("--out", type=Path, default=Path("results/runs/bench_nav"))
+    ap.add_argument("--one", help=argparse.SUPPRESS)  # internal: scene,seed,slam,planner: run it, print JSON
+    args = ap.parse_args()
+    from nav.planner import PLANNERS
+
+    for p in args.planners:
+        if p not in PLANNERS:
+            sys.exit(f"bench_nav: unknown planner {p!r}; valid: {', '.join(PLANNERS)}")
+    if args.one:
+        scene, seed, slam, planner = args.one.split(",")
+        print("RESULT " + json.dumps(run_one(scene, int(seed), args.goals, slam, planner, args.dynamic, args.out)))
+        return
+    rows = []
+    jobs = [(s, seed, slam, p) for p in args.planners for slam in args.slam for s in args.scenes for seed in args.seeds]
+    for i, (scene, seed, slam, planner) in enumerate(jobs, 1):
+        cmd = [sys.executable, __file__, "--one", f"{scene},{seed},{slam},{planner}", "--goals", str(args.goals),
+               "--dynamic", str(args.dynamic), "--out", str(args.out)]
+        out = subprocess.run(cmd, capture_output=True, text=True)
+        line = next((ln for ln in out.stdout.splitlines() if ln.startswith("RESULT ")), None)
+        if line is None:
+            row = {"scene": scene, "seed": seed, "slam": slam, "planner": planner, "dynamic": args.dynamic,
+                   "status": "error", "error": (out.stderr.strip().splitlines() or ["no output"])[-1]}
+        else:
+            row = json.loads(line[len("RESULT "):])
+        rows.append(row)
+        print(f"[{i}/{len(jobs)}] {scene} s{seed} {slam} {planner}: {row['status']} "
+              f"goals {row.get('goals_reached', 0)}/{row.get('goals_total', args.goals)} spl {row.get('spl', float('nan')):.2f} "
+              f"falls {row.get('falls')} collisions {row.get('collisions')} sim {row.get('sim_s', 0):.0f} s "
+              f"wall {row.get('wall_s', 0):.0f} s {row.get('error', '')}", flush=True)
+    print(_table(rows))
+    from harness.atomic import write_json_atomic
+
+    args.out.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(args.out / "bench_nav.json", rows)
+
+
+if __name__ == "__main__":
+    main()

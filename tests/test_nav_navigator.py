@@ -1,0 +1,97 @@
+"""OmplNavigator's modes on a known map, with real OMPL and Ruckig: plan and follow, SLAM lost -> turn in
+place, unreachable goal -> stop with the reason, stuck -> back off and replan."""
+
+import numpy as np
+import pytest
+
+from harness.types import CameraCalib, CameraIntrinsics, ImuNoise, NavTask, Pose2D, RigInfo
+from nav.follower import StuckDetector
+from nav.ompl_nav import OmplNavigator
+from robots.walker import VX_RANGE_MPS, VY_RANGE_MPS, YAW_RATE_RANGE_RAD_S
+from tests.test_nav_plan import rooms_grid
+
+RIG = RigInfo(cameras={"left": CameraCalib("left", CameraIntrinsics.from_fovy(640, 480, 60.0), np.eye(4))},
+              camera_rate_hz=15.0, imu_rate_hz=200.0, imu_noise=ImuNoise(), has_depth=True, has_right=False,
+              has_imu=False)
+
+
+def navigator(goals, grid=None) -> OmplNavigator:
+    nav = OmplNavigator(seed=5)
+    nav.reset(NavTask(goals=np.asarray(goals, float), success_radius_m=0.36,
+                      extras={"rig": RIG, "camera_height_m": 1.5, "seed": 5}))
+    if grid is not None:
+        nav.grid = grid
+    nav.begin_goal(0)
+    return nav
+
+
+def in_walker_range(cmd) -> bool:
+    return (VX_RANGE_MPS[0] <= cmd.vx <= VX_RANGE_MPS[1] and abs(cmd.vy) <= VY_RANGE_MPS[1]
+            and abs(cmd.yaw_rate) <= YAW_RATE_RANGE_RAD_S[1])
+
+
+def drive(nav, pose, status="tracking", steps=1, dt=1 / 15):
+    """Integrate the commands as an ideal walker would (no lag), for a kinematic check of the loop."""
+    cmds = []
+    for k in range(steps):
+        cmd = nav.step(nav._t, pose, status, None)
+        nav._t += dt
+        cmds.append(cmd)
+        if cmd.stop:
+            break
+        c, s = np.cos(pose.yaw), np.sin(pose.yaw)
+        pose = Pose2D(pose.x + dt * (c * cmd.vx - s * cmd.vy), pose.y + dt * (s * cmd.vx + c * cmd.vy),
+                      float(pose.yaw + dt * cmd.yaw_rate))
+    return pose, cmds
+
+
+def test_plans_through_the_door_and_arrives_with_commands_in_the_walker_range():
+    nav = navigator([[7.5, -0.5]], rooms_grid())
+    nav._t = 0.0
+    pose, cmds = drive(nav, Pose2D(0.0, -1.0, 0.0), steps=15 * 90)
+    assert cmds[-1].stop and nav.mode == "arrived"
+    assert np.hypot(pose.x - 7.5, pose.y + 0.5) < 0.36
+    assert all(in_walker_range(c) for c in cmds)
+    assert not nav.grid.blocked_at(np.array([pose.x, pose.y]))
+    assert nav.plan_ms and any(e["type"] == "nav_plan" for e in nav.drain_events())
+
+
+def test_slam_lost_turns_in_place_then_replans_when_tracking_again():
+    nav = navigator([[7.5, -0.5]], rooms_grid())
+    nav._t = 0.0
+    pose, _ = drive(nav, Pose2D(0.0, -1.0, 0.0), steps=30)
+    _, lost = drive(nav, pose, status="lost", steps=10)
+    assert all(c.vx == 0.0 and c.vy == 0.0 and c.yaw_rate > 0.0 for c in lost)
+    assert nav.mode == "lost"
+    drive(nav, pose, status="relocalized", steps=1)
+    kinds = [e["type"] for e in nav.drain_events()]
+    assert "nav_lost" in kinds and kinds.index("nav_lost") < len(kinds) - 1 and kinds[-1] == "nav_plan"
+    assert nav.mode == "follow"
+
+
+def test_unreachable_goal_ends_as_failed_with_a_reason():
+    g = rooms_grid()
+    g.mark_occupied(np.array([[3.0, y] for y in np.arange(1.4, 2.6, 0.025)]))  # the door closed
+    nav = navigator([[7.5, -0.5]], g)
+    nav._t = 0.0
+    _, cmds = drive(nav, Pose2D(0.0, -1.0, 0.0), steps=60)
+    assert cmds[-1].stop and nav.mode == "failed"
+    failed = [e for e in nav.drain_events() if e["type"] == "nav_goal_failed"]
+    assert len(failed) == 1 and "no path" in failed[0]["reason"]
+
+
+def test_stuck_detector_fires_only_on_commanded_motion_without_progress():
+    from harness.types import WalkCommand
+
+    det = StuckDetector(window_s=4.0, min_progress_m=0.15)
+    walk, stand = WalkCommand(0.4, 0.0, 0.0), WalkCommand(0.0, 0.0, 0.3)
+    assert not any(det.update(0.1 * k, Pose2D(0.0, 0.0, 0.0), stand) for k in range(100))
+    assert not any(det.update(0.1 * k, Pose2D(0.04 * k, 0.0, 0.0), walk) for k in range(100))
+    det.reset()
+    fired = [det.update(0.1 * k, Pose2D(0.001 * k, 0.0, 0.0), walk) for k in range(60)]
+    assert not any(fired[:38]) and fired[-1]
+
+
+def test_missing_rig_is_a_clear_error():
+    with pytest.raises(ValueError, match="rig"):
+        OmplNavigator().reset(NavTask(goals=np.zeros((1, 2)), extras={"camera_height_m": 1.5}))
