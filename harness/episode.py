@@ -273,9 +273,13 @@ class Episode:
             goals_world = self.scene.sample_goals(spec.goals, np.random.default_rng([spec.seed, RNG_GOALS]))
         self.goals_world = goals_world
         self.route_world = np.zeros((0, 2))
-        cam_h = float(T_world_optical(self.model, self.data, self.mount.left_cam)[2, 3])  # nominal, standing
+        T_world_cam = T_world_optical(self.model, self.data, self.mount.left_cam)
+        cam_h = float(T_world_cam[2, 3])  # nominal, standing
+        # the camera's nominal offset ahead of the base (trunk) on the floor plane, base frame, m
+        self._cam_offset_xy = to_start_frame(self.T_world_start, T_world_cam[None, :2, 3])[0]
         task = NavTask(goals=to_start_frame(self.T_world_start, goals_world), success_radius_m=spec.success_radius_m,
-                       extras={"rig": self.sensors.rig_nominal, "camera_height_m": cam_h, "seed": spec.seed})
+                       extras={"rig": self.sensors.rig_nominal, "camera_height_m": cam_h, "seed": spec.seed,
+                               "camera_offset_xy_m": self._cam_offset_xy.copy()})
         self.nav.reset(task)
         self.legs: list[dict] = []
         self._begin_leg(0, 0.0)
@@ -324,13 +328,17 @@ class Episode:
                                 self.spec.success_radius_m, self.log.collisions, np.array(self.nav.plan_ms), dist)
 
     def _nav_pose_from_estimate(self) -> tuple[Pose2D, str]:
-        """The SLAM online estimate as the camera's 2-D pose in the start frame (its optical axis' heading),
-        anchored where the first frame's camera truly was (the harness's anchoring of the SLAM world)."""
+        """The SLAM online estimate as the base's 2-D pose in the start frame: the camera's position less its
+        nominal offset ahead of the base, the heading of its optical axis; anchored where the first frame's
+        camera truly was (the harness's anchoring of the SLAM world)."""
         lg = self.log
         if not hasattr(self, "_T_start_slam"):
             self._T_start_slam = np.linalg.inv(self.T_world_start) @ lg.gt_T_world_cam[0] @ np.linalg.inv(lg.est_T[0])
         T = self._T_start_slam @ lg.est_T[-1]
-        return Pose2D(float(T[0, 3]), float(T[1, 3]), float(math.atan2(T[1, 2], T[0, 2]))), lg.est_status[-1]
+        yaw = math.atan2(T[1, 2], T[0, 2])
+        c, s = math.cos(yaw), math.sin(yaw)
+        ox, oy = self._cam_offset_xy
+        return Pose2D(float(T[0, 3] - c * ox + s * oy), float(T[1, 3] - s * ox - c * oy), float(yaw)), lg.est_status[-1]
 
     # ------------------------------------------------------------------------------------------
     def _simulate(self) -> None:

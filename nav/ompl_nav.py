@@ -2,7 +2,8 @@
 
 It sees what a robot sees: the SLAM online estimate as a 2-D pose in the start frame with its status,
 and the depth camera's frames with the nominal calibration (task.extras["rig"], a RigInfo, and
-task.extras["camera_height_m"], the nominal optical-centre height above the floor).
+task.extras["camera_height_m"], the nominal optical-centre height above the floor, and
+task.extras["camera_offset_xy_m"], where it sits ahead of and left of the base).
 
 Modes, one per camera tick:
 - plan: plan on the inflated grid from the current pose to the goal, time the path, follow it;
@@ -81,6 +82,8 @@ class OmplNavigator:
         self.goals = goals
         self.K = rig.cameras["left"].intrinsics
         self.camera_height_m = float(task.extras["camera_height_m"])
+        # where the camera sits ahead (x) and left (y) of the base, base frame, m (0 if not given)
+        self.camera_offset_xy = np.asarray(task.extras.get("camera_offset_xy_m", (0.0, 0.0)), dtype=float).reshape(2)
         self.grid = OccupancyGrid(self.grid_cfg)
         self.plan_ms.clear(), self.events.clear(), self.commands.clear(), self.map_ms.clear()
         self.goal_index = -1
@@ -109,13 +112,18 @@ class OmplNavigator:
             import time
 
             t0 = time.perf_counter()
-            self.grid.integrate_depth(frame.depth, self.K, pose, self.camera_height_m)
+            self.grid.integrate_depth(frame.depth, self.K, self._camera_pose(pose), self.camera_height_m)
             self.map_ms.append(1e3 * (time.perf_counter() - t0))
         self._frames += 1
         cmd = self._decide(t, pose, lost)
         self.commands.append((t, cmd.vx, cmd.vy, cmd.yaw_rate))
         self._last_cmd = cmd
         return cmd
+
+    def _camera_pose(self, pose: Pose2D) -> Pose2D:
+        c, s = math.cos(pose.yaw), math.sin(pose.yaw)
+        ox, oy = self.camera_offset_xy
+        return Pose2D(pose.x + c * ox - s * oy, pose.y + s * ox + c * oy, pose.yaw)
 
     # -- modes --------------------------------------------------------------------------------
     def _decide(self, t: float, pose: Pose2D, lost: bool) -> WalkCommand:
@@ -203,6 +211,7 @@ class OmplNavigator:
             self._set_mode("failed", t)
             self._event(t, "nav_goal_failed", goal=self.goal_index, reason=reason)
             return WalkCommand(stop=True)
+        self._event(t, "nav_plan_failed", reason=reason, attempt=self.failures)
         # Look around while the map may still be wrong: a slow turn brings more of it into view.
         return WalkCommand(0.0, 0.0, self.cfg.lost_turn_rate)
 

@@ -63,9 +63,10 @@ def test_slam_lost_turns_in_place_then_replans_when_tracking_again():
     _, lost = drive(nav, pose, status="lost", steps=10)
     assert all(c.vx == 0.0 and c.vy == 0.0 and c.yaw_rate > 0.0 for c in lost)
     assert nav.mode == "lost"
-    drive(nav, pose, status="relocalized", steps=1)
+    drive(nav, pose, status="relocalized", steps=5)
     kinds = [e["type"] for e in nav.drain_events()]
-    assert "nav_lost" in kinds and kinds.index("nav_lost") < len(kinds) - 1 and kinds[-1] == "nav_plan"
+    after = kinds[kinds.index("nav_lost"):]
+    assert after[1] == "nav_replan" and "nav_plan" in after  # replanned once tracking again
     assert nav.mode == "follow"
 
 

@@ -37,8 +37,9 @@ from tests.test_nav_plan import rooms_grid
 from nav.planner import GridPlanner, PlannerConfig, seed_ompl
 seed_ompl(int(sys.argv[1]))
 g = rooms_grid()
-res = GridPlanner(PlannerConfig(name=sys.argv[2])).plan(g.inflated(), g.origin_xy, 0.05, [0.0, -1.0], [7.5, -0.5])
-print(json.dumps(res.path_xy.tolist()))
+cfg = PlannerConfig(name=sys.argv[2], optimal_iterations=4000)
+res = GridPlanner(cfg).plan(g.inflated(), g.origin_xy, 0.05, [0.0, -1.0], [7.5, -0.5])
+print(json.dumps(res.path_xy.tolist() if res.path_xy is not None else res.reason))
 """
 
 
@@ -65,7 +66,9 @@ def test_same_seed_same_path_in_fresh_processes(name):
     def run(seed):
         out = subprocess.run([sys.executable, "-c", SCRIPT, str(seed), name], capture_output=True, text=True,
                              check=True, cwd=".")
-        return np.array(json.loads(out.stdout.strip().splitlines()[-1]))
+        got = json.loads(out.stdout.strip().splitlines()[-1])
+        assert isinstance(got, list), got  # a path, not a failure reason
+        return np.array(got)
 
     a, b = run(3), run(3)
     assert a.shape == b.shape and np.array_equal(a, b)

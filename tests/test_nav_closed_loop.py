@@ -1,0 +1,43 @@
+"""One short real closed-loop episode: the humanoid walks by its own control in a generated apartment,
+the OMPL navigator maps from rendered depth and steers on the (oracle) SLAM estimate to a goal ~3 m away."""
+
+import json
+
+import numpy as np
+
+from harness.episode import Episode
+from harness.spec import EpisodeSpec
+from robots.walker import VX_RANGE_MPS, VY_RANGE_MPS, YAW_RATE_RANGE_RAD_S
+
+
+def goal_about(scene, dist_m: float) -> np.ndarray:
+    """A free cell ~dist_m (geodesic) from the start, the one most straight ahead, with room around it."""
+    fm = scene.free_map
+    x0, y0, yaw0 = scene.start
+    d = fm.distance_field(np.array([x0, y0]), 0.45)
+    cand = np.argwhere(np.isfinite(d) & (np.abs(d - dist_m) < 0.3) & (fm.clearance_map() > 0.5))
+    xy = fm.cell_to_world(cand)
+    return xy[np.argmax((xy - [x0, y0]) @ [np.cos(yaw0), np.sin(yaw0)])]
+
+
+def test_reaches_a_goal_3_m_away_with_oracle_slam(tmp_path):
+    import scenes
+
+    scene = scenes.generate("apartment", 0, asset_dir=tmp_path / "probe")
+    goal = goal_about(scene, 3.0)
+    spec = EpisodeSpec(scene="apartment", seed=0, slam="oracle", nav="ompl", goals=1, success_radius_m=0.36,
+                       duration_s=40.0)
+    ep = Episode(spec, tmp_path / "ep", nav_goals_world=goal[None])
+    m = ep.run()
+    assert m["status"] == "ok"  # it stopped: not fallen, not timed out
+    assert m["nav"]["success"] == 1.0 and m["nav"]["goals_reached"] == 1
+    assert m["nav"]["final_dist_to_goal_m"] < 0.36
+    assert m["robot"]["falls"] == 0 and m["robot"]["collisions"] == 0
+    assert m["nav"]["spl"] > 0.8
+    events = [json.loads(line) for line in (tmp_path / "ep" / "events.jsonl").read_text().splitlines()]
+    kinds = [e["type"] for e in events]
+    assert "nav_plan" in kinds and "nav_arrived" in kinds and kinds[-2:] == ["goal_end", "end"]
+    cmd = np.array(ep.nav.commands)
+    assert np.all((cmd[:, 1] >= VX_RANGE_MPS[0]) & (cmd[:, 1] <= VX_RANGE_MPS[1]))
+    assert np.all(np.abs(cmd[:, 2]) <= VY_RANGE_MPS[1]) and np.all(np.abs(cmd[:, 3]) <= YAW_RATE_RANGE_RAD_S[1])
+    assert len(ep.nav.map_ms) == m["episode"]["frames"]  # every frame's depth went into the map
