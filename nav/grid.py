@@ -11,7 +11,8 @@ Update per frame (`integrate_depth`), vectorised numpy:
   would hit: above the floor's noise, below the top of the head) adds `hit_logodds` to its cell;
 - misses: each sampled image column is a 2-D ray from the camera to its nearest band hit (or to its
   farthest return when nothing in the column is in the band: the floor was seen that far), and every
-  cell the ray crosses before it adds `miss_logodds`, so a person who walked away is cleared again.
+  cell the ray crosses before it adds `miss_logodds` (except cells hit in the same frame and their
+  neighbours: grazing rays must not open walls), so a person who walked away is cleared again.
 Log-odds are clamped so a cell can change its mind in a few frames. Unknown cells (log-odds 0) count
 as free for planning: the map is built as the robot goes.
 
@@ -181,15 +182,23 @@ class OccupancyGrid:
         along = ts[None, :] < ray_len[:, None]
         mx = pose.x + np.cos(ang)[:, None] * ts[None, :]
         my = pose.y + np.sin(ang)[:, None] * ts[None, :]
-        self._add(mx[along], my[along], cfg.miss_logodds, unique=True)
-        self._add(wx[in_band], wy[in_band], cfg.hit_logodds, unique=True)
+        hits = self._cells(wx[in_band], wy[in_band])
+        misses = self._cells(mx[along], my[along])
+        # A ray that grazes a wall passes through cells that neighbouring columns hit in this very frame:
+        # those cells and their 4-neighbours take no miss (it opened walls seen edge-on, and the planner
+        # then routed through them).
+        w = self.shape[1]
+        guard = np.unique(np.concatenate([hits, hits - 1, hits + 1, hits - w, hits + w]))
+        misses = misses[~np.isin(misses, guard, assume_unique=True)]
+        flat = self.logodds.reshape(-1)
+        flat[misses] += np.float32(cfg.miss_logodds)
+        flat[hits] += np.float32(cfg.hit_logodds)
         np.clip(self.logodds, cfg.clamp_min, cfg.clamp_max, out=self.logodds)
         self._inflated = None
 
-    def _add(self, x: np.ndarray, y: np.ndarray, amount: float, unique: bool) -> None:
+    def _cells(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Unique flat indices of the in-grid cells holding the points: one update per cell per frame,
+        however many samples fell in it."""
         r, c = self.world_to_cell(np.stack([x, y], axis=-1))
         ok = self.in_bounds(r, c)
-        flat = r[ok] * self.shape[1] + c[ok]
-        if unique:  # one update per cell per frame, however many samples fell in it
-            flat = np.unique(flat)
-        self.logodds.reshape(-1)[flat] += np.float32(amount)
+        return np.unique(r[ok] * self.shape[1] + c[ok])
