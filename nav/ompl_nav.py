@@ -28,7 +28,7 @@ from harness.types import Frame, NavTask, Pose2D, WalkCommand
 from nav.follower import CommandLimits, StuckDetector, TrajectoryFollower
 from nav.grid import GridConfig, OccupancyGrid
 from nav.planner import GridPlanner, PlannerConfig, PlanningError, densify, seed_ompl
-from nav.trajectory import MotionLimits, PathTrajectory, time_path
+from nav.trajectory import MotionLimits, time_path
 
 LOST_STATUSES = frozenset({"lost"})
 
@@ -286,5 +286,3 @@ def _distance_to_polyline(p: np.ndarray, path: np.ndarray) -> float:
         return float(np.linalg.norm(p - path[0]))
     return float(min(np.linalg.norm(p - _closest_on_segment(p, a, b)) for a, b in zip(path[:-1], path[1:])))
 
-
-__all__ = ["OmplNavigator", "NavConfig", "PathTrajectory"]
