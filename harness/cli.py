@@ -88,11 +88,19 @@ def _refuse_unbuilt_settings(spec, flags_given: frozenset[str] = frozenset()) ->
     tour = task_name_for(spec.nav) == "tour"
     unbuilt = (
         ("--goals", "goals", tour, "goals are for point-goal navigators (--nav other than tour)"),
-        ("--planner", "planner", True, "planners are for --nav ompl, which is not available yet"),
+        ("--planner", "planner", "planner" not in _constructor_params(spec.nav), "planners are for --nav ompl"),
     )
     for flag, field, refused, why in unbuilt:
         if refused and (flag in flags_given or getattr(spec, field) != getattr(default, field)):
             raise UsageError(f"{flag} is not supported: {why}")
+
+
+def _constructor_params(nav_name: str) -> set[str]:
+    import inspect
+
+    import nav.registry
+
+    return set(inspect.signature(nav.registry.factory(nav_name)).parameters)
 
 
 def _spec_from_options(config: Optional[Path], overrides: dict):
@@ -158,8 +166,8 @@ def _add_run_command(app, typer) -> None:
                                           "runs the tour task, any other the pointnav task"),
         tour_length: Optional[float] = typer.Option(None, help="tour length, m (default 60)"),
         goals: Optional[int] = typer.Option(None, help="pointnav: number of goals K (default 3)"),
-        success_radius: Optional[float] = typer.Option(None, help="pointnav: success radius, m (default 0.5)"),
-        planner: Optional[str] = typer.Option(None),
+        success_radius: Optional[float] = typer.Option(None, help="pointnav: success radius, m (default 0.36, Habitat PointNav challenge)"),
+        planner: Optional[str] = typer.Option(None, help="--nav ompl: rrtconnect (default), rrtstar, informedrrtstar, bitstar, prmstar (PRM* grows on wall-clock time: not bit-reproducible)"),
         dynamic: Optional[int] = typer.Option(None, help="people-like moving obstacles"),
         gait: Optional[str] = typer.Option(None, help="steady | human | aggressive"),
         look_around: Optional[float] = typer.Option(None, help="head sweeps, deg/s (0 = off for every gait, max 90)"),

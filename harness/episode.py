@@ -268,9 +268,9 @@ class Episode:
 
         spec = self.spec
         slam.registry.check_options(spec.slam, spec.slam_constructor_options())
-        nav.registry.check_options(spec.nav, spec.nav_options)
+        nav.registry.check_options(spec.nav, spec.nav_constructor_options())
         self.slam = SlamDriver(slam.registry.create(spec.slam, **spec.slam_constructor_options()), spec.slam)
-        self.nav = nav.registry.create(spec.nav, **spec.nav_options)
+        self.nav = nav.registry.create(spec.nav, **spec.nav_constructor_options())
         self.nav_oracle = bool(self.nav.oracle)  # read once: only an oracle is told the truth
         self.nav_streams = frozenset(self.nav.streams)
 
@@ -281,6 +281,7 @@ class Episode:
         self.sensors = SensorSuite(self.model, self.data, self.mount, spec.rig, self.streams, spec.seed)
         self.slam.reset(self.sensors.rig_nominal, lambda i: self.trace.gt_T_world_cam[i])
         self.base_pose = self._base_pose_from_slam()
+        self.task.nav_task.extras.update(self._what_the_robot_knows())
         self.task.start(self.nav)
         if spec.record:
             from harness.record import SensorLogWriter
@@ -289,6 +290,14 @@ class Episode:
             self.observers.insert(0, _SensorLogObserver(writer))
         for obs in self.observers:
             obs.on_start(self)
+
+    def _what_the_robot_knows(self) -> dict:
+        """NavTask.extras: what a navigator may know of its own body, all nominal (no ground truth): the rig
+        calibration, the left camera's height above the floor and its offset ahead of / left of the base
+        at the start posture (m, base frame), and the episode seed (for a planner's own random draws)."""
+        T_start_cam0 = self.base_pose.T_start_cam0
+        return {"rig": self.sensors.rig_nominal, "camera_height_m": float(T_start_cam0[2, 3]),
+                "camera_offset_xy_m": T_start_cam0[:2, 3].copy(), "seed": int(self.spec.seed)}
 
     def _base_pose_from_slam(self):
         """SLAM estimate -> base Pose2D in the start frame, through the nominal camera extrinsic."""
@@ -423,6 +432,9 @@ class Episode:
         cmd = self.nav.step(t, self.base_pose.pose(T_est), status, nav_frame)
         if cmd.event:
             self.events.write(t, cmd.event, reason=cmd.reason)
+        for ev in self.nav.drain_events():  # plans, replans, a goal given up and why
+            fields = {k: v for k, v in ev.items() if k not in ("type", "t")}
+            self.events.write(t, ev["type"], **fields)
         decision = self.task.after_step(t, true_xy_yaw[:2], cmd)
         for kind, fields in decision.events:
             self.events.write(t, kind, **fields)
@@ -456,7 +468,7 @@ class Episode:
         compute = compute_part(time.perf_counter() - self._wall_start, tr.sim_time_s, tr.render_ms, self.slam)
         own = {"slam": system_version(self.slam.system), "nav": system_version(self.nav)}
         return episode_result(tr.status, versions(scenes.SCENES_VERSION, self.robot.version, **own), info,
-                              self.task.episode_fields(), slam_scores, self.task.nav_metrics(tr.collisions),
+                              self.task.episode_fields(), slam_scores, self.task.nav_metrics(tr.collisions, self.nav.stats().get("plan_ms")),
                               self._robot_metrics(), compute)
 
     def _robot_metrics(self) -> dict:

@@ -110,8 +110,8 @@ class EpisodeSpec(_Strict):
     nav_options: dict[str, Any] = Field(default_factory=dict, description="the navigator's constructor options")
     tour_length_m: float = Field(60.0, gt=0.0)
     goals: int = Field(3, ge=1)
-    success_radius_m: float = Field(0.5, gt=0.0)
-    planner: str = "RRTConnect"
+    success_radius_m: float = Field(0.36, gt=0.0, description="Habitat PointNav challenge's 0.36 m")
+    planner: str = Field("rrtconnect", description="OMPL planner of --nav ompl (nav/planner.py PLANNERS)")
     dynamic: int = Field(0, ge=0, description="people-like moving obstacles")
     gait: str = "steady"
     look_around_dps: float = Field(0.0, ge=0.0, le=90.0)
@@ -137,6 +137,15 @@ class EpisodeSpec(_Strict):
             raise ValueError(f"unknown SLAM system {v!r}; valid: {', '.join(slam.registry.names())}")
         return v
 
+    @field_validator("planner")
+    @classmethod
+    def _known_planner(cls, v: str) -> str:
+        from nav.planner import PLANNERS  # a name table: OMPL itself is imported only to plan
+
+        if v.lower() not in PLANNERS:
+            raise ValueError(f"unknown planner {v!r}; valid: {', '.join(PLANNERS)}")
+        return v.lower()
+
     @field_validator("nav")
     @classmethod
     def _known_nav(cls, v: str) -> str:
@@ -152,6 +161,17 @@ class EpisodeSpec(_Strict):
         data or the scores (gait, people, look-around, rig, durations, ...), so two runs that differ
         anywhere but in what is written (record, rerun) never share a folder."""
         return f"{self.scene}-s{self.seed}-{self.slam}-{self.nav}-{self.settings_hash}"
+
+    def nav_constructor_options(self) -> dict:
+        """Constructor options of the navigator: the spec's planner and seed where its constructor takes
+        them (the ompl navigator), overridden by nav_options."""
+        import inspect
+
+        import nav.registry
+
+        params = inspect.signature(nav.registry.factory(self.nav)).parameters
+        given = {k: v for k, v in (("planner", self.planner), ("seed", self.seed)) if k in params}
+        return {**given, **self.nav_options}
 
     def slam_constructor_options(self) -> dict:
         """Constructor options of the SLAM system: slam_options, and loop_closure=False for --no-loop-closure."""

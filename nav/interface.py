@@ -29,6 +29,15 @@ class Navigator(Protocol):
 
     def step(self, t: float, pose: "Pose2D", status: str, frame: Frame | None) -> WalkCommand: ...
 
+    def drain_events(self) -> list[dict]:
+        """Its own happenings since the last call ({"type": ..., "reason": ..., more fields}), which the
+        episode writes to events.jsonl (a plan, a replan, a goal given up and why); [] if none."""
+        ...
+
+    def stats(self) -> dict:
+        """Figures for metrics.json: {"plan_ms": [every planning call, ms]} for nav.plan_ms_p95; {} if none."""
+        ...
+
 
 @runtime_checkable
 class OracleNavigator(Navigator, Protocol):

@@ -7,6 +7,7 @@ from typing import Callable
 
 _BUILTIN: dict[str, str | Callable] = {
     "tour": "nav.tour:TourFollower",
+    "ompl": "nav.ompl_nav:OmplNavigator",
 }
 
 

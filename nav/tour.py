@@ -74,6 +74,12 @@ class TourFollower:
         self.waits = 0
         self._waiting = False
 
+    def drain_events(self) -> list[dict]:
+        return []  # its waits go out with the command (WalkCommand.event)
+
+    def stats(self) -> dict:
+        return {}  # it plans nothing
+
     def begin_goal(self, index: int) -> None:
         """The tour has one goal, the route's end (the start again): nothing to switch."""
 

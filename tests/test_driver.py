@@ -78,6 +78,12 @@ class Recording:
     def reset(self, task):
         self.task = task
 
+    def drain_events(self):
+        return []
+
+    def stats(self):
+        return {}
+
     def begin_goal(self, index):
         self.begun.append(index)
 

@@ -37,10 +37,13 @@ def test_oracles_are_labelled_and_errors_keep_what_is_known():
 
 
 def test_names_are_checked_in_the_spec_itself():
-    with pytest.raises(ValueError, match="unknown navigator 'teleport'; valid: tour"):
+    with pytest.raises(ValueError, match="unknown navigator 'teleport'; valid: ompl, tour"):
         EpisodeSpec(nav="teleport")
     with pytest.raises(ValueError, match="unknown SLAM system 'orbslam9'"):
         EpisodeSpec(slam="orbslam9")
+    with pytest.raises(ValueError, match="unknown planner 'astar'; valid: rrtconnect"):
+        EpisodeSpec(nav="ompl", planner="astar")
+    assert EpisodeSpec(nav="ompl", planner="BITstar").planner == "bitstar"
     # option mappings left empty do not change an episode's id; set, they do
     assert EpisodeSpec().episode_id != EpisodeSpec(nav_options={"speed_mps": 0.3}).episode_id
     assert EpisodeSpec().settings_hash == EpisodeSpec(slam_options={}, nav_options={}).settings_hash

@@ -43,6 +43,12 @@ class Scripted:
     def reset(self, task):
         self.task, self.begun = task, []
 
+    def drain_events(self):
+        return []
+
+    def stats(self):
+        return {}
+
     def begin_goal(self, index):
         self.begun.append(index)
 
@@ -134,6 +140,12 @@ class PathSeeker:
 
     def reset(self, task):
         self.goals = np.asarray(task.goals)
+
+    def drain_events(self):
+        return []
+
+    def stats(self):
+        return {}
 
     def begin_goal(self, index):
         self.begun.append(index)

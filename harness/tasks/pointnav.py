@@ -170,11 +170,11 @@ class PointNavTask:
         if 0 <= self.leg < len(self.goals_world) and np.isnan(self.end_xy[self.leg, 0]):
             self._end_leg(self.leg, base_xy, stopped=False)
 
-    def nav_metrics(self, collisions: int) -> dict:
+    def nav_metrics(self, collisions: int, plan_ms=None) -> dict:
         dist = np.where(np.isfinite(self.end_dist_m), self.end_dist_m,
                         np.linalg.norm(self.end_xy - self.nav_task.goals, axis=1))
         return score_navigation(self.nav_task.goals, self.end_xy, self.stopped, self.path_m, self.shortest_m,
-                                self.success_radius_m, collisions, plan_ms=None, end_dist_to_goal_m=dist)
+                                self.success_radius_m, collisions, plan_ms=plan_ms, end_dist_to_goal_m=dist)
 
     def episode_fields(self) -> dict:
         return {"goals": int(len(self.goals_world))}

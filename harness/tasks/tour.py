@@ -32,7 +32,7 @@ class TourTask:
     def finish(self, base_xy: np.ndarray) -> None:
         """Nothing to close: the tour is not scored."""
 
-    def nav_metrics(self, collisions: int) -> dict:
+    def nav_metrics(self, collisions: int, plan_ms=None) -> dict:
         return no_navigation()
 
     def episode_fields(self) -> dict:
