@@ -17,11 +17,8 @@ from robots.head_stats import head_statistics
 from robots.humanoid import RobotModel
 from robots.torque import TorqueMonitor
 from robots.testing import flat_floor_spec
-from robots.walker import CONTROL_RATE_HZ, VX_RANGE_MPS, VY_RANGE_MPS, YAW_RATE_RANGE_RAD_S, Walker
+from robots.walker import COMMAND_RANGES, CONTROL_RATE_HZ, CommandRange, Walker
 
-VX_RANGE = (-0.2, 0.6)
-VY_RANGE = (-0.1, 0.1)
-YAW_RATE_RANGE = (-0.6, 0.6)
 HOLD_RANGE_S = (2.0, 6.0)
 SETTLE_S = 1.0  # after the command ramp, before a window's average starts
 
@@ -33,22 +30,26 @@ class CommandSegment:
     cmd: tuple[float, float, float]  # vx m/s, vy m/s, yaw rate rad/s
 
 
-def random_commands(seed: int, duration_s: float) -> list[CommandSegment]:
-    """Commands uniform in the soak ranges, each held 2-6 s, all drawn from `seed`; the first 1 s stands."""
+def random_commands(seed: int, duration_s: float,
+                    accepted: CommandRange = COMMAND_RANGES["steady"]) -> list[CommandSegment]:
+    """Commands uniform in `accepted` (a gait's command range), each held 2-6 s, all drawn from `seed`;
+    the first 1 s stands."""
     rng = np.random.default_rng(seed)
+    (vx_lo, vx_hi), (vy_lo, vy_hi), (wz_lo, wz_hi) = accepted.bounds
     segs = [CommandSegment(0.0, 1.0, (0.0, 0.0, 0.0))]
     t = 1.0
     while t < duration_s:
         hold = float(rng.uniform(*HOLD_RANGE_S))
-        cmd = (float(rng.uniform(*VX_RANGE)), float(rng.uniform(*VY_RANGE)), float(rng.uniform(*YAW_RATE_RANGE)))
+        cmd = (float(rng.uniform(vx_lo, vx_hi)), float(rng.uniform(vy_lo, vy_hi)), float(rng.uniform(wz_lo, wz_hi)))
         segs.append(CommandSegment(t, min(t + hold, duration_s), cmd))
         t += hold
     return segs
 
 
-def stop_and_go_commands(seed: int, duration_s: float) -> list[CommandSegment]:
+def stop_and_go_commands(seed: int, duration_s: float, accepted: CommandRange | None = None) -> list[CommandSegment]:
     """Walk (vx 0.2-0.5 m/s, yaw rate within +-0.5 rad/s) for 1-4 s, stop for 0.3-3 s, and again, as a
-    navigator does at goals and when someone is in its way; all drawn from `seed`; the first 1 s stands."""
+    navigator does at goals and when someone is in its way; all drawn from `seed`; the first 1 s stands.
+    Walks are clipped into `accepted` (a gait's command range) when given: no gait's range is smaller."""
     rng = np.random.default_rng([seed, 1])
     segs = [CommandSegment(0.0, 1.0, (0.0, 0.0, 0.0))]
     t, walking = 1.0, True
@@ -56,6 +57,8 @@ def stop_and_go_commands(seed: int, duration_s: float) -> list[CommandSegment]:
         if walking:
             hold = float(rng.uniform(1.0, 4.0))
             cmd = (float(rng.uniform(0.2, 0.5)), 0.0, float(rng.uniform(-0.5, 0.5)))
+            if accepted is not None:
+                cmd = accepted.clip(*cmd)
         else:
             hold, cmd = float(rng.uniform(0.3, 3.0)), (0.0, 0.0, 0.0)
         segs.append(CommandSegment(t, min(t + hold, duration_s), cmd))
@@ -67,8 +70,9 @@ def stop_and_go_commands(seed: int, duration_s: float) -> list[CommandSegment]:
 FULL_RANGE_EDGE_P = 0.35  # chance that a component of a full-range command sits at an end of its range
 
 
-def full_range_commands(seed: int, duration_s: float) -> list[CommandSegment]:
-    """Commands over the walker's whole accepted range (VX_RANGE_MPS, VY_RANGE_MPS, YAW_RATE_RANGE_RAD_S),
+def full_range_commands(seed: int, duration_s: float,
+                        accepted: CommandRange = COMMAND_RANGES["steady"]) -> list[CommandSegment]:
+    """Commands over a gait's whole accepted range (`accepted`, from robots.walker.COMMAND_RANGES),
     each held 2-6 s, in any order: each component uniform in its range or, with FULL_RANGE_EDGE_P, at one of
     its ends (full speed straight after backwards and turning, say) or, as often, zero; the first 1 s stands.
     All drawn from `seed`."""
@@ -78,7 +82,7 @@ def full_range_commands(seed: int, duration_s: float) -> list[CommandSegment]:
     while t < duration_s:
         hold = float(rng.uniform(*HOLD_RANGE_S))
         cmd = []
-        for lo, hi in (VX_RANGE_MPS, VY_RANGE_MPS, YAW_RATE_RANGE_RAD_S):
+        for lo, hi in accepted.bounds:
             u = float(rng.uniform())
             if u < FULL_RANGE_EDGE_P:
                 cmd.append(float(lo if rng.uniform() < 0.5 else hi))
@@ -171,7 +175,7 @@ def run_soak(minutes: float, seed: int, gait: str = "steady", look_around_dps: f
     mount = np.array(handle.head_mount_pos)
     if commands not in COMMAND_SCRIPTS:
         raise ValueError(f"unknown command script {commands!r}; valid: {sorted(COMMAND_SCRIPTS)}")
-    segs = COMMAND_SCRIPTS[commands](seed, duration)
+    segs = COMMAND_SCRIPTS[commands](seed, duration, walker.command_range)
     torque = TorqueMonitor(model, handle)
     sub = int(round(600.0 / CONTROL_RATE_HZ))
     n_samples = int(duration * CONTROL_RATE_HZ) + 1

@@ -2,13 +2,15 @@
 
     python scripts/soak_walk.py --minutes 12 --seed 0 [--gait steady|human|aggressive] [--look-around 60]
                                 [--stop-and-go | --full-range] [--json]
+    python scripts/soak_walk.py --minutes 12 --seeds 0 1 2 3 4 --gait aggressive --full-range
 
-Commands: vx in [-0.2, 0.6] m/s, vy in [-0.1, 0.1] m/s, yaw rate in [-0.6, 0.6] rad/s, a new one every
-2-6 s, all drawn from --seed; with --stop-and-go, walks of 1-4 s (vx 0.2-0.5, yaw rate +-0.5) and stops
-of 0.3-3 s in turn; with --full-range, commands over the walker's whole accepted range (vx -0.2-0.6,
-vy +-0.1, yaw rate +-0.6), a third of the components at an end of their range, in any order. Minutes
-are sim minutes. A fall is counted, the robot re-reset where it lay, and the soak goes on. Also prints
-the largest |actuator + passive| joint torque and how often a leg actuator sat at its force limit.
+Commands: uniform in the gait's accepted range (robots.walker.COMMAND_RANGES), a new one every 2-6 s, all
+drawn from the seed; with --stop-and-go, walks of 1-4 s (vx 0.2-0.5, yaw rate +-0.5) and stops of 0.3-3 s
+in turn; with --full-range, commands over the gait's whole accepted range, a third of the components at
+an end of their range, in any order. Minutes are sim minutes. A fall is counted, the robot re-reset where
+it lay, and the soak goes on. Also prints the largest |actuator + passive| joint torque and how often a
+leg actuator sat at its force limit. With --seeds, one soak per seed, one line each and a totals line
+(falls summed; tracking, torque and saturation the worst seed's).
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--minutes", type=float, default=12.0, help="sim minutes")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--seeds", type=int, nargs="+", default=None, help="several seeds, one soak each, and totals")
     ap.add_argument("--gait", default="steady", choices=list(GAITS))
     ap.add_argument("--look-around", type=float, default=None,
                     help="head sweep speed, deg/s (0-90); default: the gait's own (0, or 90 for aggressive)")
@@ -43,12 +46,15 @@ def main(argv=None) -> int:
     if a.look_around is not None and not 0.0 <= a.look_around <= 90.0:
         ap.error("--look-around must be within 0-90 deg/s")
 
+    if a.seeds is not None:
+        return _several(a)
+
     def progress(t, total):
         if not a.json and int(t) % 60 == 0:
             print(f"  sim {t / 60:.0f}/{total / 60:.1f} min", file=sys.stderr, flush=True)
 
     r = run_soak(a.minutes, a.seed, gait=a.gait, look_around_dps=a.look_around, progress=progress,
-                 commands="stop-and-go" if a.stop_and_go else "full-range" if a.full_range else "random")
+                 commands=_commands(a))
     if a.json:
         print(json.dumps(r))
     else:
@@ -69,6 +75,40 @@ def main(argv=None) -> int:
                                         for n, v in r["joint_torque_max_by_joint_nm"].items()))
         for t, why in zip(r["fall_times_s"], r["fall_reasons"]):
             print(f"  fall at {t:.1f} s: {why}")
+    return 0
+
+
+def _commands(a) -> str:
+    return "stop-and-go" if a.stop_and_go else "full-range" if a.full_range else "random"
+
+
+def _several(a) -> int:
+    """One soak per seed of --seeds: a line each (or a JSON object each with --json) and the totals."""
+    rows = []
+    for seed in a.seeds:
+        r = run_soak(a.minutes, seed, gait=a.gait, look_around_dps=a.look_around, commands=_commands(a))
+        rows.append(r)
+        if a.json:
+            print(json.dumps(r), flush=True)
+        else:
+            print(f"seed {seed}: falls {r['falls']} {[round(t, 1) for t in r['fall_times_s']]}  "
+                  f"{r['distance_m']:.0f} m  speed err {r['speed_track_err_frac']:.3f} (max "
+                  f"{r['speed_track_err_frac_max']:.3f})  yaw err {r['yaw_track_err_rad_s']:.3f} rad/s (max "
+                  f"{r['yaw_track_err_rad_s_max']:.3f})  within spec {100 * r['windows_within_spec_frac']:.0f}%  "
+                  f"torque max {r['joint_torque_max_nm']:.0f} N m  sat {100 * r['torque_saturation_frac']:.4f}%  "
+                  f"rtf {r['rtf']:.1f}", flush=True)
+    if not a.json:
+        worst_joint = max(rows, key=lambda r: r["joint_torque_max_nm"])["joint_torque_max_by_joint_nm"]
+        print(f"total {a.gait} {_commands(a)} seeds {a.seeds[0]}-{a.seeds[-1]} x {a.minutes:g} min: falls "
+              f"{sum(r['falls'] for r in rows)}, distance {sum(r['distance_m'] for r in rows):.0f} m, speed err "
+              f"mean {sum(r['speed_track_err_frac'] for r in rows) / len(rows):.3f} worst "
+              f"{max(r['speed_track_err_frac_max'] for r in rows):.3f}, yaw err mean "
+              f"{sum(r['yaw_track_err_rad_s'] for r in rows) / len(rows):.3f} worst "
+              f"{max(r['yaw_track_err_rad_s_max'] for r in rows):.3f} rad/s, windows within spec "
+              f"{100 * min(r['windows_within_spec_frac'] for r in rows):.0f}% (worst seed), torque max "
+              f"{max(r['joint_torque_max_nm'] for r in rows):.0f} N m, saturation max "
+              f"{100 * max(r['torque_saturation_frac'] for r in rows):.4f}%")
+        print("  peak per joint (worst seed): " + ", ".join(f"{n} {v:.0f}" for n, v in worst_joint.items()))
     return 0
 
 

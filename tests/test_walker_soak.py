@@ -52,33 +52,70 @@ def test_stop_and_go_commands_alternate_walks_and_stops():
     assert all(s.cmd == (0.0, 0.0, 0.0) for s in stops) and segs[-1].t1 == 60.0
 
 
-def test_full_range_commands_cover_the_accepted_range_ends_included():
-    """The full-range profile reaches every end of the walker's accepted range, and full speed straight
+@pytest.mark.parametrize("gait", ["steady", "human", "aggressive"])
+def test_full_range_commands_cover_the_gaits_accepted_range_ends_included(gait):
+    """The full-range profile reaches every end of the gait's accepted range, and its full speed straight
     after walking backwards and turning (the order that fell at 0.7 m/s), all from the seed."""
     from robots.soak import full_range_commands
-    from robots.walker import VX_RANGE_MPS, VY_RANGE_MPS, YAW_RATE_RANGE_RAD_S
+    from robots.walker import COMMAND_RANGES
 
-    segs = full_range_commands(0, 720.0)
-    assert segs == full_range_commands(0, 720.0) and segs != full_range_commands(1, 720.0)
+    box = COMMAND_RANGES[gait]
+    segs = full_range_commands(0, 720.0, box)
+    assert segs == full_range_commands(0, 720.0, box) and segs != full_range_commands(1, 720.0, box)
     c = [s.cmd for s in segs[1:]]
-    for i, (lo, hi) in enumerate((VX_RANGE_MPS, VY_RANGE_MPS, YAW_RATE_RANGE_RAD_S)):
+    for i, (lo, hi) in enumerate(box.bounds):
         vals = [v[i] for v in c]
         assert min(vals) == lo and max(vals) == hi
-    assert any(a[0] < 0 and a[2] != 0 and b[0] == VX_RANGE_MPS[1] for a, b in zip(c, c[1:]))
+    assert any(a[0] < 0 and a[2] != 0 and b[0] == box.vx_mps[1] for a, b in zip(c, c[1:]))
 
 
-def test_walker_clips_commands_to_its_accepted_range():
+def test_random_and_stop_and_go_commands_stay_inside_a_smaller_range():
+    from robots.soak import random_commands
+    from robots.walker import CommandRange
+
+    box = CommandRange(vx_mps=(-0.1, 0.3), vy_mps=(-0.05, 0.05), yaw_rate_rad_s=(-0.2, 0.2))
+    for segs in (random_commands(2, 300.0, box), stop_and_go_commands(2, 300.0, box)):
+        for seg in segs:
+            assert all(lo <= v <= hi for v, (lo, hi) in zip(seg.cmd, box.bounds)), seg
+    assert max(s.cmd[0] for s in random_commands(2, 300.0, box)) > 0.25  # drawn over it, not just clipped
+
+
+def test_command_range_must_contain_standing():
+    from robots.walker import CommandRange
+
+    with pytest.raises(ValueError, match="vx_mps must contain 0"):
+        CommandRange(vx_mps=(0.1, 0.5))
+
+
+@pytest.mark.parametrize("gait", ["steady", "human", "aggressive"])
+def test_walker_clips_commands_to_its_gaits_accepted_range(gait):
     import mujoco
 
     import robots
     from robots.testing import flat_floor_spec
-    from robots.walker import VX_RANGE_MPS, Walker
+    from robots.walker import COMMAND_RANGES, Walker
 
     spec = flat_floor_spec()
     handle = robots.get("hsb_humanoid").attach_to(spec, 0.0, 0.0, 0.0)
     m = spec.compile()
-    w = Walker(m, mujoco.MjData(m), handle)
+    w = Walker(m, mujoco.MjData(m), handle, gait=gait)
+    box = COMMAND_RANGES[gait]
+    assert w.command_range is box
     w.set_command(0.9, -0.5, 1.2)
-    assert w.command_target == (VX_RANGE_MPS[1], -0.1, 0.6)
-    w.set_command(-1.0, 0.0, 0.0)
-    assert w.command_target[0] == VX_RANGE_MPS[0]
+    assert w.command_target == (box.vx_mps[1], box.vy_mps[0], box.yaw_rate_rad_s[1])
+    w.set_command(-1.0, 0.3, -1.0)
+    assert w.command_target == (box.vx_mps[0], box.vy_mps[1], box.yaw_rate_rad_s[0])
+    w.set_command(0.1, 0.0, -0.1)  # inside: unchanged
+    assert w.command_target == (0.1, 0.0, -0.1)
+    with pytest.raises(ValueError, match="finite"):
+        w.set_command(float("nan"), 0.0, 0.0)
+
+
+def test_aggressive_full_range_turn_at_full_speed_without_a_fall():
+    """Full-range seed 0 of the aggressive gait: 0.59 m/s while reversing a 0.6 rad/s turn rolled the trunk
+    outward until it tipped at 115 s when the gait's foot_flat_gain was 0.8 (the steady gait's); at 0.85
+    the same commands walk on, tracked, with no motor over its limit."""
+    r = run_soak(2.0, seed=0, gait="aggressive", commands="full-range")
+    assert r["falls"] == 0, r["fall_reasons"]
+    assert r["speed_track_err_frac"] < 0.1 and r["yaw_track_err_rad_s"] < 0.05
+    assert r["torque_over_limit_nm"] <= 1e-6

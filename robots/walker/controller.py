@@ -32,6 +32,7 @@ import mujoco
 import numpy as np
 
 from robots import humanoid as H
+from robots.walker.command_range import COMMAND_RANGES, CommandRange
 from robots.walker.footsteps import LEFT, RIGHT, foot_from_body, plan_steps, wrap
 from robots.walker.ik import leg_ik, rot_x, rot_y, rot_z
 from robots.walker.preview import preview_gains, preview_step
@@ -69,22 +70,19 @@ GAITS: dict[str, GaitProfile] = {
     # Body height modulated with the step like a person's (highest at mid-stance), 1.8 Hz steps; a
     # 0.12 s double support fell once in 8 random-command minutes where 0.15 s did not.
     "human": GaitProfile(t_single=0.40, t_double=0.15, bob_amp=0.02, step_height=0.06),
-    # Brisker steps (2.4 Hz), twice the command accelerations, and the head sweeping at 90 deg/s.
-    "aggressive": GaitProfile(t_single=0.32, t_double=0.10, acc_v=0.8, acc_w=1.5, look_around_dps=90.0),
+    # Brisker steps (2.4 Hz), twice the command accelerations, and the head sweeping at 90 deg/s. Its
+    # trunk takes a stiffer share of the tilt off the IK (foot_flat_gain 0.85): at 0.8, turning at full
+    # speed (0.6 m/s with 0.3-0.6 rad/s either way) rolled the trunk outward at ~6 deg/s for 2 s with no
+    # motor at its limit until it tipped (full-range seeds 0 and 3 at 115 s and 207 s); at 0.85 and 0.9
+    # seeds 0-5 x 4 min did not fall, at 0.7 they fell 12 times.
+    "aggressive": GaitProfile(t_single=0.32, t_double=0.10, acc_v=0.8, acc_w=1.5, look_around_dps=90.0,
+                              foot_flat_gain=0.85),
 }
 
 # Step limits in the stance foot's frame. Turning 0.6 rad/s with 0.52 s steps needs 0.31 rad between
 # the feet at every step, toe-in included (a 0.175 rad toe-in limit left turns 0.13 rad/s short).
 _STEP_LIMITS = dict(min_width_m=0.13, max_width_m=0.36, max_forward_m=0.36, max_backward_m=0.24,
                     max_splay_rad=0.45, max_toe_in_rad=0.35)
-# The command range the walker accepts (set_command clips to it): vx, vy m/s, yaw rate rad/s. Proven for
-# the steady and human gaits by the "full-range" soak (robots/soak.py: commands anywhere in it, ends
-# included, in any order; seeds 0-9, 6 min each, 0 falls). The old range (vx to 0.7, vy +-0.2, yaw rate
-# +-0.8) fell twice in 3 min. The aggressive gait fell once in 12 min of it (seed 0, 115 s: 0.6 m/s while
-# reversing a 0.6 rad/s turn at its doubled rate limits), as it did with the old joint damping.
-VX_RANGE_MPS = (-0.2, 0.6)
-VY_RANGE_MPS = (-0.1, 0.1)
-YAW_RATE_RANGE_RAD_S = (-0.6, 0.6)
 _START_DS_S = 1.0  # first double support when starting from standing (0.45-0.6 s tipped it over)
 _STOP_DS_S = 0.35  # ZMP back to the middle when stopping
 # Once stopped, stand at least this long before stepping off again: restarting while the ZMP was still
@@ -135,6 +133,7 @@ class Walker:
                              f"{model.opt.timestep:g} s")
         self.model, self.handle, self.gait_name = model, handle, gait
         self.gait = GAITS[gait]
+        self.command_range: CommandRange = COMMAND_RANGES[gait]  # what set_command clips to
         self.rng = np.random.default_rng(seed)  # reserved for randomized behaviours (none draw yet)
         m = model
         self._trunk = m.body(handle.trunk_body).id
@@ -185,12 +184,11 @@ class Walker:
 
     def set_command(self, vx: float, vy: float, yaw_rate: float) -> None:
         """Body-frame walking velocity: vx forward, vy left (m/s), yaw_rate counter-clockwise (rad/s),
-        each clipped to VX_RANGE_MPS, VY_RANGE_MPS, YAW_RATE_RANGE_RAD_S."""
+        each clipped to this gait's accepted range (`command_range`, from COMMAND_RANGES)."""
         vals = (float(vx), float(vy), float(yaw_rate))
         if not all(math.isfinite(v) for v in vals):
             raise ValueError(f"walk command must be finite, got {vals}")
-        self.command_target = tuple(min(max(v, lo), hi) for v, (lo, hi) in
-                                    zip(vals, (VX_RANGE_MPS, VY_RANGE_MPS, YAW_RATE_RANGE_RAD_S)))
+        self.command_target = self.command_range.clip(*vals)
 
     def set_neck_target(self, yaw_rad: float, pitch_rad: float) -> None:
         """Head direction relative to the trunk's walking heading (rad); gaze stabilization holds it."""
