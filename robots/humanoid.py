@@ -106,7 +106,7 @@ class RobotModel:
     """The hsb humanoid. `version` changes whenever the model or the walking controller changes."""
 
     name = "hsb_humanoid"
-    version = "0.3.1"  # 0.3.1: per-gait command ranges; aggressive foot_flat_gain 0.85
+    version = "0.3.1"  # 0.3.1: per-gait command ranges; aggressive foot_flat_gain 0.9
 
     def build_spec(self) -> mujoco.MjSpec:
         """The robot alone: root body 'trunk' with a free joint, standing on z = 0 with straight legs."""

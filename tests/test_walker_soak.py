@@ -44,6 +44,15 @@ def test_stop_and_go_without_a_fall():
     assert r["distance_m"] > 8.0
 
 
+@pytest.mark.slow
+def test_aggressive_stop_and_go_without_a_fall():
+    """The aggressive gait's doubled accelerations from a stand: seed 0 fell at 172 s (0.49 m/s and
+    -0.31 rad/s 0.6 s after a stop, the trunk rocking 10 deg in pitch) with foot_flat_gain 0.8 and 0.85."""
+    r = run_soak(3.0, seed=0, gait="aggressive", commands="stop-and-go")
+    assert r["falls"] == 0, r["fall_reasons"]
+    assert r["distance_m"] > 30.0
+
+
 def test_stop_and_go_commands_alternate_walks_and_stops():
     segs = stop_and_go_commands(4, 60.0)
     assert segs == stop_and_go_commands(4, 60.0) and segs[0].cmd == (0.0, 0.0, 0.0)
@@ -113,7 +122,7 @@ def test_walker_clips_commands_to_its_gaits_accepted_range(gait):
 
 def test_aggressive_full_range_turn_at_full_speed_without_a_fall():
     """Full-range seed 0 of the aggressive gait: 0.59 m/s while reversing a 0.6 rad/s turn rolled the trunk
-    outward until it tipped at 115 s when the gait's foot_flat_gain was 0.8 (the steady gait's); at 0.85
+    outward until it tipped at 115 s when the gait's foot_flat_gain was 0.8 (the steady gait's); at 0.9
     the same commands walk on, tracked, with no motor over its limit."""
     r = run_soak(2.0, seed=0, gait="aggressive", commands="full-range")
     assert r["falls"] == 0, r["fall_reasons"]
