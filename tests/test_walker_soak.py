@@ -89,6 +89,12 @@ def test_random_and_stop_and_go_commands_stay_inside_a_smaller_range():
     assert max(s.cmd[0] for s in random_commands(2, 300.0, box)) > 0.25  # drawn over it, not just clipped
 
 
+def test_every_gait_has_a_command_range():
+    from robots.walker import COMMAND_RANGES, GAITS
+
+    assert set(COMMAND_RANGES) == set(GAITS)
+
+
 def test_command_range_must_contain_standing():
     from robots.walker import CommandRange
 

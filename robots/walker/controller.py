@@ -72,11 +72,11 @@ GAITS: dict[str, GaitProfile] = {
     "human": GaitProfile(t_single=0.40, t_double=0.15, bob_amp=0.02, step_height=0.06),
     # Brisker steps (2.4 Hz), twice the command accelerations, and the head sweeping at 90 deg/s. Its IK
     # takes more of the measured trunk tilt (foot_flat_gain 0.9: feet flatter on the floor, the trunk's
-    # attitude more compliant): at 0.8, turning at full
-    # speed (0.6 m/s with 0.28-0.6 rad/s either way) rolled the trunk outward at ~6 deg/s for 2 s with no
-    # motor at its limit until it tipped (full-range seeds 0 and 3 at 115 s and 207 s), and stop-and-go
-    # seed 0 fell at 172 s (0.49 m/s and -0.31 rad/s 0.6 s after a stop). Full-range seeds 0-5 x 4 min:
-    # 0.7 fell 12 times, 0.8 twice, 0.85 and 0.9 never; stop-and-go seeds 0-3 x 3 min: 0.85 once, 0.9 never.
+    # attitude more compliant): at 0.8, turning at full speed (0.6 m/s with 0.28-0.6 rad/s either way)
+    # rolled the trunk outward at ~6 deg/s for 2 s with no motor at its limit until it tipped
+    # (full-range seeds 0 and 3 at 115 s and 207 s), and stop-and-go seed 0 fell at 172 s (0.49 m/s and
+    # -0.31 rad/s 0.6 s after a stop). Full-range seeds 0-5 x 4 min: 0.7 fell 12 times, 0.8 twice, 0.85
+    # and 0.9 never; stop-and-go seeds 0-3 x 3 min: 0.85 once, 0.9 never.
     "aggressive": GaitProfile(t_single=0.32, t_double=0.10, acc_v=0.8, acc_w=1.5, look_around_dps=90.0,
                               foot_flat_gain=0.9),
 }
