@@ -36,10 +36,10 @@ class CommandRange:
 
 
 COMMAND_RANGES: dict[str, CommandRange] = {
-    # Each row proven by the full-range soak (scripts/soak_walk.py --full-range, robot 0.3.1): 0 falls in
-    # steady and human seeds 0-9 x 6 min (robot 0.3.0) and seeds 0-4 x 12 min, aggressive seeds 0-9 x
-    # 12 min (after its foot_flat_gain went to 0.9; at 0.8 seeds 0 and 3 fell at 115 s and 207 s). The
-    # earlier common range (vx to 0.7, vy +-0.2, yaw rate +-0.8) fell twice in 3 min.
+    # Each row proven by the full-range soak (scripts/soak_walk.py --full-range, robot 0.3.1): seeds 0-9 x
+    # 12 min of every gait, 0 falls (the aggressive one after its foot_flat_gain went to 0.9; at 0.8
+    # seeds 0 and 3 fell at 115 s and 207 s). The earlier common range (vx to 0.7, vy +-0.2, yaw rate
+    # +-0.8) fell twice in 3 min.
     "steady": CommandRange(),
     "human": CommandRange(),
     "aggressive": CommandRange(),
