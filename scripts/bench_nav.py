@@ -3,8 +3,7 @@
 Each episode runs in its own process (OMPL is seeded once per process, so one process per episode keeps
 a seed's plans reproducible) and prints one JSON line; the parent prints per (planner, SLAM) rows:
 success, SPL, planning time p50/p95, commands inside the walker's range, commanded and head yaw rate
-p95, falls and collisions. Goals come from the scene's goal sampler (scenes/tours.py sample_goals) until
-the pointnav Task (issue 9) owns them; SPL is harness/metrics/navigation.py on those goals.
+p95, falls and collisions. Goals come from the pointnav task (harness/tasks/pointnav.py), which also scores success and SPL.
 
     python scripts/bench_nav.py --scenes apartment office warehouse --seeds 0 1 --goals 2 --slam oracle
 """
@@ -25,11 +24,13 @@ def run_one(scene: str, seed: int, goals: int, slam: str, planner: str, dynamic:
     """One episode; its scores as a flat dict (JSON-ready)."""
     from harness.episode import Episode, EpisodeError
     from harness.spec import EpisodeSpec
-    from robots.walker import VX_RANGE_MPS, VY_RANGE_MPS, YAW_RATE_RANGE_RAD_S
+    from robots.walker import COMMAND_RANGES
 
     spec = EpisodeSpec(scene=scene, seed=seed, slam=slam, nav="ompl", goals=goals, planner=planner,
                        dynamic=dynamic, success_radius_m=0.36, duration_s=600.0)
     ep = Episode(spec, out / f"{scene}-s{seed}-{slam}-{planner}-d{dynamic}")
+    accepted = COMMAND_RANGES[spec.gait]  # what the walker's soaks proved for this gait
+    VX_RANGE_MPS, VY_RANGE_MPS, YAW_RATE_RANGE_RAD_S = accepted.vx_mps, accepted.vy_mps, accepted.yaw_rate_rad_s
     t0 = time.perf_counter()
     try:
         m = ep.run()

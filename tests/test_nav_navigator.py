@@ -7,7 +7,10 @@ import pytest
 from harness.types import CameraCalib, CameraIntrinsics, ImuNoise, NavTask, Pose2D, RigInfo
 from nav.follower import StuckDetector
 from nav.ompl_nav import OmplNavigator
-from robots.walker import VX_RANGE_MPS, VY_RANGE_MPS, YAW_RATE_RANGE_RAD_S
+from robots.walker import COMMAND_RANGES
+
+_WALKER = COMMAND_RANGES["steady"]  # the default gait's proven range (all gaits share it today)
+VX_RANGE_MPS, VY_RANGE_MPS, YAW_RATE_RANGE_RAD_S = _WALKER.vx_mps, _WALKER.vy_mps, _WALKER.yaw_rate_rad_s
 from tests.test_nav_plan import rooms_grid
 
 RIG = RigInfo(cameras={"left": CameraCalib("left", CameraIntrinsics.from_fovy(640, 480, 60.0), np.eye(4))},

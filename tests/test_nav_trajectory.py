@@ -7,7 +7,10 @@ import numpy as np
 from harness.types import wrap_angle
 from nav.planner import GridPlanner, seed_ompl
 from nav.trajectory import MotionLimits, time_path
-from robots.walker import VX_RANGE_MPS, VY_RANGE_MPS, YAW_RATE_RANGE_RAD_S
+from robots.walker import COMMAND_RANGES
+
+_WALKER = COMMAND_RANGES["steady"]  # the default gait's proven range (all gaits share it today)
+VX_RANGE_MPS, VY_RANGE_MPS, YAW_RATE_RANGE_RAD_S = _WALKER.vx_mps, _WALKER.vy_mps, _WALKER.yaw_rate_rad_s
 from tests.test_nav_plan import rooms_grid
 
 DT = 0.005
