@@ -51,15 +51,21 @@ class OrbFrontend:
     corners of a room do not take every feature (the pose needs points spread over the view)."""
 
     def __init__(self, n_features: int = 1000, grid_cols: int = 8, grid_rows: int = 6,
-                 scale: float = 1.2, levels: int = 8, fast_threshold: int = 20):
+                 scale: float = 1.2, levels: int = 8, fast_threshold: int = 20,
+                 low_fast_threshold: int = 7):
         self.n_features, self.grid = n_features, (grid_cols, grid_rows)
         self.scale = scale
         self._orb = cv2.ORB_create(nfeatures=3 * n_features // 2, scaleFactor=scale, nlevels=levels,
                                    fastThreshold=fast_threshold)
+        self._orb_low = cv2.ORB_create(nfeatures=3 * n_features // 2, scaleFactor=scale, nlevels=levels,
+                                       fastThreshold=low_fast_threshold)
 
     def extract(self, rgb: np.ndarray) -> Features:
         grey = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY) if rgb.ndim == 3 else rgb
         kps = self._orb.detect(grey, None)
+        if len(kps) < self.n_features:
+            # a plain wall: ORB-SLAM's second, lower FAST threshold where the first finds too few
+            kps = self._orb_low.detect(grey, None)
         if not kps:
             return Features.empty()
         h, w = grey.shape
@@ -113,6 +119,8 @@ def match_in_window(feats: Features, uv_pred: np.ndarray, desc_pred: np.ndarray,
     best, second = d[rows, order[:, 0]], d[rows, order[:, 1]] if k > 1 else np.full(len(rows), 256)
     ok = (best <= max_hamming) & (best < ratio * second)
     p, f, d = rows[ok], f[rows, order[:, 0]][ok], best[ok]
+    if len(p) == 0:
+        return none
     order = np.lexsort((d, f))  # one predicted point per feature: the closest in descriptor space
     p, f = p[order], f[order]
     first = np.r_[True, f[1:] != f[:-1]]

@@ -27,6 +27,7 @@ final pose.
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 
 from harness.types import Estimate, Frame, ImuSample, RigInfo, TrackingStatus, Trajectory
@@ -34,11 +35,16 @@ from slam.frontend import Features, OrbFrontend, match_descriptors, match_in_win
 from slam.local_ba import LocalBA
 from slam.map import Keyframe, Map
 from slam.place import PlaceDatabase, Vocabulary
-from slam.pnp import pnp_ransac, refine_pose
+from slam.pnp import pnp_ransac, refine_from_prior, refine_pose
 
 
 def rotation_angle_rad(R: np.ndarray) -> float:
     return float(np.arccos(np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)))
+
+
+def so3_exp(w: np.ndarray) -> np.ndarray:
+    """Rotation matrix of the rotation vector w (rad)."""
+    return cv2.Rodrigues(w.reshape(3, 1))[0]
 
 
 def inv_T(T: np.ndarray) -> np.ndarray:
@@ -61,7 +67,7 @@ class KeyframeSlam:
                  kf_tracked_frac: float = 0.6, kf_min_tracked: int = 120, kf_dist_m: float = 0.3,
                  kf_angle_deg: float = 12.0, max_new_landmarks: int = 1000, ba_window: int = 5, ba_every: int = 3, ba_iterations: int = 4,
                  max_step_m: float = 0.3, max_step_deg: float = 25.0, walk_speed_mps: float = 1.5,
-                 reinit_after_s: float = 5.0, loop_min_inliers: int = 40, loop_max_corr_m: float = 0.3,
+                 reinit_after_s: float = 1.0, loop_min_inliers: int = 40, loop_max_corr_m: float = 0.3,
                  loop_drift_frac: float = 0.03, loop_max_corr_deg: float = 10.0, loop_min_gap_kf: int = 20):
         self.options = {k: v for k, v in locals().items() if k not in ("self", "__class__")}
         self.loop_closure = loop_closure
@@ -93,8 +99,13 @@ class KeyframeSlam:
         self.ba = LocalBA(self.K, self.baseline_m, self.frontend.scale, self._disparity_sigma_px(),
                           iterations=self.ba_iterations)
         self.sigma_of_octave = self.frontend.scale ** np.arange(16)
+        self.R_imu_cam = rig.cameras["left"].T_imu_cam[:3, :3].copy()
+        self._t_imu: float | None = None
+        self._dR_imu = np.eye(3)  # gyro rotation R_imu(last frame)_imu(now)
+        self._imu_since_frame = 0
         self._T = np.eye(4)  # T_world_cam of the last frame
         self._velocity = np.eye(4)  # T_prev_cam^-1 T_cam of the last tracked step
+        self._v_world = np.zeros(3)  # smoothed camera displacement per frame, world frame (m)
         self._ref_kf = -1
         self._lost_since: float | None = None
         self._t_last_good = 0.0
@@ -109,12 +120,18 @@ class KeyframeSlam:
                       "local_ba_runs": 0, "loop_closure_pairs": []}
 
     def on_imu(self, sample: ImuSample) -> None:
-        pass
+        # the gyro's rotation since the last frame (IMU frame), for the motion prior: a head turns
+        # faster than constant velocity predicts, and while the camera is blind only the gyro knows
+        if self._t_imu is not None and sample.t > self._t_imu:
+            self._dR_imu = self._dR_imu @ so3_exp(np.asarray(sample.gyro, float) * (sample.t - self._t_imu))
+            self._imu_since_frame += 1
+        self._t_imu = sample.t
 
     def on_frame(self, frame: Frame) -> Estimate:
         if frame.left is None:
             raise ValueError(f"{self.name}: frame {frame.index} has no left image")
         feats = self.frontend.extract(frame.left)
+        self._step_pred = self._predicted_step()
         if self._ref_kf < 0:
             status = self._initialize(frame, feats)
         elif self._lost_since is None:
@@ -154,21 +171,38 @@ class KeyframeSlam:
             return TrackingStatus.LOST
         return TrackingStatus.TRACKING
 
+    def _predicted_step(self) -> np.ndarray:
+        """T_prev_cam^-1 T_cam expected for this frame: the last step's translation and, where IMU
+        samples came since the last frame, the gyro's rotation (else the last step's); resets the
+        gyro accumulator."""
+        step = self._velocity.copy()
+        if self._imu_since_frame > 0:
+            step[:3, :3] = self.R_imu_cam.T @ self._dR_imu @ self.R_imu_cam
+        self._dR_imu = np.eye(3)
+        self._imu_since_frame = 0
+        return step
+
     def _track_and_map(self, frame: Frame, feats: Features) -> TrackingStatus:
-        T_pred = self._T @ self._velocity
-        res = self._track_local_map(feats, T_pred, self._ref_kf, self.window_px)
+        T_pred = self._T @ self._step_pred
+        res = self._track_local_map(feats, T_pred, self._ref_kf, self.window_px, T_last=self._T)
         if res is None:
-            res = self._track_local_map(feats, self._T, self._ref_kf, 3 * self.window_px)
+            res = self._track_local_map(feats, self._T, self._ref_kf, 3 * self.window_px, T_last=self._T)
         if res is None or not self._plausible_step(res[0], self._T, 1):
             self._lost_since = frame.t
             self._t_last_good = self._frame_refs[-1][0] if self._frame_refs else frame.t
+            self._dead_reckon()
             return TrackingStatus.LOST
         self._accept(res[0])
         self._maybe_keyframe(frame, feats, res[1])
         return TrackingStatus.TRACKING
 
     def _recover(self, frame: Frame, feats: Features) -> TrackingStatus:
-        res = self._relocalize(frame, feats)
+        self._dead_reckon()
+        # the local map at the held pose first (a short loss: a blurred or covered frame), then the
+        # whole map by place recognition
+        res = self._track_local_map(feats, self._T, self._ref_kf, 3 * self.window_px, T_last=self._T)
+        if res is None:
+            res = self._relocalize(frame, feats)
         if res is not None:
             self.stats["relocalizations"] += 1
             self._lost_since = None
@@ -184,7 +218,20 @@ class KeyframeSlam:
                 self._velocity = np.eye(4)
         return TrackingStatus.LOST
 
+    def _dead_reckon(self) -> None:
+        """While blind: the gyro's rotation (as the motion prior has it) and the smoothed walking
+        velocity, so that a reinitialization starts near the truth. Measured on apartment s1 (a turn
+        to a plain wall, 17 frames lost): the last step's translation extrapolated put the camera
+        0.7 m off, the gyro held the rotation within 2.6 deg."""
+        T = self._T.copy()
+        T[:3, :3] = self._T[:3, :3] @ self._step_pred[:3, :3]
+        T[:3, 3] = self._T[:3, 3] + self._v_world
+        self._T = T
+
     def _accept(self, T_world_cam: np.ndarray) -> None:
+        # world-frame displacement per frame, averaged over about 10 frames (a walking pace, not
+        # one step's jitter)
+        self._v_world += 0.1 * ((T_world_cam[:3, 3] - self._T[:3, 3]) - self._v_world)
         self._velocity = inv_T(self._T) @ T_world_cam
         self._T = T_world_cam
         self._frames_since_kf += 1
@@ -206,8 +253,10 @@ class KeyframeSlam:
         return uv, ok
 
     def _match_and_refine(self, feats: Features, lms: np.ndarray, T_world_cam: np.ndarray, radius: float,
-                          ransac: bool):
-        """(T_world_cam, feature -> landmark ids (N,), n inliers) or None."""
+                          ransac: bool, prior: bool = False):
+        """(T_world_cam, feature -> landmark ids (N,), n inliers) or None. ransac: PnP RANSAC on the
+        matches; prior: refinement from T_world_cam with loose gates first (tracking); neither: the
+        final tight refinement."""
         uv_pred, vis = self._project(T_world_cam, lms)
         cand = lms[vis]
         pi, fi = match_in_window(feats, uv_pred[vis], self.map.desc[cand], radius)
@@ -220,6 +269,8 @@ class KeyframeSlam:
             if res is None:
                 return None
             T_cw, inl = res
+        elif prior:
+            T_cw, inl = refine_from_prior(inv_T(T_world_cam), p_world, uv, sigma, self.K)
         else:
             T_cw, inl = refine_pose(inv_T(T_world_cam), p_world, uv, sigma, self.K)
         if inl.sum() < self.min_tracked:
@@ -228,10 +279,21 @@ class KeyframeSlam:
         feat_lm[fi[inl]] = cand[pi[inl]]
         return inv_T(T_cw), feat_lm, int(inl.sum()), cand
 
-    def _track_local_map(self, feats: Features, T_guess: np.ndarray, ref_kf: int, radius: float):
-        """Pose and feature -> landmark ids against the local map of ref_kf, or None."""
+    def _track_local_map(self, feats: Features, T_guess: np.ndarray, ref_kf: int, radius: float,
+                         T_last: np.ndarray | None = None):
+        """Pose and feature -> landmark ids against the local map of ref_kf, or None. With T_last
+        (tracking: T_guess is a prediction from it) the pose is refined from the prediction first and
+        PnP RANSAC is the fallback; either answer must be a plausible step from T_last."""
         lms = self.map.landmarks_of(self.map.local_keyframes(ref_kf))
-        first = self._match_and_refine(feats, lms, T_guess, radius, ransac=True)
+        first = None
+        if T_last is not None:
+            first = self._match_and_refine(feats, lms, T_guess, radius, ransac=False, prior=True)
+            if first is not None and not self._plausible_step(first[0], T_last, 1):
+                first = None
+        if first is None:
+            first = self._match_and_refine(feats, lms, T_guess, radius, ransac=True)
+            if first is not None and T_last is not None and not self._plausible_step(first[0], T_last, 1):
+                first = None
         if first is None:
             return None
         second = self._match_and_refine(feats, lms, first[0], self.refine_window_px, ransac=False)

@@ -46,6 +46,24 @@ def refine_pose(T_cam_world: np.ndarray, p_world: np.ndarray, uv: np.ndarray, si
     return T, inl
 
 
+def refine_from_prior(T_cam_world: np.ndarray, p_world: np.ndarray, uv: np.ndarray, sigma_px: np.ndarray,
+                      K: np.ndarray, gates_px: tuple[float, ...] = (12.0, 6.0)) -> tuple[np.ndarray, np.ndarray]:
+    """Motion-only refinement from a predicted pose (tracking's constant-velocity guess), no RANSAC:
+    LM on the matches within each loose gate in turn (px, whatever the octave), then refine_pose's
+    chi gate. With a prior a few pixels off this converges where a RANSAC from scratch can lock on a
+    repeated pattern (measured on apartment s1: EPnP RANSAC returned 1 m / 44 deg jumps with 72
+    "inliers" while the truth moved 2 cm). Returns (T_cam_world, inlier mask)."""
+    T = T_cam_world
+    for gate in gates_px:
+        inl = reprojection_px(T, p_world, uv, K) < gate
+        if inl.sum() < 6:
+            return T, inl
+        rvec, tvec = rvec_from_T(T)
+        rvec, tvec = cv2.solvePnPRefineLM(p_world[inl], uv[inl], K, None, rvec, tvec)
+        T = T_from_rvec(rvec, tvec)
+    return refine_pose(T, p_world, uv, sigma_px, K)
+
+
 def pnp_ransac(p_world: np.ndarray, uv: np.ndarray, sigma_px: np.ndarray, K: np.ndarray,
                min_inliers: int, reproj_px: float = 3.0, iterations: int = 100,
                seed: int = 0) -> tuple[np.ndarray, np.ndarray] | None:
