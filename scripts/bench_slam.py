@@ -8,8 +8,10 @@ already holds a finished episode. Each replay runs in its own process so that it
 time are its own; `rgbd` and `stereo` run with loop closure on and off. A loop closure is counted wrong
 when its relative pose disagrees with ground truth by more than 0.3 m or 5 deg (the issue's rule).
 The table goes to stdout and, with every metric, to OUT/bench_slam.json.
-On_frame times are wall-clock (harness compute.slam_ms_*); under a loaded machine the CPU figure
-(CPU ms per frame = compute.slam_cpu_s_per_sim_s / camera rate) is the steadier one.
+On_frame times are wall-clock (harness compute.slam_ms_*); under a loaded machine the CPU figures are
+the steadier ones: cpu_p50/p95_ms (on_frame's own thread, rgbd/stereo time it themselves),
+cpu_ms_per_frame (compute.slam_cpu_s_per_sim_s / camera rate: process CPU inside on_frame calls) and
+cpu_all_s_per_sim_s (on_frame's thread + the local-BA worker thread + finish, per sim-second).
 """
 
 from __future__ import annotations
@@ -99,14 +101,29 @@ def row(m: dict, family: str, seed: int) -> dict:
         "ms_p50": c["slam_ms_p50"], "ms_p95": c["slam_ms_p95"],
         "cpu_ms_per_frame": 1e3 * c["slam_cpu_s_per_sim_s"] / rate,
         "cpu_s_per_sim_s": c["slam_cpu_s_per_sim_s"], "rss_mb": c["peak_rss_mb"],
+        **thread_cpu(st, m),
     }
+
+
+def thread_cpu(st: dict, m: dict) -> dict:
+    """For the map-based systems, which time themselves: on_frame's own-thread CPU p50/p95 (ms; on a
+    loaded host steadier than wall time) and CPU s per sim-s of all threads (on_frame's thread plus
+    the local-BA worker, whose CPU the harness's per-call process_time misses between calls)."""
+    per_frame = st.get("on_frame_cpu_ms")
+    if not per_frame:
+        return {"cpu_p50_ms": None, "cpu_p95_ms": None, "cpu_all_s_per_sim_s": None}
+    sim_s = float(m["episode"].get("duration_s") or len(per_frame) / 15.0)
+    return {"cpu_p50_ms": float(np.percentile(per_frame, 50)), "cpu_p95_ms": float(np.percentile(per_frame, 95)),
+            "cpu_all_s_per_sim_s": (st["on_frame_cpu_s"] + st.get("ba_thread_cpu_s", 0.0)
+                                    + (m["compute"].get("slam_finish_s") or 0.0)) / sim_s}
 
 
 COLUMNS = [("family", "{}"), ("seed", "{}"), ("system", "{}"), ("path_m", "{:.1f}"), ("ate_m", "{:.4f}"),
            ("ate_pct", "{:.3f}"), ("online_ate_m", "{:.3f}"), ("online_ate_pct", "{:.2f}"),
            ("rpe_m_per_m", "{:.4f}"), ("drift_pct", "{:.2f}"), ("lost_pct", "{:.1f}"), ("bad_pct", "{:.1f}"),
            ("loops", "{}"), ("loops_rejected", "{}"), ("loops_wrong", "{}"), ("ms_p50", "{:.0f}"),
-           ("ms_p95", "{:.0f}"), ("cpu_ms_per_frame", "{:.1f}"), ("cpu_s_per_sim_s", "{:.2f}"), ("rss_mb", "{:.0f}")]
+           ("ms_p95", "{:.0f}"), ("cpu_p50_ms", "{:.0f}"), ("cpu_p95_ms", "{:.0f}"), ("cpu_ms_per_frame", "{:.1f}"),
+           ("cpu_s_per_sim_s", "{:.2f}"), ("cpu_all_s_per_sim_s", "{:.2f}"), ("rss_mb", "{:.0f}")]
 
 
 def table(rows: list[dict]) -> str:

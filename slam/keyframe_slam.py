@@ -27,6 +27,9 @@ final pose.
 
 from __future__ import annotations
 
+import time
+from concurrent.futures import ThreadPoolExecutor
+
 import cv2
 import numpy as np
 
@@ -68,7 +71,8 @@ class KeyframeSlam:
                  kf_angle_deg: float = 12.0, max_new_landmarks: int = 1000, ba_window: int = 5, ba_every: int = 3, ba_iterations: int = 4,
                  max_step_m: float = 0.3, max_step_deg: float = 25.0, walk_speed_mps: float = 1.5,
                  reinit_after_s: float = 1.0, loop_min_inliers: int = 40, loop_max_corr_m: float = 0.3,
-                 loop_drift_frac: float = 0.03, loop_max_corr_deg: float = 10.0, loop_min_gap_kf: int = 20):
+                 loop_drift_frac: float = 0.03, loop_max_corr_deg: float = 10.0, loop_min_gap_kf: int = 20,
+                 ba_background: bool = True):
         self.options = {k: v for k, v in locals().items() if k not in ("self", "__class__")}
         self.loop_closure = loop_closure
         self.min_tracked, self.window_px, self.refine_window_px = min_tracked, window_px, refine_window_px
@@ -82,6 +86,7 @@ class KeyframeSlam:
         self.loop_min_inliers, self.loop_max_corr_m = loop_min_inliers, loop_max_corr_m
         self.loop_drift_frac, self.loop_max_corr_rad = loop_drift_frac, np.radians(loop_max_corr_deg)
         self.loop_min_gap_kf = loop_min_gap_kf
+        self.ba_background = ba_background
         self.frontend = OrbFrontend(n_features)
         self.vocab = Vocabulary.load()
 
@@ -95,6 +100,8 @@ class KeyframeSlam:
         self.baseline_m = self._baseline(rig)
         self.fxb = self.K[0, 0] * self.baseline_m
         self.map = Map()
+        self._ba_pool = ThreadPoolExecutor(1, thread_name_prefix="local-ba") if self.ba_background else None
+        self._ba_job = None
         self.db = PlaceDatabase(len(self.vocab))
         self.ba = LocalBA(self.K, self.baseline_m, self.frontend.scale, self._disparity_sigma_px(),
                           iterations=self.ba_iterations)
@@ -117,7 +124,8 @@ class KeyframeSlam:
         self._frame_refs: list[tuple[float, int, np.ndarray]] = []  # (t, ref keyframe, T_kf_cam)
         self.stats = {"loop_closures": 0, "loop_closures_rejected": 0, "loop_candidates_unverified": 0,
                       "relocalizations": 0, "reinitializations": 0, "keyframes": 0, "landmarks": 0,
-                      "local_ba_runs": 0, "loop_closure_pairs": []}
+                      "local_ba_runs": 0, "loop_closure_pairs": [], "ba_thread_cpu_s": 0.0,
+                      "on_frame_cpu_s": 0.0, "on_frame_cpu_ms": []}
 
     def on_imu(self, sample: ImuSample) -> None:
         # the gyro's rotation since the last frame (IMU frame), for the motion prior: a head turns
@@ -130,6 +138,14 @@ class KeyframeSlam:
     def on_frame(self, frame: Frame) -> Estimate:
         if frame.left is None:
             raise ValueError(f"{self.name}: frame {frame.index} has no left image")
+        c0 = time.thread_time()  # this thread's CPU: a BA worker's is counted apart (ba_thread_cpu_s)
+        est = self._on_frame(frame)
+        cpu = time.thread_time() - c0
+        self.stats["on_frame_cpu_s"] += cpu
+        self.stats["on_frame_cpu_ms"].append(round(1e3 * cpu, 3))
+        return est
+
+    def _on_frame(self, frame: Frame) -> Estimate:
         feats = self.frontend.extract(frame.left)
         self._step_pred = self._predicted_step()
         if self._ref_kf < 0:
@@ -144,6 +160,10 @@ class KeyframeSlam:
         return Estimate(self._T.copy(), status)
 
     def finish(self) -> Trajectory:
+        self._join_ba()
+        if self._ba_pool is not None:
+            self._ba_pool.shutdown()
+            self._ba_pool = None
         kfs = self.map.keyframes
         T = [(kfs[r].T_world_cam if kfs else np.eye(4)) @ T_kc for _, r, T_kc in self._frame_refs]
         self.stats["keyframes"] = len(kfs)
@@ -316,6 +336,9 @@ class KeyframeSlam:
         new = np.flatnonzero((feat_lm < 0) & np.isfinite(z) & (z > self.depth_range[0]) & (z < self.max_depth_m))
         if len(new) < min_new:
             return None
+        self._join_ba()  # the last keyframe's BA lands here, before this keyframe builds on the map
+        feat_lm = feat_lm.copy()
+        feat_lm[(feat_lm >= 0) & ~self.map.alive[np.maximum(feat_lm, 0)]] = -1  # culled meanwhile
         new = new[np.argsort(z[new], kind="stable")[: self.max_new_landmarks]]  # the nearest: best depth
         m = self.map
         kf = Keyframe(len(m.keyframes), frame.index, self._T.copy(), feats, u_right, feat_lm.copy())
@@ -337,14 +360,33 @@ class KeyframeSlam:
         return kf.id
 
     def _local_ba(self) -> None:
+        """Start a local BA of the newest keyframes. In the background (ba_background) its answer is
+        applied at the next keyframe (or loop closure, or finish), waiting for it there if need be:
+        the same points whatever the thread's speed, so the same seed gives the same trajectory."""
         m = self.map
-        T_ref_before = m.keyframes[self._ref_kf].T_world_cam.copy()
         window = list(range(max(0, len(m.keyframes) - self.ba_window), len(m.keyframes)))
-        self.ba.run(m, window)
-        m.cull(len(m.keyframes) - 1)
-        self._T = m.keyframes[self._ref_kf].T_world_cam @ inv_T(T_ref_before) @ self._T
+        problem = self.ba.snapshot(m, window)
         self._kf_since_ba = 0
         self.stats["local_ba_runs"] += 1
+        if self._ba_pool is None:
+            self._apply_ba(self.ba.solve(problem))
+        else:
+            self._ba_job = self._ba_pool.submit(self.ba.solve, problem)
+
+    def _join_ba(self) -> None:
+        """Apply the local BA in flight, if any (waits for it)."""
+        if self._ba_job is not None:
+            job, self._ba_job = self._ba_job, None
+            self._apply_ba(job.result())
+
+    def _apply_ba(self, res) -> None:
+        m = self.map
+        T_ref_before = m.keyframes[self._ref_kf].T_world_cam.copy()
+        self.ba.apply(m, res)
+        m.cull(len(m.keyframes) - 1)
+        # the current pose was tracked against the map before the solve: move it with its keyframe
+        self._T = m.keyframes[self._ref_kf].T_world_cam @ inv_T(T_ref_before) @ self._T
+        self.stats["ba_thread_cpu_s"] += res.cpu_s
 
     # ------------------------------------------------------------------ relocalization and loops
     def _verify_against(self, feats: Features, cand_kf: int, min_inliers: int):
@@ -418,6 +460,7 @@ class KeyframeSlam:
     def _close_loop(self, kf: Keyframe, cand: int, T_world_cam_loop: np.ndarray) -> None:
         from slam.pose_graph import optimize_pose_graph
 
+        self._join_ba()
         m = self.map
         T_old = [k.T_world_cam.copy() for k in m.keyframes]
         self._loop_edges.append((cand, kf.id, inv_T(T_old[cand]) @ T_world_cam_loop))

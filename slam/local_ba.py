@@ -8,9 +8,15 @@ sigma is scale**octave; the disparity (u - u_right) has its own, much smaller si
 for RGB-D fx * b * the depth noise coefficient, constant in z), so the (u, u_right, v) covariance is
 full: u_right's error is u's error plus the disparity's. Depth then weighs what the sensor gives rather
 than what a 1 px right-image error would. Observations still over the gate after the solve are removed.
+
+A run is three steps so that the solve can run in a worker thread: snapshot() copies what it reads out of
+the map, solve() touches nothing shared, apply() writes the answer back where the caller decides.
 """
 
 from __future__ import annotations
+
+import time
+from dataclasses import dataclass
 
 import gtsam
 import numpy as np
@@ -27,6 +33,34 @@ def X(k: int) -> int:
 
 def L(j: int) -> int:
     return gtsam.symbol("l", j)
+
+
+@dataclass(frozen=True)
+class BAProblem:
+    """A copy of what one local BA reads: keyframe poses T_world_cam (fixed and free ids), landmark ids
+    and world positions (m), and per observation (landmark, keyframe, feature index) with its
+    measurement (u, v, u_right or NaN, octave)."""
+
+    poses: dict
+    fixed: frozenset
+    free: frozenset
+    landmarks: np.ndarray
+    p_world: np.ndarray
+    obs: np.ndarray
+    meas: np.ndarray
+
+
+@dataclass(frozen=True)
+class BAResult:
+    """A solve's answer: new T_world_cam of the free keyframes, new landmark positions, the observations
+    (landmark, keyframe, feature index) over the gate, and the worker's CPU seconds."""
+
+    poses: dict
+    landmarks: np.ndarray
+    p_world: np.ndarray
+    bad_obs: np.ndarray
+    n_factors: int
+    cpu_s: float
 
 
 class LocalBA:
@@ -54,8 +88,13 @@ class LocalBA:
         self.sigma2 = np.array([scale ** (2 * o) for o in range(levels)])
 
     def run(self, m: Map, window: list[int], n_fixed: int = 4, max_landmarks: int = 1500) -> dict:
-        """Optimize keyframes `window` and their landmarks (seen at least twice); keyframe 0 and up to
-        n_fixed other covisible keyframes stay fixed. Returns counts for the stats."""
+        """snapshot, solve and apply in one go (the synchronous form)."""
+        return self.apply(m, self.solve(self.snapshot(m, window, n_fixed, max_landmarks)))
+
+    def snapshot(self, m: Map, window: list[int], n_fixed: int = 4, max_landmarks: int = 1500) -> BAProblem:
+        """What a solve of keyframes `window` and their landmarks (seen at least twice) needs, copied out
+        of the map so that solve() may run in another thread while the map goes on changing; keyframe 0
+        and up to n_fixed other covisible keyframes stay fixed."""
         win = set(window)
         lms = m.landmarks_of(window)
         if len(lms) > max_landmarks:  # the most observed first: they tie the most keyframes together
@@ -72,66 +111,85 @@ class LocalBA:
         elif not fixed:
             fixed.add(min(win))
         kfs = win | fixed
-        graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
-        for k in sorted(kfs):
-            pose = gtsam.Pose3(m.keyframes[k].T_world_cam)
-            values.insert(X(k), pose)
-            if k in fixed:
-                graph.add(gtsam.PriorFactorPose3(X(k), pose, self.fixed_noise))
-        links: list[tuple[int, int, bool]] = []  # (landmark, keyframe, stereo) per factor
-        used = []
+        rows = []  # (landmark, keyframe, feature index) per observation of a landmark seen twice
         for lm in lms:
             obs = [(k, fi) for k, fi in m.obs[lm].items() if k in kfs]
-            if len(obs) < 2:
-                continue
-            lm = int(lm)
-            used.append(lm)
-            values.insert(L(lm), gtsam.Point3(*m.pos_world[lm]))
-            for k, fi in obs:
-                kf = m.keyframes[k]
-                u, v = kf.feats.uv[fi]
-                o = int(kf.feats.octave[fi])
-                ur = kf.u_right[fi]
-                if np.isfinite(ur):
-                    graph.add(gtsam.GenericStereoFactor3D(gtsam.StereoPoint2(u, ur, v), self.noise_stereo[o],
-                                                          X(k), L(lm), self.K_stereo))
-                    links.append((lm, k, True))
-                else:
-                    graph.add(gtsam.GenericProjectionFactorCal3_S2(gtsam.Point2(u, v), self.noise_mono[o],
-                                                                   X(k), L(lm), self.K_mono))
-                    links.append((lm, k, False))
-        if not used:
-            return {"landmarks": 0, "factors": 0}
+            if len(obs) >= 2:
+                rows += [(int(lm), k, fi) for k, fi in obs]
+        obs_arr = np.array(rows, int).reshape(-1, 3)
+        meas = np.array([(*m.keyframes[k].feats.uv[fi], m.keyframes[k].u_right[fi], m.keyframes[k].feats.octave[fi])
+                         for _, k, fi in rows], float).reshape(-1, 4)
+        used = np.unique(obs_arr[:, 0])
+        return BAProblem(poses={k: m.keyframes[k].T_world_cam.copy() for k in sorted(kfs)},
+                         fixed=frozenset(fixed), free=frozenset(win - fixed), landmarks=used,
+                         p_world=m.pos_world[used].copy(), obs=obs_arr, meas=meas)
+
+    def solve(self, pb: BAProblem) -> BAResult:
+        """Optimize a snapshot in GTSAM (no map access: safe in a worker thread). LM one iteration at a
+        time so that the GIL, which GTSAM holds while it computes, is let go between iterations."""
+        t0 = time.thread_time()
+        if len(pb.landmarks) == 0:
+            return BAResult({}, np.zeros(0, int), np.zeros((0, 3)), np.zeros((0, 3), int), 0, time.thread_time() - t0)
+        graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
+        for k, T in pb.poses.items():
+            pose = gtsam.Pose3(T)
+            values.insert(X(k), pose)
+            if k in pb.fixed:
+                graph.add(gtsam.PriorFactorPose3(X(k), pose, self.fixed_noise))
+        for lm, p in zip(pb.landmarks, pb.p_world):
+            values.insert(L(int(lm)), gtsam.Point3(*p))
+        for (lm, k, _), (u, v, ur, o) in zip(pb.obs, pb.meas):
+            o = int(o)
+            if np.isfinite(ur):
+                graph.add(gtsam.GenericStereoFactor3D(gtsam.StereoPoint2(u, ur, v), self.noise_stereo[o],
+                                                      X(int(k)), L(int(lm)), self.K_stereo))
+            else:
+                graph.add(gtsam.GenericProjectionFactorCal3_S2(gtsam.Point2(u, v), self.noise_mono[o],
+                                                               X(int(k)), L(int(lm)), self.K_mono))
         params = gtsam.LevenbergMarquardtParams()
         params.setMaxIterations(self.iterations)
-        result = gtsam.LevenbergMarquardtOptimizer(graph, values, params).optimize()
-        for k in win - fixed:
-            m.keyframes[k].T_world_cam = result.atPose3(X(k)).matrix()
-        for lm in used:
-            m.pos_world[lm] = result.atPoint3(L(lm))
-        self._remove_outliers(m, links)
-        return {"landmarks": len(used), "factors": len(links)}
+        opt = gtsam.LevenbergMarquardtOptimizer(graph, values, params)
+        err = opt.error()
+        for _ in range(self.iterations):
+            opt.iterate()
+            new = opt.error()
+            if err - new <= 1e-5 * err:  # GTSAM's own relative-decrease stop
+                break
+            err = new
+        result = opt.values()
+        poses = {k: result.atPose3(X(k)).matrix() for k in sorted(pb.free)}
+        pts = np.array([result.atPoint3(L(int(lm))) for lm in pb.landmarks]).reshape(-1, 3)
+        T_all = {**pb.poses, **poses}
+        bad = self._outliers(pb, T_all, dict(zip(pb.landmarks.tolist(), pts)))
+        return BAResult(poses, pb.landmarks, pts, pb.obs[bad], len(pb.obs), time.thread_time() - t0)
 
-    def _remove_outliers(self, m: Map, links: list[tuple[int, int, bool]]) -> None:
-        """Drop the observations whose squared error over sigma**2 is over the gate at the solution."""
-        lm = np.array([a for a, _, _ in links])
-        kf = np.array([b for _, b, _ in links])
-        fi = np.array([m.obs[a][b] for a, b, _ in links])
-        T_cw = np.array([np.linalg.inv(m.keyframes[k].T_world_cam) for k in range(max(kf) + 1)])[kf]
-        p = np.einsum("nij,nj->ni", T_cw[:, :3, :3], m.pos_world[lm]) + T_cw[:, :3, 3]
+    def apply(self, m: Map, res: BAResult) -> dict:
+        """Write a solve's poses and points into the map and drop its outlier observations (those
+        still there). Returns counts for the stats."""
+        for k, T in res.poses.items():
+            m.keyframes[k].T_world_cam = T
+        if len(res.landmarks):
+            m.pos_world[res.landmarks] = res.p_world
+        for a, k, f in res.bad_obs:
+            if m.obs[a].get(k) == f:
+                del m.obs[a][k]
+                m.keyframes[k].lm_ids[f] = -1
+                if not m.obs[a]:
+                    m.alive[a] = False
+        return {"landmarks": len(res.landmarks), "factors": res.n_factors}
+
+    def _outliers(self, pb: BAProblem, T_world: dict, p_of: dict) -> np.ndarray:
+        """Mask of the observations whose squared error over sigma**2 is over the gate at the solution."""
+        lm, kf = pb.obs[:, 0], pb.obs[:, 1]
+        T_cw = np.array([np.linalg.inv(T_world[int(k)]) for k in kf])
+        pw = np.array([p_of[int(a)] for a in lm])
+        p = np.einsum("nij,nj->ni", T_cw[:, :3, :3], pw) + T_cw[:, :3, 3]
         z = np.maximum(p[:, 2], 1e-6)
         fx, fy, cx, cy, b = self.K_stereo.fx(), self.K_stereo.fy(), self.K_stereo.px(), self.K_stereo.py(), self.K_stereo.baseline()
         u, v = fx * p[:, 0] / z + cx, fy * p[:, 1] / z + cy
-        uv = np.array([m.keyframes[k].feats.uv[f] for k, f in zip(kf, fi)])
-        ur_meas = np.array([m.keyframes[k].u_right[f] for k, f in zip(kf, fi)])
-        octave = np.array([m.keyframes[k].feats.octave[f] for k, f in zip(kf, fi)])
+        uv, ur_meas, octave = pb.meas[:, :2], pb.meas[:, 2], pb.meas[:, 3].astype(int)
         stereo = np.isfinite(ur_meas)
         e = np.stack([u - uv[:, 0], u - fx * b / z - np.where(stereo, ur_meas, 0.0), v - uv[:, 1]], axis=1)
         e2_stereo = np.einsum("ni,nij,nj->n", e, self.info_stereo[octave], e)
         e2_mono = (e[:, 0] ** 2 + e[:, 2] ** 2) / self.sigma2[octave]
-        bad = np.where(stereo, e2_stereo > _CHI2_STEREO, e2_mono > _CHI2_MONO) | (p[:, 2] <= 0)
-        for a, k, f in zip(lm[bad], kf[bad], fi[bad]):
-            del m.obs[a][k]
-            m.keyframes[k].lm_ids[f] = -1
-            if not m.obs[a]:
-                m.alive[a] = False
+        return np.where(stereo, e2_stereo > _CHI2_STEREO, e2_mono > _CHI2_MONO) | (p[:, 2] <= 0)

@@ -17,7 +17,7 @@ from slam.keyframe_slam import KeyframeSlam
 class RgbdSlam(KeyframeSlam):
     name = "rgbd"
     streams: frozenset[str] = frozenset({"left", "depth"})
-    version = "1"
+    version = "2"
 
     def __init__(self, virtual_baseline_m: float = 0.08, depth_noise_coeff: float = 0.0015,
                  min_disparity_sigma_px: float = 0.05, **options):

@@ -24,7 +24,7 @@ _SEARCH_PX = 3  # +-3 px around the descriptor match
 class StereoSlam(KeyframeSlam):
     name = "stereo"
     streams: frozenset[str] = frozenset({"left", "right"})
-    version = "1"
+    version = "2"
 
     def __init__(self, max_hamming: int = 60, disparity_sigma_px: float = 0.3, **options):
         super().__init__(**options)
