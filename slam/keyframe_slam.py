@@ -72,7 +72,7 @@ class KeyframeSlam:
                  max_step_m: float = 0.3, max_step_deg: float = 25.0, walk_speed_mps: float = 1.5,
                  reinit_after_s: float = 1.0, loop_min_inliers: int = 40, loop_max_corr_m: float = 0.3,
                  loop_drift_frac: float = 0.03, loop_max_corr_deg: float = 10.0, loop_min_gap_kf: int = 20,
-                 ba_background: bool = True):
+                 ba_background: bool = True, imu_margin_s: float = 0.01):
         self.options = {k: v for k, v in locals().items() if k not in ("self", "__class__")}
         self.loop_closure = loop_closure
         self.min_tracked, self.window_px, self.refine_window_px = min_tracked, window_px, refine_window_px
@@ -87,6 +87,7 @@ class KeyframeSlam:
         self.loop_drift_frac, self.loop_max_corr_rad = loop_drift_frac, np.radians(loop_max_corr_deg)
         self.loop_min_gap_kf = loop_min_gap_kf
         self.ba_background = ba_background
+        self.imu_margin_s = imu_margin_s  # > any camera-IMU time offset
         self.frontend = OrbFrontend(n_features)
         self.vocab = Vocabulary.load()
 
@@ -107,9 +108,8 @@ class KeyframeSlam:
                           iterations=self.ba_iterations)
         self.sigma_of_octave = self.frontend.scale ** np.arange(16)
         self.R_imu_cam = rig.cameras["left"].T_imu_cam[:3, :3].copy()
-        self._t_imu: float | None = None
-        self._dR_imu = np.eye(3)  # gyro rotation R_imu(last frame)_imu(now)
-        self._imu_since_frame = 0
+        self._t_imu: float | None = None  # time up to which the gyro's rotation has been taken
+        self._imu_buf: list[tuple[float, np.ndarray]] = []  # (t, gyro rad/s) not integrated yet
         self._T = np.eye(4)  # T_world_cam of the last frame
         self._velocity = np.eye(4)  # T_prev_cam^-1 T_cam of the last tracked step
         self._v_world = np.zeros(3)  # smoothed camera displacement per frame, world frame (m)
@@ -128,12 +128,10 @@ class KeyframeSlam:
                       "on_frame_cpu_s": 0.0, "on_frame_cpu_ms": []}
 
     def on_imu(self, sample: ImuSample) -> None:
-        # the gyro's rotation since the last frame (IMU frame), for the motion prior: a head turns
-        # faster than constant velocity predicts, and while the camera is blind only the gyro knows
-        if self._t_imu is not None and sample.t > self._t_imu:
-            self._dR_imu = self._dR_imu @ so3_exp(np.asarray(sample.gyro, float) * (sample.t - self._t_imu))
-            self._imu_since_frame += 1
-        self._t_imu = sample.t
+        # kept until a frame comes at least imu_margin_s after it: a live run delivers a frame (stamped
+        # with the camera's time offset) before IMU samples a few ms older than its stamp, a replay in
+        # stamp order, and both must see the same samples (same seed, same trajectory)
+        self._imu_buf.append((float(sample.t), np.asarray(sample.gyro, float).copy()))
 
     def on_frame(self, frame: Frame) -> Estimate:
         if frame.left is None:
@@ -147,7 +145,7 @@ class KeyframeSlam:
 
     def _on_frame(self, frame: Frame) -> Estimate:
         feats = self.frontend.extract(frame.left)
-        self._step_pred = self._predicted_step()
+        self._step_pred = self._predicted_step(frame.t)
         if self._ref_kf < 0:
             status = self._initialize(frame, feats)
         elif self._lost_since is None:
@@ -191,15 +189,24 @@ class KeyframeSlam:
             return TrackingStatus.LOST
         return TrackingStatus.TRACKING
 
-    def _predicted_step(self) -> np.ndarray:
-        """T_prev_cam^-1 T_cam expected for this frame: the last step's translation and, where IMU
-        samples came since the last frame, the gyro's rotation (else the last step's); resets the
-        gyro accumulator."""
+    def _predicted_step(self, t_frame: float) -> np.ndarray:
+        """T_prev_cam^-1 T_cam expected for the frame at t_frame: the last step's translation and, where
+        gyro samples came since the last frame, their rotation (else the last step's). Each sample
+        holds over the interval since the one before it; those within imu_margin_s of the frame wait
+        for the next one, and the newest used is held on to t_frame."""
         step = self._velocity.copy()
-        if self._imu_since_frame > 0:
-            step[:3, :3] = self.R_imu_cam.T @ self._dR_imu @ self.R_imu_cam
-        self._dR_imu = np.eye(3)
-        self._imu_since_frame = 0
+        n = sum(1 for t, _ in self._imu_buf if t <= t_frame - self.imu_margin_s)
+        if n:
+            dR = np.eye(3)
+            for t, w in self._imu_buf[:n]:
+                if self._t_imu is not None and t > self._t_imu:
+                    dR = dR @ so3_exp(w * (t - self._t_imu))
+                self._t_imu = t if self._t_imu is None else max(t, self._t_imu)
+            if t_frame > self._t_imu:
+                dR = dR @ so3_exp(self._imu_buf[n - 1][1] * (t_frame - self._t_imu))
+                self._t_imu = t_frame
+            del self._imu_buf[:n]
+            step[:3, :3] = self.R_imu_cam.T @ dR @ self.R_imu_cam
         return step
 
     def _track_and_map(self, frame: Frame, feats: Features) -> TrackingStatus:

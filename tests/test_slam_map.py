@@ -213,3 +213,29 @@ def test_a_missing_stream_is_a_one_line_error_naming_it():
     stereo.reset(_rig(False, True))
     with pytest.raises(ValueError, match="right"):
         stereo.on_frame(Frame(0, 0.0, img, None, None))
+
+
+def test_the_motion_prior_turns_with_the_gyro_in_the_camera_frame():
+    """While the head turns, the frame-to-frame prediction takes the gyro's rotation, expressed in the
+    left optical frame through the rig's T_imu_cam (here a real-looking mount: optical z forward along
+    the IMU's x); without IMU samples it keeps the last tracked step."""
+    from scipy.spatial.transform import Rotation
+
+    from harness.types import ImuSample
+
+    intr = CameraIntrinsics.from_fovy(320, 240, 60.0)
+    T_imu_cam = np.eye(4)
+    T_imu_cam[:3, :3] = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])  # optical in body
+    rig = RigInfo({"left": CameraCalib("left", intr, T_imu_cam)}, 15.0, 200.0, ImuNoise(), True, False, True)
+    system = RgbdSlam()
+    system.reset(rig)
+    w_imu = np.array([0.1, -0.2, 1.5])  # rad/s, mostly yaw about the body's z (up)
+    for k in range(15):  # 70 ms at 200 Hz
+        system.on_imu(ImuSample(k / 200.0, w_imu, np.array([0.0, 0.0, 9.81])))
+    step = system._predicted_step(14 / 200.0 + system.imu_margin_s)  # the samples' interval, then held
+    R_imu = Rotation.from_rotvec(w_imu * (14 / 200.0 + system.imu_margin_s)).as_matrix()
+    want = T_imu_cam[:3, :3].T @ R_imu @ T_imu_cam[:3, :3]
+    assert np.allclose(step[:3, :3], want, atol=1e-9)
+    # a body yaw to the left is, for the optical frame (y down), a rotation about -y
+    assert want[0, 2] < 0 and abs(Rotation.from_matrix(want).as_rotvec()[1] + 1.5 * (14 / 200.0 + system.imu_margin_s)) < 1e-2
+    assert np.allclose(system._predicted_step(0.3), np.eye(4))  # no samples since: the last step (none yet)
