@@ -27,6 +27,10 @@ final pose.
 
 from __future__ import annotations
 
+import time
+from concurrent.futures import ThreadPoolExecutor
+
+import cv2
 import numpy as np
 
 from harness.types import Estimate, Frame, ImuSample, RigInfo, TrackingStatus, Trajectory
@@ -34,11 +38,16 @@ from slam.frontend import Features, OrbFrontend, match_descriptors, match_in_win
 from slam.local_ba import LocalBA
 from slam.map import Keyframe, Map
 from slam.place import PlaceDatabase, Vocabulary
-from slam.pnp import pnp_ransac, refine_pose
+from slam.pnp import pnp_ransac, refine_from_prior, refine_pose
 
 
 def rotation_angle_rad(R: np.ndarray) -> float:
     return float(np.arccos(np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)))
+
+
+def so3_exp(w: np.ndarray) -> np.ndarray:
+    """Rotation matrix of the rotation vector w (rad)."""
+    return cv2.Rodrigues(w.reshape(3, 1))[0]
 
 
 def inv_T(T: np.ndarray) -> np.ndarray:
@@ -61,8 +70,9 @@ class KeyframeSlam:
                  kf_tracked_frac: float = 0.6, kf_min_tracked: int = 120, kf_dist_m: float = 0.3,
                  kf_angle_deg: float = 12.0, max_new_landmarks: int = 1000, ba_window: int = 5, ba_every: int = 3, ba_iterations: int = 4,
                  max_step_m: float = 0.3, max_step_deg: float = 25.0, walk_speed_mps: float = 1.5,
-                 reinit_after_s: float = 5.0, loop_min_inliers: int = 40, loop_max_corr_m: float = 0.3,
-                 loop_drift_frac: float = 0.03, loop_max_corr_deg: float = 10.0, loop_min_gap_kf: int = 20):
+                 reinit_after_s: float = 1.0, loop_min_inliers: int = 40, loop_max_corr_m: float = 0.3,
+                 loop_drift_frac: float = 0.03, loop_max_corr_deg: float = 10.0, loop_min_gap_kf: int = 20,
+                 ba_background: bool = True, imu_margin_s: float = 0.01):
         self.options = {k: v for k, v in locals().items() if k not in ("self", "__class__")}
         self.loop_closure = loop_closure
         self.min_tracked, self.window_px, self.refine_window_px = min_tracked, window_px, refine_window_px
@@ -76,6 +86,8 @@ class KeyframeSlam:
         self.loop_min_inliers, self.loop_max_corr_m = loop_min_inliers, loop_max_corr_m
         self.loop_drift_frac, self.loop_max_corr_rad = loop_drift_frac, np.radians(loop_max_corr_deg)
         self.loop_min_gap_kf = loop_min_gap_kf
+        self.ba_background = ba_background
+        self.imu_margin_s = imu_margin_s  # > any camera-IMU time offset
         self.frontend = OrbFrontend(n_features)
         self.vocab = Vocabulary.load()
 
@@ -89,12 +101,18 @@ class KeyframeSlam:
         self.baseline_m = self._baseline(rig)
         self.fxb = self.K[0, 0] * self.baseline_m
         self.map = Map()
+        self._ba_pool = ThreadPoolExecutor(1, thread_name_prefix="local-ba") if self.ba_background else None
+        self._ba_job = None
         self.db = PlaceDatabase(len(self.vocab))
         self.ba = LocalBA(self.K, self.baseline_m, self.frontend.scale, self._disparity_sigma_px(),
                           iterations=self.ba_iterations)
         self.sigma_of_octave = self.frontend.scale ** np.arange(16)
+        self.R_imu_cam = rig.cameras["left"].T_imu_cam[:3, :3].copy()
+        self._t_imu: float | None = None  # time up to which the gyro's rotation has been taken
+        self._imu_buf: list[tuple[float, np.ndarray]] = []  # (t, gyro rad/s) not integrated yet
         self._T = np.eye(4)  # T_world_cam of the last frame
         self._velocity = np.eye(4)  # T_prev_cam^-1 T_cam of the last tracked step
+        self._v_world = np.zeros(3)  # smoothed camera displacement per frame, world frame (m)
         self._ref_kf = -1
         self._lost_since: float | None = None
         self._t_last_good = 0.0
@@ -106,15 +124,28 @@ class KeyframeSlam:
         self._frame_refs: list[tuple[float, int, np.ndarray]] = []  # (t, ref keyframe, T_kf_cam)
         self.stats = {"loop_closures": 0, "loop_closures_rejected": 0, "loop_candidates_unverified": 0,
                       "relocalizations": 0, "reinitializations": 0, "keyframes": 0, "landmarks": 0,
-                      "local_ba_runs": 0, "loop_closure_pairs": []}
+                      "local_ba_runs": 0, "loop_closure_pairs": [], "ba_thread_cpu_s": 0.0,
+                      "on_frame_cpu_s": 0.0, "on_frame_cpu_ms": []}
 
     def on_imu(self, sample: ImuSample) -> None:
-        pass
+        # kept until a frame comes at least imu_margin_s after it: a live run delivers a frame (stamped
+        # with the camera's time offset) before IMU samples a few ms older than its stamp, a replay in
+        # stamp order, and both must see the same samples (same seed, same trajectory)
+        self._imu_buf.append((float(sample.t), np.asarray(sample.gyro, float).copy()))
 
     def on_frame(self, frame: Frame) -> Estimate:
         if frame.left is None:
             raise ValueError(f"{self.name}: frame {frame.index} has no left image")
+        c0 = time.thread_time()  # this thread's CPU: a BA worker's is counted apart (ba_thread_cpu_s)
+        est = self._on_frame(frame)
+        cpu = time.thread_time() - c0
+        self.stats["on_frame_cpu_s"] += cpu
+        self.stats["on_frame_cpu_ms"].append(round(1e3 * cpu, 3))
+        return est
+
+    def _on_frame(self, frame: Frame) -> Estimate:
         feats = self.frontend.extract(frame.left)
+        self._step_pred = self._predicted_step(frame.t)
         if self._ref_kf < 0:
             status = self._initialize(frame, feats)
         elif self._lost_since is None:
@@ -127,6 +158,10 @@ class KeyframeSlam:
         return Estimate(self._T.copy(), status)
 
     def finish(self) -> Trajectory:
+        self._join_ba()
+        if self._ba_pool is not None:
+            self._ba_pool.shutdown()
+            self._ba_pool = None
         kfs = self.map.keyframes
         T = [(kfs[r].T_world_cam if kfs else np.eye(4)) @ T_kc for _, r, T_kc in self._frame_refs]
         self.stats["keyframes"] = len(kfs)
@@ -154,21 +189,47 @@ class KeyframeSlam:
             return TrackingStatus.LOST
         return TrackingStatus.TRACKING
 
+    def _predicted_step(self, t_frame: float) -> np.ndarray:
+        """T_prev_cam^-1 T_cam expected for the frame at t_frame: the last step's translation and, where
+        gyro samples came since the last frame, their rotation (else the last step's). Each sample
+        holds over the interval since the one before it; those within imu_margin_s of the frame wait
+        for the next one, and the newest used is held on to t_frame."""
+        step = self._velocity.copy()
+        n = sum(1 for t, _ in self._imu_buf if t <= t_frame - self.imu_margin_s)
+        if n:
+            dR = np.eye(3)
+            for t, w in self._imu_buf[:n]:
+                if self._t_imu is not None and t > self._t_imu:
+                    dR = dR @ so3_exp(w * (t - self._t_imu))
+                self._t_imu = t if self._t_imu is None else max(t, self._t_imu)
+            if t_frame > self._t_imu:
+                dR = dR @ so3_exp(self._imu_buf[n - 1][1] * (t_frame - self._t_imu))
+                self._t_imu = t_frame
+            del self._imu_buf[:n]
+            step[:3, :3] = self.R_imu_cam.T @ dR @ self.R_imu_cam
+        return step
+
     def _track_and_map(self, frame: Frame, feats: Features) -> TrackingStatus:
-        T_pred = self._T @ self._velocity
-        res = self._track_local_map(feats, T_pred, self._ref_kf, self.window_px)
+        T_pred = self._T @ self._step_pred
+        res = self._track_local_map(feats, T_pred, self._ref_kf, self.window_px, T_last=self._T)
         if res is None:
-            res = self._track_local_map(feats, self._T, self._ref_kf, 3 * self.window_px)
+            res = self._track_local_map(feats, self._T, self._ref_kf, 3 * self.window_px, T_last=self._T)
         if res is None or not self._plausible_step(res[0], self._T, 1):
             self._lost_since = frame.t
             self._t_last_good = self._frame_refs[-1][0] if self._frame_refs else frame.t
+            self._dead_reckon()
             return TrackingStatus.LOST
         self._accept(res[0])
         self._maybe_keyframe(frame, feats, res[1])
         return TrackingStatus.TRACKING
 
     def _recover(self, frame: Frame, feats: Features) -> TrackingStatus:
-        res = self._relocalize(frame, feats)
+        self._dead_reckon()
+        # the local map at the held pose first (a short loss: a blurred or covered frame), then the
+        # whole map by place recognition
+        res = self._track_local_map(feats, self._T, self._ref_kf, 3 * self.window_px, T_last=self._T)
+        if res is None:
+            res = self._relocalize(frame, feats)
         if res is not None:
             self.stats["relocalizations"] += 1
             self._lost_since = None
@@ -184,7 +245,20 @@ class KeyframeSlam:
                 self._velocity = np.eye(4)
         return TrackingStatus.LOST
 
+    def _dead_reckon(self) -> None:
+        """While blind: the gyro's rotation (as the motion prior has it) and the smoothed walking
+        velocity, so that a reinitialization starts near the truth. Measured on apartment s1 (a turn
+        to a plain wall, 17 frames lost): the last step's translation extrapolated put the camera
+        0.7 m off, the gyro held the rotation within 2.6 deg."""
+        T = self._T.copy()
+        T[:3, :3] = self._T[:3, :3] @ self._step_pred[:3, :3]
+        T[:3, 3] = self._T[:3, 3] + self._v_world
+        self._T = T
+
     def _accept(self, T_world_cam: np.ndarray) -> None:
+        # world-frame displacement per frame, averaged over about 10 frames (a walking pace, not
+        # one step's jitter)
+        self._v_world += 0.1 * ((T_world_cam[:3, 3] - self._T[:3, 3]) - self._v_world)
         self._velocity = inv_T(self._T) @ T_world_cam
         self._T = T_world_cam
         self._frames_since_kf += 1
@@ -206,8 +280,10 @@ class KeyframeSlam:
         return uv, ok
 
     def _match_and_refine(self, feats: Features, lms: np.ndarray, T_world_cam: np.ndarray, radius: float,
-                          ransac: bool):
-        """(T_world_cam, feature -> landmark ids (N,), n inliers) or None."""
+                          ransac: bool, prior: bool = False):
+        """(T_world_cam, feature -> landmark ids (N,), n inliers) or None. ransac: PnP RANSAC on the
+        matches; prior: refinement from T_world_cam with loose gates first (tracking); neither: the
+        final tight refinement."""
         uv_pred, vis = self._project(T_world_cam, lms)
         cand = lms[vis]
         pi, fi = match_in_window(feats, uv_pred[vis], self.map.desc[cand], radius)
@@ -220,6 +296,8 @@ class KeyframeSlam:
             if res is None:
                 return None
             T_cw, inl = res
+        elif prior:
+            T_cw, inl = refine_from_prior(inv_T(T_world_cam), p_world, uv, sigma, self.K)
         else:
             T_cw, inl = refine_pose(inv_T(T_world_cam), p_world, uv, sigma, self.K)
         if inl.sum() < self.min_tracked:
@@ -228,10 +306,21 @@ class KeyframeSlam:
         feat_lm[fi[inl]] = cand[pi[inl]]
         return inv_T(T_cw), feat_lm, int(inl.sum()), cand
 
-    def _track_local_map(self, feats: Features, T_guess: np.ndarray, ref_kf: int, radius: float):
-        """Pose and feature -> landmark ids against the local map of ref_kf, or None."""
+    def _track_local_map(self, feats: Features, T_guess: np.ndarray, ref_kf: int, radius: float,
+                         T_last: np.ndarray | None = None):
+        """Pose and feature -> landmark ids against the local map of ref_kf, or None. With T_last
+        (tracking: T_guess is a prediction from it) the pose is refined from the prediction first and
+        PnP RANSAC is the fallback; either answer must be a plausible step from T_last."""
         lms = self.map.landmarks_of(self.map.local_keyframes(ref_kf))
-        first = self._match_and_refine(feats, lms, T_guess, radius, ransac=True)
+        first = None
+        if T_last is not None:
+            first = self._match_and_refine(feats, lms, T_guess, radius, ransac=False, prior=True)
+            if first is not None and not self._plausible_step(first[0], T_last, 1):
+                first = None
+        if first is None:
+            first = self._match_and_refine(feats, lms, T_guess, radius, ransac=True)
+            if first is not None and T_last is not None and not self._plausible_step(first[0], T_last, 1):
+                first = None
         if first is None:
             return None
         second = self._match_and_refine(feats, lms, first[0], self.refine_window_px, ransac=False)
@@ -254,6 +343,9 @@ class KeyframeSlam:
         new = np.flatnonzero((feat_lm < 0) & np.isfinite(z) & (z > self.depth_range[0]) & (z < self.max_depth_m))
         if len(new) < min_new:
             return None
+        self._join_ba()  # the last keyframe's BA lands here, before this keyframe builds on the map
+        feat_lm = feat_lm.copy()
+        feat_lm[(feat_lm >= 0) & ~self.map.alive[np.maximum(feat_lm, 0)]] = -1  # culled meanwhile
         new = new[np.argsort(z[new], kind="stable")[: self.max_new_landmarks]]  # the nearest: best depth
         m = self.map
         kf = Keyframe(len(m.keyframes), frame.index, self._T.copy(), feats, u_right, feat_lm.copy())
@@ -275,14 +367,33 @@ class KeyframeSlam:
         return kf.id
 
     def _local_ba(self) -> None:
+        """Start a local BA of the newest keyframes. In the background (ba_background) its answer is
+        applied at the next keyframe (or loop closure, or finish), waiting for it there if need be:
+        the same points whatever the thread's speed, so the same seed gives the same trajectory."""
         m = self.map
-        T_ref_before = m.keyframes[self._ref_kf].T_world_cam.copy()
         window = list(range(max(0, len(m.keyframes) - self.ba_window), len(m.keyframes)))
-        self.ba.run(m, window)
-        m.cull(len(m.keyframes) - 1)
-        self._T = m.keyframes[self._ref_kf].T_world_cam @ inv_T(T_ref_before) @ self._T
+        problem = self.ba.snapshot(m, window)
         self._kf_since_ba = 0
         self.stats["local_ba_runs"] += 1
+        if self._ba_pool is None:
+            self._apply_ba(self.ba.solve(problem))
+        else:
+            self._ba_job = self._ba_pool.submit(self.ba.solve, problem)
+
+    def _join_ba(self) -> None:
+        """Apply the local BA in flight, if any (waits for it)."""
+        if self._ba_job is not None:
+            job, self._ba_job = self._ba_job, None
+            self._apply_ba(job.result())
+
+    def _apply_ba(self, res) -> None:
+        m = self.map
+        T_ref_before = m.keyframes[self._ref_kf].T_world_cam.copy()
+        self.ba.apply(m, res)
+        m.cull(len(m.keyframes) - 1)
+        # the current pose was tracked against the map before the solve: move it with its keyframe
+        self._T = m.keyframes[self._ref_kf].T_world_cam @ inv_T(T_ref_before) @ self._T
+        self.stats["ba_thread_cpu_s"] += res.cpu_s
 
     # ------------------------------------------------------------------ relocalization and loops
     def _verify_against(self, feats: Features, cand_kf: int, min_inliers: int):
@@ -356,6 +467,7 @@ class KeyframeSlam:
     def _close_loop(self, kf: Keyframe, cand: int, T_world_cam_loop: np.ndarray) -> None:
         from slam.pose_graph import optimize_pose_graph
 
+        self._join_ba()
         m = self.map
         T_old = [k.T_world_cam.copy() for k in m.keyframes]
         self._loop_edges.append((cand, kf.id, inv_T(T_old[cand]) @ T_world_cam_loop))
