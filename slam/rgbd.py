@@ -16,7 +16,8 @@ from slam.keyframe_slam import KeyframeSlam
 
 class RgbdSlam(KeyframeSlam):
     name = "rgbd"
-    streams: frozenset[str] = frozenset({"left", "depth"})
+    # the gyro is its motion prior between frames and its dead reckoning while blind (slam/keyframe_slam.py)
+    streams: frozenset[str] = frozenset({"left", "depth", "imu"})
     version = "2"
 
     def __init__(self, virtual_baseline_m: float = 0.08, depth_noise_coeff: float = 0.0015,

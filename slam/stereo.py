@@ -23,7 +23,8 @@ _SEARCH_PX = 3  # +-3 px around the descriptor match
 
 class StereoSlam(KeyframeSlam):
     name = "stereo"
-    streams: frozenset[str] = frozenset({"left", "right"})
+    # the gyro is its motion prior between frames and its dead reckoning while blind (slam/keyframe_slam.py)
+    streams: frozenset[str] = frozenset({"left", "right", "imu"})
     version = "2"
 
     def __init__(self, max_hamming: int = 60, disparity_sigma_px: float = 0.3, **options):
