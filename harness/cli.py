@@ -166,7 +166,7 @@ def _build_app():
         texture_density: Optional[float] = typer.Option(None),
         duration: Optional[float] = typer.Option(None, help="cap on sim time, s"),
         record: bool = typer.Option(False, "--record", help="write a sensor log for export and replay"),
-        rerun: bool = typer.Option(False, "--rerun"),
+        rerun: bool = typer.Option(False, "--rerun", help="write episode.rrd (open it with hsb view)"),
         ideal: bool = typer.Option(False, "--ideal", help="noise-free sensors: perfect calibration, no time "
                                    "offset, no image, depth or IMU noise, no blur"),
         out: Path = typer.Option(DEFAULT_RUNS_DIR, help="runs folder: the episode goes to OUT/<run-id>/<episode-id>"),
@@ -175,8 +175,6 @@ def _build_app():
         """Run one episode and print its scores."""
         from harness.episode import Episode, EpisodeError, new_run_dir
 
-        if rerun:
-            raise UsageError("--rerun is not supported: rerun logging is not available yet")
         given = {flag for flag, value in (("--no-loop-closure", no_loop_closure or None), ("--goals", goals),
                                           ("--planner", planner)) if value is not None}
         spec = _spec_from_options(config, {
@@ -184,7 +182,7 @@ def _build_app():
             "loop_closure": False if no_loop_closure else None, "nav": nav, "tour_length_m": tour_length,
             "goals": goals, "success_radius_m": success_radius, "planner": planner, "dynamic": dynamic,
             "gait": gait, "look_around_dps": look_around, "texture_density": texture_density,
-            "duration_s": duration, "record": record or None,
+            "duration_s": duration, "record": record or None, "rerun": rerun or None,
         })
         if ideal:
             from harness.sim.rig import ideal_rig

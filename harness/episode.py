@@ -145,6 +145,9 @@ class Episode:
             self._simulate()
             metrics = self._score()
             self._write_trajectories()
+            if self.rerun:
+                self.rerun.end(self.gt, self.est_online, self.est_final, np.array(self.log.imu_rows), metrics,
+                               self.slam, self.dir / "events.jsonl")
         except Exception as exc:  # noqa: BLE001 - any crash becomes a recorded error episode
             self.events.log(self.log.sim_time_s, "error", error=f"{type(exc).__name__}: {exc}",
                             traceback=traceback.format_exc())
@@ -230,6 +233,8 @@ class Episode:
         streams = set(self.slam.streams) | set(self.nav.streams) | set(self.extra_streams) | {STREAM_IMU}
         if spec.record:
             streams |= {"left", "depth"} | ({"right"} if self.slam.streams & {"right"} else set())
+        if spec.rerun:  # episode.rrd shows the head camera's RGB and depth
+            streams |= {"left", "depth"}
         self.streams = frozenset(streams)
         self.sensors = SensorSuite(self.model, self.data, self.mount, spec.rig, self.streams, spec.seed)
         self.camera_streams = self.streams - {STREAM_IMU}
@@ -252,6 +257,12 @@ class Episode:
             from harness.record import SensorLogWriter
 
             self.recorder = SensorLogWriter(self.dir, self.sensors.rig_true, self.sensors.rig_nominal, self.streams)
+        self.rerun = None
+        if spec.rerun:
+            from harness.inspect.rerun_recorder import RerunRecorder
+
+            self.rerun = RerunRecorder(self.dir / "episode.rrd", recording_id=spec.episode_id)
+            self.rerun.begin(self.model, self.data, self.sensors.rig_true, self.scene.free_map, self.route_world)
 
     # ------------------------------------------------------------------------------------------
     def _simulate(self) -> None:
@@ -275,6 +286,8 @@ class Episode:
             self.walker.before_step(d)
             mujoco.mj_step(m, d)
             self.torque.sample(d)
+            if self.rerun:
+                self.rerun.on_step(k, t, d)
             self.sensors.on_physics_step(d)
 
             if self.sensors.imu_due(k):
@@ -356,6 +369,8 @@ class Episode:
         T, status = checked_estimate(est, self.spec.slam, index)
         lg.est_T.append(T)
         lg.est_status.append(status)
+        if self.rerun:
+            self.rerun.on_frame(frame, gt, T, status)
         if self.frame_hook:
             self.frame_hook(frame)
 
@@ -444,7 +459,7 @@ class Episode:
         return metrics
 
     def _close(self) -> None:
-        for name in ("recorder", "sensors"):
+        for name in ("recorder", "rerun", "sensors"):
             obj = getattr(self, name, None)
             if obj is not None:
                 obj.close()

@@ -32,7 +32,6 @@ def hsb(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
         (["run", "--no-loop-closure"], "--no-loop-closure is not supported: SLAM system 'oracle' has no loop closure"),
         (["run", "--goals", "3"], "--goals is not supported"),
         (["run", "--planner", "RRTstar"], "--planner is not supported"),
-        (["run", "--rerun"], "--rerun is not supported"),
     ],
 )
 def test_bad_names_and_values_get_one_line(args, expected, tmp_path):

@@ -1,0 +1,323 @@
+"""episode.rrd: a rerun recording of one episode, written by the episode through four calls.
+
+    rec = RerunRecorder(episode_dir / "episode.rrd", recording_id=episode_id)
+    rec.begin(model, data, rig, free_map=..., plan_world=...)   # static scene, camera model, plan
+    rec.on_step(k, t, data)          # every physics step; body poses kept at BODY_RATE_HZ
+    rec.on_frame(frame, gt, T_world_cam_est, status)   # every camera frame
+    rec.end(gt, online, final, imu_rows, metrics, slam=system, events_path=...)
+    rec.close()                      # also after a crash: what was recorded is kept
+
+Cheap on the hot path: poses, statuses and IMU rows are buffered as arrays and sent as columns at the
+end (one rerun call per entity instead of one per sample); only images go out per frame, RGB as JPEG
+and depth as 16-bit PNG millimetres, every `image_every`-th frame. The file is written under a
+temporary name and renamed to episode.rrd when closed, so a reader never sees half a recording.
+Entity paths: harness/inspect/entities.py. Units: metres, radians (plots in degrees where named).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import cv2
+import numpy as np
+import rerun as rr
+
+from harness.depth_grid import depth_to_mm_u16
+from harness.inspect import entities as E
+from harness.inspect.blueprint import episode_blueprint
+from harness.inspect.scene_geometry import body_geoms, mesh_arrays, moving_bodies, static_geoms
+from harness.types import RigInfo, Trajectory
+
+BODY_RATE_HZ = 30.0       # robot and people poses: smooth to the eye, 20x fewer than physics steps
+JPEG_QUALITY = 80        # 25-30 KB a 640x480 frame
+DEPTH_EVERY = 3          # depth at 5 Hz of 15: even noise-free it is 2x the JPEG (RGB goes at full rate)
+DEPTH_PNG = [cv2.IMWRITE_PNG_COMPRESSION, 1]  # level 1: noise-free depth still 5-60 KB, fastest
+STATUS_CODE = {"tracking": 0.0, "lost": 1.0, "relocalized": 2.0}
+
+
+def _quat_xyzw(T: np.ndarray) -> np.ndarray:
+    from harness.metrics.so3 import matrix_to_quat_xyzw
+
+    return matrix_to_quat_xyzw(np.asarray(T)[:3, :3])
+
+
+def _color(rgba) -> np.ndarray:
+    return np.asarray(rgba, dtype=np.uint8).reshape(-1, 4)
+
+
+def log_geom_sets(rec: rr.RecordingStream, root: str, sets: dict, model) -> None:
+    """Static rerun primitives for harness.inspect.scene_geometry GeomSets under root/<kind>."""
+    for kind, s in sets.items():
+        c, q = np.array(s.center).reshape(-1, 3), np.array(s.quat_xyzw).reshape(-1, 4)
+        size, col = np.array(s.size).reshape(-1, 3), _color(s.rgba)
+        path = f"{root}/{kind}"
+        if kind in ("box", "plane"):
+            half = size.copy()
+            if kind == "plane":
+                half[:, 2] = 0.001  # a plane as a 2 mm slab
+            arch = rr.Boxes3D(half_sizes=half, centers=c, quaternions=q, colors=col, fill_mode="solid")
+        elif kind in ("sphere", "ellipsoid"):
+            half = size if kind == "ellipsoid" else np.repeat(size[:, :1], 3, axis=1)
+            arch = rr.Ellipsoids3D(half_sizes=half, centers=c, quaternions=q, colors=col, fill_mode="solid")
+        elif kind == "cylinder":
+            arch = rr.Cylinders3D(lengths=2 * size[:, 1], radii=size[:, 0], centers=c, quaternions=q, colors=col,
+                                  fill_mode="solid")
+        elif kind == "capsule":
+            # MuJoCo's capsule is centred on its axis (z); rerun's starts at the origin and runs along +z.
+            from scipy.spatial.transform import Rotation
+
+            axis = Rotation.from_quat(q).apply(np.array([0.0, 0.0, 1.0]))
+            base = c - axis * size[:, 1:2]
+            arch = rr.Capsules3D(lengths=2 * size[:, 1], radii=size[:, 0], translations=base, quaternions=q,
+                                 colors=col, fill_mode="solid")
+        elif kind == "mesh":
+            for i, mesh in enumerate(s.mesh_id):
+                v, f = mesh_arrays(model, mesh)
+                rec.log(f"{path}/{i}", rr.Transform3D(translation=c[i], quaternion=rr.Quaternion(xyzw=q[i])),
+                        rr.Mesh3D(vertex_positions=v, triangle_indices=f, albedo_factor=col[i]), static=True)
+            continue
+        else:
+            continue
+        rec.log(path, arch, static=True)
+
+
+class RerunRecorder:
+    """Writes one episode's rerun recording to `path` (renamed into place by close()).
+
+    image_every, depth_every: log the RGB of every n-th camera frame, the depth of every m-th
+    (trajectories and status are logged for every frame); body_rate_hz: rate of the body poses."""
+
+    def __init__(self, path: Path, recording_id: str, image_every: int = 1, depth_every: int = DEPTH_EVERY,
+                 body_rate_hz: float = BODY_RATE_HZ):
+        if image_every < 1 or depth_every < 1:
+            raise ValueError(f"image_every and depth_every must be >= 1, got {image_every}, {depth_every}")
+        self.depth_every = int(depth_every)
+        self.path = Path(path)
+        self._partial = self.path.with_name("." + self.path.name + ".partial")
+        self.image_every = int(image_every)
+        self.body_rate_hz = float(body_rate_hz)
+        self.rec = rr.RecordingStream("hsb", recording_id=recording_id, send_properties=False)
+        self.rec.save(self._partial, default_blueprint=episode_blueprint())
+        self._closed = False
+        self._body_ids: list[int] = []
+        self._body_t: list[float] = []
+        self._body_p: list[np.ndarray] = []
+        self._body_q: list[np.ndarray] = []
+        self._frame_t: list[float] = []
+        self._status: list[str] = []
+        self._last_status = "tracking"
+
+    # --------------------------------------------------------------------------------------
+    def begin(self, model, data, rig: RigInfo, free_map=None, plan_world: np.ndarray | None = None) -> None:
+        """Static content: the world's geometry, each moving body's geoms, the left camera's pinhole
+        (rig: the calibration the images were rendered with), the free-space grid and the plan (world
+        xy, m). data: after mj_forward."""
+        import mujoco
+
+        rec = self.rec
+        rec.log(E.WORLD, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        log_geom_sets(rec, E.SCENE, static_geoms(model, data), model)
+        self._body_ids = moving_bodies(model)
+        self._body_names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, b) or f"body{b}" for b in self._body_ids]
+        for b, name in zip(self._body_ids, self._body_names):
+            log_geom_sets(rec, f"{E.BODIES}/{name}", body_geoms(model, b), model)
+        self._body_every = max(1, int(round(1.0 / (model.opt.timestep * self.body_rate_hz))))
+        K = rig.cameras["left"].intrinsics
+        rec.log(E.CAMERA, rr.Pinhole(image_from_camera=K.K, resolution=[K.width, K.height],
+                                     camera_xyz=rr.ViewCoordinates.RDF, image_plane_distance=0.3), static=True)
+        if free_map is not None:
+            self.log_occupancy(free_map.free, free_map.origin_xy, free_map.resolution_m)
+        if plan_world is not None and len(plan_world):
+            self.log_plan(plan_world)
+
+    def log_occupancy(self, free: np.ndarray, origin_xy, resolution_m: float) -> None:
+        """A 2-D grid (rows along world y, columns along x; True = free) at floor height, static."""
+        free = np.asarray(free, dtype=bool)
+        img = np.where(free, 255, 60).astype(np.uint8)
+        h, w = img.shape
+        # An image on a floor-sized quad: a mesh textured with the grid, so it reads as a map.
+        x0, y0 = float(origin_xy[0]), float(origin_xy[1])
+        x1, y1 = x0 + w * resolution_m, y0 + h * resolution_m
+        verts = np.array([[x0, y0, 0.003], [x1, y0, 0.003], [x1, y1, 0.003], [x0, y1, 0.003]])
+        uv = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+        self.rec.log(E.OCCUPANCY, rr.Mesh3D(vertex_positions=verts, triangle_indices=[[0, 1, 2], [0, 2, 3]],
+                                            vertex_texcoords=uv, albedo_texture=np.repeat(img[:, :, None], 3, axis=2)),
+                     static=True)
+
+    def log_plan(self, plan_world: np.ndarray) -> None:
+        """The route or plan, (M, 2) world xy in metres, drawn 5 cm above the floor."""
+        xy = np.asarray(plan_world, dtype=float).reshape(-1, 2)
+        pts = np.column_stack([xy, np.full(len(xy), 0.05)])
+        self.rec.log(E.PLAN, rr.LineStrips3D([pts], colors=[[40, 160, 40, 255]], radii=0.02), static=True)
+
+    # --------------------------------------------------------------------------------------
+    def on_step(self, k: int, t: float, data) -> None:
+        """After physics step k (sim time t, s): every body_every-th step, the moving bodies' poses."""
+        if k % self._body_every:
+            return
+        ids = self._body_ids
+        self._body_t.append(t)
+        self._body_p.append(data.xpos[ids].copy())
+        self._body_q.append(data.xquat[ids].copy())  # w, x, y, z
+
+    def on_frame(self, frame, gt: dict, T_world_cam_est: np.ndarray, status: str) -> None:
+        """One camera frame (gt: SensorSuite.capture_frame's ground truth): its images every
+        image_every-th frame, the tracking status. RGB is the image the SLAM system saw; depth is the
+        noise-free render on the sensor's 1 mm grid (gt["clean"]) when there is one: the sensor's depth
+        noise does not compress (340 KB a 640x480 frame as PNG, against 10-60 KB noise-free)."""
+        self._frame_t.append(float(frame.t))
+        self._status.append(status)
+        rec = self.rec
+        if status != self._last_status:
+            rec.set_time(E.TIMELINE, duration=float(frame.t))
+            rec.log(E.EVENTS, rr.TextLog(f"frame {frame.index}: tracking {self._last_status} -> {status}",
+                                         level="WARN" if status == "lost" else "INFO"))
+            self._last_status = status
+        rgb_due, depth_due = frame.index % self.image_every == 0, frame.index % self.depth_every == 0
+        if not (rgb_due or depth_due):
+            return
+        rec.set_time(E.TIMELINE, duration=float(frame.t))
+        if rgb_due and frame.left is not None:
+            ok, jpg = cv2.imencode(".jpg", cv2.cvtColor(frame.left, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])
+            if ok:
+                rec.log(E.CAMERA_RGB, rr.EncodedImage(contents=jpg.tobytes(), media_type="image/jpeg"))
+        depth = gt.get("clean", {}).get("depth", frame.depth)
+        if depth_due and depth is not None:
+            ok, png = cv2.imencode(".png", depth_to_mm_u16(depth), DEPTH_PNG)
+            if ok:
+                rec.log(E.CAMERA_DEPTH, rr.EncodedDepthImage(png.tobytes(), media_type="image/png", meter=1000.0))
+
+    # --------------------------------------------------------------------------------------
+    def end(self, gt: Trajectory, online: Trajectory, final: Trajectory, imu_rows: np.ndarray | None = None,
+            metrics: dict | None = None, slam=None, events_path: Path | None = None) -> None:
+        """Trajectories (the exact gt/est_online/est_final of the episode files), the online error
+        series, IMU series (imu_rows: t, gyro xyz, accel xyz, ... as imu.csv), map points of `slam`
+        when it exposes them, metrics as a document and the episode's events."""
+        rec = self.rec
+        self._send_poses(E.CAMERA, gt)
+        rec.log(E.GT_PATH, rr.LineStrips3D([gt.xyz], colors=[[20, 20, 20, 255]], radii=0.01), static=True)
+        T_world_slam = np.eye(4)
+        if len(gt) and len(online):
+            # The system's world is its first camera pose: place it on the first true pose (as
+            # slam.ate_online_rmse_m aligns), so the estimates are drawn where they claim to be.
+            T_world_slam = gt.matrices()[0] @ np.linalg.inv(online.matrices()[0])
+        rec.log(E.SLAM, rr.Transform3D(translation=T_world_slam[:3, 3],
+                                       quaternion=rr.Quaternion(xyzw=_quat_xyzw(T_world_slam))), static=True)
+        for path, line, traj, rgb in ((E.ONLINE, E.ONLINE_PATH, online, [230, 120, 20, 255]),
+                                      (E.FINAL, E.FINAL_PATH, final, [200, 30, 30, 255])):
+            self._send_poses(path, traj)
+            if len(traj):
+                rec.log(path, rr.TransformAxes3D(axis_length=0.2), static=True)
+                rec.log(line, rr.LineStrips3D([traj.xyz], colors=[rgb], radii=0.01), static=True)
+        self._send_errors(gt, online, T_world_slam)
+        self._send_status()
+        if imu_rows is not None and len(imu_rows):
+            self._send_imu(np.asarray(imu_rows, dtype=float))
+        pts = map_points_of(slam)
+        if pts is not None and len(pts):
+            rec.log(E.MAP_POINTS, rr.Points3D(pts, radii=0.01, colors=[[60, 90, 220, 255]]), static=True)
+        if metrics is not None:
+            rec.log(E.METRICS, rr.TextDocument(metrics_markdown(metrics), media_type="text/markdown"), static=True)
+        if events_path is not None and Path(events_path).is_file():
+            self._send_events(Path(events_path))
+
+    def close(self) -> None:
+        """Send the body poses, finish the file and rename it to its final name (also after a crash)."""
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            self._send_bodies()
+        finally:
+            self.rec.flush()
+            self.rec.disconnect()
+        os.replace(self._partial, self.path)
+
+    # --------------------------------------------------------------------------------------
+    def _time(self, t) -> list:
+        return [rr.TimeColumn(E.TIMELINE, duration=np.asarray(t, dtype=np.float64))]
+
+    def _send_poses(self, path: str, traj: Trajectory) -> None:
+        if not len(traj):
+            return
+        self.rec.send_columns(path, indexes=self._time(traj.t),
+                              columns=rr.Transform3D.columns(translation=traj.xyz, quaternion=traj.quat_xyzw))
+
+    def _send_bodies(self) -> None:
+        if not self._body_t:
+            return
+        p, q = np.stack(self._body_p), np.stack(self._body_q)  # (T, B, 3), (T, B, 4) w,x,y,z
+        for j, name in enumerate(self._body_names):
+            self.rec.send_columns(f"{E.BODIES}/{name}", indexes=self._time(self._body_t),
+                                  columns=rr.Transform3D.columns(translation=p[:, j], quaternion=q[:, j][:, [1, 2, 3, 0]]))
+
+    def _send_errors(self, gt: Trajectory, online: Trajectory, T_world_slam: np.ndarray) -> None:
+        n = min(len(gt), len(online))
+        if n == 0:
+            return
+        from harness.metrics.so3 import rotation_angle
+
+        Tg, To = gt.matrices()[:n], T_world_slam @ online.matrices()[:n]
+        pos = np.linalg.norm(Tg[:, :3, 3] - To[:, :3, 3], axis=1)
+        rot = np.degrees(rotation_angle(np.einsum("nji,njk->nik", Tg[:, :3, :3], To[:, :3, :3])))
+        idx = self._time(gt.t[:n])
+        self.rec.log(f"{E.ERROR}/online_position_m", rr.SeriesLines(names="online position error (m)"), static=True)
+        self.rec.log(f"{E.ERROR}/online_rotation_deg", rr.SeriesLines(names="online rotation error (deg)"), static=True)
+        self.rec.send_columns(f"{E.ERROR}/online_position_m", indexes=idx, columns=rr.Scalars.columns(scalars=pos))
+        self.rec.send_columns(f"{E.ERROR}/online_rotation_deg", indexes=idx, columns=rr.Scalars.columns(scalars=rot))
+
+    def _send_status(self) -> None:
+        if not self._frame_t:
+            return
+        codes = np.array([STATUS_CODE.get(s, -1.0) for s in self._status])
+        self.rec.send_columns(E.STATUS, indexes=self._time(self._frame_t), columns=rr.Scalars.columns(scalars=codes))
+
+    def _send_imu(self, rows: np.ndarray) -> None:
+        for path, cols, label in ((E.IMU_GYRO, slice(1, 4), "gyro"), (E.IMU_ACCEL, slice(4, 7), "accel")):
+            self.rec.log(path, rr.SeriesLines(names=[f"{label} {a}" for a in "xyz"]), static=True)
+            self.rec.send_columns(path, indexes=self._time(rows[:, 0]),
+                                  columns=rr.Scalars.columns(scalars=rows[:, cols]))
+
+    def _send_events(self, path: Path) -> None:
+        for line in path.read_text().splitlines():
+            ev = json.loads(line)
+            if ev.get("type") in ("start", "end") or ev.get("t") is None:
+                continue
+            self.rec.set_time(E.TIMELINE, duration=float(ev["t"]))
+            rest = {k: v for k, v in ev.items() if k not in ("t", "type", "traceback")}
+            self.rec.log(E.EVENTS, rr.TextLog(f"{ev['type']}: {json.dumps(rest)}",
+                                              level="ERROR" if ev["type"] in ("error", "fall") else "INFO"))
+
+
+def map_points_of(slam) -> np.ndarray | None:
+    """(N, 3) landmark positions (m, in the system's world) of a SLAM system that exposes them:
+    `map_points_world()`, or a keyframe map's live landmarks (`map.pos_world`, `map.alive`). Read only."""
+    if slam is None:
+        return None
+    getter = getattr(slam, "map_points_world", None)
+    if callable(getter):
+        return np.asarray(getter(), dtype=float).reshape(-1, 3)
+    m = getattr(slam, "map", None)
+    if m is not None and hasattr(m, "pos_world") and hasattr(m, "alive") and hasattr(m, "n_landmarks"):
+        n = int(m.n_landmarks)
+        return np.asarray(m.pos_world[:n][np.asarray(m.alive[:n], dtype=bool)], dtype=float).reshape(-1, 3)
+    return None
+
+
+def metrics_markdown(metrics: dict) -> str:
+    """metrics.json as a two-column markdown table of dotted names (what the viewer's document shows)."""
+    rows: list[tuple[str, object]] = []
+
+    def walk(prefix: str, d: dict) -> None:
+        for k, v in d.items():
+            name = f"{prefix}.{k}" if prefix else k
+            if isinstance(v, dict):
+                walk(name, v)
+            elif not isinstance(v, list):
+                rows.append((name, v))
+
+    walk("", metrics)
+    fmt = lambda v: f"{v:.4g}" if isinstance(v, float) else str(v)  # noqa: E731
+    return "| metric | value |\n|---|---|\n" + "\n".join(f"| {k} | {fmt(v)} |" for k, v in rows) + "\n"
