@@ -206,10 +206,10 @@ def _build_app():
     @app.command()
     def export(
         episode_dir: Path = typer.Argument(..., help="an episode folder that hsb run wrote"),
-        format: str = typer.Option(..., "--format", help="tum-rgbd | euroc"),
+        format: str = typer.Option(..., "--format", help="tum-rgbd | euroc | rosbag2"),
         out: Path = typer.Option(..., help="output folder"),
     ):
-        """Export an episode's sensor data as a TUM RGB-D or EuRoC dataset."""
+        """Export an episode's sensor data as a TUM RGB-D or EuRoC dataset, or a ROS 2 bag (rosbag2, MCAP)."""
         from harness.export_episode import export_episode
 
         try:

@@ -1,12 +1,12 @@
-"""`hsb export`: any episode folder to a dataset format, from its sensor log or, when the run had no
---record, by re-simulating the episode deterministically from its spec.yaml."""
+"""`hsb export`: any episode folder to a dataset format (TUM RGB-D, EuRoC, rosbag2), from its sensor
+log or, when the run had no --record, by re-simulating the episode deterministically from its spec.yaml."""
 
 from __future__ import annotations
 
 import tempfile
 from pathlib import Path
 
-FORMATS = ("tum-rgbd", "euroc")
+FORMATS = ("tum-rgbd", "euroc", "rosbag2")
 
 
 def export_episode(episode_dir: Path, fmt: str, out_dir: Path) -> None:
@@ -18,7 +18,9 @@ def export_episode(episode_dir: Path, fmt: str, out_dir: Path) -> None:
         raise ValueError(f"unknown export format {fmt!r}; valid: {', '.join(FORMATS)}")
     if not (episode_dir / "spec.yaml").is_file():
         raise FileNotFoundError(f"{episode_dir}: not an episode folder (no spec.yaml)")
-    exporter = export.export_tum_rgbd if fmt == "tum-rgbd" else export.export_euroc
+    from harness.inspect.rosbag2 import export_rosbag2
+
+    exporter = {"tum-rgbd": export.export_tum_rgbd, "euroc": export.export_euroc, "rosbag2": export_rosbag2}[fmt]
     if has_sensor_log(episode_dir):  # a crashed run's unfinished log does not count
         exporter(episode_dir, out_dir)
         return

@@ -40,7 +40,7 @@ STATUS_CODE = {"tracking": 0.0, "lost": 1.0, "relocalized": 2.0}
 def _quat_xyzw(T: np.ndarray) -> np.ndarray:
     from harness.metrics.so3 import matrix_to_quat_xyzw
 
-    return matrix_to_quat_xyzw(np.asarray(T)[:3, :3])
+    return matrix_to_quat_xyzw(np.asarray(T)[:3, :3])[0]
 
 
 def _color(rgba) -> np.ndarray:
