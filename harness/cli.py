@@ -219,6 +219,22 @@ def _build_app():
         print(f"exported {episode_dir} as {format} to {out}")
 
     @app.command()
+    def view(
+        target: Path = typer.Argument(..., help="an episode folder, a suite run folder or an .rrd file"),
+        web: bool = typer.Option(False, "--web", help="serve the web viewer on localhost instead (no display needed)"),
+        port: int = typer.Option(9090, help="web viewer port, with --web"),
+    ):
+        """Open an episode's rerun recording, or a suite's worst episodes, in the rerun viewer."""
+        from harness.inspect.viewer import ViewError, view as open_viewer
+
+        try:
+            files = open_viewer(target, web=web, port=port)
+        except ViewError as exc:
+            raise UsageError(str(exc)) from None
+        if not web:
+            print("opening " + ", ".join(str(f) for f in files))
+
+    @app.command()
     def replay(
         sequence_dir: Path = typer.Argument(..., help="an episode folder that hsb run --record wrote, or a dataset"),
         slam: str = typer.Option(..., help="SLAM system (hsb list slam)"),

@@ -153,11 +153,12 @@ def write_report(run_dir: Path, summary: dict) -> Path:
             add(f"worst_{i + 1}.png", f"Worst episode {i + 1}: {ep['id']} (top-down, floor plan)",
                 lambda p, ep=ep: plot_topdown(p, run_dir, ep))
     path = run_dir / "report.md"
-    write_text_atomic(path, _markdown(summary, figures))
+    recorded = [e["id"] for e in summary["episodes"] if (run_dir / e["id"] / "episode.rrd").is_file()]
+    write_text_atomic(path, _markdown(summary, figures, recorded))
     return path
 
 
-def _markdown(summary: dict, figures: list[tuple[str, str]]) -> str:
+def _markdown(summary: dict, figures: list[tuple[str, str]], recorded: list[str] = ()) -> str:
     v = summary["versions"]
     c = summary["counts"]
     lines = [
@@ -192,4 +193,6 @@ def _markdown(summary: dict, figures: list[tuple[str, str]]) -> str:
     lines += ["", "## Plots", ""]
     for caption, rel in figures:
         lines += [f"### {caption}", "", f"![{caption}]({rel})", ""]
+    if recorded:  # rerun recordings: `hsb view RUN_DIR` opens the worst of them
+        lines += ["## Recordings", ""] + [f"- [{i}]({i}/episode.rrd)" for i in recorded] + [""]
     return "\n".join(lines) + "\n"
