@@ -182,12 +182,13 @@ class RerunRecorder:
         if rgb_due and frame.left is not None:
             ok, jpg = cv2.imencode(".jpg", cv2.cvtColor(frame.left, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])
             if ok:
-                rec.log(E.CAMERA_RGB, rr.EncodedImage(contents=jpg.tobytes(), media_type="image/jpeg"))
+                # a numpy buffer, not bytes: rerun converts bytes element by element (2 ms vs 0.16 ms a frame)
+                rec.log(E.CAMERA_RGB, rr.EncodedImage(contents=jpg.reshape(-1), media_type="image/jpeg"))
         depth = gt.get("clean", {}).get("depth", frame.depth)
         if depth_due and depth is not None:
             ok, png = cv2.imencode(".png", depth_to_mm_u16(depth), DEPTH_PNG)
             if ok:
-                rec.log(E.CAMERA_DEPTH, rr.EncodedDepthImage(png.tobytes(), media_type="image/png", meter=1000.0))
+                rec.log(E.CAMERA_DEPTH, rr.EncodedDepthImage(png.reshape(-1), media_type="image/png", meter=1000.0))
 
     # --------------------------------------------------------------------------------------
     def end(self, gt: Trajectory, online: Trajectory, final: Trajectory, imu_rows: np.ndarray | None = None,
