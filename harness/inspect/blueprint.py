@@ -9,7 +9,7 @@ from harness.inspect import entities as E
 
 
 def episode_blueprint() -> rrb.Blueprint:
-    world = rrb.Spatial3DView(name="world (z up)", origin=E.WORLD)
+    world = rrb.Spatial3DView(name="world (z up)", origin=E.WORLD, contents=["+ $origin/**", f"- {E.CEILING}/**"])
     camera = rrb.Vertical(
         rrb.Spatial2DView(name="head camera RGB", origin=E.CAMERA, contents=[E.CAMERA_RGB]),
         rrb.Spatial2DView(name="depth (mm)", origin=E.CAMERA, contents=[E.CAMERA_DEPTH]),
@@ -25,6 +25,6 @@ def episode_blueprint() -> rrb.Blueprint:
     return rrb.Blueprint(
         rrb.Vertical(rrb.Horizontal(world, camera, column_shares=[3, 1]), rrb.Horizontal(plots, info, column_shares=[4, 1]),
                      row_shares=[3, 1]),
-        rrb.TimePanel(state="collapsed"),
+        rrb.TimePanel(state="collapsed", play_state="paused"),
         collapse_panels=True,
     )

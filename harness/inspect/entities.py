@@ -8,6 +8,7 @@ TIMELINE = "sim_time"
 
 WORLD = "world"
 SCENE = "world/scene"            # static geometry of the world-welded bodies, by primitive kind
+CEILING = "world/ceiling"        # the ceiling, apart: hidden in the blueprint's world view
 BODIES = "world/bodies"          # world/bodies/<body name>: timed Transform3D, static geoms below it
 CAMERA = "world/camera"          # ground-truth pose of the left optical frame (timed) + Pinhole
 CAMERA_RGB = "world/camera/rgb"  # JPEG

@@ -118,7 +118,9 @@ class RerunRecorder:
 
         rec = self.rec
         rec.log(E.WORLD, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-        log_geom_sets(rec, E.SCENE, static_geoms(model, data), model)
+        # the ceiling apart, so the blueprint can leave it out of the world view (it hides the rooms)
+        log_geom_sets(rec, E.SCENE, static_geoms(model, data, name_lacks="ceiling"), model)
+        log_geom_sets(rec, E.CEILING, static_geoms(model, data, name_has="ceiling"), model)
         self._body_ids = moving_bodies(model)
         self._body_names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, b) or f"body{b}" for b in self._body_ids]
         for b, name in zip(self._body_ids, self._body_names):

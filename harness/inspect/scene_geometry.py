@@ -93,9 +93,16 @@ def _visible(model: mujoco.MjModel) -> np.ndarray:
                           & np.isin(model.geom_type, list(PRIMITIVES)))
 
 
-def static_geoms(model: mujoco.MjModel, data: mujoco.MjData) -> dict[str, GeomSet]:
-    """Visible geoms of world-welded bodies in world coordinates (data after mj_forward), by kind."""
-    return _collect(model, [g for g in _visible(model) if is_static_body(model, int(model.geom_bodyid[g]))],
+def static_geoms(model: mujoco.MjModel, data: mujoco.MjData, name_has: str | None = None,
+                 name_lacks: str | None = None) -> dict[str, GeomSet]:
+    """Visible geoms of world-welded bodies in world coordinates (data after mj_forward), by kind;
+    only those whose name contains name_has / does not contain name_lacks, when given."""
+    def wanted(g: int) -> bool:
+        name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g) or ""
+        return ((name_has is None or name_has in name) and (name_lacks is None or name_lacks not in name)
+                and is_static_body(model, int(model.geom_bodyid[g])))
+
+    return _collect(model, [g for g in _visible(model) if wanted(int(g))],
                     lambda g: (data.geom_xpos[g], _quat_xyzw_of(data.geom_xmat[g])))
 
 
