@@ -96,8 +96,11 @@ def test_scene_robot_map_and_metrics(episode):
     model = mujoco.MjModel.from_xml_path(str(d / "model.xml"))
     static_box = ((model.geom_type == mujoco.mjtGeom.mjGEOM_BOX) & (model.body_weldid[model.geom_bodyid] == 0)
                   & (model.geom_rgba[:, 3] > 0))
+    ceiling = np.array(["ceiling" in model.geom(g).name for g in range(model.ngeom)])
     boxes = entity_columns(rrd, f"{E.SCENE}/box", static=True)["Boxes3D:half_sizes"][0]
-    assert len(boxes) == int(static_box.sum()) > 50  # walls and furniture
+    assert len(boxes) == int((static_box & ~ceiling).sum()) > 50  # walls and furniture
+    roof = entity_columns(rrd, f"{E.CEILING}/box", static=True)["Boxes3D:half_sizes"][0]
+    assert len(roof) == int((static_box & ceiling).sum()) >= 1  # apart, so the world view can leave it out
     trunk = entity_columns(rrd, f"{E.BODIES}/robot/trunk")
     assert abs(len(trunk[E.TIMELINE]) - 30 * DURATION_S) <= 1  # 30 Hz body poses
     z = column_array(trunk["Transform3D:translation"], 3)[:, 2]
