@@ -174,7 +174,7 @@ def _add_run_command(app, typer) -> None:
         texture_density: Optional[float] = typer.Option(None),
         duration: Optional[float] = typer.Option(None, help="cap on sim time, s"),
         record: bool = typer.Option(False, "--record", help="write a sensor log for export and replay"),
-        rerun: bool = typer.Option(False, "--rerun"),
+        rerun: bool = typer.Option(False, "--rerun", help="write episode.rrd (open it with hsb view)"),
         ideal: bool = typer.Option(False, "--ideal", help="noise-free sensors: perfect calibration, no time "
                                    "offset, no image, depth or IMU noise, no blur"),
         out: Path = typer.Option(DEFAULT_RUNS_DIR, help="runs folder: the episode goes to OUT/<run-id>/<episode-id>"),
@@ -183,8 +183,6 @@ def _add_run_command(app, typer) -> None:
         """Run one episode and print its scores."""
         from harness.episode import Episode, EpisodeError, new_run_dir
 
-        if rerun:
-            raise UsageError("--rerun is not supported: rerun logging is not available yet")
         given = {flag for flag, value in (("--no-loop-closure", no_loop_closure or None), ("--goals", goals),
                                           ("--planner", planner)) if value is not None}
         spec = _spec_from_options(config, {
@@ -192,7 +190,7 @@ def _add_run_command(app, typer) -> None:
             "loop_closure": False if no_loop_closure else None, "nav": nav, "tour_length_m": tour_length,
             "goals": goals, "success_radius_m": success_radius, "planner": planner, "dynamic": dynamic,
             "gait": gait, "look_around_dps": look_around, "texture_density": texture_density,
-            "duration_s": duration, "record": record or None,
+            "duration_s": duration, "record": record or None, "rerun": rerun or None,
         })
         if ideal:
             from harness.sim.rig import ideal_rig
@@ -218,10 +216,10 @@ def _add_tool_commands(app, typer) -> None:
     @app.command()
     def export(
         episode_dir: Path = typer.Argument(..., help="an episode folder that hsb run wrote"),
-        format: str = typer.Option(..., "--format", help="tum-rgbd | euroc"),
+        format: str = typer.Option(..., "--format", help="tum-rgbd | euroc | rosbag2"),
         out: Path = typer.Option(..., help="output folder"),
     ):
-        """Export an episode's sensor data as a TUM RGB-D or EuRoC dataset."""
+        """Export an episode's sensor data as a TUM RGB-D or EuRoC dataset, or a ROS 2 bag (rosbag2, MCAP)."""
         from harness.export_episode import export_episode
 
         try:
@@ -229,6 +227,22 @@ def _add_tool_commands(app, typer) -> None:
         except (FileNotFoundError, ValueError) as exc:
             raise UsageError(str(exc)) from None
         print(f"exported {episode_dir} as {format} to {out}")
+
+    @app.command()
+    def view(
+        target: Path = typer.Argument(..., help="an episode folder, a suite run folder or an .rrd file"),
+        web: bool = typer.Option(False, "--web", help="serve the web viewer on localhost instead (no display needed)"),
+        port: int = typer.Option(9090, help="web viewer port, with --web"),
+    ):
+        """Open an episode's rerun recording, or a suite's worst episodes, in the rerun viewer."""
+        from harness.inspect.viewer import ViewError, view as open_viewer
+
+        try:
+            files = open_viewer(target, web=web, port=port)
+        except ViewError as exc:
+            raise UsageError(str(exc)) from None
+        if not web:
+            print("opening " + ", ".join(str(f) for f in files))
 
     def eval_(ctx):
         """Score an estimated trajectory file against ground truth: ATE, RPE, drift (hsb eval --help)."""

@@ -277,6 +277,8 @@ class Episode:
         streams = set(self.slam.streams) | set(self.nav_streams) | set(self.extra_streams) | {STREAM_IMU}
         if spec.record:
             streams |= {"left", "depth"} | ({"right"} if self.slam.streams & {"right"} else set())
+        if spec.rerun:  # episode.rrd shows the head camera's RGB and depth
+            streams |= {"left", "depth"}
         self.streams = frozenset(streams)
         self.sensors = SensorSuite(self.model, self.data, self.mount, spec.rig, self.streams, spec.seed)
         self.slam.reset(self.sensors.rig_nominal, lambda i: self.trace.gt_T_world_cam[i])
@@ -288,6 +290,10 @@ class Episode:
 
             writer = SensorLogWriter(self.dir, self.sensors.rig_true, self.sensors.rig_nominal, self.streams)
             self.observers.insert(0, _SensorLogObserver(writer))
+        if spec.rerun:
+            from harness.inspect.rerun_recorder import RerunObserver
+
+            self.observers.append(RerunObserver(self.dir / "episode.rrd", recording_id=spec.episode_id))
         for obs in self.observers:
             obs.on_start(self)
 

@@ -176,5 +176,9 @@ class PointNavTask:
         return score_navigation(self.nav_task.goals, self.end_xy, self.stopped, self.path_m, self.shortest_m,
                                 self.success_radius_m, collisions, plan_ms=plan_ms, end_dist_to_goal_m=dist)
 
+    def route_world_xy(self) -> np.ndarray:
+        """(K+1,2) world xy of what the robot is asked to walk (for inspection): start, then the goals."""
+        return np.vstack([self.T_world_start[:2, 3], self.goals_world])
+
     def episode_fields(self) -> dict:
         return {"goals": int(len(self.goals_world))}

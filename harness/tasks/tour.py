@@ -35,5 +35,9 @@ class TourTask:
     def nav_metrics(self, collisions: int, plan_ms=None) -> dict:
         return no_navigation()
 
+    def route_world_xy(self) -> np.ndarray:
+        """(M,2) world xy of what the robot is asked to walk (for inspection): the tour's route."""
+        return self.route_world
+
     def episode_fields(self) -> dict:
         return {"tour_length_m": path_length_m(self.route_world)}
