@@ -96,11 +96,10 @@ def _refuse_unbuilt_settings(spec, flags_given: frozenset[str] = frozenset()) ->
 
 
 def _constructor_params(nav_name: str) -> set[str]:
-    import inspect
-
     import nav.registry
+    from harness.options import constructor_params
 
-    return set(inspect.signature(nav.registry.factory(nav_name)).parameters)
+    return constructor_params(nav.registry.factory(nav_name))
 
 
 def _spec_from_options(config: Optional[Path], overrides: dict):

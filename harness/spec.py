@@ -165,11 +165,10 @@ class EpisodeSpec(_Strict):
     def nav_constructor_options(self) -> dict:
         """Constructor options of the navigator: the spec's planner and seed where its constructor takes
         them (the ompl navigator), overridden by nav_options."""
-        import inspect
-
         import nav.registry
+        from harness.options import constructor_params
 
-        params = inspect.signature(nav.registry.factory(self.nav)).parameters
+        params = constructor_params(nav.registry.factory(self.nav))
         given = {k: v for k, v in (("planner", self.planner), ("seed", self.seed)) if k in params}
         return {**given, **self.nav_options}
 

@@ -50,14 +50,7 @@ def create(name: str, **options):
 
 
 def check_options(name: str, options: dict) -> None:
-    """ValueError naming the option that the SLAM system `name` does not take (its constructor's signature
-    decides; a constructor taking **kwargs accepts any)."""
-    import inspect
+    """ValueError naming the option that the SLAM system `name` does not take (its constructor decides)."""
+    from harness.options import check_constructor_options
 
-    params = inspect.signature(factory(name)).parameters
-    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
-        return
-    unknown = sorted(set(options) - set(params))
-    if unknown:
-        valid = ", ".join(k for k in params if k != "self") or "none"
-        raise ValueError(f"SLAM system {name!r} has no option {unknown[0]!r}; its options: {valid}")
+    check_constructor_options(factory(name), f"SLAM system {name!r}", options)
