@@ -40,10 +40,6 @@ class Scene:
         obstacle-free at clearance_m (walls and furniture), smoothed for a walker."""
         return tours.sample_tour(self.free_map, self.start[:2], length_m, rng, clearance_m)
 
-    def sample_goals(self, k: int, rng: np.random.Generator, min_geodesic_m: float = 3.0) -> np.ndarray:
-        """(k, 2) world goals, each >= min_geodesic_m geodesic (0.45 m clearance) from the one before."""
-        return tours.sample_goals(self.free_map, self.start[:2], k, rng, min_geodesic_m)
-
     def update_dynamic(self, model: mujoco.MjModel, data: mujoco.MjData, t: float,
                        others_xy: np.ndarray | None = None) -> None:
         """Move the people-like mocap bodies on to sim time t (s); they give way to agents at others_xy

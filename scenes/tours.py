@@ -232,25 +232,3 @@ def turn_rates(path: np.ndarray, speed_mps: float = 0.45, window_m: float = 1.0)
     j = np.minimum(j, len(yaw) - 1)
     span = np.maximum(acc[j] - acc, 1e-9)
     return np.abs(yaw[j] - yaw) / span * speed_mps
-
-
-def sample_goals(fm: FreeSpaceMap, start_xy, k: int, rng: np.random.Generator, min_geodesic_m: float = 3.0,
-                 clearance_m: float = 0.45) -> np.ndarray:
-    """(k, 2) goals in free space, each at least min_geodesic_m (geodesic, at clearance_m) from the
-    point before it (the start for the first). Raises ValueError if the scene cannot hold them."""
-    if k < 1:
-        raise ValueError(f"number of goals must be >= 1, got {k}")
-    reach = fm.reachable_mask(start_xy, clearance_m)
-    pool = np.argwhere(reach & (fm.clearance_map() >= clearance_m + 0.1))
-    if len(pool) == 0:
-        raise ValueError(f"no free space reachable from the start at {clearance_m} m clearance")
-    goals, here = [], np.asarray(start_xy, dtype=np.float64)[:2]
-    for g in range(k):
-        dist = fm.distance_field(here, clearance_m)
-        d = dist[pool[:, 0], pool[:, 1]]
-        far = np.flatnonzero(np.isfinite(d) & (d >= min_geodesic_m))
-        if len(far) == 0:
-            raise ValueError(f"goal {g}: no free cell {min_geodesic_m} m (geodesic) from {here}")
-        here = fm.cell_to_world(pool[far[int(rng.integers(len(far)))]])
-        goals.append(here)
-    return np.array(goals)

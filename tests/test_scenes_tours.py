@@ -56,16 +56,19 @@ def test_tour_refuses_a_blocked_start(scene_by_family):
 
 
 @pytest.mark.parametrize("fam", FAMILIES)
-def test_goals_are_free_and_geodesically_apart(scene_by_family, fam):
+def test_pointnav_goals_are_free_and_geodesically_apart(scene_by_family, fam):
+    # the pointnav task's sampler (harness/tasks/pointnav.py) holds in every family
+    from harness.tasks.pointnav import MIN_GEODESIC_RATIO, MIN_GOAL_GEODESIC_M, ROBOT_RADIUS_M, sample_goals
+
     sc = scene_by_family[fam]
-    goals = sc.sample_goals(3, np.random.default_rng(2), min_geodesic_m=4.0)
+    goals = sample_goals(sc.free_map, sc.start[:2], 3, np.random.default_rng(2))
     assert goals.shape == (3, 2)
     prev = np.array(sc.start[:2])
     for g in goals:
-        assert sc.free_map.is_free(g, 0.45)
-        d = sc.free_map.geodesic_distance(prev, g, 0.45)
-        assert 4.0 <= d < np.inf
-        assert d >= np.linalg.norm(g - prev) - 1e-9  # a geodesic is never shorter than the straight line
+        assert sc.free_map.is_free(g, ROBOT_RADIUS_M)
+        d = sc.free_map.geodesic_distance(prev, g, ROBOT_RADIUS_M)
+        assert MIN_GOAL_GEODESIC_M <= d < np.inf
+        assert d >= MIN_GEODESIC_RATIO * np.linalg.norm(g - prev) - 1e-9  # no goal in plain sight
         prev = g
 
 
