@@ -104,6 +104,8 @@ def _T_BS_yaml(T: np.ndarray) -> str:
     return "T_BS:\n  cols: 4\n  rows: 4\n  data: [" + ",\n         ".join(rows) + "]\n"
 
 
+# Long (74 lines) on purpose: EuRoC's folder layout written top to bottom, one block per file, reads
+# like the published format description; split, the order of the files would be lost.
 def export_euroc(episode_dir, out_dir, grayscale: bool = True) -> None:
     """Write the EuRoC/ASL layout under out_dir/mav0: cam0 (left), cam1 (right, if recorded), each
     data.csv + data/<ns>.png (8-bit grey like EuRoC's cameras unless grayscale=False); imu0/data.csv;

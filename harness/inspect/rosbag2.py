@@ -137,6 +137,7 @@ def _tf_static_qos():
                 avoid_ros_namespace_conventions=False)]
 
 
+# Long (78 lines): the bag's topics declared and written in one pass over the log, topic by topic.
 def write_rosbag2(log: SensorLogReader, out_dir: Path, progress=None) -> dict[str, int]:
     """Write the sensor log as a rosbag2 (MCAP) folder out_dir (it must not exist, or be empty);
     returns the message count per topic. Written under a temporary name and renamed into place."""

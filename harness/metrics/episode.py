@@ -64,6 +64,7 @@ def _matched_rows(t_frames: np.ndarray, est: Trajectory, t_max_diff_s: float) ->
     return rows
 
 
+# Long (66 lines, a third docstring): every slam.* key assembled in one place, so a new metric is one line.
 def score_slam(
     gt: Trajectory,
     est_final: Trajectory,

@@ -36,6 +36,7 @@ def leg_metrics(stopped: bool, dist_to_goal_m: float, path_m: float, shortest_m:
     return success, success * efficiency, soft_success * efficiency
 
 
+# Long (63 lines, most of it the docstring and the key list): one dict of nav.* keys built in one place.
 def score_navigation(
     goals_xy: np.ndarray,
     end_xy: np.ndarray,

@@ -80,7 +80,6 @@ class CameraNoiseModel:
     # values differently where a band boundary moves its vector/scalar split: 2 of 921600 measured.)
     BAND_ROWS = 32
 
-
     def __init__(self, cfg: CameraNoiseConfig, intrinsics: CameraIntrinsics, rng_left, rng_right, rng_depth,
                  exposure: AutoExposure | None = None):
         self.cfg = cfg
@@ -95,6 +94,10 @@ class CameraNoiseModel:
         # exposure_s = 0), exposure x vignetting (only with an exposure model), read noise.
         self.rgb_steps = [self._blur_step] + ([self._exposure_step] if exposure is not None else []) \
             + [self._read_noise_step]
+        # Depth realism likewise: band steps (cache-sized bands, bit-identical to whole-frame passes) and
+        # whole-frame steps. A new effect is one more step here (and a sensors version bump).
+        self.depth_band_steps = [self._depth_grid_step, self._depth_noise_step, self._depth_range_step]
+        self.depth_frame_steps = [self._depth_dropout_step]
 
     def blur_motion_px(self, omega_cam: np.ndarray) -> np.ndarray:
         """Image motion (dx, dy) px of the principal point across the exposure at angular rate
@@ -147,27 +150,48 @@ class CameraNoiseModel:
         return cv2.addWeighted(img, 1.0, noise, float(self.cfg.pixel_noise_std), 0.0, dtype=cv2.CV_8U)
 
     def _depth(self, z: np.ndarray) -> np.ndarray:
-        """1 mm grid -> + noise sigma = coeff * z^2 -> range limits -> dropouts, band by band (BAND_ROWS)."""
+        """Depth realism as a list of steps: per band of BAND_ROWS rows, depth_band_steps (1 mm grid ->
+        + noise sigma = coeff * z^2 -> range limits), then depth_frame_steps on the whole frame (dropouts)."""
         c = self.cfg
         n = self._noise(STREAM_DEPTH, z.shape)
         n_drop = int(round(c.depth_dropout_frac * z.size))
         drop = self._rng[STREAM_DEPTH].integers(0, z.size, n_drop) if n_drop else None
-        coeff, lo, hi = np.float32(c.depth_noise_coeff), float(c.depth_min_m), float(c.depth_max_m)
-        out = np.zeros(z.shape, dtype=np.float32)  # zeros: the masked copy below leaves no return at 0
+        out = np.zeros(z.shape, dtype=np.float32)  # zeros: the range step's masked copy leaves no return at 0
         band = self.BAND_ROWS
-        noisy = self._scratch("depth_band", (band,) + z.shape[1:], np.float32)
+        scratch = self._scratch("depth_band", (band,) + z.shape[1:], np.float32)
         for r0 in range(0, z.shape[0], band):
             r1 = min(z.shape[0], r0 + band)
-            zg = depth_on_mm_grid(z[r0:r1])  # the sensor measures on a 1 mm grid (the log stores exactly that)
-            zn = np.multiply(zg, zg, out=noisy[:r1 - r0])
-            zn *= coeff
-            zn *= n[r0:r1]
-            zn += zg
-            # in range or no return; no return (zg = 0) stays 0 < depth_min_m, so it needs no test of its own
-            cv2.copyTo(zn, cv2.inRange(zn, lo, hi), out[r0:r1])
-        if drop is not None:
-            out.reshape(-1)[drop] = 0.0
+            zb = z[r0:r1]
+            for step in self.depth_band_steps:
+                zb = step(zb, n[r0:r1], scratch[:r1 - r0], out[r0:r1])
+        for step in self.depth_frame_steps:
+            out = step(out, drop)
         return out
+
+    # each band step: (depth band, its noise window, a scratch band, the output band) -> depth band
+    def _depth_grid_step(self, z, noise, scratch, out):
+        """The sensor measures on a 1 mm grid (and the sensor log stores exactly that)."""
+        return depth_on_mm_grid(z)
+
+    def _depth_noise_step(self, zg, noise, scratch, out):
+        """Axial noise sigma = coeff * z^2 (m) from the stream's pool, into the scratch band."""
+        zn = np.multiply(zg, zg, out=scratch)
+        zn *= np.float32(self.cfg.depth_noise_coeff)
+        zn *= noise
+        zn += zg
+        return zn
+
+    def _depth_range_step(self, zn, noise, scratch, out):
+        """In range or no return (0): no return (zg = 0) stays 0 < depth_min_m, so needs no test of its own."""
+        cv2.copyTo(zn, cv2.inRange(zn, float(self.cfg.depth_min_m), float(self.cfg.depth_max_m)), out)
+        return out
+
+    # each frame step: (depth frame, the frame's dropout pixels or None) -> depth frame
+    def _depth_dropout_step(self, z, drop):
+        """Random dropouts: round(depth_dropout_frac * pixels) pixels drawn per frame (with repeats) -> 0."""
+        if drop is not None:
+            z.reshape(-1)[drop] = 0.0
+        return z
 
     def apply(self, images: dict, omega_cam: np.ndarray, gain: float | None = None) -> dict:
         """Noisy copies of the rendered images. omega_cam: angular velocity (rad/s) in the left optical

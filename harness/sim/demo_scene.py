@@ -29,6 +29,7 @@ def _texture_rgb(rng: np.random.Generator, size: int = 256) -> np.ndarray:
     return np.clip(rgb * 255.0, 0, 255).astype(np.uint8)
 
 
+# Long (72 lines): a test scene written as one MJCF builder, geometry top to bottom.
 def box_room_spec(n_boxes: int = 30, seed: int = 0, head: str = "mocap", n_textures: int = 8,
                   walls: bool = True) -> mujoco.MjSpec:
     """A 10 m x 10 m room with textured walls and floor, `n_boxes` textured boxes and a "head" body.
