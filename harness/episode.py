@@ -221,7 +221,7 @@ class Episode:
         self.model = self.scene.spec.compile()
         self.data = mujoco.MjData(self.model)
 
-        self.walker = Walker(self.model, self.data, self.handle, gait=spec.gait, seed=spec.seed)
+        self.walker = Walker(self.model, self.data, self.handle, gait=spec.gait)
         self.walker.reset(self.data)
         # The spec's sweep speed is the episode's, for every gait (0 = off): a gait's own default sweep
         # (aggressive: 90 deg/s) is a soak default only, so --look-around 0 means the same whatever the gait.

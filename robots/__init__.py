@@ -2,7 +2,7 @@
 
     robots.names() -> ["hsb_humanoid"]
     robots.get("hsb_humanoid") -> RobotModel (build_spec, attach_to -> RobotHandle, handle(prefix))
-    robots.walker.Walker(model, data, handle, gait="steady"|"human"|"aggressive", seed=0)
+    robots.walker.Walker(model, data, handle, gait="steady"|"human"|"aggressive")
         reset(data), set_command(vx, vy, yaw_rate), set_neck_target(yaw, pitch), set_look_around(dps),
         before_step(data) before every mj_step, fallen(data), fall_reason(data), touchdown_times
     robots.scan.scan_model_for_support(model, handle) -> [] when nothing holds the robot up

@@ -166,7 +166,7 @@ def run_soak(minutes: float, seed: int, gait: str = "steady", look_around_dps: f
     handle = robot.attach_to(spec, 0.0, 0.0, 0.0)
     model = spec.compile()
     data = mujoco.MjData(model)
-    walker = Walker(model, data, handle, gait=gait, seed=seed)
+    walker = Walker(model, data, handle, gait=gait)
     walker.reset(data)
     if look_around_dps is not None:
         walker.set_look_around(look_around_dps)

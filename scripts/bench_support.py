@@ -60,7 +60,7 @@ def main() -> None:
         scan_s = median_s(lambda: scan.scan_model_for_support(m, handle), 7)
         digest_s = median_s(lambda: physics_digest(m), 7)
         d = mujoco.MjData(m)
-        walker = Walker(m, d, handle, gait="steady", seed=0)
+        walker = Walker(m, d, handle, gait="steady")
         walker.reset(d)
         mujoco.mj_forward(m, d)
         watch = SupportWatch(m, handle, lambda *a, **k: None)

@@ -123,7 +123,7 @@ def _standing(extra) -> tuple:
     extra(s, np.array([0.0, 0.0, 0.95]))
     m = s.compile()
     d = mujoco.MjData(m)
-    walker = Walker(m, d, handle, gait="steady", seed=0)
+    walker = Walker(m, d, handle, gait="steady")
     walker.reset(d)
     mujoco.mj_forward(m, d)
     return m, d, handle, walker

@@ -17,7 +17,7 @@ def _sim(gait="steady", seed=0):
     handle = robots.get("hsb_humanoid").attach_to(spec, 0.0, 0.0, 0.0)
     m = spec.compile()
     d = mujoco.MjData(m)
-    w = Walker(m, d, handle, gait=gait, seed=seed)
+    w = Walker(m, d, handle, gait=gait)
     w.reset(d)
     return m, d, w, handle
 

@@ -126,17 +126,15 @@ class Walker:
 
     gaits: tuple[str, ...] = tuple(GAITS)
 
-    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, handle: H.RobotHandle, gait: str = "steady",
-                 seed: int = 0):
+    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, handle: H.RobotHandle, gait: str = "steady"):
         if gait not in GAITS:
             raise ValueError(f"unknown gait {gait!r}; valid gaits: {', '.join(GAITS)}")
         if abs(model.opt.timestep - 1.0 / PHYSICS_RATE_HZ) > 1e-12:
             raise ValueError(f"walker needs the physics timestep 1/{PHYSICS_RATE_HZ:g} s, model has "
                              f"{model.opt.timestep:g} s")
-        self.model, self.handle, self.gait_name = model, handle, gait
+        self.model, self.handle = model, handle
         self.gait = GAITS[gait]
         self.command_range: CommandRange = COMMAND_RANGES[gait]  # what set_command clips to
-        self.rng = np.random.default_rng(seed)  # reserved for randomized behaviours (none draw yet)
         m = model
         self._trunk = m.body(handle.trunk_body).id
         self._foot_body = [m.body(handle.foot_bodies["left"]).id, m.body(handle.foot_bodies["right"]).id]
