@@ -11,9 +11,8 @@ from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
+from harness.physics import PHYSICS_RATE_HZ  # noqa: F401 - re-exported: callers import it from here
 from harness.types import ImuNoise
-
-PHYSICS_RATE_HZ = 600.0
 
 
 class _Strict(BaseModel):

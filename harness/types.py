@@ -15,6 +15,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from harness.physics import GRAVITY_MPS2
+
 # ----------------------------------------------------------------------------------------------
 # Calibration, as a SLAM system is told it in reset(rig)
 # ----------------------------------------------------------------------------------------------
@@ -82,7 +84,7 @@ class RigInfo:
     has_depth: bool
     has_right: bool
     has_imu: bool
-    gravity_mps2: float = 9.81
+    gravity_mps2: float = GRAVITY_MPS2
     depth_range_m: tuple[float, float] = (0.2, 8.0)
 
     @property

@@ -6,6 +6,7 @@ import time
 
 import mujoco
 
+from harness.physics import PHYSICS_RATE_HZ
 from robots.humanoid import RobotModel
 from robots.testing import flat_floor_spec
 from robots.walker import Walker
@@ -24,7 +25,7 @@ def bench_walker(seconds: float = 20.0) -> dict:
     data = mujoco.MjData(model)
     walker = Walker(model, data, handle)
     walker.reset(data)
-    n = int(round(seconds * 600.0))
+    n = int(round(seconds * PHYSICS_RATE_HZ))
     fell = 0
     t0 = time.perf_counter()
     c0 = time.process_time()

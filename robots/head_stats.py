@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.signal
 
-G = 9.81
+from harness.physics import GRAVITY_MPS2 as G
 
 
 def _so3_log(R: np.ndarray) -> np.ndarray:

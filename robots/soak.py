@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from harness.physics import PHYSICS_RATE_HZ
 from robots.head_stats import head_statistics
 from robots.humanoid import RobotModel
 from robots.torque import TorqueMonitor
@@ -177,7 +178,7 @@ def run_soak(minutes: float, seed: int, gait: str = "steady", look_around_dps: f
         raise ValueError(f"unknown command script {commands!r}; valid: {sorted(COMMAND_SCRIPTS)}")
     segs = COMMAND_SCRIPTS[commands](seed, duration, walker.command_range)
     torque = TorqueMonitor(model, handle)
-    sub = int(round(600.0 / CONTROL_RATE_HZ))
+    sub = int(round(PHYSICS_RATE_HZ / CONTROL_RATE_HZ))
     n_samples = int(duration * CONTROL_RATE_HZ) + 1
     ts = np.zeros(n_samples)
     p_head = np.zeros((n_samples, 3))
@@ -191,7 +192,7 @@ def run_soak(minutes: float, seed: int, gait: str = "steady", look_around_dps: f
     prev_cmd = (0.0, 0.0, 0.0)
     seg_ramp = []
     wall0 = time.perf_counter()
-    n_steps = int(round(duration * 600.0))
+    n_steps = int(round(duration * PHYSICS_RATE_HZ))
     for step in range(n_steps):
         t = data.time
         while seg_i < len(segs) and t >= segs[seg_i].t0 - 1e-9:

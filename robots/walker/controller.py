@@ -31,16 +31,15 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from harness.physics import GRAVITY_MPS2 as G, PHYSICS_RATE_HZ  # defined once, for the harness too
 from robots import humanoid as H
 from robots.walker.command_range import COMMAND_RANGES, CommandRange
 from robots.walker.footsteps import LEFT, RIGHT, foot_from_body, plan_steps, wrap
 from robots.walker.ik import leg_ik, rot_x, rot_y, rot_z
 from robots.walker.preview import preview_gains, preview_step
 
-PHYSICS_RATE_HZ = 600.0
 CONTROL_RATE_HZ = 100.0
 SUBSTEPS = int(round(PHYSICS_RATE_HZ / CONTROL_RATE_HZ))
-G = 9.81
 
 
 @dataclass(frozen=True)

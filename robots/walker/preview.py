@@ -12,6 +12,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
+from harness.physics import GRAVITY_MPS2
+
 
 @dataclass(frozen=True)
 class PreviewGains:
@@ -26,7 +28,7 @@ class PreviewGains:
 
 
 def preview_gains(dt: float, z_c: float, horizon_s: float = 1.6, q_e: float = 1.0, r_u: float = 1e-6,
-                  g: float = 9.81) -> PreviewGains:
+                  g: float = GRAVITY_MPS2) -> PreviewGains:
     """Gains for control period dt (s), CoM height z_c (m) and a preview horizon (s)."""
     A = np.array([[1.0, dt, dt * dt / 2.0], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])
     B = np.array([dt ** 3 / 6.0, dt * dt / 2.0, dt])
