@@ -24,9 +24,12 @@ RUNS = {  # name -> spec fields
     "rgbd_vo": dict(scene="apartment", seed=1, slam="rgbd_vo", duration_s=8.0, record=True),
     "oracle": dict(scene="apartment", seed=1, slam="oracle", duration_s=8.0, record=True),
 }
-# Keys whose values are wall-clock measurements, or a path of this machine, not outputs.
+# Keys whose values are wall-clock measurements, a path of this machine, or the versions of the
+# installed packages (a fresh venv may resolve newer ones: what the outputs depend on is pinned by the
+# file digests and the other metrics), not outputs.
 TIMING_BLOCK = "compute"
 UNPINNED = {"replay.source"}
+UNPINNED_PREFIXES = ("versions.packages.",)
 
 
 def flatten(d: dict, prefix: str = "") -> dict:
@@ -38,7 +41,7 @@ def flatten(d: dict, prefix: str = "") -> dict:
             out.update(flatten(v, key + "."))
         elif key.startswith(TIMING_BLOCK + "."):
             out[key] = v is None
-        elif key not in UNPINNED:
+        elif key not in UNPINNED and not key.startswith(UNPINNED_PREFIXES):
             out[key] = v
     return out
 
