@@ -29,13 +29,33 @@ class ImuModel:
 
     def sample(self, t: float, gyro_true: np.ndarray, accel_true: np.ndarray) -> tuple[ImuSample, dict]:
         """One noisy reading at time t (s). Returns the sample and its truth:
-        {"gyro_true", "accel_true", "bg", "ba"} (the biases contained in this reading)."""
-        n = self._rng.standard_normal(12)  # one draw of fixed size per sample: a stable stream
+        {"gyro_true", "accel_true", "bg", "ba"} (the biases contained in this reading).
+        The reading is the list of steps `steps` applied to the true (gyro, accel), each with its slice of
+        one fixed-size draw per sample (a stable stream); a new effect is one more step."""
+        n = self._rng.standard_normal(12)
         bg, ba = self.bg.copy(), self.ba.copy()
-        gyro = np.asarray(gyro_true, dtype=np.float64) + bg + self.sigma_gyro * n[0:3]
-        accel = np.asarray(accel_true, dtype=np.float64) + ba + self.sigma_accel * n[3:6]
-        self.bg = bg + self.sigma_bg * n[6:9]
-        self.ba = ba + self.sigma_ba * n[9:12]
+        gyro, accel = np.asarray(gyro_true, dtype=np.float64), np.asarray(accel_true, dtype=np.float64)
+        for step in self.steps:
+            gyro, accel = step(gyro, accel, bg, ba, n)
         gt = {"gyro_true": np.array(gyro_true, dtype=np.float64), "accel_true": np.array(accel_true, dtype=np.float64),
               "bg": bg, "ba": ba}
         return ImuSample(float(t), gyro, accel), gt
+
+    @property
+    def steps(self):
+        return (self._bias_step, self._white_noise_step, self._bias_walk_step)
+
+    # each step: (gyro, accel, this reading's biases, the sample's 12 normals) -> (gyro, accel)
+    def _bias_step(self, gyro, accel, bg, ba, n):
+        """The biases this reading contains."""
+        return gyro + bg, accel + ba
+
+    def _white_noise_step(self, gyro, accel, bg, ba, n):
+        """White noise, sigma_d = noise density * sqrt(rate): normals 0-5."""
+        return gyro + self.sigma_gyro * n[0:3], accel + self.sigma_accel * n[3:6]
+
+    def _bias_walk_step(self, gyro, accel, bg, ba, n):
+        """The biases walk for the next reading, sigma_b = random walk * sqrt(1/rate): normals 6-11."""
+        self.bg = bg + self.sigma_bg * n[6:9]
+        self.ba = ba + self.sigma_ba * n[9:12]
+        return gyro, accel
