@@ -15,6 +15,13 @@ from harness.physics import PHYSICS_RATE_HZ  # noqa: F401 - re-exported: callers
 from harness.types import ImuNoise
 
 
+def _registered(name: str, names: list[str], what: str) -> str:
+    """name if a registry holds it; else ValueError naming the valid ones."""
+    if name not in names:
+        raise ValueError(f"unknown {what} {name!r}; valid: {', '.join(names)}")
+    return name
+
+
 class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", validate_assignment=True)
 
@@ -132,9 +139,7 @@ class EpisodeSpec(_Strict):
     def _known_slam(cls, v: str) -> str:
         import slam.registry  # names only: no system is imported
 
-        if v not in slam.registry.names():
-            raise ValueError(f"unknown SLAM system {v!r}; valid: {', '.join(slam.registry.names())}")
-        return v
+        return _registered(v, slam.registry.names(), "SLAM system")
 
     @field_validator("planner")
     @classmethod
@@ -150,9 +155,7 @@ class EpisodeSpec(_Strict):
     def _known_nav(cls, v: str) -> str:
         import nav.registry
 
-        if v not in nav.registry.names():
-            raise ValueError(f"unknown navigator {v!r}; valid: {', '.join(nav.registry.names())}")
-        return v
+        return _registered(v, nav.registry.names(), "navigator")
 
     @property
     def episode_id(self) -> str:

@@ -44,3 +44,14 @@ class OracleNavigator(Navigator, Protocol):
     """A navigator with oracle = True: before every step the harness tells it the truth."""
 
     def set_ground_truth(self, truth: NavGroundTruth) -> None: ...
+
+
+class QuietNavigator:
+    """Defaults for a navigator with nothing of its own to report: no events, no figures. Subclass it
+    (the tour follower and the tests' navigators do) instead of writing the two empty methods again."""
+
+    def drain_events(self) -> list[dict]:
+        return []
+
+    def stats(self) -> dict:
+        return {}

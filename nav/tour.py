@@ -17,12 +17,13 @@ import math
 import numpy as np
 
 from harness.types import Frame, NavGroundTruth, NavTask, Pose2D, WalkCommand, in_lane_ahead, wrap_angle
+from nav.interface import QuietNavigator
 
 
 _WAIT_REASON = "someone in the way"
 
 
-class TourFollower:
+class TourFollower(QuietNavigator):  # its waits go out with the command (WalkCommand.event); it plans nothing
     name = "tour"
     streams: frozenset[str] = frozenset()
     oracle = True
@@ -73,12 +74,6 @@ class TourFollower:
         self._progress = 0
         self.waits = 0
         self._waiting = False
-
-    def drain_events(self) -> list[dict]:
-        return []  # its waits go out with the command (WalkCommand.event)
-
-    def stats(self) -> dict:
-        return {}  # it plans nothing
 
     def begin_goal(self, index: int) -> None:
         """The tour has one goal, the route's end (the start again): nothing to switch."""

@@ -15,6 +15,7 @@ import nav.registry
 import slam.registry
 from harness.episode import Episode
 from harness.replay import replay
+from nav.interface import QuietNavigator
 from harness.spec import EpisodeSpec
 from harness.types import Estimate, TrackingStatus, Trajectory, WalkCommand
 
@@ -67,7 +68,7 @@ class Drifting:
         return Trajectory.from_matrices(np.array(self.t), np.array(self.T))
 
 
-class Recording:
+class Recording(QuietNavigator):
     """A navigator (not an oracle) that walks forward turning left and writes down what it is handed."""
 
     name, streams, oracle = "recording", frozenset(), False
@@ -77,12 +78,6 @@ class Recording:
 
     def reset(self, task):
         self.task = task
-
-    def drain_events(self):
-        return []
-
-    def stats(self):
-        return {}
 
     def begin_goal(self, index):
         self.begun.append(index)

@@ -22,6 +22,7 @@ from harness.tasks.pointnav import (
     leg_budget_s,
 )
 from harness.types import Pose2D, WalkCommand, wrap_angle
+from nav.interface import QuietNavigator
 from scenes.free_space import FreeSpaceMap
 
 RES = 0.05
@@ -35,19 +36,13 @@ def walled_room() -> FreeSpaceMap:
     return FreeSpaceMap(RES, np.zeros(2), free)
 
 
-class Scripted:
+class Scripted(QuietNavigator):
     """A navigator that records what the task tells it and stops when told to by the test."""
 
     name, streams, oracle = "scripted", frozenset(), False
 
     def reset(self, task):
         self.task, self.begun = task, []
-
-    def drain_events(self):
-        return []
-
-    def stats(self):
-        return {}
 
     def begin_goal(self, index):
         self.begun.append(index)
@@ -127,7 +122,7 @@ def test_an_episode_that_ends_inside_a_leg_scores_it_as_a_failure():
 
 
 # --- a real episode: pointnav driven by a test-only navigator ---------------------------------------
-class PathSeeker:
+class PathSeeker(QuietNavigator):
     """Test-only point-goal navigator: on begin_goal it plans the shortest path on the scene's free-space
     map (handed to it by the test, not by the harness) from its SLAM pose, then pure pursuit on the
     SLAM pose; stop within 0.3 m of the goal."""
@@ -140,12 +135,6 @@ class PathSeeker:
 
     def reset(self, task):
         self.goals = np.asarray(task.goals)
-
-    def drain_events(self):
-        return []
-
-    def stats(self):
-        return {}
 
     def begin_goal(self, index):
         self.begun.append(index)
