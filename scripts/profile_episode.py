@@ -36,7 +36,8 @@ sys.path.insert(0, str(ROOT))
 class SplitTimer:
     """Exclusive wall time per label: a wrapped call's time less the wrapped calls it made."""
 
-    def __init__(self) -> None:
+    def __init__(self, clock=time.perf_counter) -> None:
+        self.clock = clock  # perf_counter: wall time; thread_time: this thread's CPU time
         self.total: dict[str, float] = {}
         self.calls: dict[str, int] = {}
         self._stack: list[float] = []  # time spent in children, per open call
@@ -46,7 +47,7 @@ class SplitTimer:
         """Replace owner.name (a module function, a class's function or an instance's bound method)
         by a timed call; after(): run inside the timing once the call returns (glFinish)."""
         orig = getattr(owner, name)
-        clock, stack, total, calls = time.perf_counter, self._stack, self.total, self.calls
+        clock, stack, total, calls = self.clock, self._stack, self.total, self.calls
         total.setdefault(label, 0.0)
         calls.setdefault(label, 0)
 
@@ -79,23 +80,23 @@ class SplitTimer:
         self._undo.clear()
 
     @staticmethod
-    def overhead_s_per_call() -> float:
+    def overhead_s_per_call(clock=time.perf_counter) -> float:
         """Seconds a timed call costs beyond the untimed one (measured on a no-op)."""
         class Probe:
             def noop(self):
                 return None
 
         p, n = Probe(), 20000
-        t0 = time.perf_counter()
+        t0 = clock()
         for _ in range(n):
             p.noop()
-        plain = time.perf_counter() - t0
-        t = SplitTimer()
+        plain = clock() - t0
+        t = SplitTimer(clock)
         t.wrap(p, "noop", "probe")
-        t0 = time.perf_counter()
+        t0 = clock()
         for _ in range(n):
             p.noop()
-        timed = time.perf_counter() - t0
+        timed = clock() - t0
         return max(0.0, (timed - plain) / n)
 
 
@@ -124,12 +125,12 @@ CAUSES = {
     "noise_other": "CameraNoiseModel.apply + finish_frame own work",
     "slam_frame": "slam.on_frame",
     "nav": "Episode._navigate (nav.step, pose)",
-    "frame_log": "Episode._consume_frame own work (logs, recorder)",
+    "frame_log": "Episode._on_camera_tick own work (logs, observers)",
 }
 
 
 def _install(timer: SplitTimer, ep) -> None:
-    """Wrap the calls of a built episode (after _make_consumers) and the MuJoCo calls it makes. A call
+    """Wrap the calls of a built episode (after _make_systems) and the MuJoCo calls it makes. A call
     this tree does not have is skipped (the script also profiles older checkouts, for A/B splits)."""
     import importlib
 
@@ -175,7 +176,7 @@ def _install(timer: SplitTimer, ep) -> None:
         timer.wrap(ep.sensors.noise.exposure, "next_gain", "exposure_meter")
     timer.wrap(ep.slam, "on_frame", "slam_frame")
     timer.wrap(ep, "_navigate", "nav")
-    timer.wrap(ep, "_consume_frame", "frame_log")
+    timer.wrap(ep, "_on_camera_tick", "frame_log")
     r = ep.sensors.renderer
     if r is not None:
         from OpenGL import GL
@@ -193,19 +194,31 @@ def _install(timer: SplitTimer, ep) -> None:
 
 
 def profile_episode(streams: frozenset[str], sim_seconds: float, scene: str = "apartment", seed: int = 0,
-                    dynamic: int = 0, camera: tuple[int, int] = (640, 480), slam: str = "oracle") -> dict:
+                    dynamic: int = 0, camera: tuple[int, int] = (640, 480), slam: str = "oracle",
+                    cpu: bool = False) -> dict:
     """Run one episode with the split timers; returns {"sim_s", "loop_wall_s", "rtf", "status",
-    "frames", "ms_per_sim_s": {label: ms}, "calls": {label: n}, "timer_overhead_ms_per_sim_s"}."""
+    "frames", "ms_per_sim_s": {label: ms}, "calls": {label: n}, "timer_overhead_ms_per_sim_s", "clock"}.
+    cpu: time the loop's own thread in CPU time (time.thread_time) instead of wall time: what other
+    guests' load moves far less; llvmpipe's raster thread is then not counted (the raster row shows only
+    the wait's own CPU), so use it for render-free loops or for the split of the Python thread."""
     from harness.episode import Episode
     from harness.spec import EpisodeSpec
 
-    timer = SplitTimer()
-    per_call = SplitTimer.overhead_s_per_call()
+    clock = time.thread_time if cpu else time.perf_counter
+    timer = SplitTimer(clock)
+    per_call = SplitTimer.overhead_s_per_call(clock)
 
     class ProfiledEpisode(Episode):
-        def _make_consumers(self):
-            super()._make_consumers()
+        loop_clock_s = 0.0  # the loop's time on the timers' clock
+
+        def _make_systems(self):
+            super()._make_systems()
             _install(timer, self)
+
+        def _simulate(self):
+            c0 = clock()
+            super()._simulate()
+            self.loop_clock_s = clock() - c0
 
     spec = EpisodeSpec(scene=scene, seed=seed, duration_s=sim_seconds, tour_length_m=200.0, dynamic=dynamic,
                        slam=slam, rig={"camera": {"width": camera[0], "height": camera[1]}})
@@ -215,23 +228,24 @@ def profile_episode(streams: frozenset[str], sim_seconds: float, scene: str = "a
             metrics = ep.run()
         finally:
             timer.restore()
-    lg = ep.log
+    lg = ep.trace
     sim = lg.sim_time_s
     n_calls = sum(timer.calls.values())
     overhead = n_calls * per_call
     ms = {k: 1e3 * v / sim for k, v in timer.total.items()}
-    ms["loop_body"] = 1e3 * (lg.loop_wall_s - sum(timer.total.values()) - overhead) / sim
-    return {"sim_s": sim, "loop_wall_s": lg.loop_wall_s, "rtf": sim / lg.loop_wall_s, "status": metrics["status"],
-            "frames": len(lg.frame_t), "ms_per_sim_s": ms, "calls": dict(timer.calls),
+    ms["loop_body"] = 1e3 * (ep.loop_clock_s - sum(timer.total.values()) - overhead) / sim
+    return {"sim_s": sim, "loop_wall_s": lg.loop_wall_s, "loop_clock_s": ep.loop_clock_s, "rtf": sim / lg.loop_wall_s,
+            "status": metrics["status"], "frames": len(lg.gt_T_world_cam), "ms_per_sim_s": ms,
+            "calls": dict(timer.calls), "clock": "thread CPU" if cpu else "wall",
             "timer_overhead_ms_per_sim_s": 1e3 * overhead / sim, "timer_overhead_us_per_call": 1e6 * per_call}
 
 
 def print_table(p: dict, title: str) -> None:
     ms = p["ms_per_sim_s"]
-    total = 1e3 * p["loop_wall_s"] / p["sim_s"]
+    total = 1e3 * p["loop_clock_s"] / p["sim_s"]
     print(f"\n{title}: {p['sim_s']:.1f} sim s, {p['frames']} frames, status {p['status']}, rtf {p['rtf']:.2f} "
-          f"(with timers: {total:.1f} ms per sim s; timers cost ~{p['timer_overhead_ms_per_sim_s']:.1f} ms of it, "
-          f"{p['timer_overhead_us_per_call']:.2f} us a call)")
+          f"(with timers: {total:.1f} ms of {p['clock']} per sim s; timers cost ~{p['timer_overhead_ms_per_sim_s']:.1f} ms"
+          f" of it, {p['timer_overhead_us_per_call']:.2f} us a call)")
     print(f"  {'cause':<16} {'ms/sim s':>9} {'share':>6} {'calls/sim s':>11}  what")
     rows = [(k, ms.get(k, 0.0)) for k in CAUSES] + [("loop_body", ms["loop_body"])]
     for k, v in rows:
@@ -252,6 +266,8 @@ def main() -> int:
     ap.add_argument("--sim-seconds", type=float, default=10.0)
     ap.add_argument("--camera", default="640x480")
     ap.add_argument("--all-cores", action="store_true", help="do not pin to one core")
+    ap.add_argument("--cpu", action="store_true", help="time the loop's thread in CPU time, not wall time "
+                    "(robust to other load; leaves llvmpipe's raster thread out)")
     ap.add_argument("--json", type=Path, help="also write the figures here")
     args = ap.parse_args()
     streams = frozenset() if args.streams in ("", "none") else frozenset(args.streams.split(","))
@@ -266,7 +282,7 @@ def main() -> int:
     import cv2
 
     cv2.setNumThreads(1)
-    p = profile_episode(streams, args.sim_seconds, args.scene, args.seed, args.dynamic, camera, args.slam)
+    p = profile_episode(streams, args.sim_seconds, args.scene, args.seed, args.dynamic, camera, args.slam, args.cpu)
     print_table(p, f"{args.scene} seed {args.seed}, streams {'+'.join(sorted(streams)) or 'none'}, "
                    f"{args.dynamic} people, slam {args.slam}")
     if args.json:
