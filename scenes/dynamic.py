@@ -150,6 +150,7 @@ class Walkers:
     def __init__(self, routes: list[PersonRoute], free_map: FreeSpaceMap | None = None):
         self.routes = routes
         self.free_map = free_map
+        self._max_speed = max((r.speed_mps for r in routes), default=0.0)
         self._ids: dict[int, list[int]] = {}
         self._rows: dict[int, slice | list[int]] = {}
         self.reset()
@@ -166,6 +167,8 @@ class Walkers:
         self._xy = np.array([r.pose_at_s(s)[0] for r, s in zip(self.routes, self._s)], dtype=np.float64).reshape(n, 2)
         self._t = 0.0
         self._quat: list[dict] = [{} for _ in range(n)]  # (segment, direction) -> mocap quaternion
+        self._pos3 = np.zeros((n, 3))  # the mocap positions written: z = 0, they walk on the floor
+        self._written: tuple | None = None  # (data id, quaternions) last written: unchanged ones are not re-sent
 
     def positions(self) -> np.ndarray:
         """(N, 2) world xy of the people as of the last update (where they are drawn)."""
@@ -271,9 +274,8 @@ class Walkers:
         self._t = t
         others = None if others_xy is None else np.asarray(others_xy, dtype=np.float64).reshape(-1, 2)
         plain = self._plain_walkers(dt, others)
-        ids = self._ids[key]
         quat = []
-        for k in range(len(ids)):
+        for k in range(len(self.routes)):
             q = self._plain_step(k, dt) if plain[k] else None
             if q is None:
                 xy, yaw = self._step(k, dt, others)
@@ -281,10 +283,13 @@ class Walkers:
                 q = (np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2))
             quat.append(q)
         rows = self._rows[key]
-        pos = np.zeros((len(ids), 3))  # they walk on the floor: z = 0
-        pos[:, :2] = self._xy
-        data.mocap_pos[rows] = pos  # one write for everyone
-        data.mocap_quat[rows] = quat
+        self._pos3[:, :2] = self._xy
+        data.mocap_pos[rows] = self._pos3  # one write for everyone
+        # Headings change only at a route's corners (plain walkers reuse one cached tuple per segment, so
+        # the comparison is mostly by identity): re-send them only when one did, or to another MjData.
+        if self._written is None or self._written[0] != id(data) or self._written[1] != quat:
+            data.mocap_quat[rows] = quat
+            self._written = (id(data), quat)
 
     def _plain_walkers(self, dt: float, others: np.ndarray | None) -> list[bool]:
         """Who walks plainly on this update: on their route, not aside, and no agent within
@@ -295,10 +300,18 @@ class Walkers:
         if others is None or len(others) == 0:
             return walking
         agents = others.tolist()
+        step_m = self._max_speed * abs(dt)
         plain = []
         for k, (x, y) in enumerate(self._xy.tolist()):
-            clear = max(PLAIN_WALK_CLEAR_M, CONTACT_M + 0.1 + self.routes[k].speed_mps * abs(dt))
-            plain.append(walking[k] and all((x - ax) ** 2 + (y - ay) ** 2 > clear * clear for ax, ay in agents))
+            # the same max as per person, taken once when no one's step can reach past the fixed clearance
+            clear = PLAIN_WALK_CLEAR_M if CONTACT_M + 0.1 + step_m <= PLAIN_WALK_CLEAR_M else \
+                max(PLAIN_WALK_CLEAR_M, CONTACT_M + 0.1 + self.routes[k].speed_mps * abs(dt))
+            c2 = clear * clear
+            if len(agents) == 1:  # the robot alone (the episode's case): no generator
+                ax, ay = agents[0]
+                plain.append(walking[k] and (x - ax) ** 2 + (y - ay) ** 2 > c2)
+            else:
+                plain.append(walking[k] and all((x - ax) ** 2 + (y - ay) ** 2 > c2 for ax, ay in agents))
         return plain
 
     def _plain_step(self, k: int, dt: float) -> tuple | None:
