@@ -176,19 +176,25 @@ def episode_rtf(streams: frozenset[str], sim_seconds: float, scene: str = "apart
 
 def people_cost(streams: frozenset[str], sim_seconds: float, repeats: int, camera, scene: str = "office",
                 seed: int = 0, people: int = 4) -> dict:
-    """Loop wall time of the same episode with `people` people / with none, runs interleaved (median
-    of the per-pair ratios): what people add to an episode's time."""
+    """Loop time of the same episode with `people` people / with none, in pairs run alternately (which
+    of the two goes first alternates too, so a load that drifts through the run does not favour one):
+    median, mean and max of the per-pair ratios, in wall time and in this process's CPU time (which
+    other guests' load moves far less)."""
     ratios, cpu_ratios = [], []
-    for _ in range(max(1, repeats)):
-        a = episode_rtf(streams, sim_seconds, scene, seed, 1, camera, dynamic=0, raster=False)
-        b = episode_rtf(streams, sim_seconds, scene, seed, 1, camera, dynamic=people, raster=False)
+    for i in range(max(1, repeats)):
+        order = (0, people) if i % 2 == 0 else (people, 0)
+        r = {n: episode_rtf(streams, sim_seconds, scene, seed, 1, camera, dynamic=n, raster=False) for n in order}
         # per sim second, as the two may end at different times (a tour done, a fall)
-        ratios.append(a["rtf"] / b["rtf"])
-        cpu_ratios.append(a["rtf_cpu_median"] / b["rtf_cpu_median"])
-    ratios.sort()
-    cpu_ratios.sort()
-    return {"ratio": ratios[len(ratios) // 2], "ratio_runs": [round(r, 3) for r in ratios],
-            "cpu_ratio": cpu_ratios[len(cpu_ratios) // 2], "scene": scene, "seed": seed, "people": people}
+        ratios.append(r[0]["rtf"] / r[people]["rtf"])
+        cpu_ratios.append(r[0]["rtf_cpu_median"] / r[people]["rtf_cpu_median"])
+
+    def figures(vals: list[float], name: str) -> dict:
+        vals = sorted(vals)
+        return {name: vals[len(vals) // 2], f"{name}_mean": float(np.mean(vals)), f"{name}_max": vals[-1],
+                f"{name}_runs": [round(v, 3) for v in vals]}
+
+    return {**figures(ratios, "ratio"), **figures(cpu_ratios, "cpu_ratio"), "scene": scene, "seed": seed,
+            "people": people}
 
 
 def family_features(family: str, seeds: list[int], sim_seconds: float) -> dict:
@@ -222,6 +228,7 @@ def main() -> int:
     ap.add_argument("--feature-seeds", type=int, nargs="+", default=[0, 1])
     ap.add_argument("--out", type=Path, default=ROOT / "results" / "bench.json")
     ap.add_argument("--repeats", type=int, default=3, help="episode RTF runs per figure (median reported)")
+    ap.add_argument("--people-repeats", type=int, default=5, help="alternated pairs per people_cost figure")
     ap.add_argument("--camera", default="640x480", help="WIDTHxHEIGHT of the RTF episodes (the targets are for 640x480)")
     ap.add_argument("--all-cores", action="store_true", help="do not pin to cores")
     cores = ap.add_mutually_exclusive_group()
@@ -281,11 +288,12 @@ def main() -> int:
 
     if not args.skip_people:
         for name, streams in (("rgbd", frozenset({"left", "depth"})), ("walk", frozenset())):
-            p = people_cost(streams, args.sim_seconds, args.repeats, camera)
+            p = people_cost(streams, args.sim_seconds, args.people_repeats, camera)
             results[f"people_cost_{name}"] = p
             print(f"people_cost_{name:<5} {p['ratio']:.3f}   (episode time with {p['people']} people / none, "
-                  f"{p['scene']} seed {p['seed']}; target <= 1.10; runs {p['ratio_runs']}; CPU {p['cpu_ratio']:.3f})",
-                  flush=True)
+                  f"{p['scene']} seed {p['seed']}, {len(p['ratio_runs'])} alternated pairs; target <= 1.10; wall: mean "
+                  f"{p['ratio_mean']:.3f} max {p['ratio_max']:.3f} runs {p['ratio_runs']}; CPU: median {p['cpu_ratio']:.3f}"
+                  f" mean {p['cpu_ratio_mean']:.3f} max {p['cpu_ratio_max']:.3f} runs {p['cpu_ratio_runs']})", flush=True)
 
     if not args.skip_features:
         results["features"] = {}
