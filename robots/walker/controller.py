@@ -103,6 +103,7 @@ _HEADING_ERR_MAX = 0.15  # rad of heading error the heading hold keeps (and pays
 # 0.02 still held, 0.025-0.03 made the loop (10-20 ms of delay) unstable within seconds.
 _ATT_DAMP = 0.01
 _REPLAN_EVERY = 2  # control ticks between full rebuilds of the reference ZMP
+_RAMP_J = np.arange(1, SUBSTEPS + 1, dtype=np.float64)[:, None]  # substep j of a tick's joint-target ramp
 _SWING_SPAN = (0.05, 0.85)  # the swing foot moves horizontally from 5 % to 90 % of single support
 
 
@@ -157,6 +158,8 @@ class Walker:
         self._scratch = mujoco.MjData(m)
         self._zc = self._standing_com_height()
         self._pg = preview_gains(1.0 / CONTROL_RATE_HZ, self._zc)
+        # dt * (1 .. N): the preview's tick offsets (s), made once (the reference adds its phase to them)
+        self._preview_dt_steps = (1.0 / CONTROL_RATE_HZ) * np.arange(1, len(self._pg.G_d) + 1)
         self._omega0 = math.sqrt(G / self._zc)
         self._touchdowns: list[float] = []
         self._ready = False
@@ -267,8 +270,10 @@ class Walker:
             self._q_from = self._q_to
             self._q_to = self._tick(data)
             self._dq = (self._q_to - self._q_from) * (1.0 / SUBSTEPS)
+            # the tick's SUBSTEPS ramp rows at once: q_from + dq * j, the same float operations per row
+            self._q_ramp = self._q_from + self._dq * _RAMP_J
+        data.ctrl[self._act_slice] = self._q_ramp[self._sub]
         self._sub += 1
-        data.ctrl[self._act_slice] = self._q_from + self._dq * self._sub
         if self._sub == SUBSTEPS:
             self._sub = 0
 
@@ -529,7 +534,7 @@ class Walker:
         target = steps[0][0]
         # capture point: where the measured divergent component of motion runs ahead of the plan
         e = (self._com_prev - self._x[0]) + (self._com_vel - self._x[1]) / self._omega0
-        e = np.clip(_CP_GAIN * e, -_CP_LIMIT_M, _CP_LIMIT_M)
+        e = np.minimum(np.maximum(_CP_GAIN * e, -_CP_LIMIT_M), _CP_LIMIT_M)  # np.clip, without its wrapper's cost
         target = target.copy()
         target[:2] += e
         self._swing_target = target
@@ -542,7 +547,7 @@ class Walker:
         n = len(self._pg.G_d)
         dt = 1.0 / CONTROL_RATE_HZ
         if self._mode == "stand":
-            tq = self._stand_t + dt * np.arange(1, n + 1)
+            tq = self._stand_t + self._preview_dt_steps
             a = np.minimum(tq / _STOP_DS_S, 1.0)[:, None]
             return self._stand_from + (self._mid_zmp() - self._stand_from) * a
         T = g.t_double + g.t_single
@@ -575,7 +580,7 @@ class Walker:
                 tcur += T
         tb = np.asarray(tb)
         pb = np.asarray(pb)
-        tq = self._phase_t + dt * np.arange(1, n + 1)
+        tq = self._phase_t + self._preview_dt_steps
         ref = np.empty((n, 2))
         ref[:, 0] = np.interp(tq, tb, pb[:, 0])
         ref[:, 1] = np.interp(tq, tb, pb[:, 1])
@@ -589,7 +594,7 @@ class Walker:
             hi = min(n, int((t0 + span - self._phase_t) / dt))
             if hi <= lo:
                 continue
-            v = np.clip((tq[lo:hi] - t0) / span, 0.0, 1.0)
+            v = np.minimum(np.maximum((tq[lo:hi] - t0) / span, 0.0), 1.0)  # np.clip, without its wrapper's cost
             acc = (60.0 * v - 180.0 * v * v + 120.0 * v * v * v) * (_SWING_ZMP_GAIN / (span * span))
             ref[lo:hi, 0] -= acc * (a1[0] - a0[0])
             ref[lo:hi, 1] -= acc * (a1[1] - a0[1])
