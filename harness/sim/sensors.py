@@ -89,10 +89,12 @@ class SensorSuite:
             self.renderer = RigRenderer(model, mount, rig, streams)
         # R_optical_imu for the blur's angular rate; the true extrinsics, as physics has them.
         self._R_leftopt_imu = self.rig_true.cameras["left"].T_imu_cam[:3, :3].T
-        self._acc_gyro = np.zeros(3)
-        self._acc_accel = np.zeros(3)
+        # gyro and accelerometer sums over the IMU interval, in one array: mount_rig adds the two sensors
+        # one after the other, so their sensordata is one run of 6 and a step's accumulation is one add
+        self._imu_run6 = self._accel_adr == self._gyro_adr + 3
+        self._acc = np.zeros(6)
         self._acc_n = 0
-        self._bound = None  # (data, gyro view, accel view): sensordata slices made once, not every step
+        self._bound = None  # (data, view(s) to add): sensordata slices made once, not every step
 
     # -- timing -------------------------------------------------------------------------------------
     def state_time(self, data: mujoco.MjData) -> float:
@@ -112,10 +114,13 @@ class SensorSuite:
         average over its interval, as an IMU's internal decimation filter does."""
         if self._bound is None or self._bound[0] is not data:
             s = data.sensordata
-            self._bound = (data, s[self._gyro_adr:self._gyro_adr + 3], s[self._accel_adr:self._accel_adr + 3])
-        _, gyro, accel = self._bound
-        np.add(self._acc_gyro, gyro, out=self._acc_gyro)
-        np.add(self._acc_accel, accel, out=self._acc_accel)
+            g, a = self._gyro_adr, self._accel_adr
+            self._bound = (data, s[g:g + 6]) if self._imu_run6 else (data, s[g:g + 3], s[a:a + 3])
+        if self._imu_run6:
+            np.add(self._acc, self._bound[1], out=self._acc)  # elementwise: the same sums as two adds of 3
+        else:
+            np.add(self._acc[:3], self._bound[1], out=self._acc[:3])
+            np.add(self._acc[3:], self._bound[2], out=self._acc[3:])
         self._acc_n += 1
 
     def sample_imu(self, data: mujoco.MjData, t: float | None = None) -> tuple[ImuSample, dict]:
@@ -128,11 +133,10 @@ class SensorSuite:
             raise RuntimeError("sample_imu: no physics step accumulated since the last sample "
                                "(call on_physics_step after every mj_step)")
         t = self.state_time(data) if t is None else float(t)
-        gyro_true = self._acc_gyro / self._acc_n
-        accel_true = self._acc_accel / self._acc_n
+        gyro_true = self._acc[:3] / self._acc_n
+        accel_true = self._acc[3:] / self._acc_n
         n = self._acc_n
-        self._acc_gyro = np.zeros(3)
-        self._acc_accel = np.zeros(3)
+        self._acc[:] = 0.0
         self._acc_n = 0
         sample, gt = self.imu.sample(t, gyro_true, accel_true)
         q = np.zeros(4)
