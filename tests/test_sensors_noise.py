@@ -186,25 +186,6 @@ def test_long_blur_in_pieces_equals_one_kernel(world):
     assert err.mean() < 0.5 and np.abs(whole - clean)[m:-m, m:-m].mean() > 5.0
 
 
-def test_float32_blur_equals_the_uint8_filter_but_for_rounding(world):
-    """motion_blur filters a float32 copy of the render (sensors 0.3.1): the same convolution as OpenCV's
-    uint8 -> float32 filter (0.3.0) but for float32 rounding, so the noisy 8-bit image differs only where
-    a value sits on a half grey level (a handful of pixels a frame, by one level)."""
-    model, data, mount, r, K = world
-    _turned_view(model, data)
-    clean = r.render(data)["left"]
-    for v in ([-3.5, 0.2], [2.0, 1.5], [-7.9, 3.1], [0.4, -5.0], [0.15, 0.0]):  # one kernel each (<= MAX_LINE_PX)
-        k = line_kernel(np.array(v))
-        want = cv2.filter2D(clean, cv2.CV_32F, k, borderType=cv2.BORDER_REPLICATE)
-        got = motion_blur(clean, np.array(v), dst=np.empty(clean.shape, np.float32),
-                          src_f32=np.empty(clean.shape, np.float32))
-        assert got.dtype == np.float32 and got.shape == clean.shape
-        assert np.abs(got - want).max() <= 2e-4  # 255 * 2^-23 ~ 3e-5: a few float32 ulps at most
-        assert np.abs(want - clean).max() > 1.0  # the blur did something, so the check above can fail
-        flips = np.rint(got) != np.rint(want)
-        assert flips.mean() < 1e-3
-
-
 def test_depth_grid_shortcut_equals_the_uint16_round_trip():
     """depth_on_mm_grid skips the uint16 round trip that the sensor log makes: the same float32 bits for
     every kind of value (on the grid, halfway, below 0.5 mm, beyond 65.535 m, negative, NaN, inf)."""

@@ -12,9 +12,7 @@ sub-frame renders in tests/test_sensors_noise.py: rotation about the optical axi
 head motion is yaw and pitch) and the faster image motion off-axis (x(1 + (x/f)^2) for yaw: 1.6x at the
 edge of a 60 deg view). Cost: one filter2D pass while the line is at most MAX_LINE_PX long (direct
 convolution; OpenCV switches to a DFT beyond 11x11 kernels, 10x slower), a longer line is cut into
-equal pieces, one filtered piece shifted and summed. The filter runs on a float32 copy of the image:
-OpenCV's uint8 -> float32 filter has no vector path, its float32 one does (0.65x of the time with the
-copy, measured on 640x480 RGB; the values differ from the uint8 path by at most 1 float32 ulp).
+equal pieces, one filtered piece shifted and summed.
 """
 
 from __future__ import annotations
@@ -60,23 +58,17 @@ def line_kernel(motion_px: np.ndarray) -> np.ndarray | None:
     return (k / k.sum()).astype(np.float32)
 
 
-def motion_blur(img: np.ndarray, motion_px: np.ndarray, dst: np.ndarray | None = None,
-                src_f32: np.ndarray | None = None) -> np.ndarray | None:
-    """img (HxW or HxWx3 uint8 or float32) convolved with the centred line of motion_px (dx, dy) px, as
-    float32 (unrounded, for the noise step to round once); None when the motion is below MIN_BLUR_PX
-    (the caller keeps the image). Borders replicate. dst, src_f32: float32 arrays of img's shape to
-    write the result and the float32 copy of a uint8 img into (reused frame after frame, they save the
-    page faults of fresh multi-MB arrays)."""
+def motion_blur(img: np.ndarray, motion_px: np.ndarray, dst: np.ndarray | None = None) -> np.ndarray | None:
+    """img (HxW or HxWx3 uint8) convolved with the centred line of motion_px (dx, dy) px, as float32
+    (unrounded, for the noise step to round once); None when the motion is below MIN_BLUR_PX (the
+    caller keeps the image). Borders replicate. dst: a float32 array of img's shape to write into
+    (reused frame after frame, it saves the page faults of a fresh multi-MB array)."""
     motion = np.asarray(motion_px, dtype=np.float64).reshape(2)
     length = float(np.hypot(*motion))
     if length < MIN_BLUR_PX:
         return None
     pieces = max(1, int(math.ceil(length / MAX_LINE_PX)))
     piece = motion / pieces
-    if img.dtype != np.float32:
-        src_f32 = np.empty(img.shape, dtype=np.float32) if src_f32 is None else src_f32
-        np.copyto(src_f32, img)  # exact: every uint8 value is a float32
-        img = src_f32
     out = cv2.filter2D(img, cv2.CV_32F, line_kernel(piece), dst=dst, borderType=cv2.BORDER_REPLICATE)
     if pieces == 1:
         return out

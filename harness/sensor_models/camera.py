@@ -126,8 +126,7 @@ class CameraNoiseModel:
         """The blurred image as float32, or img itself when the line is shorter than MIN_BLUR_PX."""
         if self.cfg.exposure_s <= 0.0:
             return img
-        blurred = motion_blur(img, self.blur_motion_px(omega_cam), dst=self._scratch("blur", img.shape, np.float32),
-                              src_f32=self._scratch("blur_in", img.shape, np.float32))
+        blurred = motion_blur(img, self.blur_motion_px(omega_cam), dst=self._scratch("blur", img.shape, np.float32))
         return img if blurred is None else blurred
 
     def _rgb(self, key: str, img: np.ndarray, omega_cam: np.ndarray, gain: float = 1.0) -> np.ndarray:

@@ -10,6 +10,4 @@ Import the submodules directly; this package imports nothing so that light comma
 #        right camera's nominal extrinsic is the left's times a stereo error (another calibration draw);
 #        motion blur as a line kernel as long as the head's measured motion across the exposure;
 #        auto-exposure with lag and vignetting (harness/sensor_models/exposure.py), on by default.
-# 0.3.1: motion blur filters a float32 copy of the render (1.5x faster; values within 1 float32 ulp of
-#        0.3.0's before rounding, so a pixel rounds differently only at a half level).
-SENSORS_VERSION = "0.3.1"
+SENSORS_VERSION = "0.3.0"
