@@ -27,6 +27,7 @@ import numpy as np
 from harness.types import Frame, NavTask, Pose2D, WalkCommand
 from nav.follower import CommandLimits, StuckDetector, TrajectoryFollower
 from nav.grid import GridConfig, OccupancyGrid
+from nav.interface import NavDisplay
 from nav.planner import GridPlanner, PlannerConfig, PlanningError, densify, seed_ompl
 from nav.trajectory import MotionLimits, time_path
 
@@ -264,6 +265,17 @@ class OmplNavigator:
 
     def stats(self) -> dict:
         return {"plan_ms": list(self.plan_ms)}
+
+    def display_state(self, grid: bool = True) -> NavDisplay | None:
+        """Its plan and (grid=True) its occupancy grid, start frame, for the recording (read only)."""
+        g = getattr(self, "grid", None)
+        if g is None:  # before reset()
+            return None
+        occ = None
+        if grid:
+            occ = np.where(g.logodds == 0, -1, np.where(g.occupied, 100, 0)).astype(np.int8)
+        return NavDisplay(path_xy=getattr(self, "path", None), occupancy=occ, origin_xy=g.origin_xy.copy(),
+                          resolution_m=g.cfg.resolution_m)
 
 
 def _rest_of_path(path: np.ndarray, ref_xy: np.ndarray) -> np.ndarray:

@@ -20,8 +20,11 @@ FINAL = "world/slam/final"       # timed Transform3D = est_final.tum
 ONLINE_PATH = "world/slam/online_path"
 FINAL_PATH = "world/slam/final_path"
 MAP_POINTS = "world/slam/map"    # the system's landmarks after finish(), when it exposes them
-PLAN = "world/plan"              # the navigator's route or plan, world xy at floor height
-OCCUPANCY = "world/occupancy"    # free-space grid (the scene's ground truth, or the navigator's map)
+PLAN = "world/plan"              # the task's route (tour) or start and goals (pointnav), world xy
+OCCUPANCY = "world/occupancy"    # the scene's free-space grid (ground truth), static
+NAV = "world/nav"                # the navigator's start frame, placed where the online estimate puts it
+NAV_GRID = "world/nav/occupancy" # the navigator's own occupancy grid (timed, 1 Hz), textured floor quad
+NAV_PLAN = "world/nav/plan"      # the navigator's current plan (timed: logged when it changes)
 
 ERROR = "plots/error"            # plots/error/online_position_m, plots/error/online_rotation_deg
 STATUS = "plots/status"

@@ -1,22 +1,28 @@
-"""episode.rrd: a rerun recording of one episode, written by the episode through four calls.
+"""episode.rrd: a rerun recording of one episode, written by the episode through these calls.
 
     rec = RerunRecorder(episode_dir / "episode.rrd", recording_id=episode_id)
-    rec.begin(model, data, rig, free_map=..., plan_world=...)   # static scene, camera model, plan
-    rec.on_step(k, t, data)          # every physics step; body poses kept at BODY_RATE_HZ
+    rec.begin(model, data, rig, free_map=..., plan_world=..., T_start_cam0=...)  # static scene, camera
+    rec.on_imu(t, gyro, accel)       # every IMU sample
+    rec.on_step(k, t, data)          # physics step k; body poses kept at BODY_RATE_HZ
     rec.on_frame(frame, gt, T_world_cam_est, status)   # every camera frame
-    rec.end(gt, online, final, imu_rows, metrics, slam=system, events_path=...)
+    rec.log_nav(t, display)          # the navigator's own plan (when it changes) and grid (nav/interface.py)
+    rec.flush()                      # about every SERIES_EVERY_S of sim time: the buffered series go out
+    rec.end(gt, online, final, metrics, slam=system, events_path=...)
     rec.close()                      # also after a crash: what was recorded is kept
 
-Cheap on the hot path: poses, statuses and IMU rows are buffered as arrays and sent as columns at the
-end (one rerun call per entity instead of one per sample); only images go out per frame, RGB as JPEG
-and depth as 16-bit PNG millimetres, every `image_every`-th frame. The file is written under a
-temporary name and renamed to episode.rrd when closed, so a reader never sees half a recording.
-Entity paths: harness/inspect/entities.py. Units: metres, radians (plots in degrees where named).
+Cheap on the hot path: poses, errors, statuses and IMU samples are buffered and sent as columns once a
+second of sim time (one rerun call per entity and batch instead of one per sample), so the file holds
+them in time order beside the images and a viewer still reading it already plots what it has read;
+images go out per frame, RGB as JPEG and depth as 16-bit PNG millimetres, every `image_every`-th frame.
+The file is written under a temporary name and renamed to episode.rrd when closed, so a reader never
+sees half a recording. Entity paths: harness/inspect/entities.py. Units: metres, radians (plots in
+degrees where named).
 """
 
 from __future__ import annotations
 
 import json
+import math
 import os
 from pathlib import Path
 
@@ -32,10 +38,15 @@ from harness.types import RigInfo, Trajectory
 
 BODY_RATE_HZ = 25.0       # robot and people poses: smooth to the eye, 24x fewer than physics steps (a
                           # multiple of the episode's 100 Hz observer step, so every 4th of its calls)
+SERIES_EVERY_S = 1.0      # buffered series go out in batches of this much sim time
+NAV_GRID_EVERY_S = 1.0    # the navigator's grid: a 48 m grid changes little in a second of walking
 JPEG_QUALITY = 80        # 25-30 KB a 640x480 frame
 DEPTH_EVERY = 3          # depth at 5 Hz of 15: even noise-free it is 2x the JPEG (RGB goes at full rate)
 DEPTH_PNG = [cv2.IMWRITE_PNG_COMPRESSION, 1]  # level 1: noise-free depth still 5-60 KB, fastest
 STATUS_CODE = {"tracking": 0.0, "lost": 1.0, "relocalized": 2.0}
+# The navigator's grid as a texture: unknown, free and occupied cells (nav_msgs/OccupancyGrid -1, 0, 100)
+NAV_GRID_RGB = {"unknown": (120, 120, 120), "free": (190, 215, 245), "occupied": (190, 30, 30)}
+NAV_GRID_PAD_CELLS = 4    # known cells' bounding box plus this: the quad covers only what was seen
 
 
 def _quat_xyzw(T: np.ndarray) -> np.ndarray:
@@ -103,18 +114,31 @@ class RerunRecorder:
         self.rec.save(self._partial, default_blueprint=episode_blueprint())
         self._closed = False
         self._body_ids: list[int] = []
+        self._T_start_cam0: np.ndarray | None = None
+        self._T_world_slam: np.ndarray | None = None
+        self._last_status = "tracking"
+        self._plan_xy: np.ndarray | None = None
+        self._series_named = self._imu_named = False
+        self._clear_buffers()
+
+    def _clear_buffers(self) -> None:
         self._body_t: list[float] = []
         self._body_p: list[np.ndarray] = []
         self._body_q: list[np.ndarray] = []
         self._frame_t: list[float] = []
+        self._gt_T: list[np.ndarray] = []   # T_world_cam, ground truth, per frame
+        self._est_T: list[np.ndarray] = []  # T_slam_cam, the online estimate, per frame
         self._status: list[str] = []
-        self._last_status = "tracking"
+        self._imu: list[np.ndarray] = []    # t, gyro xyz, accel xyz
 
     # --------------------------------------------------------------------------------------
-    def begin(self, model, data, rig: RigInfo, free_map=None, plan_world: np.ndarray | None = None) -> None:
+    def begin(self, model, data, rig: RigInfo, free_map=None, plan_world: np.ndarray | None = None,
+              T_start_cam0: np.ndarray | None = None) -> None:
         """Static content: the world's geometry, each moving body's geoms, the left camera's pinhole
-        (rig: the calibration the images were rendered with), the free-space grid and the plan (world
-        xy, m). data: after mj_forward."""
+        (rig: the calibration the images were rendered with), the scene's free-space grid and the
+        task's route (world xy, m). data: after mj_forward. T_start_cam0: the first camera pose in the
+        navigator's start frame as the robot believes it (harness/base_pose.py), to draw the navigator's
+        map and plan where its online estimate puts them."""
         import mujoco
 
         rec = self.rec
@@ -134,19 +158,15 @@ class RerunRecorder:
             self.log_occupancy(free_map.free, free_map.origin_xy, free_map.resolution_m)
         if plan_world is not None and len(plan_world):
             self.log_plan(plan_world)
+        if T_start_cam0 is not None:
+            self._T_start_cam0 = np.asarray(T_start_cam0, dtype=float).reshape(4, 4)
 
     def log_occupancy(self, free: np.ndarray, origin_xy, resolution_m: float) -> None:
-        """A 2-D grid (rows along world y, columns along x; True = free) at floor height, static."""
+        """The scene's 2-D free-space grid (rows along world y, columns along x, cell (0, 0) centred on
+        origin_xy; True = free) at floor height, static."""
         free = np.asarray(free, dtype=bool)
         img = np.where(free, 255, 60).astype(np.uint8)
-        h, w = img.shape
-        # An image on a floor-sized quad: a mesh textured with the grid, so it reads as a map.
-        x0, y0 = float(origin_xy[0]), float(origin_xy[1])
-        x1, y1 = x0 + w * resolution_m, y0 + h * resolution_m
-        verts = np.array([[x0, y0, 0.003], [x1, y0, 0.003], [x1, y1, 0.003], [x0, y1, 0.003]])
-        uv = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
-        self.rec.log(E.OCCUPANCY, rr.Mesh3D(vertex_positions=verts, triangle_indices=[[0, 1, 2], [0, 2, 3]],
-                                            vertex_texcoords=uv, albedo_texture=np.repeat(img[:, :, None], 3, axis=2)),
+        self.rec.log(E.OCCUPANCY, _grid_quad(np.repeat(img[:, :, None], 3, axis=2), origin_xy, resolution_m, 0.003),
                      static=True)
 
     def log_plan(self, plan_world: np.ndarray) -> None:
@@ -155,7 +175,49 @@ class RerunRecorder:
         pts = np.column_stack([xy, np.full(len(xy), 0.05)])
         self.rec.log(E.PLAN, rr.LineStrips3D([pts], colors=[[40, 160, 40, 255]], radii=0.02), static=True)
 
+    def log_nav(self, t: float, display) -> None:
+        """The navigator's own state at sim time t (s): a nav.interface.NavDisplay (start frame). Its plan
+        is logged when it differs from the last one logged (cleared when it has none), its occupancy
+        grid whenever it carries one, cropped to the known cells."""
+        if display is None:
+            return
+        rec = self.rec
+        path = display.path_xy
+        changed = (path is None) != (self._plan_xy is None) or (
+            path is not None and path is not self._plan_xy and not np.array_equal(path, self._plan_xy))
+        if changed:
+            rec.set_time(E.TIMELINE, duration=float(t))
+            if path is None:
+                rec.log(E.NAV_PLAN, rr.Clear(recursive=False))
+            else:
+                xy = np.asarray(path, dtype=float).reshape(-1, 2)
+                pts = np.column_stack([xy, np.full(len(xy), 0.08)])
+                rec.log(E.NAV_PLAN, rr.LineStrips3D([pts], colors=[[250, 200, 0, 255]], radii=0.025))
+            self._plan_xy = path
+        if display.occupancy is not None:
+            occ = np.asarray(display.occupancy)
+            known = occ >= 0
+            if not known.any():
+                return
+            rows, cols = np.nonzero(known.any(axis=1))[0], np.nonzero(known.any(axis=0))[0]
+            p = NAV_GRID_PAD_CELLS
+            r0, r1 = max(rows[0] - p, 0), min(rows[-1] + p + 1, occ.shape[0])
+            c0, c1 = max(cols[0] - p, 0), min(cols[-1] + p + 1, occ.shape[1])
+            crop = occ[r0:r1, c0:c1]
+            img = np.empty(crop.shape + (3,), dtype=np.uint8)
+            img[:] = NAV_GRID_RGB["unknown"]
+            img[crop == 0] = NAV_GRID_RGB["free"]
+            img[crop >= 50] = NAV_GRID_RGB["occupied"]
+            res = float(display.resolution_m)
+            origin = np.asarray(display.origin_xy, dtype=float) + res * np.array([c0, r0])
+            rec.set_time(E.TIMELINE, duration=float(t))
+            rec.log(E.NAV_GRID, _grid_quad(img, origin, res, 0.01))
+
     # --------------------------------------------------------------------------------------
+    def on_imu(self, t: float, gyro: np.ndarray, accel: np.ndarray) -> None:
+        """One IMU sample (s, rad/s, m/s^2: the values imu.csv holds), buffered."""
+        self._imu.append(np.concatenate([[t], gyro, accel]))
+
     def on_step(self, k: int, t: float, data) -> None:
         """After physics step k (sim time t, s): every body_every-th step, the moving bodies' poses."""
         if k % self._body_every:
@@ -166,11 +228,17 @@ class RerunRecorder:
         self._body_q.append(data.xquat[ids].copy())  # w, x, y, z
 
     def on_frame(self, frame, gt: dict, T_world_cam_est: np.ndarray, status: str) -> None:
-        """One camera frame (gt: SensorSuite.capture_frame's ground truth): its images every
-        image_every-th frame, the tracking status. RGB is the image the SLAM system saw; depth is the
-        noise-free render on the sensor's 1 mm grid (gt["clean"]) when there is one: the sensor's depth
-        noise does not compress (340 KB a 640x480 frame as PNG, against 10-60 KB noise-free)."""
+        """One camera frame (gt: SensorSuite.capture_frame's ground truth; T_world_cam_est: the online
+        estimate in the system's world): its poses and status (buffered), its images every
+        image_every-th frame. RGB is the image the SLAM system saw; depth is the noise-free render on
+        the sensor's 1 mm grid (gt["clean"]) when there is one: the sensor's depth noise does not
+        compress (340 KB a 640x480 frame as PNG, against 10-60 KB noise-free)."""
+        T_gt, T_est = np.asarray(gt["T_world_cam"], dtype=float), np.asarray(T_world_cam_est, dtype=float)
+        if self._T_world_slam is None:
+            self._place_estimates(T_gt, T_est)
         self._frame_t.append(float(frame.t))
+        self._gt_T.append(T_gt)
+        self._est_T.append(T_est)
         self._status.append(status)
         rec = self.rec
         if status != self._last_status:
@@ -193,32 +261,52 @@ class RerunRecorder:
             if ok:
                 rec.log(E.CAMERA_DEPTH, rr.EncodedDepthImage(png.reshape(-1), media_type="image/png", meter=1000.0))
 
+    def _place_estimates(self, T_world_cam0: np.ndarray, T_slam_cam0: np.ndarray) -> None:
+        """The system's world is its first camera pose: place it on the first true pose (as
+        slam.ate_online_rmse_m aligns), so the estimates are drawn where they claim to be; the
+        navigator's start frame goes where that estimate puts it (level: the navigator's world is 2-D)."""
+        self._T_world_slam = T_world_cam0 @ np.linalg.inv(T_slam_cam0)
+        T = self._T_world_slam
+        self.rec.log(E.SLAM, rr.Transform3D(translation=T[:3, 3], quaternion=rr.Quaternion(xyzw=_quat_xyzw(T))),
+                     static=True)
+        if self._T_start_cam0 is not None:
+            T_world_start = T @ np.linalg.inv(self._T_start_cam0)
+            yaw = math.atan2(T_world_start[1, 0], T_world_start[0, 0])
+            self.rec.log(E.NAV, rr.Transform3D(translation=[T_world_start[0, 3], T_world_start[1, 3], 0.0],
+                                               rotation_axis_angle=rr.RotationAxisAngle(axis=[0, 0, 1], angle=yaw)),
+                         static=True)
+
     # --------------------------------------------------------------------------------------
-    def end(self, gt: Trajectory, online: Trajectory, final: Trajectory, imu_rows: np.ndarray | None = None,
-            metrics: dict | None = None, slam=None, events_path: Path | None = None) -> None:
-        """Trajectories (the exact gt/est_online/est_final of the episode files), the online error
-        series, IMU series (imu_rows: t, gyro xyz, accel xyz, ... as imu.csv), map points of `slam`
-        when it exposes them, metrics as a document and the episode's events."""
+    def flush(self) -> None:
+        """Send what is buffered (camera and estimated poses, online errors, status, IMU, body poses)."""
+        if self._frame_t:
+            t = np.asarray(self._frame_t)
+            gt = Trajectory.from_matrices(t, np.stack(self._gt_T))
+            est = Trajectory.from_matrices(t, np.stack(self._est_T))
+            self._send_poses(E.CAMERA, gt)
+            self._send_poses(E.ONLINE, est)
+            self._send_errors(np.stack(self._gt_T), self._T_world_slam @ np.stack(self._est_T), t)
+            codes = np.array([STATUS_CODE.get(s, -1.0) for s in self._status])
+            self.rec.send_columns(E.STATUS, indexes=self._time(t), columns=rr.Scalars.columns(scalars=codes))
+        if self._imu:
+            self._send_imu(np.stack(self._imu))
+        self._send_bodies()
+        self._clear_buffers()
+
+    def end(self, gt: Trajectory, online: Trajectory, final: Trajectory, metrics: dict | None = None, slam=None,
+            events_path: Path | None = None) -> None:
+        """The rest of the buffered series; the final trajectory (est_final's poses) and the gt, online
+        and final paths as lines; map points of `slam` when it exposes them, metrics as a document and
+        the episode's events (events_path: its events.jsonl)."""
         rec = self.rec
-        self._send_poses(E.CAMERA, gt)
+        self.flush()
         rec.log(E.GT_PATH, rr.LineStrips3D([gt.xyz], colors=[[20, 20, 20, 255]], radii=0.01), static=True)
-        T_world_slam = np.eye(4)
-        if len(gt) and len(online):
-            # The system's world is its first camera pose: place it on the first true pose (as
-            # slam.ate_online_rmse_m aligns), so the estimates are drawn where they claim to be.
-            T_world_slam = gt.matrices()[0] @ np.linalg.inv(online.matrices()[0])
-        rec.log(E.SLAM, rr.Transform3D(translation=T_world_slam[:3, 3],
-                                       quaternion=rr.Quaternion(xyzw=_quat_xyzw(T_world_slam))), static=True)
+        self._send_poses(E.FINAL, final)
         for path, line, traj, rgb in ((E.ONLINE, E.ONLINE_PATH, online, [230, 120, 20, 255]),
                                       (E.FINAL, E.FINAL_PATH, final, [200, 30, 30, 255])):
-            self._send_poses(path, traj)
             if len(traj):
                 rec.log(path, rr.TransformAxes3D(axis_length=0.2), static=True)
                 rec.log(line, rr.LineStrips3D([traj.xyz], colors=[rgb], radii=0.01), static=True)
-        self._send_errors(gt, online, T_world_slam)
-        self._send_status()
-        if imu_rows is not None and len(imu_rows):
-            self._send_imu(np.asarray(imu_rows, dtype=float))
         pts = map_points_of(slam)
         if pts is not None and len(pts):
             rec.log(E.MAP_POINTS, rr.Points3D(pts, radii=0.01, colors=[[60, 90, 220, 255]]), static=True)
@@ -228,12 +316,12 @@ class RerunRecorder:
             self._send_events(Path(events_path))
 
     def close(self) -> None:
-        """Send the body poses, finish the file and rename it to its final name (also after a crash)."""
+        """Send what is still buffered, finish the file and rename it to its final name (also after a crash)."""
         if self._closed:
             return
         self._closed = True
         try:
-            self._send_bodies()
+            self.flush()
         finally:
             self.rec.flush()
             self.rec.disconnect()
@@ -257,32 +345,27 @@ class RerunRecorder:
             self.rec.send_columns(f"{E.BODIES}/{name}", indexes=self._time(self._body_t),
                                   columns=rr.Transform3D.columns(translation=p[:, j], quaternion=q[:, j][:, [1, 2, 3, 0]]))
 
-    def _send_errors(self, gt: Trajectory, online: Trajectory, T_world_slam: np.ndarray) -> None:
-        n = min(len(gt), len(online))
-        if n == 0:
-            return
+    def _send_errors(self, T_world_cam: np.ndarray, T_world_est: np.ndarray, t: np.ndarray) -> None:
+        """Online position (m) and rotation (deg) error per frame, the estimates placed by their first pose."""
         from harness.metrics.so3 import rotation_angle
 
-        Tg, To = gt.matrices()[:n], T_world_slam @ online.matrices()[:n]
-        pos = np.linalg.norm(Tg[:, :3, 3] - To[:, :3, 3], axis=1)
-        rot = np.degrees(rotation_angle(np.einsum("nji,njk->nik", Tg[:, :3, :3], To[:, :3, :3])))
-        idx = self._time(gt.t[:n])
-        self.rec.log(f"{E.ERROR}/online_position_m", rr.SeriesLines(names="online position error (m)"), static=True)
-        self.rec.log(f"{E.ERROR}/online_rotation_deg", rr.SeriesLines(names="online rotation error (deg)"), static=True)
+        if not self._series_named:
+            self.rec.log(f"{E.ERROR}/online_position_m", rr.SeriesLines(names="online position error (m)"), static=True)
+            self.rec.log(f"{E.ERROR}/online_rotation_deg", rr.SeriesLines(names="online rotation error (deg)"), static=True)
+            self._series_named = True
+        pos = np.linalg.norm(T_world_cam[:, :3, 3] - T_world_est[:, :3, 3], axis=1)
+        rot = np.degrees(rotation_angle(np.einsum("nji,njk->nik", T_world_cam[:, :3, :3], T_world_est[:, :3, :3])))
+        idx = self._time(t)
         self.rec.send_columns(f"{E.ERROR}/online_position_m", indexes=idx, columns=rr.Scalars.columns(scalars=pos))
         self.rec.send_columns(f"{E.ERROR}/online_rotation_deg", indexes=idx, columns=rr.Scalars.columns(scalars=rot))
 
-    def _send_status(self) -> None:
-        if not self._frame_t:
-            return
-        codes = np.array([STATUS_CODE.get(s, -1.0) for s in self._status])
-        self.rec.send_columns(E.STATUS, indexes=self._time(self._frame_t), columns=rr.Scalars.columns(scalars=codes))
-
     def _send_imu(self, rows: np.ndarray) -> None:
         for path, cols, label in ((E.IMU_GYRO, slice(1, 4), "gyro"), (E.IMU_ACCEL, slice(4, 7), "accel")):
-            self.rec.log(path, rr.SeriesLines(names=[f"{label} {a}" for a in "xyz"]), static=True)
+            if not self._imu_named:
+                self.rec.log(path, rr.SeriesLines(names=[f"{label} {a}" for a in "xyz"]), static=True)
             self.rec.send_columns(path, indexes=self._time(rows[:, 0]),
                                   columns=rr.Scalars.columns(scalars=rows[:, cols]))
+        self._imu_named = True
 
     def _send_events(self, path: Path) -> None:
         for line in path.read_text().splitlines():
@@ -293,6 +376,18 @@ class RerunRecorder:
             rest = {k: v for k, v in ev.items() if k not in ("t", "type", "traceback")}
             self.rec.log(E.EVENTS, rr.TextLog(f"{ev['type']}: {json.dumps(rest)}",
                                               level="ERROR" if ev["type"] in ("error", "fall") else "INFO"))
+
+
+def _grid_quad(rgb: np.ndarray, origin_xy, resolution_m: float, z_m: float) -> rr.Mesh3D:
+    """A floor-parallel quad at height z_m textured with an (H, W, 3) grid image whose rows run along y
+    and columns along x, cell (0, 0) centred on origin_xy (m): so a grid reads as a map in the 3-D view."""
+    h, w = rgb.shape[:2]
+    x0, y0 = float(origin_xy[0]) - 0.5 * resolution_m, float(origin_xy[1]) - 0.5 * resolution_m  # cell corners
+    x1, y1 = x0 + w * resolution_m, y0 + h * resolution_m
+    verts = np.array([[x0, y0, z_m], [x1, y0, z_m], [x1, y1, z_m], [x0, y1, z_m]])
+    uv = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    return rr.Mesh3D(vertex_positions=verts, triangle_indices=[[0, 1, 2], [0, 2, 3]], vertex_texcoords=uv,
+                     albedo_texture=rgb)
 
 
 def map_points_of(slam) -> np.ndarray | None:
@@ -329,27 +424,44 @@ def metrics_markdown(metrics: dict) -> str:
 
 class RerunObserver:
     """`hsb run --rerun`: the episode's observer (harness/episode.py Observer) that feeds a RerunRecorder
-    writing <episode>/episode.rrd."""
+    writing <episode>/episode.rrd, with the navigator's own plan and grid (Navigator.display_state)."""
 
     def __init__(self, path: Path, recording_id: str) -> None:
         self.recorder = RerunRecorder(path, recording_id=recording_id)
+        self._next_flush_t = SERIES_EVERY_S
+        self._next_grid_t = 0.0
+        self._nav_display = None
 
     def on_start(self, episode) -> None:
         self.recorder.begin(episode.model, episode.data, episode.sensors.rig_true, episode.scene.free_map,
-                            episode.task.route_world_xy())
+                            episode.task.route_world_xy(), T_start_cam0=episode.base_pose.T_start_cam0)
+        # optional in the protocol: a third-party navigator without it (no QuietNavigator base) shows nothing
+        self._nav_display = getattr(episode.nav, "display_state", None)
 
     def on_imu(self, sample, gt: dict) -> None:
-        pass  # the IMU series is written at the end, from the episode's own rows (imu.csv's)
+        self.recorder.on_imu(sample.t, sample.gyro, sample.accel)
 
     def on_frame(self, frame, gt: dict, T_est: np.ndarray, status: str) -> None:
         self.recorder.on_frame(frame, gt, T_est, status)
 
     def on_step(self, episode, t: float) -> None:
-        self.recorder.on_step(int(round(t / episode.model.opt.timestep)), t, episode.data)
+        """100 Hz: body poses; the navigator's plan (looked at every call: it changes on camera ticks, so
+        it is drawn at most 10 ms late) and its grid once a NAV_GRID_EVERY_S; a batch of series a second."""
+        rec = self.recorder
+        rec.on_step(int(round(t / episode.model.opt.timestep)), t, episode.data)
+        grid_due = t >= self._next_grid_t
+        if self._nav_display is not None:
+            rec.log_nav(t, self._nav_display(grid=grid_due))
+        if grid_due:
+            self._next_grid_t += NAV_GRID_EVERY_S
+        if t >= self._next_flush_t:
+            rec.flush()
+            self._next_flush_t += SERIES_EVERY_S
 
     def on_end(self, episode, metrics: dict) -> None:
-        rows = np.array(episode.trace.imu_rows).reshape(-1, 13)
-        self.recorder.end(episode.gt, episode.est_online, episode.est_final, rows, metrics, episode.slam.system,
+        if self._nav_display is not None:  # the map it ended with
+            self.recorder.log_nav(episode.trace.sim_time_s, self._nav_display(grid=True))
+        self.recorder.end(episode.gt, episode.est_online, episode.est_final, metrics, episode.slam.system,
                           episode.dir / "events.jsonl")
 
     def close(self) -> None:
