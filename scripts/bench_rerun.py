@@ -2,7 +2,7 @@
 (A B B A ...) so the VM's drifting speed hits both alike; prints the wall and CPU time ratios and the
 recording's size per minute of episode.
 
-    python scripts/bench_rerun.py --slam rgbd_vo --scene apartment --seed 1 --duration 30 --repeats 2
+    python scripts/bench_rerun.py --slam rgbd --scene apartment --seed 1 --duration 30 --repeats 3
 """
 
 from __future__ import annotations
@@ -29,11 +29,11 @@ def run_once(spec: EpisodeSpec, out: Path) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--slam", default="rgbd_vo")
+    ap.add_argument("--slam", default="rgbd")  # the issue's target: <= 15 % on an rgbd episode
     ap.add_argument("--scene", default="apartment")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--duration", type=float, default=30.0, help="sim seconds per episode")
-    ap.add_argument("--repeats", type=int, default=2, help="pairs (without, with)")
+    ap.add_argument("--repeats", type=int, default=3, help="pairs (without, with)")
     ap.add_argument("--json", type=Path, help="also write the figures here")
     a = ap.parse_args()
     base = EpisodeSpec(scene=a.scene, seed=a.seed, slam=a.slam, duration_s=a.duration)

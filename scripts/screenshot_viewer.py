@@ -1,6 +1,11 @@
 """A screenshot of the real rerun viewer on one episode: the rerun web viewer served on localhost, opened
 in headless Chromium (WebGL on SwiftShader, the CPU), captured through the DevTools protocol once the
-viewer has drawn, then scaled and palette-quantized to stay small for the README.
+viewer has read the whole file, then scaled and palette-quantized to stay small for the README.
+
+"Read the whole file": the recording's blueprint makes the time cursor follow the newest data read, so
+the view (camera image, robot, time series) keeps changing while the viewer is still reading; the shot
+is taken once `--settled` captures in a row, `--settle` seconds apart, look alike. On the CPU the web
+viewer reads an episode of a minute in minutes: record a short one for the shot.
 
     python scripts/screenshot_viewer.py results/runs/latest/<episode-id> --out docs/viewer.png
 
@@ -46,9 +51,9 @@ def wait_http(url: str, timeout_s: float) -> str:
     raise TimeoutError(f"nothing answered at {url} within {timeout_s:.0f} s")
 
 
-async def capture(ws_url: str, settle_s: float, timeout_s: float, width: int, height: int) -> bytes:
-    """PNG bytes of the page, taken once two captures `settle_s` apart look alike and the page is no
-    longer the loading screen (or at timeout_s)."""
+async def capture(ws_url: str, settle_s: float, settled: int, timeout_s: float, width: int, height: int) -> bytes:
+    """PNG bytes of the page, taken once `settled` captures in a row, each `settle_s` after the one
+    before, look like it and the page is no longer the loading screen (or at timeout_s)."""
     import websockets
     from PIL import Image, ImageChops, ImageStat
 
@@ -65,17 +70,20 @@ async def capture(ws_url: str, settle_s: float, timeout_s: float, width: int, he
                     return msg.get("result", {})
 
         await call("Emulation.setDeviceMetricsOverride", width=width, height=height, deviceScaleFactor=1, mobile=False)
-        t0, last = time.monotonic(), None
+        t0, last, alike = time.monotonic(), None, 0
         while True:
             await asyncio.sleep(settle_s)
             png = base64.b64decode((await call("Page.captureScreenshot", format="png"))["data"])
             img = Image.open(io.BytesIO(png)).convert("RGB")
             busy = ImageStat.Stat(img.convert("L")).stddev[0] > 25  # the loading screen is nearly flat
-            same = last is not None and ImageStat.Stat(ImageChops.difference(img, last).convert("L")).mean[0] < 2
-            print(f"  {time.monotonic() - t0:5.0f} s: contrast {'yes' if busy else 'no'}, settled {'yes' if same else 'no'}",
+            same = last is not None and ImageStat.Stat(ImageChops.difference(img, last).convert("L")).mean[0] < 1
+            alike = alike + 1 if (busy and same) else 0
+            print(f"  {time.monotonic() - t0:5.0f} s: contrast {'yes' if busy else 'no'}, unchanged {alike} of {settled}",
                   flush=True)
-            if (busy and same) or time.monotonic() - t0 > timeout_s:
+            if alike >= settled:
                 return png
+            if time.monotonic() - t0 > timeout_s:
+                raise TimeoutError(f"the viewer was still changing after {timeout_s:.0f} s; pass a longer --timeout")
             last = img
 
 
@@ -95,7 +103,8 @@ def main() -> int:
     ap.add_argument("--width", type=int, default=1100, help="width of the saved image, px")
     ap.add_argument("--colors", type=int, default=96, help="palette size of the saved PNG")
     ap.add_argument("--settle", type=float, default=15.0, help="seconds between captures")
-    ap.add_argument("--timeout", type=float, default=300.0, help="give up waiting for the viewer after this, s")
+    ap.add_argument("--settled", type=int, default=3, help="captures in a row that must look alike")
+    ap.add_argument("--timeout", type=float, default=1200.0, help="give up waiting for the viewer after this, s")
     a = ap.parse_args()
     chromium = shutil.which("chromium") or shutil.which("chromium-browser") or shutil.which("google-chrome")
     if not chromium:
@@ -120,7 +129,10 @@ def main() -> int:
                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
             pages = json.loads(wait_http(f"http://127.0.0.1:{cdp_port}/json", 60))
             ws_url = next(p["webSocketDebuggerUrl"] for p in pages if p.get("type") == "page")
-            png = asyncio.run(capture(ws_url, a.settle, a.timeout, w, h))
+            png = asyncio.run(capture(ws_url, a.settle, a.settled, a.timeout, w, h))
+        except TimeoutError as exc:
+            print(f"screenshot_viewer: {exc}", file=sys.stderr)
+            return 1
         finally:
             for p in reversed(procs):  # only the processes this script started
                 p.terminate()

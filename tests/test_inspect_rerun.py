@@ -120,3 +120,23 @@ def test_blueprint_is_in_the_file_and_rerun_verifies_it(episode):
     r = subprocess.run([str(rerun_cli), "rrd", "verify", str(rrd)], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
     assert "verified without error" in (r.stdout + r.stderr)
+
+
+def test_series_are_written_as_the_episode_goes(episode):
+    """The file holds the time series and poses in batches of about a second among the images (not all
+    at the end), so a viewer still reading the file already plots what it has read."""
+    from rerun.chunk import RrdReader
+
+    d, _ = episode
+    chunks = [(c.entity_path, c) for c in RrdReader(str(d / "episode.rrd")).stream().to_chunks() if not c.is_static]
+    rgb_at = [i for i, (p, _) in enumerate(chunks) if p == "/" + E.CAMERA_RGB]
+    for entity in (E.IMU_GYRO, f"{E.ERROR}/online_position_m", E.STATUS, E.CAMERA, E.ONLINE, f"{E.BODIES}/robot/trunk"):
+        at = [i for i, (p, _) in enumerate(chunks) if p == "/" + entity]
+        spans = []
+        for i in at:
+            rb = chunks[i][1].to_record_batch()
+            t = [v.total_seconds() for v in rb.column(rb.schema.names.index(E.TIMELINE)).to_pylist()]
+            spans.append((min(t), max(t)))
+        assert len(at) >= DURATION_S, entity  # a batch a second of sim time
+        assert all(a[1] < b[0] for a, b in zip(spans[:-1], spans[1:])), entity  # in time order, file order
+        assert any(at[0] < i < at[-1] for i in rgb_at), entity  # interleaved with the camera images

@@ -1,5 +1,7 @@
-"""The layout an episode.rrd opens with: the 3-D world (scene, robot, trajectories, map) beside the head
-camera's RGB and depth, with the error, tracking status and IMU time series below."""
+"""The layout an episode.rrd opens with: the 3-D world (scene, robot, trajectories, map, the navigator's
+grid and plan) beside the head camera's RGB and depth, with the error, tracking status and IMU time
+series below. The time cursor follows the data as the viewer reads the file, so it opens on the end of
+the episode (whole trajectories, the final map); the time panel scrubs back."""
 
 from __future__ import annotations
 
@@ -8,8 +10,12 @@ import rerun.blueprint as rrb
 from harness.inspect import entities as E
 
 
-def episode_blueprint() -> rrb.Blueprint:
-    world = rrb.Spatial3DView(name="world (z up)", origin=E.WORLD, contents=["+ $origin/**", f"- {E.CEILING}/**"])
+def episode_blueprint(play_state: str = "following") -> rrb.Blueprint:
+    """play_state: "following" (the cursor on the newest data read), "paused" or "playing"."""
+    # the ceiling hides the rooms; the depth image as a 3-D point cloud hides the scene (and is slow to
+    # draw on a software rasterizer): the depth panel shows it
+    world = rrb.Spatial3DView(name="world (z up)", origin=E.WORLD,
+                              contents=["+ $origin/**", f"- {E.CEILING}/**", f"- {E.CAMERA_DEPTH}"])
     camera = rrb.Vertical(
         rrb.Spatial2DView(name="head camera RGB", origin=E.CAMERA, contents=[E.CAMERA_RGB]),
         rrb.Spatial2DView(name="depth (mm)", origin=E.CAMERA, contents=[E.CAMERA_DEPTH]),
@@ -25,6 +31,6 @@ def episode_blueprint() -> rrb.Blueprint:
     return rrb.Blueprint(
         rrb.Vertical(rrb.Horizontal(world, camera, column_shares=[3, 1]), rrb.Horizontal(plots, info, column_shares=[4, 1]),
                      row_shares=[3, 1]),
-        rrb.TimePanel(state="collapsed", play_state="paused"),
+        rrb.TimePanel(state="collapsed", play_state=play_state),
         collapse_panels=True,
     )

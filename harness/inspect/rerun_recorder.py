@@ -33,7 +33,7 @@ import rerun as rr
 from harness.depth_grid import depth_to_mm_u16
 from harness.inspect import entities as E
 from harness.inspect.blueprint import episode_blueprint
-from harness.inspect.scene_geometry import body_geoms, mesh_arrays, moving_bodies, static_geoms
+from harness.inspect.scene_geometry import body_geoms, geom_rgba, mesh_arrays, moving_bodies, static_geoms
 from harness.types import RigInfo, Trajectory
 
 BODY_RATE_HZ = 25.0       # robot and people poses: smooth to the eye, 24x fewer than physics steps (a
@@ -143,13 +143,14 @@ class RerunRecorder:
 
         rec = self.rec
         rec.log(E.WORLD, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        rgba = geom_rgba(model)  # once: it averages every texture (about 0.2 s on a furnished scene)
         # the ceiling apart, so the blueprint can leave it out of the world view (it hides the rooms)
-        log_geom_sets(rec, E.SCENE, static_geoms(model, data, name_lacks="ceiling"), model)
-        log_geom_sets(rec, E.CEILING, static_geoms(model, data, name_has="ceiling"), model)
+        log_geom_sets(rec, E.SCENE, static_geoms(model, data, name_lacks="ceiling", rgba=rgba), model)
+        log_geom_sets(rec, E.CEILING, static_geoms(model, data, name_has="ceiling", rgba=rgba), model)
         self._body_ids = moving_bodies(model)
         self._body_names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, b) or f"body{b}" for b in self._body_ids]
         for b, name in zip(self._body_ids, self._body_names):
-            log_geom_sets(rec, f"{E.BODIES}/{name}", body_geoms(model, b), model)
+            log_geom_sets(rec, f"{E.BODIES}/{name}", body_geoms(model, b, rgba=rgba), model)
         self._body_every = max(1, int(round(1.0 / (model.opt.timestep * self.body_rate_hz))))
         K = rig.cameras["left"].intrinsics
         rec.log(E.CAMERA, rr.Pinhole(image_from_camera=K.K, resolution=[K.width, K.height],

@@ -94,29 +94,30 @@ def _visible(model: mujoco.MjModel) -> np.ndarray:
 
 
 def static_geoms(model: mujoco.MjModel, data: mujoco.MjData, name_has: str | None = None,
-                 name_lacks: str | None = None) -> dict[str, GeomSet]:
+                 name_lacks: str | None = None, rgba: np.ndarray | None = None) -> dict[str, GeomSet]:
     """Visible geoms of world-welded bodies in world coordinates (data after mj_forward), by kind;
-    only those whose name contains name_has / does not contain name_lacks, when given."""
+    only those whose name contains name_has / does not contain name_lacks, when given. rgba:
+    geom_rgba(model), passed by a caller that collects many sets (it averages every texture)."""
     def wanted(g: int) -> bool:
         name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g) or ""
         return ((name_has is None or name_has in name) and (name_lacks is None or name_lacks not in name)
                 and is_static_body(model, int(model.geom_bodyid[g])))
 
     return _collect(model, [g for g in _visible(model) if wanted(int(g))],
-                    lambda g: (data.geom_xpos[g], _quat_xyzw_of(data.geom_xmat[g])))
+                    lambda g: (data.geom_xpos[g], _quat_xyzw_of(data.geom_xmat[g])), rgba)
 
 
-def body_geoms(model: mujoco.MjModel, body: int) -> dict[str, GeomSet]:
-    """Visible geoms of one body in its body frame, by kind."""
+def body_geoms(model: mujoco.MjModel, body: int, rgba: np.ndarray | None = None) -> dict[str, GeomSet]:
+    """Visible geoms of one body in its body frame, by kind (rgba: as for static_geoms)."""
     def local(g):
         w, x, y, z = model.geom_quat[g]
         return model.geom_pos[g], np.array([x, y, z, w])
 
-    return _collect(model, [g for g in _visible(model) if int(model.geom_bodyid[g]) == body], local)
+    return _collect(model, [g for g in _visible(model) if int(model.geom_bodyid[g]) == body], local, rgba)
 
 
-def _collect(model, geoms, pose_of) -> dict[str, GeomSet]:
-    rgba = geom_rgba(model)
+def _collect(model, geoms, pose_of, rgba: np.ndarray | None = None) -> dict[str, GeomSet]:
+    rgba = geom_rgba(model) if rgba is None else rgba
     sets: dict[str, GeomSet] = {}
     for g in geoms:
         kind = PRIMITIVES[int(model.geom_type[g])]
