@@ -19,7 +19,9 @@ import asyncio
 import base64
 import io
 import json
+import os
 import shutil
+import signal
 import socket
 import subprocess
 import sys
@@ -87,6 +89,20 @@ async def capture(ws_url: str, settle_s: float, settled: int, timeout_s: float, 
             last = img
 
 
+def _stop_group(p: subprocess.Popen) -> None:
+    """Terminate the process group p leads (p was started with start_new_session), then kill it."""
+    for sig, wait_s in ((signal.SIGTERM, 10), (signal.SIGKILL, 5)):
+        try:
+            os.killpg(p.pid, sig)
+        except ProcessLookupError:
+            return
+        try:
+            p.wait(timeout=wait_s)
+            return
+        except subprocess.TimeoutExpired:
+            continue
+
+
 def shrink(png: bytes, out: Path, width: int, colors: int) -> None:
     from PIL import Image
 
@@ -118,7 +134,8 @@ def main() -> int:
         try:
             procs.append(subprocess.Popen(
                 [rerun_executable(), "--web-viewer", "--bind", "127.0.0.1", "--web-viewer-port", str(web_port),
-                 "--port", str(grpc_port), str(rrd)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+                 "--port", str(grpc_port), str(rrd)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                start_new_session=True))  # its own group: the venv's `rerun` is a wrapper that starts the viewer
             wait_http(f"http://127.0.0.1:{web_port}/", 60)
             data = urllib.parse.quote(f"rerun+http://127.0.0.1:{grpc_port}/proxy", safe="")
             url = f"http://127.0.0.1:{web_port}/?url={data}"
@@ -126,7 +143,7 @@ def main() -> int:
                 [chromium, "--headless=new", "--no-sandbox", f"--user-data-dir={profile}",
                  f"--remote-debugging-port={cdp_port}", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
                  "--ignore-gpu-blocklist", f"--window-size={w},{h}", "--hide-scrollbars", url],
-                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True))
             pages = json.loads(wait_http(f"http://127.0.0.1:{cdp_port}/json", 60))
             ws_url = next(p["webSocketDebuggerUrl"] for p in pages if p.get("type") == "page")
             png = asyncio.run(capture(ws_url, a.settle, a.settled, a.timeout, w, h))
@@ -134,12 +151,8 @@ def main() -> int:
             print(f"screenshot_viewer: {exc}", file=sys.stderr)
             return 1
         finally:
-            for p in reversed(procs):  # only the processes this script started
-                p.terminate()
-                try:
-                    p.wait(timeout=10)
-                except subprocess.TimeoutExpired:
-                    p.kill()
+            for p in reversed(procs):  # only the process groups this script started, children included
+                _stop_group(p)
     a.out.parent.mkdir(parents=True, exist_ok=True)
     raw = a.out.with_suffix(".full.png")
     raw.write_bytes(png)

@@ -32,7 +32,7 @@ import rerun as rr
 
 from harness.depth_grid import depth_to_mm_u16
 from harness.inspect import entities as E
-from harness.inspect.blueprint import episode_blueprint
+from harness.inspect.blueprint import episode_blueprint, eye_behind
 from harness.inspect.scene_geometry import body_geoms, geom_rgba, mesh_arrays, moving_bodies, static_geoms
 from harness.types import RigInfo, Trajectory
 
@@ -133,12 +133,14 @@ class RerunRecorder:
 
     # --------------------------------------------------------------------------------------
     def begin(self, model, data, rig: RigInfo, free_map=None, plan_world: np.ndarray | None = None,
-              T_start_cam0: np.ndarray | None = None) -> None:
+              T_start_cam0: np.ndarray | None = None, T_world_start: np.ndarray | None = None,
+              follow_body: str | None = None) -> None:
         """Static content: the world's geometry, each moving body's geoms, the left camera's pinhole
         (rig: the calibration the images were rendered with), the scene's free-space grid and the
         task's route (world xy, m). data: after mj_forward. T_start_cam0: the first camera pose in the
         navigator's start frame as the robot believes it (harness/base_pose.py), to draw the navigator's
-        map and plan where its online estimate puts them."""
+        map and plan where its online estimate puts them. T_world_start: the start frame (4x4), where
+        the 3-D view first looks; follow_body: the body (name) it then follows, the robot's trunk."""
         import mujoco
 
         rec = self.rec
@@ -161,6 +163,10 @@ class RerunRecorder:
             self.log_plan(plan_world)
         if T_start_cam0 is not None:
             self._T_start_cam0 = np.asarray(T_start_cam0, dtype=float).reshape(4, 4)
+        if T_world_start is not None:
+            T = np.asarray(T_world_start, dtype=float)
+            follow = f"{E.BODIES}/{follow_body}" if follow_body in self._body_names else None
+            rec.send_blueprint(episode_blueprint(eye=eye_behind(T[:2, 3], math.atan2(T[1, 0], T[0, 0]), follow)))
 
     def log_occupancy(self, free: np.ndarray, origin_xy, resolution_m: float) -> None:
         """The scene's 2-D free-space grid (rows along world y, columns along x, cell (0, 0) centred on
@@ -351,8 +357,11 @@ class RerunRecorder:
         from harness.metrics.so3 import rotation_angle
 
         if not self._series_named:
-            self.rec.log(f"{E.ERROR}/online_position_m", rr.SeriesLines(names="online position error (m)"), static=True)
-            self.rec.log(f"{E.ERROR}/online_rotation_deg", rr.SeriesLines(names="online rotation error (deg)"), static=True)
+            # one plot, two units: colours apart (the viewer would pick two similar ones)
+            self.rec.log(f"{E.ERROR}/online_position_m", rr.SeriesLines(names="online position error (m)",
+                                                                        colors=[[30, 100, 220]]), static=True)
+            self.rec.log(f"{E.ERROR}/online_rotation_deg", rr.SeriesLines(names="online rotation error (deg)",
+                                                                          colors=[[230, 120, 20]]), static=True)
             self._series_named = True
         pos = np.linalg.norm(T_world_cam[:, :3, 3] - T_world_est[:, :3, 3], axis=1)
         rot = np.degrees(rotation_angle(np.einsum("nji,njk->nik", T_world_cam[:, :3, :3], T_world_est[:, :3, :3])))
@@ -435,7 +444,8 @@ class RerunObserver:
 
     def on_start(self, episode) -> None:
         self.recorder.begin(episode.model, episode.data, episode.sensors.rig_true, episode.scene.free_map,
-                            episode.task.route_world_xy(), T_start_cam0=episode.base_pose.T_start_cam0)
+                            episode.task.route_world_xy(), T_start_cam0=episode.base_pose.T_start_cam0,
+                            T_world_start=episode.T_world_start, follow_body=episode.handle.trunk_body)
         # optional in the protocol: a third-party navigator without it (no QuietNavigator base) shows nothing
         self._nav_display = getattr(episode.nav, "display_state", None)
 
