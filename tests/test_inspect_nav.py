@@ -5,6 +5,10 @@ on the scene: the plan starts where the robot stood, the mapped obstacles lie on
 
 from __future__ import annotations
 
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -17,14 +21,38 @@ from nav.interface import NavDisplay, QuietNavigator
 DURATION_S = 5.0  # a few grid samples (1 Hz) and the first plans; the goal is not reached
 
 
+# The episode runs in a child process: OMPL's random stream is seeded once per process (nav/planner.py
+# seed_ompl), so planning here would change the plans of the tests that run after this one.
+SCRIPT = """
+import sys
+sys.path.insert(0, sys.argv[3])
+from pathlib import Path
+import numpy as np
+from harness.episode import Episode
+from harness.spec import EpisodeSpec
+d = Path(sys.argv[1])
+spec = EpisodeSpec(scene="apartment", seed=0, slam="oracle", nav="ompl", goals=1, duration_s=float(sys.argv[2]),
+                   rerun=True)
+ep = Episode(spec, d)
+ep.run()
+show = ep.nav.display_state()
+np.savez(d / "nav_state.npz", path_xy=ep.nav.path, goals=ep.nav.goals, goals_world=ep.task.goals_world,
+         occupancy=show.occupancy, origin_xy=show.origin_xy, resolution_m=show.resolution_m)
+"""
+
+
 @pytest.fixture(scope="module")
 def episode(tmp_path_factory):
+    """(episode folder, what the navigator held at the end, the scene's free-space map)."""
+    import scenes
+
     d = tmp_path_factory.mktemp("rrd_nav") / "ep"
-    spec = EpisodeSpec(scene="apartment", seed=0, slam="oracle", nav="ompl", goals=1, duration_s=DURATION_S,
-                       rerun=True)
-    ep = Episode(spec, d)
-    ep.run()
-    return d, ep
+    d.mkdir()
+    repo = str(Path(__file__).resolve().parents[1])
+    subprocess.run([sys.executable, "-c", SCRIPT, str(d), str(DURATION_S), repo], check=True, timeout=900)
+    nav = dict(np.load(d / "nav_state.npz"))
+    free_map = scenes.generate("apartment", 0, asset_dir=d.parent / "scene").free_map
+    return d, nav, free_map
 
 
 def _T_world_start(rrd) -> np.ndarray:
@@ -41,14 +69,14 @@ def _to_world(T: np.ndarray, xy: np.ndarray) -> np.ndarray:
 
 
 def test_plan_is_timed_and_starts_where_the_robot_stood(episode):
-    d, ep = episode
+    d, nav, _ = episode
     rrd = d / "episode.rrd"
     plan = entity_columns(rrd, E.NAV_PLAN)
     t = np.array(plan[E.TIMELINE])
     assert len(t) > 1 and np.all(np.diff(t) > 0)  # logged again when it changed (the replans)
     strips = [np.array(s[0])[:, :2] for s in plan["LineStrips3D:strips"]]
     assert not any(np.array_equal(a, b) for a, b in zip(strips[:-1], strips[1:]))  # only when it changed
-    np.testing.assert_allclose(strips[-1], ep.nav.path, atol=1e-5)  # the navigator's own last plan
+    np.testing.assert_allclose(strips[-1], nav["path_xy"], atol=1e-5)  # the navigator's own last plan
     T = _T_world_start(rrd)
     trunk = entity_columns(rrd, f"{E.BODIES}/robot/trunk")
     tt, p = np.array(trunk[E.TIMELINE]), column_array(trunk["Transform3D:translation"], 3)
@@ -59,7 +87,7 @@ def test_plan_is_timed_and_starts_where_the_robot_stood(episode):
 
 
 def test_grid_is_timed_and_its_obstacles_lie_on_the_scene(episode):
-    d, ep = episode
+    d, nav, fm = episode
     rrd = d / "episode.rrd"
     grid = entity_columns(rrd, E.NAV_GRID)
     t = np.array(grid[E.TIMELINE])
@@ -68,19 +96,19 @@ def test_grid_is_timed_and_its_obstacles_lie_on_the_scene(episode):
     w, h = fmt["width"], fmt["height"]
     tex = np.asarray(grid["Mesh3D:albedo_texture_buffer"][-1][0], dtype=np.uint8).reshape(h, w, 3)
     verts = np.array(grid["Mesh3D:vertex_positions"][-1])
-    res = ep.nav.grid_cfg.resolution_m
+    res = float(nav["resolution_m"])
     np.testing.assert_allclose(verts[2, :2] - verts[0, :2], [w * res, h * res], atol=1e-5)  # one texel a cell
     # the texture is the navigator's last grid, cropped: the occupied texels are its occupied cells
     occ_rc = np.argwhere(np.all(tex == (190, 30, 30), axis=2))
     centres = verts[0, :2] + res * (occ_rc[:, ::-1] + 0.5)  # texel (row, col) -> start-frame xy
-    truth = ep.nav.display_state().occupancy
-    r, c = ep.nav.grid.world_to_cell(centres)
+    truth = nav["occupancy"]
+    c, r = np.rint((centres - nav["origin_xy"]) / res).astype(int).T  # its cells: rows along y, columns along x
     assert len(occ_rc) > 50 and np.all(truth[r, c] == 100) and int((truth == 100).sum()) == len(occ_rc)
     # Drawn through the recorded start-frame transform they lie on the scene's surfaces: within a cell of
     # a blocked and 0.1 m of a free cell of the scene's free-space map (seen from where the robot walks).
     # The navigator's own mapping errors leave a share off them, so the check is that the recorded
     # placement fits better than the same grid mirrored, transposed, moved by 0.3 m or turned by 5 deg.
-    T, fm = _T_world_start(rrd), ep.scene.free_map
+    T = _T_world_start(rrd)
     fit = _on_surface_share(fm, _to_world(T, centres))
     wrong = {"mirrored": _to_world(T, centres * [1, -1]), "transposed": _to_world(T, centres[:, ::-1])}
     for dx, dy, da in ((0.3, 0, 0), (-0.3, 0, 0), (0, 0.3, 0), (0, -0.3, 0), (0, 0, 0.087), (0, 0, -0.087)):
@@ -92,8 +120,8 @@ def test_grid_is_timed_and_its_obstacles_lie_on_the_scene(episode):
 
 def test_the_start_frame_is_placed_where_the_goals_are(episode):
     # the goal the navigator was given (start frame, m) lands on the task's goal in the world
-    d, ep = episode
-    np.testing.assert_allclose(_to_world(_T_world_start(d / "episode.rrd"), ep.nav.goals), ep.task.goals_world,
+    d, nav, _ = episode
+    np.testing.assert_allclose(_to_world(_T_world_start(d / "episode.rrd"), nav["goals"]), nav["goals_world"],
                                atol=0.03)
 
 
