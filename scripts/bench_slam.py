@@ -2,6 +2,7 @@
 
     python scripts/bench_slam.py [--families apartment office] [--seeds 1 2 3] [--duration S]
                                  [--systems seed-vo rgbd_vo rgbd stereo] [--recordings DIR] [--out DIR]
+                                 [--dynamic N] [--look-around DEG_PER_S]
 
 Recordings (default rig and realism, `--nav tour`, left + depth + right) are reused when their folder
 already holds a finished episode. Each replay runs in its own process so that its peak RSS and CPU
@@ -33,11 +34,13 @@ MAP_SYSTEMS = ("rgbd", "stereo")  # the ones with a loop-closure switch
 WRONG_LOOP_M, WRONG_LOOP_DEG = 0.3, 5.0
 
 
-def record(family: str, seed: int, duration_s: float | None, recordings: Path) -> Path:
+def record(family: str, seed: int, duration_s: float | None, recordings: Path, dynamic: int = 0,
+           look_around_dps: float = 0.0) -> Path:
     from harness.episode import Episode
     from harness.spec import EpisodeSpec
 
-    spec = EpisodeSpec(scene=family, seed=seed, record=True, **({"duration_s": duration_s} if duration_s else {}))
+    spec = EpisodeSpec(scene=family, seed=seed, record=True, dynamic=dynamic, look_around_dps=look_around_dps,
+                       **({"duration_s": duration_s} if duration_s else {}))
     d = recordings / f"{family}-s{seed}-{spec.settings_hash}"
     if not (d / "metrics.json").exists():
         print(f"recording {d.name} ...", flush=True)
@@ -85,6 +88,22 @@ def run_replay(episode_dir: Path, name: str, loop_closure: bool, out: Path) -> d
     return m
 
 
+# the issue's targets for the map-based systems (the last three for rgbd only): name, column, bound
+TARGETS = [("ate", "ate_pct", 0.05), ("lost", "lost_pct", 2.0), ("bad", "bad_pct", 2.0), ("drift", "drift_pct", 0.5),
+           ("wrong-loop", "loops_wrong", 0)]
+TARGETS_RGBD = [("p50", "cpu_p50_ms", 20.0), ("p95", "cpu_p95_ms", 40.0), ("cpu", "cpu_all_s_per_sim_s", 0.5)]
+
+
+def misses(r: dict) -> str:
+    """The targets a map-based row misses ("ok" for none, "-" for the floor systems, not held to them)."""
+    name = r["system"].removesuffix("-nolc")
+    if name not in MAP_SYSTEMS:
+        return "-"
+    out = [n for n, c, bound in TARGETS + (TARGETS_RGBD if name == "rgbd" else [])
+           if r.get(c) is None or not r[c] <= bound]
+    return " ".join(out) or "ok"
+
+
 def row(m: dict, family: str, seed: int) -> dict:
     s, c, st = m["slam"], m["compute"], m.get("slam_stats", {})
     path = float(m["robot"].get("distance_m") or np.nan)
@@ -102,6 +121,7 @@ def row(m: dict, family: str, seed: int) -> dict:
         "cpu_ms_per_frame": 1e3 * c["slam_cpu_s_per_sim_s"] / rate,
         "cpu_s_per_sim_s": c["slam_cpu_s_per_sim_s"], "rss_mb": c["peak_rss_mb"],
         **thread_cpu(st, m),
+        "dense_frames": st.get("dense_frames"),
     }
 
 
@@ -123,7 +143,8 @@ COLUMNS = [("family", "{}"), ("seed", "{}"), ("system", "{}"), ("path_m", "{:.1f
            ("rpe_m_per_m", "{:.4f}"), ("drift_pct", "{:.2f}"), ("lost_pct", "{:.1f}"), ("bad_pct", "{:.1f}"),
            ("loops", "{}"), ("loops_rejected", "{}"), ("loops_wrong", "{}"), ("ms_p50", "{:.0f}"),
            ("ms_p95", "{:.0f}"), ("cpu_p50_ms", "{:.0f}"), ("cpu_p95_ms", "{:.0f}"), ("cpu_ms_per_frame", "{:.1f}"),
-           ("cpu_s_per_sim_s", "{:.2f}"), ("cpu_all_s_per_sim_s", "{:.2f}"), ("rss_mb", "{:.0f}")]
+           ("cpu_s_per_sim_s", "{:.2f}"), ("cpu_all_s_per_sim_s", "{:.2f}"), ("rss_mb", "{:.0f}"),
+           ("dense_frames", "{}"), ("misses", "{}")]
 
 
 def table(rows: list[dict]) -> str:
@@ -131,7 +152,7 @@ def table(rows: list[dict]) -> str:
         return "-" if v is None or (isinstance(v, float) and not np.isfinite(v)) else f.format(v)
 
     lines = ["| " + " | ".join(c for c, _ in COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
-    lines += ["| " + " | ".join(fmt(r[c], f) for c, f in COLUMNS) + " |" for r in rows]
+    lines += ["| " + " | ".join(fmt({**r, "misses": misses(r)}.get(c), f) for c, f in COLUMNS) + " |" for r in rows]
     return "\n".join(lines)
 
 
@@ -147,18 +168,22 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--duration", type=float, default=None, help="cap on sim s (default: the whole 60 m tour)")
     ap.add_argument("--systems", nargs="+", default=["seed-vo", "rgbd_vo", "rgbd", "stereo"])
     ap.add_argument("--no-lc-runs", action="store_true", help="skip the loop-closure-off replays")
+    ap.add_argument("--dynamic", type=int, default=0, help="people crossing the view (the harness's --dynamic)")
+    ap.add_argument("--look-around", type=float, default=0.0, help="head look-around speed, deg/s")
     ap.add_argument("--recordings", type=Path, default=ROOT / "results" / "bench_slam" / "recordings")
     ap.add_argument("--out", type=Path, default=ROOT / "results" / "bench_slam")
     a = ap.parse_args(argv)
     rows = []
     for family in a.families:
         for seed in a.seeds:
-            ep = record(family, seed, a.duration, a.recordings)
+            ep = record(family, seed, a.duration, a.recordings, a.dynamic, a.look_around)
+            label = family + (f" dyn{a.dynamic}" if a.dynamic else "") + (f" look{a.look_around:g}" if a.look_around else "")
             for name in a.systems:
                 for lc in ((True, False) if name in MAP_SYSTEMS and not a.no_lc_runs else (True,)):
                     m = run_replay(ep, name, lc, a.out)
-                    rows.append(row(m, family, seed))
+                    rows.append(row(m, label, seed))
                     print(table(rows[-1:]).splitlines()[-1], flush=True)
+                    write_json_atomic(a.out / "bench_slam.json", rows)  # what is done, if stopped early
     print(table(rows))
     write_json_atomic(a.out / "bench_slam.json", rows)
     return 0

@@ -1,28 +1,39 @@
 """The keyframe SLAM shared by `rgbd` and `stereo`: tracking against a local map, keyframes, local
-bundle adjustment, landmark culling, relocalization and loop closure. A subclass says only where the
-depth of a left-image feature comes from (`feature_depths`: the depth image, or the right image).
+bundle adjustment, landmark culling, relocalization and loop closure. A subclass says where the depth
+of a left-image feature comes from (`feature_depths`: the depth image, or the right image) and, for the
+dense fallback, a dense depth image of the frame (`dense_depth`: the depth image, or block matching).
 
 Per frame (on_frame, one thread, so all of its CPU time is the process's):
 1. ORB features on the left image (slam.frontend).
-2. Track: predict the pose by constant velocity, project the local map's landmarks (the reference
-   keyframe, its covisible keyframes and the newest ones), match by descriptor in a pixel window, PnP
-   RANSAC, then project again at the found pose in a small window and refine (motion only). A pose that
-   jumps further from the last one than a walking head moves in a frame is refused.
-3. Keyframe when the tracked landmarks fall or the camera has moved (parallax): features with depth and
+2. Track: predict the pose (the gyro's rotation, the last step's translation), project the local map's
+   landmarks (the reference keyframe, its covisible keyframes and the newest ones), match by
+   descriptor in a pixel window, refine from the prediction (PnP RANSAC as the fallback), then project
+   again at the found pose in a small window and refine (motion only). A step that jumps further than a
+   walking head moves in a frame, or turns away from the gyro's rotation by more than
+   `max_gyro_dev_deg`, is refused.
+3. Where the features fail (a plain wall): point-to-plane ICP of the dense depth against the previous
+   frame, held to the prediction (slam.depth_icp); still `tracking`, and a keyframe from that pose as
+   soon as the view has features enough (stats["dense_frames"] counts these frames).
+4. Keyframe when the tracked landmarks fall or the camera has moved (parallax): features with depth and
    no landmark become landmarks; every `ba_every` keyframes a local bundle adjustment (slam.local_ba)
    and landmark culling; place recognition (slam.place) and, with loop_closure, loop detection.
-4. When tracking fails: `lost`, the last pose held; each lost frame tries to relocalize against the
-   whole map (place recognition + PnP + local-map tracking), refused when the pose found is further
-   from the last good one than walking could take it; success says `relocalized`. After
-   `reinit_after_s` of loss the system starts tracking again from a new keyframe at its held pose.
+5. When tracking and the fallback fail: `lost`, the pose dead-reckoned on the gyro and the walking
+   velocity; each lost frame tries the local map, then the whole map (place recognition + PnP),
+   refused when the pose found is further from the last good one than walking could take it; success
+   says `relocalized`. After `reinit_after_s` of loss the system starts again from a new keyframe.
 Loop closure: a new keyframe's best place-recognition candidates outside its covisible neighbourhood
-are verified by PnP RANSAC (`loop_min_inliers`); the correction the loop implies must agree with the
-odometry (at most `loop_max_corr_m` + `loop_drift_frac` x path walked since the candidate, and
-`loop_max_corr_deg`): the scenes repeat posters on purpose, and a poster elsewhere gives a pose metres
-away; such a candidate counts in stats["loop_closures_rejected"]. An accepted loop adds a Cauchy edge
-to the keyframe pose graph (slam.pose_graph); the optimized keyframes carry their landmarks with them.
-finish() returns every frame's pose relative to its reference keyframe, composed with the keyframe's
-final pose.
+are picked in on_frame, and verified (PnP RANSAC, `loop_min_inliers`, then the candidate's local map)
+on copies in the worker thread; the answer is applied when the next keyframe is made, so runs are
+deterministic. The correction the loop implies must agree with the odometry (at most
+`loop_max_corr_m` + `loop_drift_frac` x path walked since the candidate, and `loop_max_corr_deg`): the
+scenes repeat posters on purpose, and a poster elsewhere gives a pose metres away; such a candidate
+counts in stats["loop_closures_rejected"]. An accepted loop adds a Cauchy edge to the keyframe pose
+graph (slam.pose_graph); the optimized keyframes carry their landmarks with them.
+finish() (with `global_ba`, off by default: on apartment s1 it raised the final ATE from 0.079 to
+0.171 m) runs one bundle adjustment over every keyframe, and returns every frame's pose
+relative to its reference keyframe, composed with the keyframe's final pose. `frame_log` holds, per
+frame, (index, status, features, landmarks or depth points tracked, how: init, map, dense, lost,
+local, place, reinit), to find where a tour loses track.
 """
 
 from __future__ import annotations
@@ -34,6 +45,7 @@ import cv2
 import numpy as np
 
 from harness.types import Estimate, Frame, ImuSample, RigInfo, TrackingStatus, Trajectory
+from slam.depth_icp import DepthCloud, align, make_cloud
 from slam.frontend import Features, OrbFrontend, match_descriptors, match_in_window
 from slam.local_ba import LocalBA
 from slam.map import Keyframe, Map
@@ -72,8 +84,14 @@ class KeyframeSlam:
                  max_step_m: float = 0.3, max_step_deg: float = 25.0, walk_speed_mps: float = 1.5,
                  reinit_after_s: float = 1.0, loop_min_inliers: int = 40, loop_max_corr_m: float = 0.3,
                  loop_drift_frac: float = 0.03, loop_max_corr_deg: float = 10.0, loop_min_gap_kf: int = 20,
-                 ba_background: bool = True, imu_margin_s: float = 0.01):
+                 ba_background: bool = True, imu_margin_s: float = 0.01, dense_kf_after: int = 3,
+                 max_gyro_dev_deg: float = 2.0, max_pred_dev_m: float = 0.1, dense_fallback: bool = True,
+                 icp_stride: int = 8, icp_min_inliers: int = 400, icp_max_rms_m: float = 0.01,
+                 icp_prior_sigmas: tuple[float, ...] = (0.005, 0.005, 0.005, 0.01, 0.01, 0.01),
+                 icp_depth_sigma_coeff: float = 0.0015, global_ba: bool = False, global_ba_iterations: int = 8,
+                 global_ba_landmarks: int = 8000):
         self.options = {k: v for k, v in locals().items() if k not in ("self", "__class__")}
+        self.options["icp_prior_sigmas"] = list(icp_prior_sigmas)
         self.loop_closure = loop_closure
         self.min_tracked, self.window_px, self.refine_window_px = min_tracked, window_px, refine_window_px
         self.max_depth_m = max_depth_m
@@ -88,6 +106,20 @@ class KeyframeSlam:
         self.loop_min_gap_kf = loop_min_gap_kf
         self.ba_background = ba_background
         self.imu_margin_s = imu_margin_s  # > any camera-IMU time offset
+        self.dense_kf_after = dense_kf_after  # frames tracked densely before a keyframe is tried
+        # a tracked step whose rotation leaves the gyro's by more than this is a wrong PnP answer
+        # (measured on apartment s1, scenes 0.3.0: 4-24 deg jumps with 75-95 "inliers" after a plain
+        # wall, while the gyro's rotation is good to a few tenths of a degree a frame)
+        self.max_gyro_dev_rad = np.radians(max_gyro_dev_deg)
+        self.max_pred_dev_m = max_pred_dev_m  # a walking head's step departs from constant velocity by ~1 cm
+        self.dense_fallback, self.icp_stride = dense_fallback, icp_stride
+        self.icp_min_inliers, self.icp_max_rms_m = icp_min_inliers, icp_max_rms_m
+        # per frame, rotation (rad) then translation (m): the gyro's rotation is good to a fraction of
+        # a degree a frame, the walking velocity's translation to about a centimetre
+        self.icp_prior_sigmas = np.asarray(icp_prior_sigmas, float)
+        self.icp_depth_sigma_coeff = icp_depth_sigma_coeff  # depth sigma = coeff * z^2 (m)
+        self.global_ba, self.global_ba_iterations = global_ba, global_ba_iterations
+        self.global_ba_landmarks = global_ba_landmarks
         self.frontend = OrbFrontend(n_features)
         self.vocab = Vocabulary.load()
 
@@ -103,6 +135,7 @@ class KeyframeSlam:
         self.map = Map()
         self._ba_pool = ThreadPoolExecutor(1, thread_name_prefix="local-ba") if self.ba_background else None
         self._ba_job = None
+        self._loop_job = None  # a loop verification in the worker, applied at the next keyframe
         self.db = PlaceDatabase(len(self.vocab))
         self.ba = LocalBA(self.K, self.baseline_m, self.frontend.scale, self._disparity_sigma_px(),
                           iterations=self.ba_iterations)
@@ -115,6 +148,11 @@ class KeyframeSlam:
         self._v_world = np.zeros(3)  # smoothed camera displacement per frame, world frame (m)
         self._ref_kf = -1
         self._lost_since: float | None = None
+        self._frames_dense = 0  # frames in a row tracked by dense_track
+        self._gyro_step = False  # the last prediction's rotation came from the gyro
+        self._prev_frame: Frame | None = None  # the dense fallback's reference frame, and its cloud
+        self._prev_cloud: DepthCloud | None = None
+        self._cur_cloud: DepthCloud | None = None
         self._t_last_good = 0.0
         self._frames_since_kf = 0
         self._kf_since_ba = 0
@@ -122,8 +160,12 @@ class KeyframeSlam:
         self._loop_edges: list[tuple[int, int, np.ndarray]] = []
         self._last_loop_kf = -10**9
         self._frame_refs: list[tuple[float, int, np.ndarray]] = []  # (t, ref keyframe, T_kf_cam)
+        # per frame (frame index, status, ORB features, landmarks tracked, how the pose was found:
+        # init, map, wide, dense, lost, local, place, reinit): where a tour loses track and why
+        self.frame_log: list[tuple[int, str, int, int, str]] = []
+        self._n_tracked, self._via = 0, ""
         self.stats = {"loop_closures": 0, "loop_closures_rejected": 0, "loop_candidates_unverified": 0,
-                      "relocalizations": 0, "reinitializations": 0, "keyframes": 0, "landmarks": 0,
+                      "relocalizations": 0, "reinitializations": 0, "keyframes": 0, "landmarks": 0, "dense_frames": 0,
                       "local_ba_runs": 0, "loop_closure_pairs": [], "ba_thread_cpu_s": 0.0,
                       "on_frame_cpu_s": 0.0, "on_frame_cpu_ms": []}
 
@@ -146,22 +188,28 @@ class KeyframeSlam:
     def _on_frame(self, frame: Frame) -> Estimate:
         feats = self.frontend.extract(frame.left)
         self._step_pred = self._predicted_step(frame.t)
+        self._n_tracked, self._via = 0, "lost"
         if self._ref_kf < 0:
             status = self._initialize(frame, feats)
         elif self._lost_since is None:
             status = self._track_and_map(frame, feats)
         else:
             status = self._recover(frame, feats)
+        self._frame_done(frame)
         ref = max(self._ref_kf, 0)
         T_kf = self.map.keyframes[ref].T_world_cam if self.map.keyframes else np.eye(4)
         self._frame_refs.append((frame.t, ref, inv_T(T_kf) @ self._T))
+        self.frame_log.append((frame.index, status.value, len(feats), self._n_tracked, self._via))
         return Estimate(self._T.copy(), status)
 
     def finish(self) -> Trajectory:
         self._join_ba()
+        self._join_loop()
         if self._ba_pool is not None:
             self._ba_pool.shutdown()
             self._ba_pool = None
+        if self.global_ba and len(self.map.keyframes) >= 3:
+            self._global_ba()
         kfs = self.map.keyframes
         T = [(kfs[r].T_world_cam if kfs else np.eye(4)) @ T_kc for _, r, T_kc in self._frame_refs]
         self.stats["keyframes"] = len(kfs)
@@ -183,10 +231,47 @@ class KeyframeSlam:
         """(z (N,) metres, u_right (N,) px) of the left features, NaN where unknown."""
         raise NotImplementedError
 
+    def dense_depth(self, frame: Frame) -> np.ndarray | None:
+        """A planar z-depth image (m, 0 = none) of the left camera for dense_track, or None."""
+        return None
+
+    # ------------------------------------------------------------------------- dense fallback
+    def _cloud_of(self, frame: Frame) -> DepthCloud | None:
+        z = self.dense_depth(frame)
+        return None if z is None else make_cloud(z, self.K, self.depth_range, self.icp_stride)
+
+    def dense_track(self, frame: Frame, T_pred: np.ndarray) -> np.ndarray | None:
+        """T_world_cam of this frame where the features failed: point-to-plane ICP of its dense depth
+        against the previous frame's (slam.depth_icp), from and held to the prediction T_pred (the
+        gyro's rotation, the walking velocity); accepted with at least icp_min_inliers points within
+        icp_max_rms_m rms of the surface. None without dense depth or when ICP fails too."""
+        if not self.dense_fallback or self._prev_frame is None:
+            return None
+        if self._prev_cloud is None:
+            self._prev_cloud = self._cloud_of(self._prev_frame)
+        self._cur_cloud = self._cloud_of(frame)
+        if self._prev_cloud is None or self._cur_cloud is None:
+            return None
+        T_prev = self._T  # the previous frame's pose: its cloud's
+        res = align(self._prev_cloud, self._cur_cloud, inv_T(T_prev) @ T_pred, self.icp_prior_sigmas,
+                    depth_sigma_coeff=self.icp_depth_sigma_coeff)
+        if res is None or res.n_inliers < self.icp_min_inliers or res.rms_m > self.icp_max_rms_m:
+            return None
+        T = T_prev @ res.T_ref_cur
+        if not (np.isfinite(T).all() and self._plausible_step(T, T_prev, 1) and self._agrees_with_gyro(T, T_prev)):
+            return None
+        self._n_tracked = res.n_inliers
+        return T
+
+    def _frame_done(self, frame: Frame) -> None:
+        """End of on_frame: this frame is the next one's dense reference (its cloud made only if used)."""
+        self._prev_frame, self._prev_cloud, self._cur_cloud = frame, self._cur_cloud, None
+
     # ------------------------------------------------------------------------------- internals
     def _initialize(self, frame: Frame, feats: Features) -> TrackingStatus:
         if self._new_keyframe(frame, feats, np.full(len(feats), -1), min_new=50) is None:
             return TrackingStatus.LOST
+        self._via = "init"
         return TrackingStatus.TRACKING
 
     def _predicted_step(self, t_frame: float) -> np.ndarray:
@@ -207,6 +292,7 @@ class KeyframeSlam:
                 self._t_imu = t_frame
             del self._imu_buf[:n]
             step[:3, :3] = self.R_imu_cam.T @ dR @ self.R_imu_cam
+        self._gyro_step = bool(n)
         return step
 
     def _track_and_map(self, frame: Frame, feats: Features) -> TrackingStatus:
@@ -215,22 +301,40 @@ class KeyframeSlam:
         if res is None:
             res = self._track_local_map(feats, self._T, self._ref_kf, 3 * self.window_px, T_last=self._T)
         if res is None or not self._plausible_step(res[0], self._T, 1):
+            T_dense = self.dense_track(frame, T_pred)
+            if T_dense is not None:
+                # the features failed, the depth did not: track on, and start a keyframe from this
+                # pose as soon as the view has enough features for one (a new part of the room)
+                self._via = "dense"
+                self.stats["dense_frames"] += 1
+                self._accept(T_dense)
+                self._frames_dense += 1
+                if self._frames_dense >= self.dense_kf_after:
+                    if self._new_keyframe(frame, feats, np.full(len(feats), -1), min_new=self.min_tracked + 20) is not None:
+                        self._frames_dense = 0
+                return TrackingStatus.TRACKING
             self._lost_since = frame.t
             self._t_last_good = self._frame_refs[-1][0] if self._frame_refs else frame.t
             self._dead_reckon()
             return TrackingStatus.LOST
+        self._frames_dense = 0
+        self._n_tracked, self._via = res[2], "map"
         self._accept(res[0])
         self._maybe_keyframe(frame, feats, res[1])
         return TrackingStatus.TRACKING
 
     def _recover(self, frame: Frame, feats: Features) -> TrackingStatus:
         self._dead_reckon()
+        self._gyro_step = False  # the held pose has taken the gyro's rotation: no step to check
         # the local map at the held pose first (a short loss: a blurred or covered frame), then the
         # whole map by place recognition
         res = self._track_local_map(feats, self._T, self._ref_kf, 3 * self.window_px, T_last=self._T)
+        self._via = "local"
         if res is None:
             res = self._relocalize(frame, feats)
+            self._via = "place"
         if res is not None:
+            self._n_tracked = res[2]
             self.stats["relocalizations"] += 1
             self._lost_since = None
             self._velocity = np.eye(4)
@@ -241,6 +345,7 @@ class KeyframeSlam:
             # start again at the held pose: a new keyframe that the pose graph links to the last one
             if self._new_keyframe(frame, feats, np.full(len(feats), -1), min_new=50) is not None:
                 self.stats["reinitializations"] += 1
+                self._via = "reinit"
                 self._lost_since = None
                 self._velocity = np.eye(4)
         return TrackingStatus.LOST
@@ -268,10 +373,24 @@ class KeyframeSlam:
         return (np.linalg.norm(step[:3, 3]) <= self.max_step_m * frames
                 and rotation_angle_rad(step[:3, :3]) <= self.max_step_rad * frames)
 
+    def _agrees_with_gyro(self, T_new: np.ndarray, T_last: np.ndarray) -> bool:
+        """The step T_last -> T_new turns as the gyro says (within max_gyro_dev_deg) and moves within
+        max_pred_dev_m of the predicted step; true without gyro (nothing to check against)."""
+        if not self._gyro_step:
+            return True
+        dev = inv_T(self._step_pred) @ inv_T(T_last) @ T_new
+        return (rotation_angle_rad(dev[:3, :3]) <= self.max_gyro_dev_rad
+                and np.linalg.norm(dev[:3, 3]) <= self.max_pred_dev_m)
+
     def _project(self, T_world_cam: np.ndarray, lms: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """uv (M,2) of landmarks lms at pose T_world_cam and a mask of those inside the image, ahead."""
+        return self._project_points(T_world_cam, self.map.pos_world[lms])
+
+    def _project_points(self, T_world_cam: np.ndarray, p_world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """uv (M,2) of world points p_world (M,3) at pose T_world_cam and a mask of those inside the
+        image, ahead."""
         T_cw = inv_T(T_world_cam)
-        p = self.map.pos_world[lms] @ T_cw[:3, :3].T + T_cw[:3, 3]
+        p = p_world @ T_cw[:3, :3].T + T_cw[:3, 3]
         z = p[:, 2]
         zs = np.where(z > 1e-3, z, 1.0)
         uv = np.stack([self.K[0, 0] * p[:, 0] / zs + self.K[0, 2], self.K[1, 1] * p[:, 1] / zs + self.K[1, 2]], 1)
@@ -281,30 +400,42 @@ class KeyframeSlam:
 
     def _match_and_refine(self, feats: Features, lms: np.ndarray, T_world_cam: np.ndarray, radius: float,
                           ransac: bool, prior: bool = False):
-        """(T_world_cam, feature -> landmark ids (N,), n inliers) or None. ransac: PnP RANSAC on the
-        matches; prior: refinement from T_world_cam with loose gates first (tracking); neither: the
-        final tight refinement."""
-        uv_pred, vis = self._project(T_world_cam, lms)
-        cand = lms[vis]
-        pi, fi = match_in_window(feats, uv_pred[vis], self.map.desc[cand], radius)
+        """(T_world_cam, feature -> landmark ids (N,), n inliers, landmarks in view) or None. ransac: PnP
+        RANSAC on the matches; prior: refinement from T_world_cam with loose gates first (tracking);
+        neither: the final tight refinement."""
+        res = self._match_and_refine_points(feats, self.map.pos_world[lms], self.map.desc[lms], T_world_cam,
+                                            radius, ransac, prior)
+        if res is None:
+            return None
+        T, feat_pt, n, in_view = res
+        return T, np.where(feat_pt >= 0, lms[np.maximum(feat_pt, 0)], -1), n, lms[in_view]
+
+    def _match_and_refine_points(self, feats: Features, p_world: np.ndarray, desc: np.ndarray,
+                                 T_world_cam: np.ndarray, radius: float, ransac: bool, prior: bool = False):
+        """_match_and_refine on points given as arrays (p_world (M,3), desc (M,32)), touching no map
+        (a loop verification in the worker thread): (T_world_cam, feature -> point index (N,) or -1,
+        n inliers, indices of the points in view) or None."""
+        uv_pred, vis = self._project_points(T_world_cam, p_world)
+        cand = np.flatnonzero(vis)
+        pi, fi = match_in_window(feats, uv_pred[vis], desc[cand], radius)
         if len(pi) < self.min_tracked:
             return None
-        p_world, uv = self.map.pos_world[cand[pi]], feats.uv[fi]
+        p, uv = p_world[cand[pi]], feats.uv[fi]
         sigma = self.sigma_of_octave[feats.octave[fi]]
         if ransac:
-            res = pnp_ransac(p_world, uv, sigma, self.K, self.min_tracked)
+            res = pnp_ransac(p, uv, sigma, self.K, self.min_tracked)
             if res is None:
                 return None
             T_cw, inl = res
         elif prior:
-            T_cw, inl = refine_from_prior(inv_T(T_world_cam), p_world, uv, sigma, self.K)
+            T_cw, inl = refine_from_prior(inv_T(T_world_cam), p, uv, sigma, self.K)
         else:
-            T_cw, inl = refine_pose(inv_T(T_world_cam), p_world, uv, sigma, self.K)
+            T_cw, inl = refine_pose(inv_T(T_world_cam), p, uv, sigma, self.K)
         if inl.sum() < self.min_tracked:
             return None
-        feat_lm = np.full(len(feats), -1)
-        feat_lm[fi[inl]] = cand[pi[inl]]
-        return inv_T(T_cw), feat_lm, int(inl.sum()), cand
+        feat_pt = np.full(len(feats), -1)
+        feat_pt[fi[inl]] = cand[pi[inl]]
+        return inv_T(T_cw), feat_pt, int(inl.sum()), cand
 
     def _track_local_map(self, feats: Features, T_guess: np.ndarray, ref_kf: int, radius: float,
                          T_last: np.ndarray | None = None):
@@ -313,18 +444,21 @@ class KeyframeSlam:
         PnP RANSAC is the fallback; either answer must be a plausible step from T_last."""
         lms = self.map.landmarks_of(self.map.local_keyframes(ref_kf))
         first = None
+        def plausible(res):
+            return T_last is None or (self._plausible_step(res[0], T_last, 1) and self._agrees_with_gyro(res[0], T_last))
+
         if T_last is not None:
             first = self._match_and_refine(feats, lms, T_guess, radius, ransac=False, prior=True)
-            if first is not None and not self._plausible_step(first[0], T_last, 1):
+            if first is not None and not plausible(first):
                 first = None
         if first is None:
             first = self._match_and_refine(feats, lms, T_guess, radius, ransac=True)
-            if first is not None and T_last is not None and not self._plausible_step(first[0], T_last, 1):
+            if first is not None and not plausible(first):
                 first = None
         if first is None:
             return None
         second = self._match_and_refine(feats, lms, first[0], self.refine_window_px, ransac=False)
-        best = second if second is not None and second[2] >= first[2] else first
+        best = second if second is not None and second[2] >= first[2] and plausible(second) else first
         T, feat_lm, n, cand = best
         self.map.n_visible[cand] += 1
         self.map.n_found[feat_lm[feat_lm >= 0]] += 1
@@ -344,6 +478,7 @@ class KeyframeSlam:
         if len(new) < min_new:
             return None
         self._join_ba()  # the last keyframe's BA lands here, before this keyframe builds on the map
+        self._join_loop()  # and its loop verification (a closure moves self._T with the map)
         feat_lm = feat_lm.copy()
         feat_lm[(feat_lm >= 0) & ~self.map.alive[np.maximum(feat_lm, 0)]] = -1  # culled meanwhile
         new = new[np.argsort(z[new], kind="stable")[: self.max_new_landmarks]]  # the nearest: best depth
@@ -379,6 +514,16 @@ class KeyframeSlam:
             self._apply_ba(self.ba.solve(problem))
         else:
             self._ba_job = self._ba_pool.submit(self.ba.solve, problem)
+
+    def _global_ba(self) -> None:
+        """One bundle adjustment of every keyframe (keyframe 0 fixed) and the global_ba_landmarks most
+        observed landmarks: after the pose graph has bent the keyframes into place, the landmarks and
+        poses are made consistent again (frames move with their reference keyframes)."""
+        ba = LocalBA(self.K, self.baseline_m, self.frontend.scale, self._disparity_sigma_px(),
+                     iterations=self.global_ba_iterations)
+        res = ba.solve(ba.snapshot(self.map, list(range(len(self.map.keyframes))), 0, self.global_ba_landmarks))
+        ba.apply(self.map, res)
+        self.stats["global_ba_cpu_s"] = res.cpu_s
 
     def _join_ba(self) -> None:
         """Apply the local BA in flight, if any (waits for it)."""
@@ -431,6 +576,11 @@ class KeyframeSlam:
         return None
 
     def _detect_loop(self, kf: Keyframe) -> None:
+        """Loop detection for a new keyframe: its place-recognition candidates are picked here, their
+        geometric verification (PnP, the costly part) runs on copies in the worker thread
+        (ba_background) and its answer is applied when the next keyframe is made (or at finish): the
+        same point whatever the thread's speed, so runs stay deterministic; without the worker it is
+        applied at once."""
         m = self.map
         if kf.id - self._last_loop_kf < 5:
             return
@@ -438,39 +588,109 @@ class KeyframeSlam:
         neighbours = [k for k in kf.covis if k in near]
         # ORB-SLAM's threshold: a candidate must look at least as alike as the least alike neighbour
         min_score = min((float(m.keyframes[k].bow @ kf.bow) for k in neighbours), default=0.05)
-        for cand, _ in self.db.query(kf.bow, top=2, exclude=near, min_score=max(min_score, 0.05)):
-            if cand > kf.id - self.loop_min_gap_kf:
+        cands = [c for c, _ in self.db.query(kf.bow, top=2, exclude=near, min_score=max(min_score, 0.05))
+                 if c <= kf.id - self.loop_min_gap_kf]
+        if not cands:
+            return
+        queries = [self._loop_query(kf, c) for c in cands]
+        if self._ba_pool is None:
+            self._apply_loop_outcomes(self._verify_loops(queries))
+        else:
+            self._loop_job = self._ba_pool.submit(self._verify_loops, queries)
+
+    def _join_loop(self) -> None:
+        """Apply the loop verification in flight, if any (waits for it)."""
+        if self._loop_job is not None:
+            job, self._loop_job = self._loop_job, None
+            self._apply_loop_outcomes(job.result())
+
+    def _loop_query(self, kf: Keyframe, cand: int) -> dict:
+        """What verifying candidate keyframe cand for kf reads, copied out of the map: kf's features and
+        pose, the candidate's pose and its own landmarks, its local map's landmarks, and the path
+        walked between them (m)."""
+        m = self.map
+        own = m.keyframes[cand].lm_ids
+        own = own[own >= 0]
+        own = own[m.alive[own]]
+        local = m.landmarks_of(m.local_keyframes(cand))
+        p = np.array([k.T_world_cam[:3, 3] for k in m.keyframes[cand: kf.id + 1]])
+        return {"kf": kf.id, "cand": cand, "feats": kf.feats, "T_kf": kf.T_world_cam.copy(),
+                "T_cand": m.keyframes[cand].T_world_cam.copy(),
+                "own_p": m.pos_world[own].copy(), "own_desc": m.desc[own].copy(),
+                "local_p": m.pos_world[local].copy(), "local_desc": m.desc[local].copy(),
+                "walked_m": float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum()) if len(p) > 1 else 0.0}
+
+    def _verify_loops(self, queries: list[dict]) -> list[tuple[int, int, str, np.ndarray | None]]:
+        """Verify candidates in order until one is accepted (touches no shared state: safe in the
+        worker). Each outcome: (kf, cand, "accepted" | "rejected" | "unverified", T_cand_kf or None)."""
+        out = []
+        for q in queries:
+            T_loop = self._verify_points(q["feats"], q["own_p"], q["own_desc"], q["local_p"], q["local_desc"],
+                                         self.loop_min_inliers)
+            if T_loop is None:
+                out.append((q["kf"], q["cand"], "unverified", None))
                 continue
-            if self.try_loop(kf, cand) == "accepted":
-                return
+            corr = inv_T(q["T_kf"]) @ T_loop  # where the old map puts this keyframe, from where it is
+            if (np.linalg.norm(corr[:3, 3]) > self.loop_max_corr_m + self.loop_drift_frac * q["walked_m"]
+                    or rotation_angle_rad(corr[:3, :3]) > self.loop_max_corr_rad):
+                out.append((q["kf"], q["cand"], "rejected", None))  # an aliased place (a repeated poster)
+                continue
+            out.append((q["kf"], q["cand"], "accepted", inv_T(q["T_cand"]) @ T_loop))
+            break
+        return out
+
+    def _apply_loop_outcomes(self, outcomes) -> str | None:
+        """Count the outcomes and close the accepted loop; returns the last outcome's verdict."""
+        verdict = None
+        for kf_id, cand, verdict, T_cand_kf in outcomes:
+            if verdict == "unverified":
+                self.stats["loop_candidates_unverified"] += 1
+            elif verdict == "rejected":
+                self.stats["loop_closures_rejected"] += 1
+            else:
+                self._close_loop_edge(kf_id, cand, T_cand_kf)
+        return verdict
+
+    def _verify_points(self, feats: Features, own_p: np.ndarray, own_desc: np.ndarray, local_p: np.ndarray,
+                       local_desc: np.ndarray, min_inliers: int) -> np.ndarray | None:
+        """T_world_cam of feats from a candidate keyframe's own landmarks (brute-force matches with a
+        loose ratio test, PnP RANSAC), confirmed by the candidate's local map (at least min_inliers
+        after a tight window match and refinement), or None."""
+        fi, li = match_descriptors(feats.desc, own_desc, ratio=0.9, max_hamming=80)
+        if len(fi) < min_inliers // 2:
+            return None
+        res = pnp_ransac(own_p[li], feats.uv[fi], self.sigma_of_octave[feats.octave[fi]], self.K,
+                         min_inliers // 2, iterations=300)
+        if res is None:
+            return None
+        first = self._match_and_refine_points(feats, local_p, local_desc, inv_T(res[0]), self.refine_window_px,
+                                              ransac=True)
+        if first is None:
+            return None
+        second = self._match_and_refine_points(feats, local_p, local_desc, first[0], self.refine_window_px,
+                                               ransac=False)
+        best = second if second is not None and second[2] >= first[2] else first
+        return best[0] if best[2] >= min_inliers else None
 
     def try_loop(self, kf: Keyframe, cand: int) -> str:
-        """Verify loop candidate keyframe cand for keyframe kf; close the loop when it holds.
-        Returns "accepted", "rejected" (verified by PnP but inconsistent with the odometry: an aliased
-        place) or "unverified" (too few PnP inliers)."""
-        m = self.map
-        res = self._verify_against(kf.feats, cand, self.loop_min_inliers)
-        if res is None:
-            self.stats["loop_candidates_unverified"] += 1
-            return "unverified"
-        T_loop = res[0]  # where the old map says this keyframe is
-        corr = inv_T(kf.T_world_cam) @ T_loop
-        walked = sum(np.linalg.norm(m.keyframes[i + 1].T_world_cam[:3, 3] - m.keyframes[i].T_world_cam[:3, 3])
-                     for i in range(cand, min(kf.id, len(m.keyframes) - 1)))
-        if (np.linalg.norm(corr[:3, 3]) > self.loop_max_corr_m + self.loop_drift_frac * walked
-                or rotation_angle_rad(corr[:3, :3]) > self.loop_max_corr_rad):
-            self.stats["loop_closures_rejected"] += 1
-            return "rejected"
-        self._close_loop(kf, cand, T_loop)
-        return "accepted"
+        """Verify loop candidate keyframe cand for keyframe kf now, in this thread; close the loop when
+        it holds. Returns "accepted", "rejected" (verified by PnP but inconsistent with the odometry:
+        an aliased place) or "unverified" (too few PnP inliers)."""
+        return self._apply_loop_outcomes(self._verify_loops([self._loop_query(kf, cand)]))
 
     def _close_loop(self, kf: Keyframe, cand: int, T_world_cam_loop: np.ndarray) -> None:
+        """Close the loop kf -> cand where the old map puts kf at T_world_cam_loop."""
+        self._close_loop_edge(kf.id, cand, inv_T(self.map.keyframes[cand].T_world_cam) @ T_world_cam_loop)
+
+    def _close_loop_edge(self, kf_id: int, cand: int, T_cand_kf: np.ndarray) -> None:
+        """Add the loop edge cand -> kf_id (measured T_cand_kf), optimize the pose graph, move the
+        landmarks with their first keyframe and the current pose with its reference keyframe."""
         from slam.pose_graph import optimize_pose_graph
 
         self._join_ba()
         m = self.map
         T_old = [k.T_world_cam.copy() for k in m.keyframes]
-        self._loop_edges.append((cand, kf.id, inv_T(T_old[cand]) @ T_world_cam_loop))
+        self._loop_edges.append((cand, kf_id, T_cand_kf))
         odom = [(i, i + 1) for i in range(len(T_old) - 1)]
         odom += [(i, j) for i, k in enumerate(m.keyframes) for j, w in k.covis.items() if j > i + 1 and w >= 100]
         T_new = optimize_pose_graph(T_old, odom, self._loop_edges)
@@ -482,8 +702,8 @@ class KeyframeSlam:
         for k, T in zip(m.keyframes, T_new):
             k.T_world_cam = T
         self._T = delta[self._ref_kf] @ self._T
-        self._last_loop_kf = kf.id
+        self._last_loop_kf = kf_id
         self.stats["loop_closures"] += 1
         # (older frame, newer frame, measured T_old_new) so that a benchmark can judge it against truth
-        self.stats["loop_closure_pairs"].append((m.keyframes[cand].frame_index, kf.frame_index,
-                                                 self._loop_edges[-1][2].tolist()))
+        self.stats["loop_closure_pairs"].append((m.keyframes[cand].frame_index, m.keyframes[kf_id].frame_index,
+                                                 T_cand_kf.tolist()))

@@ -3,6 +3,8 @@
 A feature's depth is the depth pixel under it (0 = no return, outside depth_range_m: none); in bundle
 adjustment it is a stereo factor with a virtual right camera `virtual_baseline_m` to the right
 (u_right = u - fx * b / z, ORB-SLAM's RGB-D formulation), so depth and pixels share one noise model.
+Where the features fail (a plain wall) the depth image itself tracks: point-to-plane ICP against the
+previous frame, held to the gyro's prediction (KeyframeSlam.dense_track, slam.depth_icp).
 """
 
 from __future__ import annotations
@@ -18,11 +20,11 @@ class RgbdSlam(KeyframeSlam):
     name = "rgbd"
     # the gyro is its motion prior between frames and its dead reckoning while blind (slam/keyframe_slam.py)
     streams: frozenset[str] = frozenset({"left", "depth", "imu"})
-    version = "2"
+    version = "3"
 
     def __init__(self, virtual_baseline_m: float = 0.08, depth_noise_coeff: float = 0.0015,
                  min_disparity_sigma_px: float = 0.05, **options):
-        super().__init__(**options)
+        super().__init__(**{"icp_depth_sigma_coeff": depth_noise_coeff, **options})
         self.options.update(virtual_baseline_m=virtual_baseline_m, depth_noise_coeff=depth_noise_coeff,
                             min_disparity_sigma_px=min_disparity_sigma_px)
         self.virtual_baseline_m = virtual_baseline_m
@@ -41,10 +43,14 @@ class RgbdSlam(KeyframeSlam):
         return self.virtual_baseline_m
 
     def feature_depths(self, frame: Frame, feats: Features) -> tuple[np.ndarray, np.ndarray]:
-        if frame.depth is None:
-            raise ValueError(f"rgbd: frame {frame.index} has no depth image (stream 'depth')")
-        h, w = frame.depth.shape
+        z_img = self.dense_depth(frame)
+        h, w = z_img.shape
         px = np.clip(np.rint(feats.uv).astype(int), [0, 0], [w - 1, h - 1])
-        z = frame.depth[px[:, 1], px[:, 0]].astype(np.float64)
+        z = z_img[px[:, 1], px[:, 0]].astype(np.float64)
         z = np.where((z > self.depth_range[0]) & (z < self.depth_range[1]), z, np.nan)
         return z, feats.uv[:, 0] - self.fxb / z
+
+    def dense_depth(self, frame: Frame) -> np.ndarray:
+        if frame.depth is None:
+            raise ValueError(f"rgbd: frame {frame.index} has no depth image (stream 'depth')")
+        return frame.depth

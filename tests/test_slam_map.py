@@ -239,3 +239,58 @@ def test_the_motion_prior_turns_with_the_gyro_in_the_camera_frame():
     # a body yaw to the left is, for the optical frame (y down), a rotation about -y
     assert want[0, 2] < 0 and abs(Rotation.from_matrix(want).as_rotvec()[1] + 1.5 * (14 / 200.0 + system.imu_margin_s)) < 1e-2
     assert np.allclose(system._predicted_step(0.3), np.eye(4))  # no samples since: the last step (none yet)
+
+
+def test_plain_wall_frames_track_on_depth_and_a_blank_depth_is_lost(recorded):
+    """Ten frames with no ORB features (the RGB blanked, as on a plain wall) but the depth image intact:
+    rgbd keeps tracking on its depth ICP fallback (status tracking, frame_log says dense) and the pose
+    after them is where ground truth puts it; with the depth blanked too the same frames are lost."""
+    from harness.record import SensorLogReader
+
+    log = SensorLogReader(recorded)
+    frames = [(f, gt) for f, gt in log.frames(streams=frozenset({"left", "depth"}))]
+    wall = range(40, 50)
+    for blank_depth in (False, True):
+        system = RgbdSlam()
+        system.reset(log.rig_nominal)
+        est = {}
+        for f, _ in frames:
+            if f.index in wall:
+                f = Frame(f.index, f.t, np.zeros_like(f.left), None, np.zeros_like(f.depth) if blank_depth else f.depth)
+            est[f.index] = system.on_frame(f)
+        via = [v for i, _, _, _, v in system.frame_log if i in wall]
+        if blank_depth:
+            assert [est[i].status.value for i in wall] == ["lost"] * len(wall)
+            continue
+        assert [est[i].status.value for i in wall] == ["tracking"] * len(wall) and via == ["dense"] * len(wall)
+        assert system.stats["dense_frames"] == len(wall)
+        G39, G50 = (np.asarray(frames[k][1]["T_world_left_optical"]) for k in (39, 50))
+        E39, E50 = est[39].T_world_cam, est[50].T_world_cam
+        err = np.linalg.norm((inv_T(G39) @ G50)[:3, 3] - (inv_T(E39) @ E50)[:3, 3])
+        assert err < 0.02, err  # ten frames bridged on depth alone, then features again
+
+
+def test_depth_icp_finds_the_step_between_two_recorded_frames(recorded):
+    """slam.depth_icp on two real depth frames 3 apart: from a guess 3 cm and 1 deg off, with a loose
+    prior, it lands within 1 cm and 0.3 deg of ground truth's step; with the guess exact and a tight
+    prior it stays there."""
+    from scipy.spatial.transform import Rotation
+
+    from harness.record import SensorLogReader
+    from slam.depth_icp import align, make_cloud
+
+    log = SensorLogReader(recorded)
+    K = log.rig_nominal.cameras["left"].intrinsics.K
+    fr = {f.index: (f.depth, np.asarray(gt["T_world_left_optical"]))
+          for f, gt in log.frames(streams=frozenset({"depth"})) if f.index in (60, 63)}
+    ref, cur = (make_cloud(fr[i][0], K, log.rig_nominal.depth_range_m, 8) for i in (60, 63))
+    G = inv_T(fr[60][1]) @ fr[63][1]
+    off = np.eye(4)
+    off[:3, :3] = Rotation.from_rotvec([0.0, np.radians(1.0), 0.0]).as_matrix()
+    off[:3, 3] = [0.03, 0.0, 0.0]
+    for guess, sigmas in ((G @ off, [0.1] * 6), (G, [0.005] * 3 + [0.01] * 3)):
+        res = align(ref, cur, guess, np.array(sigmas))
+        E = inv_T(G) @ res.T_ref_cur
+        angle = np.degrees(np.arccos(np.clip((np.trace(E[:3, :3]) - 1) / 2, -1, 1)))
+        assert res.n_inliers > 1000 and res.rms_m < 0.01
+        assert np.linalg.norm(E[:3, 3]) < 0.01 and angle < 0.3, (E[:3, 3], angle)
