@@ -1,7 +1,7 @@
 """The keyframe SLAM shared by `rgbd` and `stereo`: tracking against a local map, keyframes, local
 bundle adjustment, landmark culling, relocalization and loop closure. A subclass says where the depth
 of a left-image feature comes from (`feature_depths`: the depth image, or the right image) and, for the
-dense fallback, a dense depth image of the frame (`dense_depth`: the depth image, or block matching).
+dense fallback, a dense depth image of the frame (`dense_depth`: rgbd's depth image; stereo has none).
 
 Per frame (on_frame, one thread, so all of its CPU time is the process's):
 1. ORB features on the left image (slam.frontend).

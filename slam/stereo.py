@@ -27,13 +27,13 @@ class StereoSlam(KeyframeSlam):
     streams: frozenset[str] = frozenset({"left", "right", "imu"})
     version = "3"
 
-    def __init__(self, max_hamming: int = 60, disparity_sigma_px: float = 0.3, dense_disparity_sigma_px: float = 0.5,
-                 **options):
-        # block matching's depth noise: sigma_z = z^2 sigma_d / (f b), with f b = 33 px m on the
-        # default rig (fy 416 px, b 0.08 m)
-        super().__init__(**{"icp_depth_sigma_coeff": dense_disparity_sigma_px / 33.0, "icp_max_rms_m": 0.03, **options})
-        self.options.update(max_hamming=max_hamming, disparity_sigma_px=disparity_sigma_px,
-                            dense_disparity_sigma_px=dense_disparity_sigma_px)
+    # No dense fallback (KeyframeSlam.dense_depth gives none): block matching (cv2.StereoBM) found
+    # disparities on 5-7 % of the pixels of apartment s1's plain-wall frames, too scattered for a
+    # single surface normal at ICP's 8 px grid, so where ORB fails stereo dead-reckons on the gyro.
+
+    def __init__(self, max_hamming: int = 60, disparity_sigma_px: float = 0.3, **options):
+        super().__init__(**options)
+        self.options.update(max_hamming=max_hamming, disparity_sigma_px=disparity_sigma_px)
         self.disparity_sigma = disparity_sigma_px  # sub-pixel SAD on a noisy, blurred pair
         self.max_hamming = max_hamming
         self._matcher = cv2.BFMatcher(cv2.NORM_HAMMING)
@@ -41,10 +41,6 @@ class StereoSlam(KeyframeSlam):
     def _check_rig(self, rig: RigInfo) -> None:
         if not rig.has_right or "right" not in rig.cameras:
             raise ValueError("stereo needs the right camera stream (RigInfo.has_right is false)")
-
-    def reset(self, rig: RigInfo) -> None:
-        self._bm = None  # the dense fallback's block matcher, made on first use for this rig
-        super().reset(rig)
 
     def _baseline(self, rig: RigInfo) -> float:
         return rig.baseline_m
@@ -83,23 +79,6 @@ class StereoSlam(KeyframeSlam):
         z[li[ok]] = self.fxb / disp[ok]
         u_right[li[ok]] = ur[ok]
         return z, u_right
-
-    def dense_depth(self, frame: Frame) -> np.ndarray | None:
-        """z-depth (m, 0 = none) by OpenCV block matching on the pair, for the dense fallback: it finds
-        the floor, edges and furniture where ORB found too little; plain patches stay empty
-        (texture and uniqueness thresholds)."""
-        if frame.right is None:
-            raise ValueError(f"stereo: frame {frame.index} has no right image (stream 'right')")
-        if self._bm is None:
-            n_disp = int(np.ceil(self.fxb / self.depth_range[0] / 16.0)) * 16
-            self._bm = cv2.StereoBM_create(numDisparities=min(n_disp, 256), blockSize=11)
-            self._bm.setTextureThreshold(10)
-            self._bm.setUniquenessRatio(15)
-        gl = cv2.cvtColor(frame.left, cv2.COLOR_RGB2GRAY)
-        gr = cv2.cvtColor(frame.right, cv2.COLOR_RGB2GRAY)
-        disp = self._bm.compute(gl, gr).astype(np.float32) / 16.0
-        with np.errstate(divide="ignore"):
-            return np.where(disp > 0.5, self.fxb / disp, 0.0)
 
     def _subpixel(self, frame: Frame, uv_left: np.ndarray, u_right0: np.ndarray) -> np.ndarray:
         """Sub-pixel right u (NaN where the patch leaves the image or the best offset is at the edge)."""
