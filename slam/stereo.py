@@ -25,7 +25,11 @@ class StereoSlam(KeyframeSlam):
     name = "stereo"
     # the gyro is its motion prior between frames and its dead reckoning while blind (slam/keyframe_slam.py)
     streams: frozenset[str] = frozenset({"left", "right", "imu"})
-    version = "2"
+    version = "3"
+
+    # No dense fallback (KeyframeSlam.dense_depth gives none): block matching (cv2.StereoBM) found
+    # disparities on 5-7 % of the pixels of apartment s1's plain-wall frames, too scattered for a
+    # single surface normal at ICP's 8 px grid, so where ORB fails stereo dead-reckons on the gyro.
 
     def __init__(self, max_hamming: int = 60, disparity_sigma_px: float = 0.3, **options):
         super().__init__(**options)
