@@ -1,12 +1,15 @@
 """The SLAM benchmark table: record each (family, seed) tour once, replay it into every system.
 
     python scripts/bench_slam.py [--families apartment office] [--seeds 1 2 3] [--duration S]
-                                 [--systems seed-vo rgbd_vo rgbd stereo] [--recordings DIR] [--out DIR]
+                                 [--systems seed-vo rgbd_vo rgbd stereo vio] [--recordings DIR] [--out DIR]
 
 Recordings (default rig and realism, `--nav tour`, left + depth + right) are reused when their folder
 already holds a finished episode. Each replay runs in its own process so that its peak RSS and CPU
 time are its own; `rgbd` and `stereo` run with loop closure on and off. A loop closure is counted wrong
 when its relative pose disagrees with ground truth by more than 0.3 m or 5 deg (the issue's rule).
+`vio` adds bg_err / ba_err (|bias estimate - true bias of imu.csv| near t = 30 s; bg_true the true
+gyro bias's size) and rot_ate_posyaw_deg (final rotation ATE after a 4-DoF yaw + translation fit of
+its trajectory in its gravity-aligned frame).
 The table goes to stdout and, with every metric, to OUT/bench_slam.json.
 On_frame times are wall-clock (harness compute.slam_ms_*); under a loaded machine the CPU figures are
 the steadier ones: cpu_p50/p95_ms (on_frame's own thread, rgbd/stereo time it themselves),
@@ -29,7 +32,7 @@ sys.path.insert(0, str(ROOT))
 
 from harness.atomic import write_json_atomic  # noqa: E402
 
-MAP_SYSTEMS = ("rgbd", "stereo")  # the ones with a loop-closure switch
+MAP_SYSTEMS = ("rgbd", "stereo", "vio")  # the ones with a loop-closure switch
 WRONG_LOOP_M, WRONG_LOOP_DEG = 0.3, 5.0
 
 
@@ -54,6 +57,8 @@ def replay_one(episode_dir: Path, name: str, loop_closure: bool, out_dir: Path) 
     stats = dict(getattr(system, "stats", {}))
     metrics["slam_stats"] = stats
     metrics["loops_wrong"] = wrong_loops(out_dir, stats.get("loop_closure_pairs", []))
+    if "bias_estimates" in stats:  # vio
+        metrics["vio"] = vio_figures(episode_dir, out_dir, stats)
     write_json_atomic(out_dir / "bench.json", metrics)
     return metrics
 
@@ -72,6 +77,35 @@ def wrong_loops(out_dir: Path, pairs) -> int:
         angle = np.degrees(np.arccos(np.clip((np.trace(E[:3, :3]) - 1) / 2, -1, 1)))
         wrong += int(np.linalg.norm(E[:3, 3]) > WRONG_LOOP_M or angle > WRONG_LOOP_DEG)
     return wrong
+
+
+def vio_figures(episode_dir: Path, out_dir: Path, stats: dict, at_s: float = 30.0) -> dict:
+    """vio's bias estimate errors against the true biases of imu.csv at the estimate nearest at_s
+    (gyro rad/s, accel m/s^2, norms of the difference, and the true norms) and the final trajectory's
+    rotation ATE (deg) after a 4-DoF posyaw fit, the trajectory taken into its gravity-aligned nav frame."""
+    from harness.formats.tum import read_tum
+    from harness.metrics import alignment, trajectory
+    from harness.metrics.association import associate
+
+    out = {}
+    est_b = stats.get("bias_estimates") or []
+    if est_b:
+        t_b, bg, ba = min(est_b, key=lambda e: abs(e[0] - at_s))
+        imu = np.loadtxt(episode_dir / "imu.csv", delimiter=",", skiprows=1)
+        k = int(np.argmin(np.abs(imu[:, 0] - t_b)))
+        out.update(bias_t_s=t_b, bg_err=float(np.linalg.norm(np.array(bg) - imu[k, 7:10])),
+                   bg_true=float(np.linalg.norm(imu[k, 7:10])),
+                   ba_err=float(np.linalg.norm(np.array(ba) - imu[k, 10:13])),
+                   ba_true=float(np.linalg.norm(imu[k, 10:13])))
+    if stats.get("R_nav_world") is not None:
+        gt, est = read_tum(out_dir / "gt.tum"), read_tum(out_dir / "est_final.tum")
+        i_g, i_e = associate(gt.t, est.t, 0.01)
+        G, E = gt.matrices()[i_g], est.matrices()[i_e]
+        R_nw = np.array(stats["R_nav_world"])
+        R_e, p_e = R_nw @ E[:, :3, :3], E[:, :3, 3] @ R_nw.T
+        R_al, _ = alignment.posyaw(p_e, G[:, :3, 3]).apply(R_e, p_e)
+        out["rot_ate_posyaw_deg"] = float(np.sqrt(np.mean(trajectory.ape_rotation_deg(G[:, :3, :3], R_al) ** 2)))
+    return out
 
 
 def run_replay(episode_dir: Path, name: str, loop_closure: bool, out: Path) -> dict:
@@ -102,6 +136,7 @@ def row(m: dict, family: str, seed: int) -> dict:
         "cpu_ms_per_frame": 1e3 * c["slam_cpu_s_per_sim_s"] / rate,
         "cpu_s_per_sim_s": c["slam_cpu_s_per_sim_s"], "rss_mb": c["peak_rss_mb"],
         **thread_cpu(st, m),
+        **{k: m.get("vio", {}).get(k) for k in ("bg_err", "bg_true", "ba_err", "rot_ate_posyaw_deg")},
     }
 
 
@@ -123,7 +158,8 @@ COLUMNS = [("family", "{}"), ("seed", "{}"), ("system", "{}"), ("path_m", "{:.1f
            ("rpe_m_per_m", "{:.4f}"), ("drift_pct", "{:.2f}"), ("lost_pct", "{:.1f}"), ("bad_pct", "{:.1f}"),
            ("loops", "{}"), ("loops_rejected", "{}"), ("loops_wrong", "{}"), ("ms_p50", "{:.0f}"),
            ("ms_p95", "{:.0f}"), ("cpu_p50_ms", "{:.0f}"), ("cpu_p95_ms", "{:.0f}"), ("cpu_ms_per_frame", "{:.1f}"),
-           ("cpu_s_per_sim_s", "{:.2f}"), ("cpu_all_s_per_sim_s", "{:.2f}"), ("rss_mb", "{:.0f}")]
+           ("cpu_s_per_sim_s", "{:.2f}"), ("cpu_all_s_per_sim_s", "{:.2f}"), ("rss_mb", "{:.0f}"),
+           ("bg_err", "{:.5f}"), ("bg_true", "{:.5f}"), ("ba_err", "{:.3f}"), ("rot_ate_posyaw_deg", "{:.2f}")]
 
 
 def table(rows: list[dict]) -> str:

@@ -21,10 +21,10 @@ SLAM_KEYS = (
     "rpe_trans_rmse_m", "rpe_rot_rmse_deg", "rpe_online_trans_rmse_m", "rpe_online_rot_rmse_deg",
     "rpe_delta", "rpe_unit", "drift_pct", "kitti_t_err_pct", "kitti_r_err_deg_per_m",
     "coverage", "final_filled_frac", "tracking_lost_frac", "bad_frames_frac",
-    "loop_closures", "loop_closures_rejected",
+    "loop_closures", "loop_closures_rejected", "imu_rejected",
 )
 # Counts a system reports itself, through an optional `stats` dict attribute (null when it has none).
-SYSTEM_STAT_KEYS = ("loop_closures", "loop_closures_rejected")
+SYSTEM_STAT_KEYS = ("loop_closures", "loop_closures_rejected", "imu_rejected")  # imu_rejected: slam/vio.py
 def fill_final_with_online(gt: Trajectory, est_final: Trajectory, est_online: Trajectory,
                            t_max_diff_s: float) -> tuple[Trajectory, float, float]:
     """The trajectory that is scored as final: one pose per ground-truth frame.
@@ -130,6 +130,7 @@ def score_slam(
         "bad_frames_frac": online["bad_frames_frac"],
         "loop_closures": None,  # the system's own counts: score_slam_of_system reads them
         "loop_closures_rejected": None,
+        "imu_rejected": None,
     }
 
 

@@ -1,0 +1,197 @@
+"""`vio`: the stereo keyframe SLAM (slam.stereo, slam.keyframe_slam: one front end, map, local BA, loop
+closure and relocalization for every system) with the IMU in a GTSAM fixed-lag smoother
+(slam.imu_smoother): preintegration between frames with bias estimation, the rig's nominal IMU noise
+and camera-IMU extrinsics.
+
+What the IMU changes against `stereo` (whose motion prior is the gyro's rotation alone):
+- Prediction: every frame's 6-DoF step is the smoother's state (pose, velocity, bias) carried through
+  the preintegrated samples, so tracking searches a small window at the right place during head shakes.
+- Outages: when the frame cannot be tracked (a blank wall, a covered lens, a fast turn) the pose is the
+  IMU's prediction and the status stays `tracking` for up to `max_blind_s` (then `lost`, still
+  dead-reckoned); when vision returns, the local map is searched at that pose.
+- Initialization: after `init_window_s` of tracked frames, gravity's direction (with the window's change
+  of velocity taken out, slam.imu_init), the velocity and, from a static start, the gyro bias; before
+  that vio runs as stereo does.
+- Gravity-aware: stats["gravity_world"] is gravity in the system's world (its first camera frame) and
+  stats["R_nav_world"] the rotation into its z-up nav frame;
+  stats["bias_estimates"] the (t, gyro bias, accel bias) estimates once a second (IMU frame).
+A loop closure (or a relocalization far from the IMU's prediction) moves the visual world: the smoother
+restarts there, keeping its velocity and bias.
+
+IMU samples with a non-finite value or a stamp not after the last accepted one are dropped and
+counted in stats["imu_rejected"] (metrics.json slam.imu_rejected). Frame stamps are taken as the IMU's
+clock plus `camera_imu_time_offset_s` (the offset, when known, is compensated).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from harness.types import Estimate, Frame, ImuSample, RigInfo, TrackingStatus
+from slam.imu_init import gravity_world, rotation_to_z_up, static_gyro_bias, velocity_world
+from slam.imu_smoother import ImuSmoother
+from slam.keyframe_slam import inv_T, rotation_angle_rad
+from slam.stereo import StereoSlam
+
+
+class VioSlam(StereoSlam):
+    name = "vio"
+    streams: frozenset[str] = frozenset({"left", "right", "imu"})
+    version = "1"
+
+    def __init__(self, init_window_s: float = 1.0, smoother_lag_s: float = 2.0, imu_noise_scale: float = 5.0,
+                 visual_rot_sigma_deg: float = 0.3, visual_pos_sigma_m: float = 0.01, max_blind_s: float = 3.0,
+                 restart_jump_m: float = 0.2, camera_imu_time_offset_s: float = 0.0, **options):
+        super().__init__(**options)
+        self.options.update(init_window_s=init_window_s, smoother_lag_s=smoother_lag_s,
+                            imu_noise_scale=imu_noise_scale, visual_rot_sigma_deg=visual_rot_sigma_deg,
+                            visual_pos_sigma_m=visual_pos_sigma_m, max_blind_s=max_blind_s,
+                            restart_jump_m=restart_jump_m, camera_imu_time_offset_s=camera_imu_time_offset_s)
+        self.init_window_s, self.smoother_lag_s = init_window_s, smoother_lag_s
+        # the nominal white noise x5: the 10 ms hold before each frame (imu_margin_s) and an unknown
+        # camera-IMU offset of a few ms err by more than the sensor's own noise in a frame's 67 ms
+        self.imu_noise_scale = imu_noise_scale
+        self.visual_rot_sigma_rad, self.visual_pos_sigma_m = np.radians(visual_rot_sigma_deg), visual_pos_sigma_m
+        self.max_blind_s, self.restart_jump_m = max_blind_s, restart_jump_m
+        self.camera_imu_time_offset_s = camera_imu_time_offset_s
+
+    # --------------------------------------------------------------------------------- contract
+    def reset(self, rig: RigInfo) -> None:
+        if not rig.has_imu:
+            raise ValueError("vio needs the imu stream (RigInfo.has_imu is false)")
+        super().reset(rig)
+        self.T_imu_cam = rig.cameras["left"].T_imu_cam.copy()
+        self.T_cam_imu = inv_T(self.T_imu_cam)
+        self.smoother = ImuSmoother(rig.imu_noise, rig.gravity_mps2, self.smoother_lag_s, self.imu_noise_scale,
+                                    self.visual_rot_sigma_rad, self.visual_pos_sigma_m)
+        self.gravity_mps2 = rig.gravity_mps2
+        self.T_nav_world = np.eye(4)  # gravity-aligned nav frame (z up) of the visual world, set at init
+        self._imu_buf = []  # (t, gyro rad/s, accel m/s^2) not integrated yet
+        self._last_imu_t = -np.inf
+        self._init_frames: list[tuple[float, np.ndarray]] = []  # (t IMU clock, T_world_cam) tracked
+        self._init_imu: list[tuple[float, np.ndarray, np.ndarray]] = []
+        self._pim = None
+        self._next_bias_t = 0.0
+        self.stats.update(imu_rejected=0, imu_only_frames=0, smoother_restarts=0, bias_estimates=[],
+                          gravity_world=None, R_nav_world=None, vio_initialized_t=None)
+
+    def on_imu(self, sample: ImuSample) -> None:
+        t = float(sample.t)
+        gyro, accel = np.asarray(sample.gyro, float).reshape(-1), np.asarray(sample.accel, float).reshape(-1)
+        if (gyro.shape != (3,) or accel.shape != (3,) or not np.isfinite(t) or not np.all(np.isfinite(gyro))
+                or not np.all(np.isfinite(accel)) or t <= self._last_imu_t):
+            self.stats["imu_rejected"] += 1  # NaN, malformed or not after the last sample: never integrated
+            return
+        self._last_imu_t = t
+        # kept until a frame comes at least imu_margin_s after it (slam.keyframe_slam.on_imu: live == replay)
+        self._imu_buf.append((t, gyro.copy(), accel.copy()))
+
+    # ------------------------------------------------------------------------------- internals
+    def _world_cam(self, T_nav_imu: np.ndarray) -> np.ndarray:
+        return inv_T(self.T_nav_world) @ T_nav_imu @ self.T_imu_cam
+
+    def _nav_imu(self, T_world_cam: np.ndarray) -> np.ndarray:
+        return self.T_nav_world @ T_world_cam @ self.T_cam_imu
+
+    def _predicted_step(self, t_frame: float) -> np.ndarray:
+        """T_prev_cam^-1 T_cam for the frame at t_frame (camera clock): the IMU samples since the last
+        frame preintegrated (each holds over the interval since the one before it; those within
+        imu_margin_s of the frame wait for the next one, the newest used is held on to the frame), then
+        the smoother's state carried through them; before initialization the gyro's rotation alone."""
+        t_cut = t_frame - self.camera_imu_time_offset_s  # the frame's time on the IMU's clock
+        pim = self.smoother.preintegration()
+        n = sum(1 for t, _, _ in self._imu_buf if t <= t_cut - self.imu_margin_s)
+        if n:
+            for t, w, a in self._imu_buf[:n]:
+                if self._t_imu is not None and t > self._t_imu:
+                    pim.integrateMeasurement(a, w, t - self._t_imu)
+                self._t_imu = t if self._t_imu is None else max(t, self._t_imu)
+                if not self.smoother.started:
+                    self._init_imu.append((t, w, a))
+            if t_cut > self._t_imu:
+                _, w, a = self._imu_buf[n - 1]
+                pim.integrateMeasurement(a, w, t_cut - self._t_imu)
+                self._t_imu = t_cut
+            del self._imu_buf[:n]
+        self._pim = pim if pim.deltaTij() > 0 else None
+        step = self._velocity.copy()
+        if self._pim is None:
+            return step
+        if self.smoother.started:
+            T_nav_imu, _ = self.smoother.predict(pim)
+            return inv_T(self._world_cam(self.smoother.T_nav_imu)) @ self._world_cam(T_nav_imu)
+        R_ci = self.T_cam_imu[:3, :3]
+        step[:3, :3] = R_ci @ pim.deltaRij().matrix() @ R_ci.T
+        return step
+
+    def _dead_reckon(self) -> None:
+        """While blind: the IMU's step (the smoother's prediction) once initialized; before that
+        stereo's gyro rotation and smoothed walking velocity."""
+        if self.smoother.started and self._pim is not None:
+            self._T = self._T @ self._step_pred
+        else:
+            super()._dead_reckon()
+
+    def _on_frame(self, frame: Frame) -> Estimate:
+        loops_before = self.stats["loop_closures"]
+        est = super()._on_frame(frame)
+        t = frame.t - self.camera_imu_time_offset_s
+        seen = est.status != TrackingStatus.LOST
+        status = est.status
+        if not self.smoother.started:
+            self._collect_init(t, seen)
+        else:
+            T_vis = self._nav_imu(self._T) if seen else None
+            jumped = seen and self._pim is not None and self._far_from_prediction(T_vis)
+            if self.stats["loop_closures"] != loops_before or jumped:
+                self._restart(t)  # the visual world moved under the chain
+            elif self._pim is not None:
+                self.smoother.add(t, self._pim, T_vis)
+            if not seen and self._lost_since is not None and frame.t - self._lost_since <= self.max_blind_s:
+                status = TrackingStatus.TRACKING  # riding the outage on the IMU
+                self.stats["imu_only_frames"] += 1
+            if t >= self._next_bias_t:
+                self.stats["bias_estimates"].append((round(t, 6), self.smoother.gyro_bias.tolist(),
+                                                     self.smoother.accel_bias.tolist()))
+                self._next_bias_t = t + 1.0
+        return Estimate(est.T_world_cam, status)
+
+    def _far_from_prediction(self, T_nav_imu_visual: np.ndarray) -> bool:
+        T_pred, _ = self.smoother.predict(self._pim)
+        d = inv_T(T_pred) @ T_nav_imu_visual
+        return bool(np.linalg.norm(d[:3, 3]) > self.restart_jump_m or rotation_angle_rad(d[:3, :3]) > np.radians(10))
+
+    def _collect_init(self, t: float, seen: bool) -> None:
+        """Gather tracked frames; once they span init_window_s, estimate gravity, velocity and (static
+        start) gyro bias, and start the smoother at the newest frame. A loss restarts the window."""
+        if not seen:
+            self._init_frames.clear()
+            return
+        self._init_frames.append((t, self._T.copy()))
+        if t - self._init_frames[0][0] < self.init_window_s:
+            return
+        tf = np.array([f[0] for f in self._init_frames])
+        T_wi = np.array([T @ self.T_cam_imu for _, T in self._init_frames])
+        imu = [s for s in self._init_imu if tf[0] < s[0] <= tf[-1]]
+        if len(imu) < 10:
+            return
+        ti, wi, ai = (np.array([s[k] for s in imu]) for k in range(3))
+        g_world = gravity_world(tf, T_wi[:, :3, :3], T_wi[:, :3, 3], ti, ai)
+        self.T_nav_world = np.eye(4)
+        self.T_nav_world[:3, :3] = rotation_to_z_up(-g_world)
+        bg = static_gyro_bias(wi, ai, self.gravity_mps2)
+        v_nav = self.T_nav_world[:3, :3] @ velocity_world(tf, T_wi[:, :3, 3], len(tf) - 1)
+        self.smoother.start(t, self._nav_imu(self._T), v_nav, np.zeros(3) if bg is None else bg, np.zeros(3))
+        self.stats["gravity_world"] = g_world.tolist()
+        self.stats["R_nav_world"] = self.T_nav_world[:3, :3].tolist()
+        self.stats["vio_initialized_t"] = round(t, 6)
+        self._init_imu.clear()
+
+    def _restart(self, t: float) -> None:
+        """Start the smoother again at the current visual pose, keeping velocity and bias (loop closure
+        or a relocalization that jumped)."""
+        v, bias = self.smoother.v_nav.copy(), self.smoother.bias
+        self.smoother.start(t, self._nav_imu(self._T), v, np.asarray(bias.gyroscope()),
+                            np.asarray(bias.accelerometer()), v_sigma_mps=0.1, bg_sigma=1e-3, ba_sigma=0.05)
+        self.stats["smoother_restarts"] += 1
+
