@@ -28,7 +28,7 @@ from __future__ import annotations
 import numpy as np
 
 from harness.types import Estimate, Frame, ImuSample, RigInfo, TrackingStatus
-from slam.imu_init import gravity_world, rotation_to_z_up, static_gyro_bias, velocity_world
+from slam.imu_init import gravity_and_velocity, rotation_to_z_up, static_gyro_bias
 from slam.imu_smoother import ImuSmoother
 from slam.keyframe_slam import inv_T, rotation_angle_rad
 from slam.stereo import StereoSlam
@@ -39,14 +39,17 @@ class VioSlam(StereoSlam):
     streams: frozenset[str] = frozenset({"left", "right", "imu"})
     version = "1"
 
-    def __init__(self, init_window_s: float = 1.0, smoother_lag_s: float = 2.0, imu_noise_scale: float = 5.0,
-                 visual_rot_sigma_deg: float = 0.3, visual_pos_sigma_m: float = 0.01, max_blind_s: float = 3.0,
-                 restart_jump_m: float = 0.2, camera_imu_time_offset_s: float = 0.0, **options):
+    def __init__(self, init_window_s: float = 2.0, smoother_lag_s: float = 2.0, imu_noise_scale: float = 5.0,
+                 visual_rot_sigma_deg: float = 0.3, visual_pos_sigma_m: float = 0.03, max_blind_s: float = 3.0,
+                 restart_jump_m: float = 0.2, camera_imu_time_offset_s: float = 0.0,
+                 vertical_speed_sigma_mps: float | None = 0.05, **options):
         super().__init__(**options)
         self.options.update(init_window_s=init_window_s, smoother_lag_s=smoother_lag_s,
                             imu_noise_scale=imu_noise_scale, visual_rot_sigma_deg=visual_rot_sigma_deg,
                             visual_pos_sigma_m=visual_pos_sigma_m, max_blind_s=max_blind_s,
-                            restart_jump_m=restart_jump_m, camera_imu_time_offset_s=camera_imu_time_offset_s)
+                            restart_jump_m=restart_jump_m, camera_imu_time_offset_s=camera_imu_time_offset_s,
+                            vertical_speed_sigma_mps=vertical_speed_sigma_mps)
+        self.vertical_speed_sigma_mps = vertical_speed_sigma_mps
         self.init_window_s, self.smoother_lag_s = init_window_s, smoother_lag_s
         # the nominal white noise x5: the 10 ms hold before each frame (imu_margin_s) and an unknown
         # camera-IMU offset of a few ms err by more than the sensor's own noise in a frame's 67 ms
@@ -63,12 +66,13 @@ class VioSlam(StereoSlam):
         self.T_imu_cam = rig.cameras["left"].T_imu_cam.copy()
         self.T_cam_imu = inv_T(self.T_imu_cam)
         self.smoother = ImuSmoother(rig.imu_noise, rig.gravity_mps2, self.smoother_lag_s, self.imu_noise_scale,
-                                    self.visual_rot_sigma_rad, self.visual_pos_sigma_m)
+                                    self.visual_rot_sigma_rad, self.visual_pos_sigma_m,
+                                    vertical_speed_sigma_mps=self.vertical_speed_sigma_mps)
         self.gravity_mps2 = rig.gravity_mps2
         self.T_nav_world = np.eye(4)  # gravity-aligned nav frame (z up) of the visual world, set at init
         self._imu_buf = []  # (t, gyro rad/s, accel m/s^2) not integrated yet
         self._last_imu_t = -np.inf
-        self._init_frames: list[tuple[float, np.ndarray]] = []  # (t IMU clock, T_world_cam) tracked
+        self._init_frames: list[tuple] = []  # (t IMU clock, T_world_cam, dp, dv since the last) tracked
         self._init_imu: list[tuple[float, np.ndarray, np.ndarray]] = []
         self._pim = None
         self._next_bias_t = 0.0
@@ -162,29 +166,31 @@ class VioSlam(StereoSlam):
         return bool(np.linalg.norm(d[:3, 3]) > self.restart_jump_m or rotation_angle_rad(d[:3, :3]) > np.radians(10))
 
     def _collect_init(self, t: float, seen: bool) -> None:
-        """Gather tracked frames; once they span init_window_s, estimate gravity, velocity and (static
-        start) gyro bias, and start the smoother at the newest frame. A loss restarts the window."""
-        if not seen:
+        """Gather tracked frames with the IMU's preintegrated motion between them; once they span
+        init_window_s, estimate gravity and velocity (slam.imu_init) and, from a static start, the
+        gyro bias, and start the smoother at the newest frame. A loss restarts the window."""
+        if not seen or (self._init_frames and self._pim is None):
             self._init_frames.clear()
+            self._init_imu.clear()
             return
-        self._init_frames.append((t, self._T.copy()))
+        dp, dv = (np.asarray(self._pim.deltaPij()), np.asarray(self._pim.deltaVij())) if self._pim else (None, None)
+        self._init_frames.append((t, self._T.copy(), dp, dv))
         if t - self._init_frames[0][0] < self.init_window_s:
             return
         tf = np.array([f[0] for f in self._init_frames])
-        T_wi = np.array([T @ self.T_cam_imu for _, T in self._init_frames])
-        imu = [s for s in self._init_imu if tf[0] < s[0] <= tf[-1]]
-        if len(imu) < 10:
-            return
-        ti, wi, ai = (np.array([s[k] for s in imu]) for k in range(3))
-        g_world = gravity_world(tf, T_wi[:, :3, :3], T_wi[:, :3, 3], ti, ai)
+        T_wi = np.array([f[1] @ self.T_cam_imu for f in self._init_frames])
+        dps, dvs = np.array([f[2] for f in self._init_frames[1:]]), np.array([f[3] for f in self._init_frames[1:]])
+        g_world, v_world = gravity_and_velocity(tf, T_wi[:, :3, :3], T_wi[:, :3, 3], dps, dvs)
         self.T_nav_world = np.eye(4)
         self.T_nav_world[:3, :3] = rotation_to_z_up(-g_world)
-        bg = static_gyro_bias(wi, ai, self.gravity_mps2)
-        v_nav = self.T_nav_world[:3, :3] @ velocity_world(tf, T_wi[:, :3, 3], len(tf) - 1)
-        self.smoother.start(t, self._nav_imu(self._T), v_nav, np.zeros(3) if bg is None else bg, np.zeros(3))
+        imu = [s for s in self._init_imu if tf[0] < s[0] <= tf[-1]]
+        bg = static_gyro_bias(np.array([s[1] for s in imu]), np.array([s[2] for s in imu]), self.gravity_mps2)
+        self.smoother.start(t, self._nav_imu(self._T), self.T_nav_world[:3, :3] @ v_world,
+                            np.zeros(3) if bg is None else bg, np.zeros(3))
         self.stats["gravity_world"] = g_world.tolist()
         self.stats["R_nav_world"] = self.T_nav_world[:3, :3].tolist()
         self.stats["vio_initialized_t"] = round(t, 6)
+        self._init_frames.clear()
         self._init_imu.clear()
 
     def _restart(self, t: float) -> None:
