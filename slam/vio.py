@@ -7,8 +7,8 @@ What the IMU changes against `stereo` (whose motion prior is the gyro's rotation
 - Prediction: every frame's 6-DoF step is the smoother's state (pose, velocity, bias) carried through
   the preintegrated samples, so tracking searches a small window at the right place during head shakes.
 - Outages: when the frame cannot be tracked (a blank wall, a covered lens, a fast turn) the pose is the
-  IMU's prediction and the status stays `tracking` for up to `max_blind_s` (then `lost`, still
-  dead-reckoned); when vision returns, the local map is searched at that pose.
+  IMU's prediction and the status stays `tracking` for up to `max_blind_s` (then `lost`, dead-reckoned
+  as stereo does); when vision returns, the local map is searched at that pose.
 - Initialization: after `init_window_s` of tracked frames, gravity's direction (with the window's change
   of velocity taken out, slam.imu_init), the velocity and, from a static start, the gyro bias; before
   that vio runs as stereo does.
@@ -76,6 +76,7 @@ class VioSlam(StereoSlam):
         self._init_imu: list[tuple[float, np.ndarray, np.ndarray]] = []
         self._pim = None
         self._next_bias_t = 0.0
+        self._t_frame = 0.0
         self.stats.update(imu_rejected=0, imu_only_frames=0, smoother_restarts=0, bias_estimates=[],
                           gravity_world=None, R_nav_world=None, vio_initialized_t=None)
 
@@ -129,14 +130,19 @@ class VioSlam(StereoSlam):
         return step
 
     def _dead_reckon(self) -> None:
-        """While blind: the IMU's step (the smoother's prediction) once initialized; before that
-        stereo's gyro rotation and smoothed walking velocity."""
-        if self.smoother.started and self._pim is not None:
+        """While blind: the IMU's step (the smoother's prediction) for up to max_blind_s; before
+        initialization and after that, stereo's gyro rotation and smoothed walking velocity (the IMU
+        alone drifts quadratically: on office s1 a 6 s outage at the tour's end ran 12 m away)."""
+        if self.smoother.started and self._pim is not None and not self._blind_too_long():
             self._T = self._T @ self._step_pred
         else:
             super()._dead_reckon()
 
+    def _blind_too_long(self) -> bool:
+        return self._lost_since is not None and self._t_frame - self._lost_since > self.max_blind_s
+
     def _on_frame(self, frame: Frame) -> Estimate:
+        self._t_frame = frame.t
         loops_before = self.stats["loop_closures"]
         est = super()._on_frame(frame)
         t = frame.t - self.camera_imu_time_offset_s
@@ -151,7 +157,7 @@ class VioSlam(StereoSlam):
                 self._restart(t)  # the visual world moved under the chain
             elif self._pim is not None:
                 self.smoother.add(t, self._pim, T_vis)
-            if not seen and self._lost_since is not None and frame.t - self._lost_since <= self.max_blind_s:
+            if not seen and self._lost_since is not None and not self._blind_too_long():
                 status = TrackingStatus.TRACKING  # riding the outage on the IMU
                 self.stats["imu_only_frames"] += 1
             if t >= self._next_bias_t:
