@@ -1,0 +1,172 @@
+"""`vio` (stereo + IMU in a GTSAM fixed-lag smoother, slam/vio.py) on a short recorded walk.
+
+One walk is simulated and recorded once (office seed 1, 12 s, default rig and realism, lossless
+images) with `vio` running live; the tests replay it, some with one thing wrong in what the system is
+told or fed. The walk's frames from 6 s to 8 s are blanked (both cameras black) in the accuracy tests:
+that outage is what the IMU alone must carry, so it is where a wrong extrinsic, a scaled IMU or an
+uncompensated time offset shows.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+import harness.record
+from harness.driver import frame_for_streams, rig_for_streams
+from harness.episode import Episode
+from harness.metrics import alignment
+from harness.record import SensorLogReader, SensorLogWriter, time_ordered
+from harness.replay import prepare, replay
+from harness.spec import EpisodeSpec
+from harness.types import CameraCalib, Frame, ImuSample
+from slam.vio import VioSlam
+
+DURATION_S = 12.0
+BLANK_S = (6.0, 8.0)  # 2 s of black frames
+# Final ATE (m, SE3-aligned) of the walk with the blank 2 s, measured: vio 20.2 mm; the IMU rotated 5 deg
+# in the extrinsic 456 mm, IMU data x1.02 23.4 mm, a 20 ms time offset uncompensated 68.9 mm. The scale
+# error is the one a bias-estimating smoother hides best (the gravity part of it becomes accel bias):
+# 16 % above vio's figure, so the bound sits between.
+ATE_BOUND_M = 0.022
+# Largest position error (m, after the same alignment) over the blank 2 s and the 0.5 s after it:
+# measured 45 mm (x1.02: 53 mm, 20 ms: 301 mm, 5 deg: 2.1 m); the status stays "tracking" throughout.
+BLANK_ERR_BOUND_M = 0.05
+
+
+class _LosslessLog(SensorLogWriter):
+    """PNG images, so that replay equals the live run byte for byte (tests/test_slam_map.py)."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **{**kwargs, "image_format": "png"})
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    ep = tmp_path_factory.mktemp("rec") / "ep"
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(harness.record, "SensorLogWriter", _LosslessLog)
+        Episode(EpisodeSpec(scene="office", seed=1, duration_s=DURATION_S, slam="vio", record=True), ep).run()
+    return ep
+
+
+def _rotated_extrinsic(rig, deg: float):
+    """rig with every camera's T_imu_cam turned by deg about a tilted axis of the IMU frame (the
+    cameras keep their relative pose: only the IMU is told wrong)."""
+    R = np.eye(4)
+    R[:3, :3] = Rotation.from_rotvec(np.radians(deg) * np.array([1.0, 1.0, 0.0]) / np.sqrt(2)).as_matrix()
+    cams = {k: CameraCalib(c.name, c.intrinsics, R @ c.T_imu_cam) for k, c in rig.cameras.items()}
+    return dataclasses.replace(rig, cameras=cams)
+
+
+def _run(recorded, fault: str | None = None, blank=BLANK_S) -> dict:
+    """Feed the recorded walk into a new VioSlam, in the replay's order, with one fault: "extrinsic5"
+    (told T_imu_cam 5 deg off), "scale102" (gyro and accel x1.02), "offset20" (IMU stamps 20 ms late,
+    the system not told); blank: (t0, t1) s of black frames. Returns the final ATE, the largest error
+    around the blank, statuses and stats."""
+    log = SensorLogReader(recorded)
+    system = VioSlam()
+    rig = log.rig_nominal if fault != "extrinsic5" else _rotated_extrinsic(log.rig_nominal, 5.0)
+    system.reset(rig_for_streams(rig, system.streams))
+    t, gt, statuses = [], [], []
+    for kind, item, g in time_ordered(log.imu(), log.frames(streams=frozenset({"left", "right"}))):
+        if kind == "imu":
+            s = item
+            if fault == "scale102":
+                s = ImuSample(s.t, 1.02 * s.gyro, 1.02 * s.accel)
+            elif fault == "offset20":
+                s = ImuSample(s.t + 0.02, s.gyro, s.accel)
+            system.on_imu(s)
+            continue
+        f = frame_for_streams(item, system.streams)
+        if blank and blank[0] <= f.t < blank[1]:
+            f = Frame(f.index, f.t, np.zeros_like(f.left), np.zeros_like(f.right))
+        statuses.append(system.on_frame(f).status.value)
+        t.append(f.t)
+        gt.append(np.asarray(g["T_world_left_optical"]))
+    E, G, t = system.finish().matrices(), np.array(gt), np.array(t)
+    p_al = alignment.umeyama(E[:, :3, 3], G[:, :3, 3], False).apply(E[:, :3, :3], E[:, :3, 3])[1]
+    err = np.linalg.norm(p_al - G[:, :3, 3], axis=1)
+    around = (t >= blank[0]) & (t < blank[1] + 0.5) if blank else np.zeros(len(t), bool)
+    return {"ate_m": float(np.sqrt(np.mean(err ** 2))), "blank_err_m": float(err[around].max()) if around.any() else None,
+            "statuses": statuses, "around": around, "stats": system.stats, "G0": G[0], "t": t}
+
+
+_RUNS: dict = {}
+
+
+def _cached(recorded, fault=None) -> dict:
+    """One run per fault for the whole module (each replays the 12 s walk)."""
+    if fault not in _RUNS:
+        _RUNS[fault] = _run(recorded, fault)
+    return _RUNS[fault]
+
+
+def test_vio_meets_its_bound_and_rides_two_blank_seconds_on_the_imu(recorded):
+    r = _cached(recorded)
+    print("vio", r["ate_m"], r["blank_err_m"])
+    assert 1e-5 < r["ate_m"] < ATE_BOUND_M
+    # the 2 s of black frames: tracking throughout on the IMU, within the bound, never lost
+    during = [s for s, a in zip(r["statuses"], r["around"]) if a]
+    assert during.count("tracking") >= len(during) - 1 and "lost" not in r["statuses"]
+    assert r["stats"]["imu_only_frames"] >= 29  # 30 blank frames at 15 Hz
+    assert r["blank_err_m"] < BLANK_ERR_BOUND_M
+    # gravity in the system's world (its first camera frame) within 0.5 deg of the truth
+    g = np.array(r["stats"]["gravity_world"])
+    g_true = r["G0"][:3, :3].T @ np.array([0.0, 0.0, -1.0])
+    assert np.degrees(np.arccos(np.clip(g @ g_true / np.linalg.norm(g), -1, 1))) < 0.5
+    assert r["stats"]["imu_rejected"] == 0
+
+
+@pytest.mark.parametrize("fault", ["extrinsic5", "scale102", "offset20"])
+def test_each_miscalibration_fails_the_bound(recorded, fault):
+    r = _cached(recorded, fault)
+    print(fault, r["ate_m"], r["blank_err_m"])
+    assert r["ate_m"] > ATE_BOUND_M
+
+
+class _BadImuLog:
+    """The recorded log with NaN and backwards-stamped IMU samples mixed in (every 50th sample is
+    followed by a NaN copy and a copy stamped 30 ms earlier)."""
+
+    def __init__(self, log):
+        self._log = log
+        self.injected = 0
+
+    def __getattr__(self, name):
+        return getattr(self._log, name)
+
+    def imu(self):
+        for n, (s, g) in enumerate(self._log.imu()):
+            yield s, g
+            if n % 50 == 25:
+                self.injected += 2
+                yield ImuSample(s.t, np.full(3, np.nan), s.accel), g
+                yield ImuSample(s.t - 0.03, s.gyro, s.accel), g
+
+
+def test_bad_imu_samples_are_rejected_counted_and_change_nothing(recorded, tmp_path):
+    """NaN and backwards-stamped samples in the log: counted in metrics.json (slam.imu_rejected) and
+    dropped before they touch anything, so the replay still gives the live run's trajectories byte for
+    byte (the live run and the replay are two runs of one seed: determinism too)."""
+    log, system, source = prepare(recorded, "vio")
+    bad = _BadImuLog(log)
+    m = replay(recorded, "vio", tmp_path, prepared=(bad, system, source))
+    assert m["status"] == "ok" and bad.injected > 0 and m["slam"]["imu_rejected"] == bad.injected
+    for name in ("est_final.tum", "est_online.tum"):
+        assert (tmp_path / name).read_bytes() == (recorded / name).read_bytes(), name
+
+
+def test_vio_without_the_imu_stream_is_a_one_line_error():
+    from harness.types import CameraIntrinsics, ImuNoise, RigInfo
+
+    intr = CameraIntrinsics.from_fovy(320, 240, 60.0)
+    T = np.eye(4)
+    T[0, 3] = 0.08
+    rig = RigInfo({"left": CameraCalib("left", intr, np.eye(4)), "right": CameraCalib("right", intr, T)},
+                  15.0, 200.0, ImuNoise(), False, True, False)
+    with pytest.raises(ValueError, match="imu stream"):
+        VioSlam().reset(rig)
