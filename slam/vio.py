@@ -77,7 +77,7 @@ class VioSlam(StereoSlam):
         self._pim = None
         self._next_bias_t = 0.0
         self._t_frame = 0.0
-        self.stats.update(imu_rejected=0, imu_only_frames=0, smoother_restarts=0, bias_estimates=[],
+        self.stats.update(imu_rejected=0, imu_only_frames=0, smoother_restarts=0, imu_steps_refused=0, bias_estimates=[],
                           gravity_world=None, R_nav_world=None, vio_initialized_t=None)
 
     def on_imu(self, sample: ImuSample) -> None:
@@ -124,7 +124,11 @@ class VioSlam(StereoSlam):
             return step
         if self.smoother.started:
             T_nav_imu, _ = self.smoother.predict(pim)
-            return inv_T(self._world_cam(self.smoother.T_nav_imu)) @ self._world_cam(T_nav_imu)
+            imu_step = inv_T(self._world_cam(self.smoother.T_nav_imu)) @ self._world_cam(T_nav_imu)
+            # faster than walking: a diverged velocity, whose prediction tracking would follow
+            if np.linalg.norm(imu_step[:3, 3]) <= self.walk_speed_mps * pim.deltaTij():
+                return imu_step
+            self.stats["imu_steps_refused"] += 1
         R_ci = self.T_cam_imu[:3, :3]
         step[:3, :3] = R_ci @ pim.deltaRij().matrix() @ R_ci.T
         return step
@@ -157,6 +161,8 @@ class VioSlam(StereoSlam):
                 self._restart(t)  # the visual world moved under the chain
             elif self._pim is not None:
                 self.smoother.add(t, self._pim, T_vis)
+                if np.linalg.norm(self.smoother.v_nav) > self.walk_speed_mps:
+                    self._restart(t, self.T_nav_world[:3, :3] @ self._v_world / self._pim.deltaTij())
             if not seen and self._lost_since is not None and not self._blind_too_long():
                 status = TrackingStatus.TRACKING  # riding the outage on the IMU
                 self.stats["imu_only_frames"] += 1
@@ -199,10 +205,11 @@ class VioSlam(StereoSlam):
         self._init_frames.clear()
         self._init_imu.clear()
 
-    def _restart(self, t: float) -> None:
-        """Start the smoother again at the current visual pose, keeping velocity and bias (loop closure
-        or a relocalization that jumped)."""
-        v, bias = self.smoother.v_nav.copy(), self.smoother.bias
+    def _restart(self, t: float, v_nav: np.ndarray | None = None) -> None:
+        """Start the smoother again at the current visual pose, keeping its bias and its velocity (or
+        v_nav m/s: the visual walking velocity, when the smoother's ran faster than walking): a loop
+        closure, a relocalization that jumped, or a diverged velocity."""
+        v, bias = (self.smoother.v_nav.copy() if v_nav is None else v_nav), self.smoother.bias
         self.smoother.start(t, self._nav_imu(self._T), v, np.asarray(bias.gyroscope()),
                             np.asarray(bias.accelerometer()), v_sigma_mps=0.1, bg_sigma=1e-3, ba_sigma=0.05)
         self.stats["smoother_restarts"] += 1

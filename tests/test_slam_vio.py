@@ -28,12 +28,12 @@ from slam.vio import VioSlam
 DURATION_S = 12.0
 BLANK_S = (6.0, 8.0)  # 2 s of black frames
 # Final ATE (m, SE3-aligned) of the walk with the blank 2 s, measured: vio 20.2 mm; the IMU rotated 5 deg
-# in the extrinsic 456 mm, IMU data x1.02 23.4 mm, a 20 ms time offset uncompensated 68.9 mm. The scale
+# in the extrinsic 400 mm, IMU data x1.02 23.4 mm, a 20 ms time offset uncompensated 68.9 mm. The scale
 # error is the one a bias-estimating smoother hides best (the gravity part of it becomes accel bias):
 # 16 % above vio's figure, so the bound sits between.
 ATE_BOUND_M = 0.022
 # Largest position error (m, after the same alignment) over the blank 2 s and the 0.5 s after it:
-# measured 45 mm (x1.02: 53 mm, 20 ms: 301 mm, 5 deg: 2.1 m); the status stays "tracking" throughout.
+# measured 45 mm (x1.02: 53 mm, 20 ms: 301 mm, 5 deg: 1.6 m); the status stays "tracking" throughout.
 BLANK_ERR_BOUND_M = 0.05
 
 
