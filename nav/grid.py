@@ -18,7 +18,7 @@ as free for planning: the map is built as the robot goes.
 
 Inflation (`inflated`): a cell is blocked when an occupied cell's centre lies within the robot's radius
 plus a safety margin of its centre (touching a wall can topple the walker). With the defaults
-(0.28 + 0.12 m) a 1.1 m door (the scenes' narrowest) keeps a lane of free centres open
+(0.28 + 0.07 m, and one cell more for planning) a 1.1 m door (the scenes' narrowest) keeps a lane of free centres open
 (tests/test_nav_grid.py checks it).
 """
 
@@ -34,7 +34,10 @@ from harness.types import CameraIntrinsics, Pose2D
 # The humanoid's half-width: arms at y = +-0.22 m with 0.04 m capsules (robots/humanoid.py) -> 0.26 m.
 ROBOT_RADIUS_M = 0.28
 # Clearance kept beyond the body: pose error and gait sway (the trunk sways some cm sideways a step).
-SAFETY_MARGIN_M = 0.12
+# The planner keeps one more cell (nav/planner.py grows the blocked cells by one), so planned paths keep
+# 0.28 + 0.07 + 0.05 = 0.40 m from what the map saw, and a path is replanned only once the map comes
+# within 0.35 m of it (a wall growing by a cell as more of it comes into view leaves the path valid).
+SAFETY_MARGIN_M = 0.07
 
 
 @dataclass(frozen=True)

@@ -6,6 +6,9 @@ task.extras["camera_height_m"], the nominal optical-centre height above the floo
 task.extras["camera_offset_xy_m"], where it sits ahead of and left of the base).
 
 Modes, one per camera tick:
+- scan: at the first goal the map is empty: turn once in place (a full look around) before planning, so
+  the first plan already knows the walls beside and behind the start instead of finding them one by
+  one while walking into them (that first leg was the one that lost most of its SPL to replanning);
 - plan: plan on the inflated grid from the current pose to the goal, time the path, follow it;
 - follow: track the trajectory; replan when the map blocks the rest of the path (someone walked in,
   a wall came into view) or the robot strays from it; stop when within `arrive_radius_m` of the goal;
@@ -28,7 +31,7 @@ from harness.types import Frame, NavTask, Pose2D, WalkCommand
 from nav.follower import CommandLimits, StuckDetector, TrajectoryFollower
 from nav.grid import GridConfig, OccupancyGrid
 from nav.planner import GridPlanner, PlannerConfig, PlanningError, densify, seed_ompl
-from nav.trajectory import MotionLimits, time_path
+from nav.trajectory import MotionLimits, time_path, turn_in_place
 
 LOST_STATUSES = frozenset({"lost"})
 
@@ -47,6 +50,7 @@ class NavConfig:
     replan_min_interval_s: float = 2.0  # ... at most this often (each replan costs a plan and a re-timing)
     keep_going_rad: float = 0.25  # a replan within this of the heading keeps walking (no turn in place)
     plan_margin_m: float = 3.0  # the planner samples the seen map's box plus this, start and goal included
+    scan_rad: float = 2 * math.pi  # the look around before the first plan (0: none)
 
 
 class OmplNavigator:
@@ -96,7 +100,7 @@ class OmplNavigator:
             raise ValueError(f"goal index {index} out of range for {len(self.goals)} goals")
         self.goal_index = index
         self.goal = self.goals[index]
-        self.mode = "plan"
+        self.mode = "scan" if index == 0 and self.cfg.scan_rad > 0 else "plan"
         self.failures = 0
         self.follower: TrajectoryFollower | None = None
         self.path: np.ndarray | None = None
@@ -147,6 +151,14 @@ class OmplNavigator:
                 return WalkCommand(-self.cfg.backoff_speed_mps, 0.0, 0.0)
             self.grid.clear_around(here, self.cfg.clear_radius_m)
             self._set_mode("plan", t)
+        if self.mode == "scan":
+            if self.follower is None:
+                self.follower = TrajectoryFollower(turn_in_place(here, pose.yaw, self.cfg.scan_rad, self.limits), t,
+                                                   limits=self.command_limits)
+                self._event(t, "nav_scan", reason="empty map: looking around once before the first plan")
+            if not self.follower.finished:
+                return self.follower.command(t, pose)
+            self._set_mode("plan", t)
         if self.mode == "follow" and self._frames % self.cfg.check_every_frames == 0:
             why = self._path_invalid(here, t)
             if why:
@@ -169,18 +181,13 @@ class OmplNavigator:
         """Plan and start following; a WalkCommand when planning did not give a trajectory this tick."""
         here = np.array([pose.x, pose.y])
         blocked = self.grid.inflated()
-        start = here
-        if self.grid.blocked_at(here):
-            start = self._nearest_free(here, blocked)
-            if start is None:
-                self._event(t, "nav_backoff", reason="inside an inflated obstacle with no free cell near")
-                self._set_mode("backoff", t)
-                return WalkCommand(-self.cfg.backoff_speed_mps, 0.0, 0.0)
-        goal = self.goal
-        if self.grid.blocked_at(goal):
-            goal = self._nearest_free(goal, blocked, max_m=0.3)
-            if goal is None:
-                return self._plan_failed(t, "goal is inside a mapped obstacle")
+        start, goal, why = self._free_ends(here, blocked)
+        if why == "start":
+            self._event(t, "nav_backoff", reason="inside an inflated obstacle with no free cell near")
+            self._set_mode("backoff", t)
+            return WalkCommand(-self.cfg.backoff_speed_mps, 0.0, 0.0)
+        if why == "goal":
+            return self._plan_failed(t, "goal is inside a mapped obstacle")
         try:
             res = self.planner.plan(blocked, self.grid.origin_xy, self.grid_cfg.resolution_m, start, goal,
                                     bounds_xy=self._plan_bounds())
@@ -204,6 +211,20 @@ class OmplNavigator:
         self._event(t, "nav_plan", plan_ms=round(res.plan_ms, 2), waypoints=len(path),
                     length_m=round(float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1))), 3))
         return None
+
+    def _free_ends(self, here: np.ndarray, blocked: np.ndarray):
+        """(start, goal, None) to plan between on `blocked`: the pose and the goal, each moved to the
+        nearest free cell when inside an obstacle; (.., .., "start" | "goal") when one has no free cell near."""
+        start, goal = here, self.goal
+        if _is_blocked(self.grid, blocked, here):
+            start = self._nearest_free(here, blocked)
+            if start is None:
+                return None, None, "start"
+        if _is_blocked(self.grid, blocked, goal):
+            goal = self._nearest_free(goal, blocked, max_m=0.3)
+            if goal is None:
+                return start, None, "goal"
+        return start, goal, None
 
     def _plan_failed(self, t: float, reason: str) -> WalkCommand:
         self.failures += 1
@@ -264,6 +285,11 @@ class OmplNavigator:
 
     def stats(self) -> dict:
         return {"plan_ms": list(self.plan_ms)}
+
+
+def _is_blocked(grid: OccupancyGrid, blocked: np.ndarray, xy: np.ndarray) -> bool:
+    r, c = grid.world_to_cell(xy)
+    return not grid.in_bounds(r, c) or bool(blocked[r, c])
 
 
 def _rest_of_path(path: np.ndarray, ref_xy: np.ndarray) -> np.ndarray:

@@ -35,6 +35,10 @@ class PlannerConfig:
     # asymptotically optimal planners use the whole budget to improve theirs.
     max_iterations: int = 4000
     optimal_iterations: int = 1500  # rrtstar / informedrrtstar / bitstar: iterations spent improving
+    # RRT-Connect's first solution takes a random way round each obstacle; replanning every few frames
+    # then switched between ways (SPL lost to the zig-zag). Solving `tries` times and keeping the
+    # shortest checked path picks the short way round nearly every time, so replans keep the route.
+    tries: int = 3
     range_m: float = 1.5  # RRT step
     goal_tolerance_m: float = 0.05
     prm_seconds: float = 0.08  # PRM*'s wall-clock budget
@@ -81,18 +85,41 @@ def path_is_free(blocked: np.ndarray, origin_xy: np.ndarray, resolution_m: float
     return not bool(blocked[r, c].any())
 
 
-def shortcut(blocked: np.ndarray, origin_xy: np.ndarray, resolution_m: float, path_xy: np.ndarray) -> np.ndarray:
-    """Greedy line of sight on the grid: from each kept vertex jump to the farthest later vertex reachable
-    in a free straight line. Fewer corners means fewer turns in place for the walker; deterministic."""
-    path = np.asarray(path_xy, dtype=np.float64)
-    out, i = [path[0]], 0
-    while i < len(path) - 1:
-        j = len(path) - 1
-        while j > i + 1 and not path_is_free(blocked, origin_xy, resolution_m, path[[i, j]]):
-            j -= 1
-        out.append(path[j])
-        i = j
-    return np.array(out)
+def shortcut(blocked: np.ndarray, origin_xy: np.ndarray, resolution_m: float, path_xy: np.ndarray,
+             step_m: float = 0.2, passes: int = 2) -> np.ndarray:
+    """String pulling on the grid: walk the path densified every step_m metres and, from each kept point,
+    jump to the farthest point ahead reached by a free straight line; `passes` times (each pass pulls
+    the corners of the previous one tighter). Jumping between points along the segments, not only
+    between the planner's vertices, takes the path close to the taut one round the same obstacles
+    (vertex-only jumps left RRT-Connect's paths 13 % longer than the optimum on the test grid).
+    Deterministic; the result is free wherever the input was."""
+    out = np.asarray(path_xy, dtype=np.float64)
+    for _ in range(passes):
+        pts = densify(out, step_m)
+        kept, i = [pts[0]], 0
+        while i < len(pts) - 1:
+            j = i + 1
+            while j + 1 < len(pts) and path_is_free(blocked, origin_xy, resolution_m, pts[[i, j + 1]]):
+                j += 1
+            kept.append(pts[j])
+            i = j
+        out = _drop_collinear(np.array(kept))
+    return out
+
+
+def _drop_collinear(path: np.ndarray, tol_m: float = 1e-3) -> np.ndarray:
+    """The polyline without vertices that lie on the straight line between their neighbours."""
+    if len(path) < 3:
+        return path
+    keep = [0]
+    for i in range(1, len(path) - 1):
+        a, b, c = path[keep[-1]], path[i], path[i + 1]
+        ab, ac = b - a, c - a
+        n = np.linalg.norm(ac)
+        if n < 1e-9 or abs(ab[0] * ac[1] - ab[1] * ac[0]) / n > tol_m:
+            keep.append(i)
+    keep.append(len(path) - 1)
+    return path[keep]
 
 
 def densify(path_xy: np.ndarray, step_m: float) -> np.ndarray:
@@ -155,11 +182,43 @@ class GridPlanner:
         bounds.setLow(0, lo[0]), bounds.setHigh(0, hi[0])
         bounds.setLow(1, lo[1]), bounds.setHigh(1, hi[1])
         space.setBounds(bounds)
+        cap = self.cfg.max_iterations if self.cfg.name == "rrtconnect" else self.cfg.optimal_iterations
+        # The checker first sees the blocked cells grown by one cell (8-neighbours): a motion sampled every
+        # cell then cannot clip a corner of the real grid between its samples (next to the start and goal
+        # the cells stay as they are, so both stay valid), and the path keeps a cell of clearance, so a
+        # wall that grows by a cell as more of it comes into view does not invalidate it (hysteresis).
+        # Where the grown cells close a narrow passage, the real grid, checked every half cell.
+        for grown in (True, False):
+            if grown:
+                check, c0, r0 = _dilated_crop(blocked, origin, res, lo, hi, start, goal)
+            else:
+                check, c0, r0 = blocked, 0, 0
+            best, found = self._search(og, ob, space, check, c0, r0, origin, res, cap, start, goal, blocked,
+                                       1.0 if grown else 0.5)
+            if best is not None:
+                break
+        ms = 1e3 * (time.perf_counter() - t0)
+        if best is not None:
+            return PlanResult(best, "ok", ms)
+        if not found:
+            return PlanResult(None, f"no path found in {cap} planner iterations ({self.cfg.name})", ms)
+        # Discrete motion checks clipped a grid corner on every solution.
+        return PlanResult(None, "path crosses a blocked cell in the cell-by-cell re-check", ms)
+
+    def _search(self, og, ob, space, check, c0, r0, origin, res, cap, start, goal, blocked, step_cells):
+        """OMPL on the checker grid `check` (its cell (0, 0) is the grid's (r0, c0)), `tries` counted
+        solves for RRT-Connect: (the shortest re-checked path or None, whether any solve found a path)."""
+        ch, cw = check.shape
+
+        def state_valid(s) -> bool:
+            c = int(round((s[0] - origin[0]) / res)) - c0
+            r = int(round((s[1] - origin[1]) / res)) - r0
+            return 0 <= r < ch and 0 <= c < cw and not check[r, c]
+
         si = ob.SpaceInformation(space)
-        si.setStateValidityChecker(lambda s: not cell_blocked(s[0], s[1]))
-        # Motion checks every cell (the validity checker is a Python call, the planner's main cost); the
-        # corners this can clip are caught by the cell-by-cell re-check of the final path.
-        si.setStateValidityCheckingResolution(res / max(space.getMaximumExtent(), 1e-9))
+        si.setStateValidityChecker(state_valid)
+        # Motion checks every step_cells cells (the validity checker is a Python call, the main cost).
+        si.setStateValidityCheckingResolution(step_cells * res / max(space.getMaximumExtent(), 1e-9))
         si.setup()
         pdef = ob.ProblemDefinition(si)
         s, g = space.allocState(), space.allocState()
@@ -168,9 +227,26 @@ class GridPlanner:
         planner = self._make(og, ob, si, pdef)
         planner.setProblemDefinition(pdef)
         planner.setup()
+        tries = self.cfg.tries if self.cfg.name == "rrtconnect" else 1  # the optimal ones improve their own
+        best, found = None, False
+        for k in range(tries):
+            if k:
+                planner.clear()
+                pdef.clearSolutionPaths()
+            xy = self._solve_once(og, ob, si, pdef, planner, cap, start, goal, blocked, origin, res,
+                                  check, origin + np.array([c0, r0]) * res)
+            if xy is False:  # nothing in the whole budget: more tries would only spend it again
+                break
+            found = True
+            if xy is not None and (best is None or _length(xy) < _length(best)):
+                best = xy
+        return best, found
 
+    def _solve_once(self, og, ob, si, pdef, planner, cap, start, goal, blocked, origin, res, check, check_origin):
+        """One counted solve: the simplified, re-checked path, string-pulled on the checker grid (so it
+        keeps the checker's clearance); None if every candidate clips a blocked cell; False if the planner
+        found nothing in `cap` iterations."""
         checks = [0]
-        cap = self.cfg.max_iterations if self.cfg.name == "rrtconnect" else self.cfg.optimal_iterations
 
         def stop() -> bool:  # counted, so the same seed stops at the same place (not PRM*)
             checks[0] += 1
@@ -181,8 +257,7 @@ class GridPlanner:
             ptc = ob.plannerOrTerminationCondition(ptc, ob.timedPlannerTerminationCondition(self.cfg.prm_seconds))
         planner.solve(ptc)
         if not pdef.hasExactSolution():
-            return PlanResult(None, f"no path found in {cap} planner iterations ({self.cfg.name})",
-                              1e3 * (time.perf_counter() - t0))
+            return False
         path = pdef.getSolutionPath()
         raw = _states_xy(path, start, goal)
         simplifier = og.PathSimplifier(si)
@@ -190,11 +265,9 @@ class GridPlanner:
         simplifier.ropeShortcutPath(path)
         for xy in (_states_xy(path, start, goal), raw):  # simplified first; the raw path if it clips
             if path_is_free(blocked, origin, res, xy):
-                xy = shortcut(blocked, origin, res, xy)
-                return PlanResult(xy, "ok", 1e3 * (time.perf_counter() - t0))
-        # Discrete motion checks clipped a grid corner on both.
-        return PlanResult(None, "path crosses a blocked cell in the cell-by-cell re-check",
-                          1e3 * (time.perf_counter() - t0))
+                pulled = shortcut(check, check_origin, res, xy)
+                return pulled if path_is_free(blocked, origin, res, pulled) else xy
+        return None
 
     def _make(self, og, ob, si, pdef):
         name = self.cfg.name
@@ -216,6 +289,31 @@ class GridPlanner:
         else:  # prmstar: roadmap grown on wall-clock time in a thread: not bit-reproducible
             p = og.PRMstar(si)
         return p
+
+
+def _dilated_crop(blocked: np.ndarray, origin: np.ndarray, res: float, lo: np.ndarray, hi: np.ndarray,
+                  start: np.ndarray, goal: np.ndarray) -> tuple[np.ndarray, int, int]:
+    """(the blocked cells inside the sampling bounds grown by one cell, first col, first row): a point
+    within half a cell of a free sample then lies in a free cell of `blocked`. Within two cells of the
+    start and the goal the cells are the original ones."""
+    from scipy import ndimage
+
+    h, w = blocked.shape
+    c0, r0 = (np.floor((lo - origin) / res).astype(int) - 2).clip(0)
+    c1, r1 = np.ceil((hi - origin) / res).astype(int) + 3
+    c1, r1 = min(c1, w), min(r1, h)
+    crop = blocked[r0:r1, c0:c1]
+    grown = ndimage.binary_dilation(crop, structure=np.ones((3, 3), dtype=bool))
+    rr, cc = np.mgrid[r0:r1, c0:c1]
+    for p in (start, goal):
+        pc, pr = np.rint((p - origin) / res).astype(int)
+        near = (rr - pr) ** 2 + (cc - pc) ** 2 <= 4
+        grown[near] = crop[near]
+    return grown, int(c0), int(r0)
+
+
+def _length(path_xy: np.ndarray) -> float:
+    return float(np.sum(np.linalg.norm(np.diff(path_xy, axis=0), axis=1)))
 
 
 def _states_xy(path, start: np.ndarray, goal: np.ndarray) -> np.ndarray:

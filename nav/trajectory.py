@@ -136,6 +136,15 @@ def time_path(path_xy: np.ndarray, yaw0: float, limits: MotionLimits | None = No
     return traj
 
 
+def turn_in_place(xy: np.ndarray, yaw0: float, angle_rad: float, limits: MotionLimits | None = None) -> PathTrajectory:
+    """A rest-to-rest turn in place at xy (m) from yaw0 by angle_rad (rad, counter-clockwise positive,
+    not wrapped: 2 pi is a full look around) under the yaw limits."""
+    lim = limits or MotionLimits()
+    prof = _profile(float(yaw0), 0.0, float(yaw0) + float(angle_rad), 0.0, lim.yaw_rate_max, lim.yaw_acc_max,
+                    lim.yaw_jerk_max)
+    return PathTrajectory([_Piece("turn", 0.0, prof.duration, np.asarray(xy, dtype=np.float64).copy(), float(yaw0), prof)])
+
+
 def _add_turn(traj: PathTrajectory, t: float, xy: np.ndarray, yaw: float, heading: float,
               lim: MotionLimits, w0: float = 0.0) -> tuple[float, float]:
     target = yaw + wrap_angle(heading - yaw)  # unwrapped: the shortest way round

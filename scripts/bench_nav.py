@@ -50,13 +50,41 @@ def run_one(scene: str, seed: int, goals: int, slam: str, planner: str, dynamic:
         "cmd_yaw_abs": list(map(float, np.abs(cmd[:, 3]))),
         "head_yaw_rate_p95_rad_s": float(np.deg2rad(m["robot"]["head_yaw_rate_p95_dps"])),
         "falls": m["robot"]["falls"], "collisions": m["robot"]["collisions"],
+        "people_collisions": _people_collisions(ep), "legs": _legs(ep),
     }
+
+
+def _people_collisions(ep) -> int:
+    """Collision events (robot.collisions counts them) whose obstacle is one of the scene's people."""
+    people = tuple(f"{name}/" for name in ep.scene.dynamic_body_names)
+    events = [json.loads(ln) for ln in (ep.dir / "events.jsonl").read_text().splitlines()]
+    return sum(1 for e in events if e["type"] == "collision" and people and e["obstacle_geom"].startswith(people))
+
+
+def _legs(ep) -> list[dict]:
+    """Per goal: shortest (geodesic) and walked path (m), their ratio, end distance, stopped, and why a goal
+    failed (the navigator's last nav_goal_failed reason, or out of time), read back from events.jsonl."""
+    task = ep.task
+    events = [json.loads(ln) for ln in (ep.dir / "events.jsonl").read_text().splitlines()]
+    gave_up = {e["goal"]: e["reason"] for e in events if e["type"] == "nav_goal_failed"}
+    plans = [sum(1 for e in events if e["type"] == "nav_plan" and lo <= e["t"] < hi)
+             for lo, hi in zip([0.0] + [e["t"] for e in events if e["type"] == "goal"],
+                               [e["t"] for e in events if e["type"] == "goal"])]
+    out = []
+    for i in range(len(task.goals_world)):
+        ok = bool(task.stopped[i] and task.end_dist_m[i] < task.success_radius_m)
+        why = "" if ok else gave_up.get(i, "out of time" if not task.stopped[i] else
+                                        f"stopped {task.end_dist_m[i]:.2f} m from the goal")
+        out.append({"shortest_m": float(task.shortest_m[i]), "path_m": float(task.path_m[i]),
+                    "ratio": float(task.path_m[i] / task.shortest_m[i]), "end_m": float(task.end_dist_m[i]),
+                    "success": ok, "plans": plans[i] if i < len(plans) else 0, "why": why})
+    return out
 
 
 def _table(rows: list[dict]) -> str:
     keys = sorted({(r["planner"], r["slam"], r["dynamic"]) for r in rows})
     lines = ["planner         slam    dyn  episodes  goals  success  SPL    plan p50/p95 ms  map p95 ms  "
-             "cmd inside  cmd yaw p95  head yaw p95  falls  collisions  errors"]
+             "cmd inside  cmd yaw p95  head yaw p95  falls  collisions  people  errors"]
     for planner, slam, dyn in keys:
         rs = [r for r in rows if (r["planner"], r["slam"], r["dynamic"]) == (planner, slam, dyn)]
         ok = [r for r in rs if r["status"] != "error"]
@@ -73,7 +101,8 @@ def _table(rows: list[dict]) -> str:
             f"{pct(plan, 50):>6.1f} / {pct(plan, 95):>5.1f}  {pct(maps, 95):>10.1f}  "
             f"{np.mean([r['cmd_inside_frac'] for r in ok]) if ok else float('nan'):>10.3f}  {pct(yaw, 95):>11.2f}  "
             f"{max([r['head_yaw_rate_p95_rad_s'] for r in ok], default=float('nan')):>12.2f}  "
-            f"{sum(r['falls'] for r in ok):>5}  {sum(r['collisions'] for r in ok):>10}  {len(rs) - len(ok):>6}")
+            f"{sum(r['falls'] for r in ok):>5}  {sum(r['collisions'] for r in ok):>10}  "
+            f"{sum(r.get('people_collisions', 0) for r in ok):>6}  {len(rs) - len(ok):>6}")
     return "\n".join(lines)
 
 
@@ -93,6 +122,11 @@ def main() -> None:
     for p in args.planners:
         if p not in PLANNERS:
             sys.exit(f"bench_nav: unknown planner {p!r}; valid: {', '.join(PLANNERS)}")
+    import slam.registry
+
+    for name in args.slam:  # any registered system (vio once it is registered), else a one-line error
+        if name not in slam.registry.names():
+            sys.exit(f"bench_nav: unknown SLAM system {name!r}; registered: {', '.join(slam.registry.names())}")
     if args.one:
         scene, seed, slam, planner = args.one.split(",")
         print("RESULT " + json.dumps(run_one(scene, int(seed), args.goals, slam, planner, args.dynamic, args.out)))
@@ -114,6 +148,10 @@ def main() -> None:
               f"goals {row.get('goals_reached', 0)}/{row.get('goals_total', args.goals)} spl {row.get('spl', float('nan')):.2f} "
               f"falls {row.get('falls')} collisions {row.get('collisions')} sim {row.get('sim_s', 0):.0f} s "
               f"wall {row.get('wall_s', 0):.0f} s {row.get('error', '')}", flush=True)
+        for k, leg in enumerate(row.get("legs", [])):
+            print(f"    goal {k}: shortest {leg['shortest_m']:.1f} m  walked {leg['path_m']:.1f} m  ratio {leg['ratio']:.2f}  "
+                  f"end {leg['end_m']:.2f} m  plans {leg['plans']}  {'ok' if leg['success'] else 'FAILED: ' + leg['why']}",
+                  flush=True)
     print(_table(rows))
     from harness.atomic import write_json_atomic
 

@@ -6,7 +6,7 @@ import pytest
 
 from harness.types import CameraCalib, CameraIntrinsics, ImuNoise, NavTask, Pose2D, RigInfo
 from nav.follower import StuckDetector
-from nav.ompl_nav import OmplNavigator
+from nav.ompl_nav import NavConfig, OmplNavigator
 from robots.walker import COMMAND_RANGES
 
 _WALKER = COMMAND_RANGES["steady"]  # the default gait's proven range (all gaits share it today)
@@ -18,8 +18,9 @@ RIG = RigInfo(cameras={"left": CameraCalib("left", CameraIntrinsics.from_fovy(64
               has_imu=False)
 
 
-def navigator(goals, grid=None) -> OmplNavigator:
-    nav = OmplNavigator(seed=5)
+def navigator(goals, grid=None, scan=False) -> OmplNavigator:
+    """The navigator on a known map: no look around before the first plan unless `scan`."""
+    nav = OmplNavigator(seed=5, config=None if scan else NavConfig(scan_rad=0.0))
     nav.reset(NavTask(goals=np.asarray(goals, float), success_radius_m=0.36,
                       extras={"rig": RIG, "camera_height_m": 1.5, "seed": 5}))
     if grid is not None:
@@ -99,3 +100,15 @@ def test_stuck_detector_fires_only_on_commanded_motion_without_progress():
 def test_missing_rig_is_a_clear_error():
     with pytest.raises(ValueError, match="rig"):
         OmplNavigator().reset(NavTask(goals=np.zeros((1, 2)), extras={"camera_height_m": 1.5}))
+
+
+def test_first_goal_starts_with_one_look_around_in_place_then_plans():
+    nav = navigator([[7.5, -0.5]], rooms_grid(), scan=True)
+    nav._t = 0.0
+    pose, cmds = drive(nav, Pose2D(0.0, -1.0, 0.0), steps=15 * 25)
+    kinds = [e["type"] for e in nav.drain_events()]
+    assert kinds[0] == "nav_scan" and "nav_plan" in kinds
+    first_plan = next(i for i, c in enumerate(cmds) if abs(c.vx) > 0.1)  # walking starts after the scan
+    turned = sum(c.yaw_rate for c in cmds[:first_plan]) / 15
+    assert turned > 2 * np.pi - 0.3  # a full turn (counter-clockwise), then off along the plan
+    assert all(in_walker_range(c) for c in cmds)
