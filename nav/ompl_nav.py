@@ -41,6 +41,7 @@ class NavConfig:
     arrive_radius_m: float = 0.2  # stop this close (estimated) to the goal; success needs < 0.36 m
     stray_m: float = 0.6  # replan when the base is this far from the remaining path
     max_plan_failures: int = 6
+    plan_retry_s: float = 1.0  # after a failed plan, the next try this much later (looking around meanwhile)
     lost_turn_rate: float = 0.3  # rad/s while re-acquiring tracking
     backoff_s: float = 2.0
     backoff_speed_mps: float = 0.12
@@ -107,6 +108,7 @@ class OmplNavigator:
         self.stuck = StuckDetector()
         self._frames = 0
         self._mode_since = None
+        self._retry_at = -np.inf  # no planning before this sim time (after a failed try)
 
     def step(self, t: float, pose: Pose2D, status: str, frame: Frame | None) -> WalkCommand:
         if self.goal_index < 0:
@@ -164,6 +166,8 @@ class OmplNavigator:
             if why:
                 self._event(t, "nav_replan", reason=why)
                 self._set_mode("plan", t)
+        if self.mode == "plan" and t < self._retry_at:
+            return WalkCommand(0.0, 0.0, self.cfg.lost_turn_rate)  # after a failed plan: looking around
         if self.mode == "plan":
             out = self._plan(t, pose)
             if out is not None:
@@ -187,7 +191,7 @@ class OmplNavigator:
             self._set_mode("backoff", t)
             return WalkCommand(-self.cfg.backoff_speed_mps, 0.0, 0.0)
         if why == "goal":
-            return self._plan_failed(t, "goal is inside a mapped obstacle")
+            return self._plan_failed(t, "goal is off the map or inside a mapped obstacle")
         try:
             res = self.planner.plan(blocked, self.grid.origin_xy, self.grid_cfg.resolution_m, start, goal,
                                     bounds_xy=self._plan_bounds())
@@ -233,7 +237,10 @@ class OmplNavigator:
             self._event(t, "nav_goal_failed", goal=self.goal_index, reason=reason)
             return WalkCommand(stop=True)
         self._event(t, "nav_plan_failed", reason=reason, attempt=self.failures)
-        # Look around while the map may still be wrong: a slow turn brings more of it into view.
+        # Look around while the map may still be wrong: a slow turn brings more of it into view, and the
+        # next try waits a moment (a person in a door or on the goal may have moved on by then; six tries
+        # in six frames gave a goal up in 0.4 s).
+        self._retry_at = t + self.cfg.plan_retry_s
         return WalkCommand(0.0, 0.0, self.cfg.lost_turn_rate)
 
     def _plan_bounds(self) -> tuple[np.ndarray, np.ndarray] | None:

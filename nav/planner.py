@@ -98,13 +98,26 @@ def shortcut(blocked: np.ndarray, origin_xy: np.ndarray, resolution_m: float, pa
         pts = densify(out, step_m)
         kept, i = [pts[0]], 0
         while i < len(pts) - 1:
-            j = i + 1
-            while j + 1 < len(pts) and path_is_free(blocked, origin_xy, resolution_m, pts[[i, j + 1]]):
-                j += 1
+            j = _farthest_visible(blocked, origin_xy, resolution_m, pts, i)
             kept.append(pts[j])
             i = j
         out = _drop_collinear(np.array(kept))
     return out
+
+
+def _farthest_visible(blocked: np.ndarray, origin_xy: np.ndarray, resolution_m: float, pts: np.ndarray, i: int) -> int:
+    """An index j > i with a free straight line pts[i] -> pts[j], as far along as a galloping then
+    bisecting search finds (a few line checks instead of one per point; i + 1 when nothing farther is)."""
+    free = lambda j: path_is_free(blocked, origin_xy, resolution_m, pts[[i, j]])  # noqa: E731
+    good, step = i + 1, 1
+    while good + step < len(pts) and free(good + step):
+        good += step
+        step *= 2
+    bad = min(good + step, len(pts))  # first index known (or assumed, past the end) not visible
+    while bad - good > 1:
+        mid = (good + bad) // 2
+        good, bad = (mid, bad) if free(mid) else (good, mid)
+    return good
 
 
 def _drop_collinear(path: np.ndarray, tol_m: float = 1e-3) -> np.ndarray:
@@ -210,10 +223,13 @@ class GridPlanner:
         solves for RRT-Connect: (the shortest re-checked path or None, whether any solve found a path)."""
         ch, cw = check.shape
 
-        def state_valid(s) -> bool:
-            c = int(round((s[0] - origin[0]) / res)) - c0
-            r = int(round((s[1] - origin[1]) / res)) - r0
-            return 0 <= r < ch and 0 <= c < cw and not check[r, c]
+        inv, ox, oy = 1.0 / res, origin[0] + (c0 - 0.5) * res, origin[1] + (r0 - 0.5) * res
+        cells = check.tolist()  # nested lists: a Python index is cheaper than a numpy one here
+
+        def state_valid(s) -> bool:  # the planner's hot loop (a Python call per state)
+            c = (s[0] - ox) * inv  # + 0.5 cell folded into ox, oy: floor = nearest cell
+            r = (s[1] - oy) * inv
+            return 0.0 <= r < ch and 0.0 <= c < cw and not cells[int(r)][int(c)]
 
         si = ob.SpaceInformation(space)
         si.setStateValidityChecker(state_valid)
@@ -233,19 +249,22 @@ class GridPlanner:
             if k:
                 planner.clear()
                 pdef.clearSolutionPaths()
-            xy = self._solve_once(og, ob, si, pdef, planner, cap, start, goal, blocked, origin, res,
-                                  check, origin + np.array([c0, r0]) * res)
+            xy = self._solve_once(og, ob, si, pdef, planner, cap, start, goal, blocked, origin, res)
             if xy is False:  # nothing in the whole budget: more tries would only spend it again
                 break
             found = True
             if xy is not None and (best is None or _length(xy) < _length(best)):
                 best = xy
+            if best is not None and _length(best) <= 1.02 * float(np.linalg.norm(goal - start)):
+                break  # as short as the straight line allows: another try cannot do better
+        if best is not None:  # string-pulled on the checker grid, so it keeps the checker's clearance
+            pulled = shortcut(check, origin + np.array([c0, r0]) * res, res, best)
+            best = pulled if path_is_free(blocked, origin, res, pulled) else best
         return best, found
 
-    def _solve_once(self, og, ob, si, pdef, planner, cap, start, goal, blocked, origin, res, check, check_origin):
-        """One counted solve: the simplified, re-checked path, string-pulled on the checker grid (so it
-        keeps the checker's clearance); None if every candidate clips a blocked cell; False if the planner
-        found nothing in `cap` iterations."""
+    def _solve_once(self, og, ob, si, pdef, planner, cap, start, goal, blocked, origin, res):
+        """One counted solve: the simplified, re-checked path; None if every candidate clips a blocked
+        cell; False if the planner found nothing in `cap` iterations."""
         checks = [0]
 
         def stop() -> bool:  # counted, so the same seed stops at the same place (not PRM*)
@@ -265,8 +284,7 @@ class GridPlanner:
         simplifier.ropeShortcutPath(path)
         for xy in (_states_xy(path, start, goal), raw):  # simplified first; the raw path if it clips
             if path_is_free(blocked, origin, res, xy):
-                pulled = shortcut(check, check_origin, res, xy)
-                return pulled if path_is_free(blocked, origin, res, pulled) else xy
+                return xy
         return None
 
     def _make(self, og, ob, si, pdef):

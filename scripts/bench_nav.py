@@ -115,9 +115,16 @@ def main() -> None:
     ap.add_argument("--planners", nargs="+", default=["rrtconnect"])
     ap.add_argument("--dynamic", type=int, default=0)
     ap.add_argument("--out", type=Path, default=Path("results/runs/bench_nav"))
+    ap.add_argument("--table", type=Path, help="print the table of a bench_nav.json (a finished or a running bench)")
     ap.add_argument("--one", help=argparse.SUPPRESS)  # internal: scene,seed,slam,planner: run it, print JSON
     args = ap.parse_args()
     from nav.planner import PLANNERS
+
+    if args.table:
+        if not args.table.is_file():
+            sys.exit(f"bench_nav: no such file {args.table}")
+        print(_table(json.loads(args.table.read_text())))
+        return
 
     for p in args.planners:
         if p not in PLANNERS:
@@ -131,6 +138,9 @@ def main() -> None:
         scene, seed, slam, planner = args.one.split(",")
         print("RESULT " + json.dumps(run_one(scene, int(seed), args.goals, slam, planner, args.dynamic, args.out)))
         return
+    from harness.atomic import write_json_atomic
+
+    args.out.mkdir(parents=True, exist_ok=True)
     rows = []
     jobs = [(s, seed, slam, p) for p in args.planners for slam in args.slam for s in args.scenes for seed in args.seeds]
     for i, (scene, seed, slam, planner) in enumerate(jobs, 1):
@@ -144,6 +154,7 @@ def main() -> None:
         else:
             row = json.loads(line[len("RESULT "):])
         rows.append(row)
+        write_json_atomic(args.out / "bench_nav.json", rows)  # after every episode: a stopped bench keeps its rows
         print(f"[{i}/{len(jobs)}] {scene} s{seed} {slam} {planner}: {row['status']} "
               f"goals {row.get('goals_reached', 0)}/{row.get('goals_total', args.goals)} spl {row.get('spl', float('nan')):.2f} "
               f"falls {row.get('falls')} collisions {row.get('collisions')} sim {row.get('sim_s', 0):.0f} s "
@@ -153,10 +164,6 @@ def main() -> None:
                   f"end {leg['end_m']:.2f} m  plans {leg['plans']}  {'ok' if leg['success'] else 'FAILED: ' + leg['why']}",
                   flush=True)
     print(_table(rows))
-    from harness.atomic import write_json_atomic
-
-    args.out.mkdir(parents=True, exist_ok=True)
-    write_json_atomic(args.out / "bench_nav.json", rows)
 
 
 if __name__ == "__main__":

@@ -1,5 +1,6 @@
-"""One short real closed-loop episode: the humanoid walks by its own control in a generated apartment,
-the OMPL navigator maps from rendered depth and steers on the (oracle) SLAM estimate to a goal ~3 m away."""
+"""Short real closed-loop episodes: the humanoid walks by its own control in a generated apartment, the
+OMPL navigator maps from rendered depth and steers on the (oracle) SLAM estimate to a goal ~3 m away; a
+goal it cannot reach ends that goal as failed, with the reason in events.jsonl, long before its budget."""
 
 import json
 
@@ -50,3 +51,27 @@ def test_reaches_a_goal_3_m_away_with_oracle_slam(tmp_path, monkeypatch):
     assert np.all((cmd[:, 1] >= VX_RANGE_MPS[0]) & (cmd[:, 1] <= VX_RANGE_MPS[1]))
     assert np.all(np.abs(cmd[:, 2]) <= VY_RANGE_MPS[1]) and np.all(np.abs(cmd[:, 3]) <= YAW_RATE_RANGE_RAD_S[1])
     assert len(ep.nav.map_ms) == m["episode"]["frames"]  # every frame's depth went into the map
+
+
+def test_unreachable_goal_in_a_real_episode_fails_that_goal_with_its_reason(tmp_path, monkeypatch):
+    import scenes
+
+    import harness.tasks.pointnav as pointnav
+
+    scene = scenes.generate("apartment", 0, asset_dir=tmp_path / "probe")
+    x0, y0, yaw0 = scene.start
+    # 30 m ahead: outside the apartment and off the navigator's 48 m map centred on the start
+    goal = np.array([x0 + 30.0 * np.cos(yaw0), y0 + 30.0 * np.sin(yaw0)])
+    monkeypatch.setattr(pointnav, "sample_goals", lambda fm, start_xy, k, rng: goal[None])
+    spec = EpisodeSpec(scene="apartment", seed=0, slam="oracle", nav="ompl", goals=1, success_radius_m=0.36,
+                       duration_s=60.0)
+    ep = Episode(spec, tmp_path / "ep")
+    m = ep.run()
+    assert m["status"] == "ok"  # the leg ended by the navigator's stop, long before the duration cap
+    assert m["nav"]["success"] == 0.0 and m["nav"]["goals_reached"] == 0
+    events = [json.loads(line) for line in (tmp_path / "ep" / "events.jsonl").read_text().splitlines()]
+    failed = [e for e in events if e["type"] == "nav_goal_failed"]
+    assert len(failed) == 1 and failed[0]["goal"] == 0 and "off the map" in failed[0]["reason"]
+    leg = next(e for e in events if e["type"] == "goal")
+    assert leg["stopped"] and not leg["out_of_time"] and leg["t"] < 40.0  # given up, not timed out
+    assert m["robot"]["falls"] == 0

@@ -79,7 +79,7 @@ def test_unreachable_goal_ends_as_failed_with_a_reason():
     g.mark_occupied(np.array([[3.0, y] for y in np.arange(1.4, 2.6, 0.025)]))  # the door closed
     nav = navigator([[7.5, -0.5]], g)
     nav._t = 0.0
-    _, cmds = drive(nav, Pose2D(0.0, -1.0, 0.0), steps=60)
+    _, cmds = drive(nav, Pose2D(0.0, -1.0, 0.0), steps=15 * 10)
     assert cmds[-1].stop and nav.mode == "failed"
     failed = [e for e in nav.drain_events() if e["type"] == "nav_goal_failed"]
     assert len(failed) == 1 and "no path" in failed[0]["reason"]

@@ -73,6 +73,14 @@ def geodesic_m(fm, a_xy, b_xy) -> float:
     return float("inf") if path is None else gaps + _pulled_length(fm, trav, path)
 
 
+def scored_shortest_m(fm, a_xy, b_xy) -> float:
+    """The leg's shortest path (m) for its budget and SPL: the geodesic, or the straight line where the
+    goal cannot be reached on the map at all (never for a sampled goal; a goal put inside an obstacle),
+    so that such a leg still has a finite budget and scores as a failure, not as NaN."""
+    geo = geodesic_m(fm, a_xy, b_xy)
+    return geo if np.isfinite(geo) else float(np.linalg.norm(np.asarray(b_xy, float)[:2] - np.asarray(a_xy, float)[:2]))
+
+
 def _snap(fm, trav: np.ndarray, p: np.ndarray) -> tuple[np.ndarray | None, float]:
     """(p, 0) when p's cell is traversable, else (the nearest traversable cell centre within SNAP_M, its
     distance), else (None, inf)."""
@@ -124,7 +132,7 @@ class PointNavTask:
         self.end_xy = np.full((k, 2), np.nan)  # start frame; NaN for a leg never started
         self.stopped = np.zeros(k, dtype=bool)
         self.path_m = np.zeros(k)
-        self.shortest_m = np.array([geodesic_m(free_map, a, b) for a, b in
+        self.shortest_m = np.array([scored_shortest_m(free_map, a, b) for a, b in
                                     zip([start_xy, *self.goals_world[:-1]], self.goals_world)])
         self.end_dist_m = np.full(k, np.nan)
         self.leg = -1
@@ -138,7 +146,7 @@ class PointNavTask:
         """Leg `index` starts at base_xy (start frame): its shortest path and budget from there."""
         self.leg, self._leg_t0, self._leg_path = index, t, [np.asarray(base_xy, dtype=float)]
         here = to_world_frame(self.T_world_start, base_xy)[0]
-        self.shortest_m[index] = geodesic_m(self.fm, here, self.goals_world[index])
+        self.shortest_m[index] = scored_shortest_m(self.fm, here, self.goals_world[index])
         self._budget_s = leg_budget_s(self.shortest_m[index])
         self._navigator.begin_goal(index)
 
