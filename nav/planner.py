@@ -37,8 +37,9 @@ class PlannerConfig:
     optimal_iterations: int = 1500  # rrtstar / informedrrtstar / bitstar: iterations spent improving
     # RRT-Connect's first solution takes a random way round each obstacle; replanning every few frames
     # then switched between ways (SPL lost to the zig-zag). Solving `tries` times and keeping the
-    # shortest checked path picks the short way round nearly every time, so replans keep the route.
-    tries: int = 3
+    # shortest checked path picks the short way round nearly every time, so replans keep the route (on the
+    # test grid one solve in four takes the long way; with 4 tries, about 1 plan in 250).
+    tries: int = 4
     range_m: float = 1.5  # RRT step
     goal_tolerance_m: float = 0.05
     prm_seconds: float = 0.08  # PRM*'s wall-clock budget

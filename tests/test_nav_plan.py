@@ -105,3 +105,29 @@ def test_path_check_sees_a_corner_clip():
     # a diagonal through the blocked cell's centre and one that passes well clear of it
     assert not path_is_free(blocked, origin, 0.05, np.array([[0.3, 0.3], [0.7, 0.7]]))
     assert path_is_free(blocked, origin, 0.05, np.array([[0.1, 0.3], [0.3, 0.9]]))
+
+
+def test_default_plan_is_nearly_the_shortest_way_round():
+    seed_ompl(11)
+    g = rooms_grid()
+    blocked = g.inflated()
+
+    def length(p):
+        return float(np.sum(np.linalg.norm(np.diff(p, axis=0), axis=1)))
+
+    # A lower bound of the shortest path, from the geometry: through the low edge of the door's free lane
+    # (y = 2 - 0.55 + the inflation at x = 3) and round the box's inflated top-right
+    # corner (6.35, 0.85): start -> (3, 1.8) -> (6.35, 0.85) -> goal.
+    r = g.cfg.inflation_m
+    via = np.array([[0.0, -1.0], [3.0, 2.0 - 0.55 + r], [6.0 + r, 0.5 + r], [7.5, -0.5]])
+    bound_m = length(via)
+    short = 0
+    for _ in range(5):  # RRT-Connect's first solution takes a random way round; the default keeps the short one
+        res = GridPlanner().plan(blocked, g.origin_xy, 0.05, [0.0, -1.0], [7.5, -0.5])
+        assert res.path_xy is not None, res.reason
+        assert length(res.path_xy) >= bound_m - 0.05  # (the bound is a bound)
+        short += length(res.path_xy) < 1.05 * bound_m
+        assert not g.blocked_at(densify(res.path_xy, 0.01)).any()  # free, checked at 1 cm
+    # one solve in four goes the long way round the box (below it: 11.5 m against 9.4 m); of the 4 tries
+    # all four do so about once in 250 plans, so two such plans in five would be a broken planner
+    assert short >= 4
