@@ -283,8 +283,7 @@ class Episode:
         self.sensors = SensorSuite(self.model, self.data, self.mount, spec.rig, self.streams, spec.seed)
         self.slam.reset(self.sensors.rig_nominal, lambda i: self.trace.gt_T_world_cam[i])
         self.base_pose = self._base_pose_from_slam()
-        self.task.nav_task.extras.update(self._what_the_robot_knows())
-        self.task.start(self.nav)
+        self.task.start(self.nav, extras=self._what_the_robot_knows())
         if spec.record:
             from harness.record import SensorLogWriter
 

@@ -3,7 +3,7 @@
 episode ends, and the nav.* metrics. The episode loop asks the task, never the navigator's name.
 
     task = make_task(spec, scene, T_world_start)
-    task.start(navigator)                         # reset(task.nav_task), begin_goal(0)
+    task.start(navigator, extras)                 # reset(task.nav_task + extras), begin_goal(0)
     each navigation step: decision = task.after_step(t, base_xy_true, command)
         decision.end: the episode is over (events to log in decision.events)
         decision.stand: a leg just ended; the walker stands for this step
@@ -42,7 +42,10 @@ class Task(Protocol):
     name: str
     nav_task: NavTask
 
-    def start(self, navigator) -> None: ...
+    def start(self, navigator, extras: dict | None = None) -> None:
+        """extras: what the robot knows of its own body (rig, camera height, ...), put into
+        nav_task.extras before the navigator's reset."""
+        ...
 
     def after_step(self, t: float, base_xy: np.ndarray, command: WalkCommand) -> Decision: ...
 

@@ -137,7 +137,8 @@ class PointNavTask:
         self.end_dist_m = np.full(k, np.nan)
         self.leg = -1
 
-    def start(self, navigator) -> None:
+    def start(self, navigator, extras: dict | None = None) -> None:
+        self.nav_task.extras.update(extras or {})
         self._navigator = navigator
         navigator.reset(self.nav_task)
         self._begin_leg(0, t=0.0, base_xy=np.zeros(2))

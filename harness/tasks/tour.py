@@ -20,7 +20,8 @@ class TourTask:
         route = to_start_frame(T_world_start, self.route_world)
         self.nav_task = NavTask(goals=route[-1:], success_radius_m=success_radius_m, route=route)
 
-    def start(self, navigator) -> None:
+    def start(self, navigator, extras: dict | None = None) -> None:
+        self.nav_task.extras.update(extras or {})
         navigator.reset(self.nav_task)
         navigator.begin_goal(0)
 
