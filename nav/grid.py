@@ -24,7 +24,7 @@ plus a safety margin of its centre (touching a wall can topple the walker). With
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy import ndimage
@@ -45,7 +45,7 @@ class GridConfig:
     """Mapping parameters; metres, log-odds units."""
 
     resolution_m: float = 0.05
-    size_m: float = 48.0  # square grid centred on the start: the largest scene (warehouse) fits
+    size_m: float = 48.0  # square grid centred on the start (the navigator grows it for farther goals)
     band_min_m: float = 0.15  # above the floor: depth noise on the floor stays below it at 4 m
     band_max_m: float = 1.75  # the top of the head (~1.65 m) plus a little
     max_range_m: float = 4.5  # depth noise grows with range; farther hits are not trusted
@@ -62,6 +62,17 @@ class GridConfig:
     @property
     def inflation_m(self) -> float:
         return self.robot_radius_m + self.safety_margin_m
+
+    def holding(self, xy, margin_m: float) -> "GridConfig":
+        """This config, or one with a larger grid if needed, so that every point xy (N, 2) of the start
+        frame lies at least margin_m inside it. It grows by whole pairs of cells, so the cells keep
+        their places (the same cell centres as the default grid, only more of them)."""
+        n = int(round(self.size_m / self.resolution_m))
+        need = 2.0 * (float(np.abs(np.asarray(xy, dtype=np.float64)).max(initial=0.0)) + margin_m) / self.resolution_m
+        if need <= n:
+            return self
+        n_big = n + 2 * int(np.ceil((need - n) / 2.0))
+        return replace(self, size_m=n_big * self.resolution_m)
 
 
 class OccupancyGrid:

@@ -89,7 +89,9 @@ class OmplNavigator:
         self.camera_height_m = float(task.extras["camera_height_m"])
         # where the camera sits ahead (x) and left (y) of the base, base frame, m (0 if not given)
         self.camera_offset_xy = np.asarray(task.extras.get("camera_offset_xy_m", (0.0, 0.0)), dtype=float).reshape(2)
-        self.grid = OccupancyGrid(self.grid_cfg)
+        # The default grid (48 m centred on the start) missed a warehouse goal 29 m away: grow it to hold
+        # every goal with room to plan round it.
+        self.grid = OccupancyGrid(self.grid_cfg.holding(goals, self.cfg.plan_margin_m + 2.0))
         self.plan_ms.clear(), self.events.clear(), self.commands.clear(), self.map_ms.clear()
         self.goal_index = -1
         self.mode = "idle"

@@ -112,3 +112,18 @@ def test_first_goal_starts_with_one_look_around_in_place_then_plans():
     turned = sum(c.yaw_rate for c in cmds[:first_plan]) / 15
     assert turned > 2 * np.pi - 0.3  # a full turn (counter-clockwise), then off along the plan
     assert all(in_walker_range(c) for c in cmds)
+
+
+def test_a_goal_beyond_the_default_grid_grows_the_map_and_is_planned_to():
+    from nav.grid import GridConfig, OccupancyGrid
+
+    far = [[30.0, -26.0]]  # a warehouse goal can lie farther than the default grid's 24 m half-width
+    nav = navigator(far)
+    assert not nav.grid.blocked_at(np.array(far[0]) + [3.0, -3.0])  # inside, with room round it
+    # the grown grid keeps the default grid's cell centres (whole cells more on every side)
+    cells = (nav.grid.origin_xy - OccupancyGrid(GridConfig()).origin_xy) / GridConfig().resolution_m
+    assert np.all(cells < -50) and np.allclose(cells, np.round(cells))
+    nav._t = 0.0
+    _, cmds = drive(nav, Pose2D(0.0, 0.0, 0.0), steps=30)
+    assert nav.mode == "follow" and not any(c.stop for c in cmds)
+    assert not any(e["type"] == "nav_plan_failed" for e in nav.drain_events())
