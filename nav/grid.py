@@ -38,6 +38,7 @@ ROBOT_RADIUS_M = 0.28
 # 0.28 + 0.07 + 0.05 = 0.40 m from what the map saw, and a path is replanned only once the map comes
 # within 0.35 m of it (a wall growing by a cell as more of it comes into view leaves the path valid).
 SAFETY_MARGIN_M = 0.07
+MAX_GRID_M = 100.0  # the grid grows to hold far goals up to this size (10 MB); goals beyond stay off the map
 
 
 @dataclass(frozen=True)
@@ -69,7 +70,7 @@ class GridConfig:
         their places (the same cell centres as the default grid, only more of them)."""
         n = int(round(self.size_m / self.resolution_m))
         need = 2.0 * (float(np.abs(np.asarray(xy, dtype=np.float64)).max(initial=0.0)) + margin_m) / self.resolution_m
-        if need <= n:
+        if need <= n or need * self.resolution_m > MAX_GRID_M:  # beyond any scene: left off the map (given up)
             return self
         n_big = n + 2 * int(np.ceil((need - n) / 2.0))
         return replace(self, size_m=n_big * self.resolution_m)

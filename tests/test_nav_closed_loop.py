@@ -60,8 +60,8 @@ def test_unreachable_goal_in_a_real_episode_fails_that_goal_with_its_reason(tmp_
 
     scene = scenes.generate("apartment", 0, asset_dir=tmp_path / "probe")
     x0, y0, yaw0 = scene.start
-    # 30 m ahead: outside the apartment and off the navigator's 48 m map centred on the start
-    goal = np.array([x0 + 30.0 * np.cos(yaw0), y0 + 30.0 * np.sin(yaw0)])
+    # 80 m ahead: outside the apartment and beyond the largest map the navigator makes (nav.grid.MAX_GRID_M)
+    goal = np.array([x0 + 80.0 * np.cos(yaw0), y0 + 80.0 * np.sin(yaw0)])
     monkeypatch.setattr(pointnav, "sample_goals", lambda fm, start_xy, k, rng: goal[None])
     spec = EpisodeSpec(scene="apartment", seed=0, slam="oracle", nav="ompl", goals=1, success_radius_m=0.36,
                        duration_s=60.0)
