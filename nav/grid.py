@@ -18,13 +18,13 @@ as free for planning: the map is built as the robot goes.
 
 Inflation (`inflated`): a cell is blocked when an occupied cell's centre lies within the robot's radius
 plus a safety margin of its centre (touching a wall can topple the walker). With the defaults
-(0.28 + 0.12 m) a 1.1 m door (the scenes' narrowest) keeps a lane of free centres open
+(0.28 + 0.07 m, and one cell more for planning) a 1.1 m door (the scenes' narrowest) keeps a lane of free centres open
 (tests/test_nav_grid.py checks it).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy import ndimage
@@ -34,7 +34,11 @@ from harness.types import CameraIntrinsics, Pose2D
 # The humanoid's half-width: arms at y = +-0.22 m with 0.04 m capsules (robots/humanoid.py) -> 0.26 m.
 ROBOT_RADIUS_M = 0.28
 # Clearance kept beyond the body: pose error and gait sway (the trunk sways some cm sideways a step).
-SAFETY_MARGIN_M = 0.12
+# The planner keeps one more cell (nav/planner.py grows the blocked cells by one), so planned paths keep
+# 0.28 + 0.07 + 0.05 = 0.40 m from what the map saw, and a path is replanned only once the map comes
+# within 0.35 m of it (a wall growing by a cell as more of it comes into view leaves the path valid).
+SAFETY_MARGIN_M = 0.07
+MAX_GRID_M = 100.0  # the grid grows to hold far goals up to this size (10 MB); goals beyond stay off the map
 
 
 @dataclass(frozen=True)
@@ -42,7 +46,7 @@ class GridConfig:
     """Mapping parameters; metres, log-odds units."""
 
     resolution_m: float = 0.05
-    size_m: float = 48.0  # square grid centred on the start: the largest scene (warehouse) fits
+    size_m: float = 48.0  # square grid centred on the start (the navigator grows it for farther goals)
     band_min_m: float = 0.15  # above the floor: depth noise on the floor stays below it at 4 m
     band_max_m: float = 1.75  # the top of the head (~1.65 m) plus a little
     max_range_m: float = 4.5  # depth noise grows with range; farther hits are not trusted
@@ -59,6 +63,17 @@ class GridConfig:
     @property
     def inflation_m(self) -> float:
         return self.robot_radius_m + self.safety_margin_m
+
+    def holding(self, xy, margin_m: float) -> "GridConfig":
+        """This config, or one with a larger grid if needed, so that every point xy (N, 2) of the start
+        frame lies at least margin_m inside it. It grows by whole pairs of cells, so the cells keep
+        their places (the same cell centres as the default grid, only more of them)."""
+        n = int(round(self.size_m / self.resolution_m))
+        need = 2.0 * (float(np.abs(np.asarray(xy, dtype=np.float64)).max(initial=0.0)) + margin_m) / self.resolution_m
+        if need <= n or need * self.resolution_m > MAX_GRID_M:  # beyond any scene: left off the map (given up)
+            return self
+        n_big = n + 2 * int(np.ceil((need - n) / 2.0))
+        return replace(self, size_m=n_big * self.resolution_m)
 
 
 class OccupancyGrid:

@@ -6,6 +6,9 @@ task.extras["camera_height_m"], the nominal optical-centre height above the floo
 task.extras["camera_offset_xy_m"], where it sits ahead of and left of the base).
 
 Modes, one per camera tick:
+- scan: at the first goal the map is empty: turn once in place (a full look around) before planning, so
+  the first plan already knows the walls beside and behind the start instead of finding them one by
+  one while walking into them (that first leg was the one that lost most of its SPL to replanning);
 - plan: plan on the inflated grid from the current pose to the goal, time the path, follow it;
 - follow: track the trajectory; replan when the map blocks the rest of the path (someone walked in,
   a wall came into view) or the robot strays from it; stop when within `arrive_radius_m` of the goal;
@@ -29,7 +32,7 @@ from nav.follower import CommandLimits, StuckDetector, TrajectoryFollower
 from nav.grid import GridConfig, OccupancyGrid
 from nav.interface import NavDisplay
 from nav.planner import GridPlanner, PlannerConfig, PlanningError, densify, seed_ompl
-from nav.trajectory import MotionLimits, time_path
+from nav.trajectory import MotionLimits, time_path, turn_in_place
 
 LOST_STATUSES = frozenset({"lost"})
 
@@ -39,6 +42,7 @@ class NavConfig:
     arrive_radius_m: float = 0.2  # stop this close (estimated) to the goal; success needs < 0.36 m
     stray_m: float = 0.6  # replan when the base is this far from the remaining path
     max_plan_failures: int = 6
+    plan_retry_s: float = 1.0  # after a failed plan, the next try this much later (looking around meanwhile)
     lost_turn_rate: float = 0.3  # rad/s while re-acquiring tracking
     backoff_s: float = 2.0
     backoff_speed_mps: float = 0.12
@@ -48,6 +52,7 @@ class NavConfig:
     replan_min_interval_s: float = 2.0  # ... at most this often (each replan costs a plan and a re-timing)
     keep_going_rad: float = 0.25  # a replan within this of the heading keeps walking (no turn in place)
     plan_margin_m: float = 3.0  # the planner samples the seen map's box plus this, start and goal included
+    scan_rad: float = 2 * math.pi  # the look around before the first plan (0: none)
 
 
 class OmplNavigator:
@@ -85,7 +90,9 @@ class OmplNavigator:
         self.camera_height_m = float(task.extras["camera_height_m"])
         # where the camera sits ahead (x) and left (y) of the base, base frame, m (0 if not given)
         self.camera_offset_xy = np.asarray(task.extras.get("camera_offset_xy_m", (0.0, 0.0)), dtype=float).reshape(2)
-        self.grid = OccupancyGrid(self.grid_cfg)
+        # The default grid (48 m centred on the start) missed a warehouse goal 29 m away: grow it to hold
+        # every goal with room to plan round it.
+        self.grid = OccupancyGrid(self.grid_cfg.holding(goals, self.cfg.plan_margin_m + 2.0))
         self.plan_ms.clear(), self.events.clear(), self.commands.clear(), self.map_ms.clear()
         self.goal_index = -1
         self.mode = "idle"
@@ -97,13 +104,14 @@ class OmplNavigator:
             raise ValueError(f"goal index {index} out of range for {len(self.goals)} goals")
         self.goal_index = index
         self.goal = self.goals[index]
-        self.mode = "plan"
+        self.mode = "scan" if index == 0 and self.cfg.scan_rad > 0 else "plan"
         self.failures = 0
         self.follower: TrajectoryFollower | None = None
         self.path: np.ndarray | None = None
         self.stuck = StuckDetector()
         self._frames = 0
         self._mode_since = None
+        self._retry_at = -np.inf  # no planning before this sim time (after a failed try)
 
     def step(self, t: float, pose: Pose2D, status: str, frame: Frame | None) -> WalkCommand:
         if self.goal_index < 0:
@@ -148,11 +156,21 @@ class OmplNavigator:
                 return WalkCommand(-self.cfg.backoff_speed_mps, 0.0, 0.0)
             self.grid.clear_around(here, self.cfg.clear_radius_m)
             self._set_mode("plan", t)
+        if self.mode == "scan":
+            if self.follower is None:
+                self.follower = TrajectoryFollower(turn_in_place(here, pose.yaw, self.cfg.scan_rad, self.limits), t,
+                                                   limits=self.command_limits)
+                self._event(t, "nav_scan", reason="empty map: looking around once before the first plan")
+            if not self.follower.finished:
+                return self.follower.command(t, pose)
+            self._set_mode("plan", t)
         if self.mode == "follow" and self._frames % self.cfg.check_every_frames == 0:
             why = self._path_invalid(here, t)
             if why:
                 self._event(t, "nav_replan", reason=why)
                 self._set_mode("plan", t)
+        if self.mode == "plan" and t < self._retry_at:
+            return WalkCommand(0.0, 0.0, self.cfg.lost_turn_rate)  # after a failed plan: looking around
         if self.mode == "plan":
             out = self._plan(t, pose)
             if out is not None:
@@ -170,18 +188,13 @@ class OmplNavigator:
         """Plan and start following; a WalkCommand when planning did not give a trajectory this tick."""
         here = np.array([pose.x, pose.y])
         blocked = self.grid.inflated()
-        start = here
-        if self.grid.blocked_at(here):
-            start = self._nearest_free(here, blocked)
-            if start is None:
-                self._event(t, "nav_backoff", reason="inside an inflated obstacle with no free cell near")
-                self._set_mode("backoff", t)
-                return WalkCommand(-self.cfg.backoff_speed_mps, 0.0, 0.0)
-        goal = self.goal
-        if self.grid.blocked_at(goal):
-            goal = self._nearest_free(goal, blocked, max_m=0.3)
-            if goal is None:
-                return self._plan_failed(t, "goal is inside a mapped obstacle")
+        start, goal, why = self._free_ends(here, blocked)
+        if why == "start":
+            self._event(t, "nav_backoff", reason="inside an inflated obstacle with no free cell near")
+            self._set_mode("backoff", t)
+            return WalkCommand(-self.cfg.backoff_speed_mps, 0.0, 0.0)
+        if why == "goal":
+            return self._plan_failed(t, "goal is off the map or inside a mapped obstacle")
         try:
             res = self.planner.plan(blocked, self.grid.origin_xy, self.grid_cfg.resolution_m, start, goal,
                                     bounds_xy=self._plan_bounds())
@@ -206,6 +219,20 @@ class OmplNavigator:
                     length_m=round(float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1))), 3))
         return None
 
+    def _free_ends(self, here: np.ndarray, blocked: np.ndarray):
+        """(start, goal, None) to plan between on `blocked`: the pose and the goal, each moved to the
+        nearest free cell when inside an obstacle; (.., .., "start" | "goal") when one has no free cell near."""
+        start, goal = here, self.goal
+        if _is_blocked(self.grid, blocked, here):
+            start = self._nearest_free(here, blocked)
+            if start is None:
+                return None, None, "start"
+        if _is_blocked(self.grid, blocked, goal):
+            goal = self._nearest_free(goal, blocked, max_m=0.3)
+            if goal is None:
+                return start, None, "goal"
+        return start, goal, None
+
     def _plan_failed(self, t: float, reason: str) -> WalkCommand:
         self.failures += 1
         if self.failures >= self.cfg.max_plan_failures:
@@ -213,7 +240,10 @@ class OmplNavigator:
             self._event(t, "nav_goal_failed", goal=self.goal_index, reason=reason)
             return WalkCommand(stop=True)
         self._event(t, "nav_plan_failed", reason=reason, attempt=self.failures)
-        # Look around while the map may still be wrong: a slow turn brings more of it into view.
+        # Look around while the map may still be wrong: a slow turn brings more of it into view, and the
+        # next try waits a moment (a person in a door or on the goal may have moved on by then; six tries
+        # in six frames gave a goal up in 0.4 s).
+        self._retry_at = t + self.cfg.plan_retry_s
         return WalkCommand(0.0, 0.0, self.cfg.lost_turn_rate)
 
     def _plan_bounds(self) -> tuple[np.ndarray, np.ndarray] | None:
@@ -276,6 +306,11 @@ class OmplNavigator:
             occ = np.where(g.logodds == 0, -1, np.where(g.occupied, 100, 0)).astype(np.int8)
         return NavDisplay(path_xy=getattr(self, "path", None), occupancy=occ, origin_xy=g.origin_xy.copy(),
                           resolution_m=g.cfg.resolution_m)
+
+
+def _is_blocked(grid: OccupancyGrid, blocked: np.ndarray, xy: np.ndarray) -> bool:
+    r, c = grid.world_to_cell(xy)
+    return not grid.in_bounds(r, c) or bool(blocked[r, c])
 
 
 def _rest_of_path(path: np.ndarray, ref_xy: np.ndarray) -> np.ndarray:
