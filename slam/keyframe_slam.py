@@ -183,6 +183,10 @@ class KeyframeSlam:
         """(z (N,) metres, u_right (N,) px) of the left features, NaN where unknown."""
         raise NotImplementedError
 
+    def _landmarks_created(self, kf: Keyframe, feat_idx: np.ndarray, lm_ids: np.ndarray) -> None:
+        """Called when keyframe kf made landmarks lm_ids at its features feat_idx, before loop
+        detection and local BA (mono adds the other keyframe of each triangulated pair here)."""
+
     # ------------------------------------------------------------------------------- internals
     def _initialize(self, frame: Frame, feats: Features) -> TrackingStatus:
         if self._new_keyframe(frame, feats, np.full(len(feats), -1), min_new=50) is None:
@@ -354,7 +358,8 @@ class KeyframeSlam:
         uv = feats.uv[new]
         p_cam = np.stack([(uv[:, 0] - self.K[0, 2]) * z[new] / self.K[0, 0],
                           (uv[:, 1] - self.K[1, 2]) * z[new] / self.K[1, 1], z[new]], 1)
-        m.add_landmarks(kf, new, p_cam @ kf.T_world_cam[:3, :3].T + kf.T_world_cam[:3, 3])
+        ids = m.add_landmarks(kf, new, p_cam @ kf.T_world_cam[:3, :3].T + kf.T_world_cam[:3, 3])
+        self._landmarks_created(kf, new, ids)
         self._ref_kf = kf.id
         self._frames_since_kf = 0
         self._tracked_at_kf = max(int((feat_lm >= 0).sum()), len(new))

@@ -83,6 +83,18 @@ class Map:
         kf.lm_ids[feat_idx] = ids
         return ids
 
+    def add_observation(self, lm: int, kf_id: int, fi: int) -> None:
+        """Landmark lm is also seen by the (already added) keyframe kf_id at its feature fi: the
+        observation, the feature's landmark id and the covisibility it gives."""
+        kf = self.keyframes[kf_id]
+        for other in self.obs[lm]:
+            if other != kf_id:
+                k = self.keyframes[other]
+                k.covis[kf_id] = k.covis.get(kf_id, 0) + 1
+                kf.covis[other] = kf.covis.get(other, 0) + 1
+        self.obs[lm][kf_id] = int(fi)
+        kf.lm_ids[fi] = lm
+
     def erase_landmark(self, lm: int) -> None:
         self.alive[lm] = False
         kfs = list(self.obs[lm])

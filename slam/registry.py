@@ -13,6 +13,7 @@ _BUILTIN: dict[str, str | Callable] = {
     "seed-vo": "slam.seed_vo:SeedVO",
     "rgbd": "slam.rgbd:RgbdSlam",
     "stereo": "slam.stereo:StereoSlam",
+    "mono": "slam.mono:MonoSlam",
 }
 
 

@@ -1,0 +1,347 @@
+"""`mono`: the keyframe SLAM of slam.keyframe_slam on the left camera alone, scored after Sim3 alignment
+(harness/metrics/episode.py: a system that takes the left camera only has no metric scale).
+
+What differs from `rgbd` / `stereo` (tracking against the local map, keyframes, local BA, place
+recognition and relocalization are theirs, unchanged):
+- Initialization (slam.mono_init): the first frame with enough features is the reference; each next
+  frame is matched to it in a pixel window and the pair's motion is found by homography-vs-essential
+  model selection, accepted only with enough well-triangulated points and parallax. Until then every
+  frame is answered `lost` at the reference pose. The map's unit is set by the first pair: the median
+  depth of its points is `init_median_depth` (a room's typical depth in metres, so that the walking
+  thresholds of keyframe_slam, in map units, keep their meaning).
+- New landmarks: at a keyframe, features without a landmark are matched along epipolar lines with the
+  unmatched features of its most covisible keyframes and triangulated (ray angle >= `min_parallax_deg`,
+  in front of both, within the reprojection gate); each gets both observations, so local BA (GTSAM
+  projection factors: no depth) can use it at once.
+- Loop closure with scale: a verified loop measures the scale between the keyframe's map units and the
+  old map's (the median ratio of the depths of the features that see a landmark in both), and the
+  keyframes are corrected by a Sim3 pose graph (slam.mono_sim3); landmarks move with their first
+  keyframe's similarity and every frame's offset from its keyframe is rescaled with it.
+- While lost it holds its last pose (no gyro to dead-reckon on); after `reinit_after_s` without a
+  relocalization it initializes again from two views, at the held pose, with the unit of the old map
+  (the median depth of its last keyframe's landmarks), joined to it by the pose graph's chain edge.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import cv2
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from harness.types import Frame, RigInfo, TrackingStatus
+from slam.frontend import Features, match_in_window
+from slam.keyframe_slam import KeyframeSlam, inv_T
+from slam.map import Keyframe
+from slam.mono_init import _CHI2_1DOF, _CHI2_2DOF, check_points, epipolar_mask, initialize_two_view, triangulate
+from slam.mono_sim3 import optimize_sim3_graph, sim3_inv, sim3_scale
+
+# keyframe_slam's defaults that mean something else without metric depth (see each comment)
+_MONO_DEFAULTS = {
+    "max_depth_m": 20.0,  # triangulated points, gated by parallax, not by a sensor's range
+    "loop_drift_frac": 0.1,  # scale drift adds to pose drift before a loop closes
+    "reinit_after_s": 2.0,  # a two-view restart is costlier than relocalization: give it longer
+}
+
+
+class MonoSlam(KeyframeSlam):
+    name = "mono"
+    streams: frozenset[str] = frozenset({"left"})
+    version = "1"
+
+    def __init__(self, init_median_depth: float = 2.5, init_window_px: float = 80.0, init_max_age_s: float = 1.0,
+                 init_min_points: int = 100, init_min_parallax_deg: float = 1.0, min_parallax_deg: float = 0.6,
+                 triangulate_kfs: int = 10, triangulate_max_hamming: int = 50, loop_scale_min_pairs: int = 20,
+                 **options):
+        super().__init__(**{**_MONO_DEFAULTS, **options})
+        self.options.update(init_median_depth=init_median_depth, init_window_px=init_window_px,
+                            init_max_age_s=init_max_age_s, init_min_points=init_min_points,
+                            init_min_parallax_deg=init_min_parallax_deg, min_parallax_deg=min_parallax_deg,
+                            triangulate_kfs=triangulate_kfs, triangulate_max_hamming=triangulate_max_hamming,
+                            loop_scale_min_pairs=loop_scale_min_pairs)
+        self.init_median_depth, self.init_window_px, self.init_max_age_s = init_median_depth, init_window_px, init_max_age_s
+        self.init_min_points, self.init_min_parallax_deg = init_min_points, init_min_parallax_deg
+        self.min_parallax_deg, self.triangulate_kfs = min_parallax_deg, triangulate_kfs
+        self.triangulate_max_hamming, self.loop_scale_min_pairs = triangulate_max_hamming, loop_scale_min_pairs
+        self._matcher = cv2.BFMatcher(cv2.NORM_HAMMING)
+
+    # ------------------------------------------------------------------ keyframe_slam's hooks
+    def reset(self, rig: RigInfo) -> None:
+        super().reset(rig)
+        self.depth_range = (1e-3, np.inf)  # map units; _new_keyframe gates by max_depth_m
+        self._init_ref: tuple[Frame, Features] | None = None  # the two-view reference frame
+        self._init_frames: list[tuple[int, Features]] = []
+        self._reinit_from: tuple[np.ndarray, float] | None = None  # (held T_world_cam, map unit) when restarting
+        self._pairs: dict[int, tuple[int, int]] = {}  # new keyframe's feature -> (older keyframe, its feature)
+        self._feat_lm_new = np.zeros(0, int)
+        self._verified = None  # the last loop verification's answer (T_world_cam, feat_lm, n)
+        self._loop_pairs: list[tuple[int, int]] = []
+        self.stats.update(initializations=[], loop_scale=[])
+
+    def _baseline(self, rig: RigInfo) -> float:
+        return 0.0  # no right camera, real or virtual: every BA factor is a projection factor
+
+    def _disparity_sigma_px(self) -> float:
+        return 1.0  # unused: no observation has a right-image coordinate
+
+    def feature_depths(self, frame: Frame, feats: Features) -> tuple[np.ndarray, np.ndarray]:
+        """Depth (map units) of the features that triangulate with a covisible keyframe, NaN elsewhere;
+        no right-image coordinate. The pairs are kept for _landmarks_created."""
+        z = np.full(len(feats), np.nan)
+        self._pairs = {}
+        free = self._feat_lm_new < 0
+        T_cw = inv_T(self._T)
+        m = self.map
+        ref = m.keyframes[self._ref_kf]
+        near = [self._ref_kf] + [k for k, _ in sorted(ref.covis.items(), key=lambda kv: (-kv[1], kv[0]))]
+        for c in near[: self.triangulate_kfs]:
+            kf = m.keyframes[c]
+            T_cur_c = T_cw @ kf.T_world_cam
+            depth = self._median_depth(c)
+            if not np.isfinite(depth) or np.linalg.norm(T_cur_c[:3, 3]) < 0.01 * depth:
+                continue  # too short a baseline for this keyframe's depths
+            ci = np.flatnonzero(kf.lm_ids < 0)
+            fi = np.flatnonzero(free)
+            if len(ci) < 2 or len(fi) < 2:
+                break
+            sigma = self.sigma_of_octave[feats.octave[fi]]
+            mask = epipolar_mask(T_cur_c, kf.feats.uv[ci], feats.uv[fi], self.K, np.sqrt(_CHI2_1DOF) * sigma)
+            a, b = self._match_masked(kf.feats.desc[ci], feats.desc[fi], mask)
+            if len(a) == 0:
+                continue
+            ca, fb = ci[a], fi[b]
+            p_c = triangulate(T_cur_c, kf.feats.uv[ca], feats.uv[fb], self.K)
+            gate = np.sqrt(_CHI2_2DOF) * np.maximum(self.sigma_of_octave[kf.feats.octave[ca]], self.sigma_of_octave[feats.octave[fb]])
+            ok, par = check_points(T_cur_c, p_c, kf.feats.uv[ca], feats.uv[fb], self.K, gate)
+            ok &= par >= self.min_parallax_deg
+            p_cur = p_c[ok] @ T_cur_c[:3, :3].T + T_cur_c[:3, 3]
+            z[fb[ok]] = p_cur[:, 2]
+            for f, cf in zip(fb[ok], ca[ok]):
+                self._pairs[int(f)] = (c, int(cf))
+            free[fb[ok]] = False
+        return z, np.full(len(feats), np.nan)
+
+    def _new_keyframe(self, frame: Frame, feats: Features, feat_lm: np.ndarray, min_new: int = 0) -> int | None:
+        self._join_ba()  # the triangulation below reads keyframe poses: let the BA in flight land first
+        self._feat_lm_new = feat_lm
+        return super()._new_keyframe(frame, feats, feat_lm, min_new)
+
+    def _landmarks_created(self, kf: Keyframe, feat_idx: np.ndarray, lm_ids: np.ndarray) -> None:
+        for f, lm in zip(feat_idx, lm_ids):
+            c, cf = self._pairs[int(f)]
+            if self.map.keyframes[c].lm_ids[cf] < 0:
+                self.map.add_observation(int(lm), c, cf)
+
+    def _dead_reckon(self) -> None:
+        pass  # no gyro: hold the last pose
+
+    # ------------------------------------------------------------------------- initialization
+    def _initialize(self, frame: Frame, feats: Features) -> TrackingStatus:
+        ref = self._init_ref
+        if ref is None or frame.t - ref[0].t > self.init_max_age_s or len(ref[1]) < self.init_min_points:
+            self._start_init(frame, feats)
+            return TrackingStatus.LOST
+        pi, fi = match_in_window(feats, ref[1].uv, ref[1].desc, self.init_window_px, ratio=0.9, k_nearest=20)
+        if len(pi) < self.init_min_points:
+            self._start_init(frame, feats)  # the view changed too much: start over from here
+            return TrackingStatus.LOST
+        sigma = self.sigma_of_octave[feats.octave[fi]]
+        tv = initialize_two_view(ref[1].uv[pi], feats.uv[fi], self.K, sigma, min_points=self.init_min_points,
+                                 min_parallax_deg=self.init_min_parallax_deg, point_parallax_deg=0.5 * self.min_parallax_deg)
+        if tv is None:
+            self._init_frames.append((len(self._frame_refs), feats))
+            return TrackingStatus.LOST
+        self._make_initial_map(ref, frame, feats, pi[tv.good], fi[tv.good], tv)
+        self._localize_init_frames()
+        return TrackingStatus.TRACKING if self._reinit_from is None else TrackingStatus.RELOCALIZED
+
+    def _start_init(self, frame: Frame, feats: Features) -> None:
+        self._init_ref = (frame, feats)
+        self._init_frames = []  # (entry in _frame_refs, features) of the frames since the reference
+
+    def _localize_init_frames(self) -> None:
+        """finish() poses for the frames between the two initial keyframes (answered `lost` online):
+        each tracked against the new map from the pose interpolated between the two."""
+        m = self.map
+        k1 = self._ref_kf
+        T0, T1 = m.keyframes[k1 - 1].T_world_cam, m.keyframes[k1].T_world_cam
+        lms = m.landmarks_of([k1 - 1, k1])
+        n = len(self._init_frames) + 1
+        for i, (entry, feats) in enumerate(self._init_frames):
+            T_guess = T0.copy()
+            T_guess[:3, 3] = T0[:3, 3] + (i + 1) / n * (T1[:3, 3] - T0[:3, 3])
+            res = self._match_and_refine(feats, lms, T_guess, 2 * self.window_px, ransac=True)
+            if res is not None:
+                t, _, _ = self._frame_refs[entry]
+                self._frame_refs[entry] = (t, k1 - 1, inv_T(T0) @ res[0])
+        self._init_frames = []
+
+    def _make_initial_map(self, ref: tuple[Frame, Features], frame: Frame, feats: Features, pi: np.ndarray,
+                          fi: np.ndarray, tv) -> None:
+        """Two keyframes and their landmarks from an accepted two-view motion: at the world origin for
+        the first map, at the held pose (and the old map's unit) when restarting after a loss."""
+        m = self.map
+        T_world_c0, unit = self._reinit_from if self._reinit_from is not None else (np.eye(4), self.init_median_depth)
+        scale = unit / float(np.median(tv.p_c0[:, 2]))
+        T_c1_c0 = tv.T_c1_c0.copy()
+        T_c1_c0[:3, 3] *= scale
+        k0 = len(m.keyframes)
+        kf0 = Keyframe(k0, ref[0].index, T_world_c0.copy(), ref[1], np.full(len(ref[1]), np.nan), np.full(len(ref[1]), -1))
+        kf1 = Keyframe(k0 + 1, frame.index, T_world_c0 @ inv_T(T_c1_c0), feats, np.full(len(feats), np.nan),
+                       np.full(len(feats), -1))
+        for kf in (kf0, kf1):
+            kf.bow = self.vocab.bow(kf.feats.desc)
+        m.add_keyframe(kf0)
+        p_world = (scale * tv.p_c0) @ T_world_c0[:3, :3].T + T_world_c0[:3, 3]
+        ids = m.add_landmarks(kf0, pi, p_world)
+        kf1.lm_ids[fi] = ids
+        m.add_keyframe(kf1)
+        # a first BA of the pair (synchronous: everything after builds on it), then the unit again:
+        # with one keyframe fixed the scale is a free direction of the problem
+        self._apply_initial_ba([k0, k0 + 1])
+        self._rescale_pair(k0, unit)
+        for kf in (kf0, kf1):
+            self.db.add(kf.id, kf.bow)
+        n = max(frame.index - ref[0].index, 1)
+        step = inv_T(kf0.T_world_cam) @ kf1.T_world_cam
+        self._velocity = np.eye(4)  # the pair's motion spread over its frames: the first prediction
+        self._velocity[:3, :3] = Rotation.from_rotvec(Rotation.from_matrix(step[:3, :3]).as_rotvec() / n).as_matrix()
+        self._velocity[:3, 3] = step[:3, 3] / n
+        self._v_world = (kf1.T_world_cam[:3, 3] - kf0.T_world_cam[:3, 3]) / n
+        self._T = kf1.T_world_cam.copy()
+        self._ref_kf = kf1.id
+        self._frames_since_kf = 0
+        self._tracked_at_kf = len(ids)
+        self._lost_since = None
+        self._init_ref = None
+        self.stats["initializations"].append({"frame": frame.index, "ref_frame": ref[0].index, "model": tv.model,
+                                              "points": len(ids), "median_parallax_deg": float(np.median(tv.parallax_deg))})
+        if self._reinit_from is not None:
+            self.stats["reinitializations"] += 1
+            self._reinit_from = None
+
+    def _apply_initial_ba(self, window: list[int]) -> None:
+        problem = self.ba.snapshot(self.map, window)
+        # the first keyframe of the pair is the one held (keyframe 0, or the held pose on a restart)
+        problem = dataclasses.replace(problem, fixed=frozenset({window[0]}), free=frozenset({window[1]}))
+        res = self.ba.solve(problem)
+        self.ba.apply(self.map, res)
+        self.stats["ba_thread_cpu_s"] += res.cpu_s
+
+    def _rescale_pair(self, k0: int, unit: float) -> None:
+        """Scale the pair's map about keyframe k0 so that its landmarks' median depth there is `unit`."""
+        m = self.map
+        T0 = m.keyframes[k0].T_world_cam
+        lms = m.landmarks_of([k0])
+        depth = self._median_depth(k0)
+        if not np.isfinite(depth) or depth <= 0:
+            return
+        f = unit / depth
+        m.pos_world[lms] = T0[:3, 3] + f * (m.pos_world[lms] - T0[:3, 3])
+        T1 = m.keyframes[k0 + 1].T_world_cam
+        T1[:3, 3] = T0[:3, 3] + f * (T1[:3, 3] - T0[:3, 3])
+
+    def _median_depth(self, kf_id: int) -> float:
+        kf = self.map.keyframes[kf_id]
+        lms = kf.lm_ids[kf.lm_ids >= 0]
+        lms = lms[self.map.alive[lms]]
+        if len(lms) == 0:
+            return float("nan")
+        T_cw = inv_T(kf.T_world_cam)
+        return float(np.median(self.map.pos_world[lms] @ T_cw[2, :3] + T_cw[2, 3]))
+
+    def _recover(self, frame: Frame, feats: Features) -> TrackingStatus:
+        if self._reinit_from is not None:  # restarting: a relocalization into the old map still wins
+            res = self._relocalize(frame, feats)
+            if res is None:
+                return self._initialize(frame, feats)
+            self._reinit_from, self._init_ref = None, None
+            self.stats["relocalizations"] += 1
+            self._lost_since, self._velocity, self._T, self._frames_since_kf = None, np.eye(4), res[0], 0
+            return TrackingStatus.RELOCALIZED
+        lost_for = frame.t - self._lost_since
+        reinit, self.reinit_after_s = self.reinit_after_s, np.inf  # keyframe_slam's restart needs depth
+        try:
+            status = super()._recover(frame, feats)
+        finally:
+            self.reinit_after_s = reinit
+        if status == TrackingStatus.LOST and lost_for >= self.reinit_after_s:
+            self._reinit_from = (self._T.copy(), self._median_depth(self._ref_kf))
+            self._start_init(frame, feats)
+        return status
+
+    # ------------------------------------------------------------------------------ loops
+    def _match_masked(self, desc_a: np.ndarray, desc_b: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Matches a -> b allowed by mask (Na, Nb), ratio 0.8, at most triangulate_max_hamming bits;
+        each b once (the closest)."""
+        pairs = self._matcher.knnMatch(desc_a, desc_b, k=2, mask=mask)
+        good = [(p[0].queryIdx, p[0].trainIdx, p[0].distance) for p in pairs
+                if p and p[0].distance <= self.triangulate_max_hamming
+                and (len(p) < 2 or p[0].distance < 0.8 * p[1].distance)]
+        if not good:
+            return np.zeros(0, int), np.zeros(0, int)
+        a, b, d = (np.array(x) for x in zip(*good))
+        order = np.lexsort((d, b))
+        a, b = a[order].astype(int), b[order].astype(int)
+        first = np.r_[True, b[1:] != b[:-1]]
+        return a[first], b[first]
+
+    def _verify_against(self, feats: Features, cand_kf: int, min_inliers: int):
+        self._verified = super()._verify_against(feats, cand_kf, min_inliers)
+        return self._verified
+
+    def loop_scale(self, kf: Keyframe, T_world_cam_loop: np.ndarray, feat_lm_old: np.ndarray) -> tuple[float, int]:
+        """(scale of kf's map units in the old map's, pairs used): the median ratio of the depths, at
+        the loop pose and at kf's own pose, of the features that see a landmark in both maps."""
+        m = self.map
+        both = np.flatnonzero((feat_lm_old >= 0) & (kf.lm_ids >= 0) & (feat_lm_old != kf.lm_ids))
+        both = both[m.alive[kf.lm_ids[both]]]
+        if len(both) < self.loop_scale_min_pairs:
+            return 1.0, len(both)
+        T_old, T_cur = inv_T(T_world_cam_loop), inv_T(kf.T_world_cam)
+        z_old = m.pos_world[feat_lm_old[both]] @ T_old[2, :3] + T_old[2, 3]
+        z_cur = m.pos_world[kf.lm_ids[both]] @ T_cur[2, :3] + T_cur[2, 3]
+        ok = (z_old > 0) & (z_cur > 0)
+        if ok.sum() < self.loop_scale_min_pairs:
+            return 1.0, int(ok.sum())
+        return float(np.median(z_old[ok] / z_cur[ok])), int(ok.sum())
+
+    def _close_loop(self, kf: Keyframe, cand: int, T_world_cam_loop: np.ndarray) -> None:
+        self._join_ba()
+        m = self.map
+        s, n_pairs = self.loop_scale(kf, T_world_cam_loop, self._verified[1])
+        T_old = [k.T_world_cam.copy() for k in m.keyframes]
+        S_loop = T_world_cam_loop.copy()
+        S_loop[:3, :3] *= s  # kf's camera, in its own map units, expressed in the old map
+        self._loop_edges.append((cand, kf.id, inv_T(T_old[cand]) @ T_world_cam_loop))
+        edges = [(i, i + 1) for i in range(len(T_old) - 1)]
+        edges += [(i, j) for i, k in enumerate(m.keyframes) for j, w in k.covis.items() if j > i + 1 and w >= 100]
+        edges += self._loop_pairs  # earlier loops: held at the relative pose they were closed to
+        S_new = optimize_sim3_graph(T_old, edges, [(cand, kf.id, sim3_inv(T_old[cand]) @ S_loop)])
+        scale = np.array([sim3_scale(S) for S in S_new])
+        corr = np.array([S_new[i] @ inv_T(T_old[i]) for i in range(len(T_old))])  # world similarity per kf
+        n = m.n_landmarks
+        C = corr[m.first_kf[:n]]
+        m.pos_world[:n] = np.einsum("nij,nj->ni", C[:, :3, :3], m.pos_world[:n]) + C[:, :3, 3]
+        for k, S, sc in zip(m.keyframes, S_new, scale):
+            T = S.copy()
+            T[:3, :3] /= sc
+            k.T_world_cam = T
+        # every frame's offset from its keyframe was in that keyframe's old units
+        for i, (t, r, T_kc) in enumerate(self._frame_refs):
+            T_kc = T_kc.copy()
+            T_kc[:3, 3] *= scale[r]
+            self._frame_refs[i] = (t, r, T_kc)
+        r = self._ref_kf
+        T_rc = inv_T(T_old[r]) @ self._T
+        T_rc[:3, 3] *= scale[r]
+        self._T = m.keyframes[r].T_world_cam @ T_rc
+        self._velocity[:3, 3] *= scale[r]
+        self._v_world = corr[r][:3, :3] @ self._v_world  # rotated and rescaled with its keyframe
+        self._loop_pairs.append((cand, kf.id))
+        self._last_loop_kf = kf.id
+        self.stats["loop_closures"] += 1
+        self.stats["loop_scale"].append({"scale": s, "pairs": n_pairs})
+        self.stats["loop_closure_pairs"].append((m.keyframes[cand].frame_index, kf.frame_index,
+                                                 self._loop_edges[-1][2].tolist()))
