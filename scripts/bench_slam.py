@@ -5,9 +5,11 @@
 
 Recordings (default rig and realism, `--nav tour`, left + depth + right) are reused when their folder
 already holds a finished episode. Each replay runs in its own process so that its peak RSS and CPU
-time are its own; `rgbd` and `stereo` run with loop closure on and off. A loop closure is counted wrong
+time are its own; `rgbd`, `stereo` and `mono` run with loop closure on and off. A loop closure is counted wrong
 when its relative pose disagrees with ground truth by more than 0.3 m or 5 deg (the issue's rule).
-The table goes to stdout and, with every metric, to OUT/bench_slam.json.
+`mono` is scored after Sim3 alignment: `scale` is the fit's scale (the map's unit in metres; 1 for
+the SE3-scored systems) and `scale_drift_pct` the spread of Sim3 scales fitted on the final
+trajectory's four quarters (100 x (largest / smallest - 1)). The table goes to stdout and, with every metric, to OUT/bench_slam.json.
 On_frame times are wall-clock (harness compute.slam_ms_*); under a loaded machine the CPU figures are
 the steadier ones: cpu_p50/p95_ms (on_frame's own thread, rgbd/stereo time it themselves),
 cpu_ms_per_frame (compute.slam_cpu_s_per_sim_s / camera rate: process CPU inside on_frame calls) and
@@ -29,7 +31,7 @@ sys.path.insert(0, str(ROOT))
 
 from harness.atomic import write_json_atomic  # noqa: E402
 
-MAP_SYSTEMS = ("rgbd", "stereo")  # the ones with a loop-closure switch
+MAP_SYSTEMS = ("rgbd", "stereo", "mono")  # the ones with a loop-closure switch
 WRONG_LOOP_M, WRONG_LOOP_DEG = 0.3, 5.0
 
 
@@ -53,13 +55,33 @@ def replay_one(episode_dir: Path, name: str, loop_closure: bool, out_dir: Path) 
     metrics = replay(episode_dir, name, out_dir, prepared=(log, system, source))
     stats = dict(getattr(system, "stats", {}))
     metrics["slam_stats"] = stats
-    metrics["loops_wrong"] = wrong_loops(out_dir, stats.get("loop_closure_pairs", []))
+    # a monocular map's loop translations are in its own unit: the Sim3 fit's scale makes them metres
+    metrics["loops_wrong"] = wrong_loops(out_dir, stats.get("loop_closure_pairs", []), metrics["slam"].get("scale") or 1.0)
+    metrics["scale_drift_pct"] = scale_drift_pct(out_dir)
     write_json_atomic(out_dir / "bench.json", metrics)
     return metrics
 
 
-def wrong_loops(out_dir: Path, pairs) -> int:
-    """Accepted closures whose measured relative pose is off ground truth by > 0.3 m or 5 deg."""
+def scale_drift_pct(out_dir: Path, n_segments: int = 4) -> float | None:
+    """The final trajectory's scale consistency: Sim3 scales fitted on n_segments consecutive parts of
+    it (by frame), 100 x (largest / smallest - 1). 0 for a consistent scale, whatever its unit."""
+    from harness.formats.tum import read_tum
+    from harness.metrics.alignment import umeyama
+    from harness.metrics.errors import AlignmentError
+
+    gt, est = read_tum(out_dir / "gt.tum").matrices(), read_tum(out_dir / "est_final.tum").matrices()
+    n = min(len(gt), len(est))
+    try:
+        s = [umeyama(est[a:b, :3, 3], gt[a:b, :3, 3], with_scale=True).scale
+             for a, b in zip(np.linspace(0, n, n_segments + 1).astype(int)[:-1], np.linspace(0, n, n_segments + 1).astype(int)[1:])]
+    except AlignmentError:
+        return None
+    return 100.0 * (max(s) / min(s) - 1.0)
+
+
+def wrong_loops(out_dir: Path, pairs, scale: float = 1.0) -> int:
+    """Accepted closures whose measured relative pose (translation times scale: the Sim3 fit's, for a
+    monocular system) is off ground truth by > 0.3 m or 5 deg."""
     from harness.formats.tum import read_tum
 
     if not pairs:
@@ -70,7 +92,7 @@ def wrong_loops(out_dir: Path, pairs) -> int:
         G = np.linalg.inv(gt[i_old]) @ gt[i_new]
         E = np.linalg.inv(G) @ np.asarray(T_old_new)
         angle = np.degrees(np.arccos(np.clip((np.trace(E[:3, :3]) - 1) / 2, -1, 1)))
-        wrong += int(np.linalg.norm(E[:3, 3]) > WRONG_LOOP_M or angle > WRONG_LOOP_DEG)
+        wrong += int(np.linalg.norm(scale * np.asarray(T_old_new)[:3, 3] - G[:3, 3]) > WRONG_LOOP_M or angle > WRONG_LOOP_DEG)
     return wrong
 
 
@@ -98,6 +120,7 @@ def row(m: dict, family: str, seed: int) -> dict:
         "lost_pct": 100 * s["tracking_lost_frac"], "bad_pct": 100 * s["bad_frames_frac"],
         "loops": st.get("loop_closures"), "loops_rejected": st.get("loop_closures_rejected"),
         "loops_wrong": m.get("loops_wrong"),
+        "scale": s.get("scale"), "scale_drift_pct": m.get("scale_drift_pct"),
         "ms_p50": c["slam_ms_p50"], "ms_p95": c["slam_ms_p95"],
         "cpu_ms_per_frame": 1e3 * c["slam_cpu_s_per_sim_s"] / rate,
         "cpu_s_per_sim_s": c["slam_cpu_s_per_sim_s"], "rss_mb": c["peak_rss_mb"],
@@ -121,7 +144,7 @@ def thread_cpu(st: dict, m: dict) -> dict:
 COLUMNS = [("family", "{}"), ("seed", "{}"), ("system", "{}"), ("path_m", "{:.1f}"), ("ate_m", "{:.4f}"),
            ("ate_pct", "{:.3f}"), ("online_ate_m", "{:.3f}"), ("online_ate_pct", "{:.2f}"),
            ("rpe_m_per_m", "{:.4f}"), ("drift_pct", "{:.2f}"), ("lost_pct", "{:.1f}"), ("bad_pct", "{:.1f}"),
-           ("loops", "{}"), ("loops_rejected", "{}"), ("loops_wrong", "{}"), ("ms_p50", "{:.0f}"),
+           ("loops", "{}"), ("loops_rejected", "{}"), ("loops_wrong", "{}"), ("scale", "{:.3f}"), ("scale_drift_pct", "{:.1f}"), ("ms_p50", "{:.0f}"),
            ("ms_p95", "{:.0f}"), ("cpu_p50_ms", "{:.0f}"), ("cpu_p95_ms", "{:.0f}"), ("cpu_ms_per_frame", "{:.1f}"),
            ("cpu_s_per_sim_s", "{:.2f}"), ("cpu_all_s_per_sim_s", "{:.2f}"), ("rss_mb", "{:.0f}")]
 

@@ -42,6 +42,9 @@ _MONO_DEFAULTS = {
     "max_depth_m": 20.0,  # triangulated points, gated by parallax, not by a sensor's range
     "loop_drift_frac": 0.1,  # scale drift adds to pose drift before a loop closes
     "reinit_after_s": 2.0,  # a two-view restart is costlier than relocalization: give it longer
+    # triangulated landmarks are fewer than depth gives (about 110 tracked of 1000 features): on
+    # apartment s1 frames 380-560 (a turn past plain walls) 20 held 8 frames longer than 30 (0.35 vs 0.44 m)
+    "min_tracked": 20,
 }
 
 
@@ -134,7 +137,7 @@ class MonoSlam(KeyframeSlam):
                 self.map.add_observation(int(lm), c, cf)
 
     def _dead_reckon(self) -> None:
-        pass  # no gyro: hold the last pose
+        pass  # no gyro: hold the last pose (the smoothed-velocity dead reckoning measured no better: apartment s1 frames 380-560, 0.45 vs 0.44 m)
 
     # ------------------------------------------------------------------------- initialization
     def _initialize(self, frame: Frame, feats: Features) -> TrackingStatus:

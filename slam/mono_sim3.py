@@ -4,8 +4,8 @@ A monocular map drifts in scale as well as in pose, so a loop closure must corre
 graph can only bend the path and leaves each segment's scale as it was (tests/test_slam_mono.py
 measures both on one drifting loop). GTSAM 4.3 binds `Similarity3` with `BetweenFactorSimilarity3`,
 so the graph is ORB-SLAM's essential-graph form: one Sim3 node per keyframe, edges between consecutive
-and strongly covisible keyframes at their current relative pose, loop edges at their measured Sim3
-with a Cauchy kernel (FACTS.md), keyframe 0 fixed.
+and strongly covisible keyframes at their current relative pose, loop edges at their measured Sim3,
+keyframe 0 fixed.
 
 Convention here: a Sim3 is a 4x4 matrix S = [s R, t; 0, 1] acting as p' = s R p + t (scale s > 0).
 GTSAM's own matrix is [R, t/s; 0, 1/s] (p' = s (R p + t/s)); the two helpers below convert.
@@ -49,17 +49,22 @@ def from_gtsam(S: gtsam.Similarity3) -> np.ndarray:
 
 
 def optimize_sim3_graph(T_world_kf: list[np.ndarray], edges: list[tuple[int, int]],
-                        loops: list[tuple[int, int, np.ndarray]], iterations: int = 20) -> list[np.ndarray]:
+                        loops: list[tuple[int, int, np.ndarray]], iterations: int = 50) -> list[np.ndarray]:
     """Sim3 of every keyframe after the loop closure: new S_world_kf (4x4, [s R, t; 0, 1]) from the
     current rigid T_world_kf (scale 1). edges (i, j) keep the current T_i^-1 T_j; loops (i, j, S_i_j)
-    are measured similarities (kf j's map units expressed in kf i's)."""
+    are measured similarities (kf j's map units expressed in kf i's).
+
+    The loop edges are Gaussian, not Cauchy as in the SE3 graph (slam.pose_graph): a scale drift puts
+    the loop's error at tens of sigmas, where Cauchy(1) takes it for an outlier and down-weights it
+    away (measured in tests/test_slam_mono.py: a 1.22x drift between the halves of a loop stayed
+    1.21x with Cauchy, 1.001x without, even with the loop's neighbourhood moved first as ORB-SLAM
+    does). Aliased places are rejected before this, by keyframe_slam's odometry-consistency check."""
     graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
     for k, T in enumerate(T_world_kf):
         values.insert(k, to_gtsam(T))
     graph.add(gtsam.PriorFactorSimilarity3(0, to_gtsam(T_world_kf[0]), gtsam.noiseModel.Isotropic.Sigma(7, 1e-6)))
     edge = gtsam.noiseModel.Diagonal.Sigmas(_EDGE_SIGMAS)
-    loop = gtsam.noiseModel.Robust.Create(gtsam.noiseModel.mEstimator.Cauchy.Create(1.0),
-                                          gtsam.noiseModel.Diagonal.Sigmas(_LOOP_SIGMAS))
+    loop = gtsam.noiseModel.Diagonal.Sigmas(_LOOP_SIGMAS)
     for i, j in edges:
         graph.add(gtsam.BetweenFactorSimilarity3(i, j, to_gtsam(np.linalg.inv(T_world_kf[i]) @ T_world_kf[j]), edge))
     for i, j, S_ij in loops:

@@ -1,0 +1,212 @@
+"""`mono` (the left camera alone, scored after Sim3 alignment) on a short recorded walk, its two-view
+initialization on real frames, and its Sim3 pose graph against the SE3 one on a loop drifting in scale.
+
+One walk is simulated once (apartment seed 1, 12 s, about 3.9 m, default rig and realism) with `mono`
+running live and the left images logged losslessly; the tests replay it. The ATE bound is one that a
+broken system cannot meet: frames delivered out of order (each odd frame shows the image of two frames
+before) or the answer inverted (T_cam_world for T_world_cam) exceed it (test_broken_inputs_fail_the_bound).
+The principal point told 5 px off does not: on this walk it gave 45.4 mm against 44.0 mm, which Sim3
+alignment and BA absorb at this length, so it is not among them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import harness.record
+from harness.episode import Episode
+from harness.metrics.alignment import umeyama
+from harness.record import SensorLogReader, SensorLogWriter
+from harness.replay import prepare, replay
+from harness.spec import EpisodeSpec
+from harness.types import Estimate, Frame, Trajectory
+from slam.frontend import OrbFrontend, match_in_window
+from slam.keyframe_slam import inv_T
+from slam.mono_init import initialize_two_view
+from slam.mono_sim3 import optimize_sim3_graph, sim3_scale
+from slam.pose_graph import optimize_pose_graph
+
+# Sim3 final ATE bound on the 12 s walk (3.85 m of path), metres. Measured with scenes 0.3.0, sensors as
+# committed (lossless log): mono 44.0 mm (1.1 % of the path); frames out of order 245 mm.
+ATE_BOUND_M = 0.07
+
+
+class _LosslessLog(SensorLogWriter):
+    """The recorder with PNG images: JPEG changes RGB by a few grey levels, so only a lossless log can
+    replay to the live run's trajectory byte for byte (harness/record.py)."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **{**kwargs, "image_format": "png"})
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    ep = tmp_path_factory.mktemp("rec") / "ep"
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(harness.record, "SensorLogWriter", _LosslessLog)
+        m = Episode(EpisodeSpec(scene="apartment", seed=1, duration_s=12.0, slam="mono", record=True), ep).run()
+    assert m["slam"]["align"] == "sim3"  # a left-camera-only system: scored Sim3
+    return ep
+
+
+def _replay_with(recorded, out, wrap=None):
+    log, system, source = prepare(recorded, "mono")
+    return replay(recorded, "mono", out, prepared=(log, wrap(system) if wrap else system, source))
+
+
+def test_tracks_the_walk_within_its_bound_after_sim3_alignment(recorded, tmp_path):
+    m = _replay_with(recorded, tmp_path)
+    s = m["slam"]
+    print({k: s[k] for k in ("ate_rmse_m", "scale", "ate_online_rmse_m", "tracking_lost_frac", "bad_frames_frac")})
+    assert s["align"] == "sim3" and s["coverage"] == 1.0
+    assert 1e-5 < s["ate_rmse_m"] < ATE_BOUND_M  # an estimate, not ground truth, and a good one
+    assert s["scale"] != pytest.approx(1.0, abs=0.05)  # the map has its own unit: the fit had to scale it
+    assert s["ate_rot_rotalign_rmse_deg"] < 2.0
+    # lost only until the two-view initialization (about half a second of walking), then tracking
+    assert 0.0 < s["tracking_lost_frac"] < 0.1
+
+
+def test_every_frame_is_answered_lost_until_initialized(recorded):
+    from slam.mono import MonoSlam
+
+    log = SensorLogReader(recorded)
+    system = MonoSlam()
+    system.reset(log.rig_nominal)
+    statuses = [system.on_frame(f).status.value for f, _ in log.frames(streams=frozenset({"left"}))][:40]
+    first = statuses.index("tracking")
+    assert 2 <= first <= 15 and set(statuses[:first]) == {"lost"}
+    init = system.stats["initializations"][0]
+    assert init["frame"] == first and init["points"] >= 100 and init["median_parallax_deg"] >= 1.0
+
+
+def test_replay_gives_the_live_run_byte_for_byte_and_is_repeatable(recorded, tmp_path):
+    _replay_with(recorded, tmp_path / "a")
+    _replay_with(recorded, tmp_path / "b")
+    live = (recorded / "est_final.tum").read_bytes()
+    assert (tmp_path / "a" / "est_final.tum").read_bytes() == live
+    assert (tmp_path / "b" / "est_final.tum").read_bytes() == live
+    assert (tmp_path / "a" / "est_online.tum").read_bytes() == (recorded / "est_online.tum").read_bytes()
+
+
+class _Broken:
+    """mono with one thing wrong: the frames out of order, or its answer inverted."""
+
+    def __init__(self, inner, how):
+        self.inner, self.how = inner, how
+        self.name, self.streams, self.oracle = inner.name, inner.streams, False
+        self._older: list[np.ndarray] = []
+
+    def reset(self, rig):
+        self.inner.reset(rig)
+
+    def on_imu(self, s):
+        self.inner.on_imu(s)
+
+    def on_frame(self, f):
+        if self.how == "out_of_order":
+            self._older = (self._older + [f.left])[-3:]
+            if f.index % 2 == 1 and len(self._older) == 3:
+                f = Frame(f.index, f.t, self._older[0], f.right, f.depth)
+        e = self.inner.on_frame(f)
+        return Estimate(inv_T(e.T_world_cam), e.status) if self.how == "inverted" else e
+
+    def finish(self):
+        traj = self.inner.finish()
+        if self.how == "inverted":
+            traj = Trajectory.from_matrices(traj.t, np.array([inv_T(T) for T in traj.matrices()]))
+        return traj
+
+
+@pytest.mark.parametrize("how", ["out_of_order", "inverted"])
+def test_broken_inputs_fail_the_bound(recorded, tmp_path, how):
+    s = _replay_with(recorded, tmp_path, wrap=lambda sys_: _Broken(sys_, how))["slam"]
+    print(how, s["ate_rmse_m"], s["tracking_lost_frac"])
+    assert s["ate_rmse_m"] > ATE_BOUND_M
+
+
+def test_two_view_initialization_finds_the_true_motion_and_refuses_no_parallax(recorded):
+    """Against the first frame, a frame within the first second of walking initializes (the first one
+    to pass the parallax checks), and its rotation and translation direction match ground truth; the
+    same frame twice (no parallax, pixels shifted 0.3 px) initializes nothing."""
+    log = SensorLogReader(recorded)
+    frames = [(f, gt) for f, gt in log.frames(streams=frozenset({"left"}))][:16]
+    K = log.rig_nominal.cameras["left"].intrinsics.K
+    fe = OrbFrontend(1000)
+    f0, g0 = frames[0]
+    a = fe.extract(f0.left)
+    for f1, g1 in frames[1:]:
+        b = fe.extract(f1.left)
+        pi, fi = match_in_window(b, a.uv, a.desc, 80.0, ratio=0.9, k_nearest=20)
+        tv = initialize_two_view(a.uv[pi], b.uv[fi], K, fe.scale ** b.octave[fi])
+        if tv is not None:
+            break
+    assert tv is not None and len(tv.good) >= 100 and np.median(tv.parallax_deg) >= 1.0
+    G = inv_T(np.asarray(g1["T_world_left_optical"])) @ np.asarray(g0["T_world_left_optical"])  # true T_c1_c0
+    dR = G[:3, :3].T @ tv.T_c1_c0[:3, :3]
+    rot_err_deg = np.degrees(np.arccos(np.clip((np.trace(dR) - 1) / 2, -1, 1)))
+    t_true = G[:3, 3] / np.linalg.norm(G[:3, 3])
+    dir_err_deg = np.degrees(np.arccos(np.clip(t_true @ tv.T_c1_c0[:3, 3], -1, 1)))
+    print(tv.model, rot_err_deg, dir_err_deg, len(tv.good))
+    assert rot_err_deg < 0.5 and dir_err_deg < 10.0
+    c = fe.extract(f1.left)
+    pj, fj = match_in_window(c, b.uv, b.desc, 80.0, ratio=0.9, k_nearest=20)
+    assert initialize_two_view(b.uv[pj], c.uv[fj] + 0.3, K, fe.scale ** c.octave[fj]) is None
+
+
+def _drifting_loop(n: int = 40, drift_per_kf: float = 0.01):
+    """Keyframes on a 4 m circle (ground truth, camera looking inward) and their estimate, chained from
+    relative poses whose translation shrinks by drift_per_kf a keyframe (a monocular map's scale
+    drift), plus the loop's measured Sim3 from the first keyframe to the last."""
+    def pose(a):
+        T = np.eye(4)
+        c, s = np.cos(a), np.sin(a)
+        T[:3, :3] = np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
+        T[:3, 3] = [2 * np.sin(a), 0, -2 * np.cos(a)]
+        return T
+
+    gt = [pose(2 * np.pi * k / n * 0.95) for k in range(n)]
+    est, units = [gt[0]], [1.0]
+    for k in range(1, n):
+        rel = inv_T(gt[k - 1]) @ gt[k]
+        units.append(units[-1] * (1 - drift_per_kf))
+        rel[:3, 3] *= units[-1]
+        est.append(est[-1] @ rel)
+    S_loop = inv_T(gt[0]) @ gt[-1]  # true relative pose; the last keyframe's unit is units[-1] of kf 0's
+    S_loop[:3, :3] /= units[-1]
+    return gt, est, S_loop
+
+
+def _segment_scale_ratio(p_gt, p_est):
+    """Sim3 scale fitted on the second half over that of the first: 1 is a consistent scale."""
+    h = len(p_gt) // 2
+    s1 = umeyama(p_est[:h], p_gt[:h], with_scale=True).scale
+    s2 = umeyama(p_est[h:], p_gt[h:], with_scale=True).scale
+    return s2 / s1
+
+
+def test_the_sim3_pose_graph_recovers_scale_consistency_after_a_loop_closure():
+    """A loop of 40 keyframes whose scale shrinks 1 % a keyframe: before the closure the second half's
+    scale is 1.22x the first's. The Sim3 graph brings it within 3 % (and the loop's end onto its
+    start); the SE3 graph with the same loop (scale dropped) can only bend the path: scale stays off."""
+    gt, est, S_loop = _drifting_loop()
+    p_gt = np.array([T[:3, 3] for T in gt])
+    p_est = np.array([T[:3, 3] for T in est])
+    before = _segment_scale_ratio(p_gt, p_est)
+    edges = [(i, i + 1) for i in range(len(est) - 1)]
+    S_new = optimize_sim3_graph(est, edges, [(0, len(est) - 1, S_loop)])
+    after_sim3 = _segment_scale_ratio(p_gt, np.array([S[:3, 3] for S in S_new]))
+    T_loop_se3 = S_loop.copy()
+    T_loop_se3[:3, :3] /= sim3_scale(S_loop)
+    T_se3 = optimize_pose_graph(est, edges, [(0, len(est) - 1, T_loop_se3)])
+    after_se3 = _segment_scale_ratio(p_gt, np.array([T[:3, 3] for T in T_se3]))
+    print(f"second-half / first-half scale: before {before:.3f}, Sim3 graph {after_sim3:.3f}, SE3 graph {after_se3:.3f}")
+    assert before > 1.15
+    assert abs(after_sim3 - 1) < 0.03
+    assert abs(after_se3 - 1) > 0.1
+
+    def ate(p):
+        a = umeyama(p, p_gt, with_scale=True)
+        return np.sqrt((((a.scale * p @ a.R.T + a.t) - p_gt) ** 2).sum(1).mean())
+
+    assert ate(np.array([S[:3, 3] for S in S_new])) < 0.3 * ate(p_est)
