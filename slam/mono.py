@@ -56,13 +56,17 @@ class MonoSlam(KeyframeSlam):
     def __init__(self, init_median_depth: float = 2.5, init_window_px: float = 80.0, init_max_age_s: float = 1.0,
                  init_min_points: int = 100, init_min_parallax_deg: float = 1.0, min_parallax_deg: float = 0.6,
                  triangulate_kfs: int = 10, triangulate_max_hamming: int = 50, loop_scale_min_pairs: int = 20,
-                 **options):
+                 loop_blind_mps: float = 0.5, loop_blind_dps: float = 30.0, **options):
         super().__init__(**{**_MONO_DEFAULTS, **options})
         self.options.update(init_median_depth=init_median_depth, init_window_px=init_window_px,
                             init_max_age_s=init_max_age_s, init_min_points=init_min_points,
                             init_min_parallax_deg=init_min_parallax_deg, min_parallax_deg=min_parallax_deg,
                             triangulate_kfs=triangulate_kfs, triangulate_max_hamming=triangulate_max_hamming,
-                            loop_scale_min_pairs=loop_scale_min_pairs)
+                            loop_scale_min_pairs=loop_scale_min_pairs, loop_blind_mps=loop_blind_mps,
+                            loop_blind_dps=loop_blind_dps)
+        # a loop's allowed correction grows with the time spent lost between its two keyframes: a
+        # held pose is off by what the walk did meanwhile (map units / s, deg / s)
+        self.loop_blind_mps, self.loop_blind_rad_s = loop_blind_mps, np.radians(loop_blind_dps)
         self.init_median_depth, self.init_window_px, self.init_max_age_s = init_median_depth, init_window_px, init_max_age_s
         self.init_min_points, self.init_min_parallax_deg = init_min_points, init_min_parallax_deg
         self.min_parallax_deg, self.triangulate_kfs = min_parallax_deg, triangulate_kfs
@@ -72,6 +76,7 @@ class MonoSlam(KeyframeSlam):
     # ------------------------------------------------------------------ keyframe_slam's hooks
     def reset(self, rig: RigInfo) -> None:
         super().reset(rig)
+        self.camera_rate_hz = rig.camera_rate_hz
         self.depth_range = (1e-3, np.inf)  # map units; _new_keyframe gates by max_depth_m
         self._init_ref: tuple[Frame, Features] | None = None  # the two-view reference frame
         self._init_frames: list[tuple[int, Features]] = []
@@ -80,6 +85,8 @@ class MonoSlam(KeyframeSlam):
         self._feat_lm_new = np.zeros(0, int)
         self._verified = None  # the last loop verification's answer (T_world_cam, feat_lm, n)
         self._loop_pairs: list[tuple[int, int]] = []
+        self._lost_frames: list[int] = []  # indices of the frames answered lost
+        self._restart_kfs: set[int] = set()  # first keyframe of each restarted map
         self.stats.update(initializations=[], loop_scale=[])
 
     def _baseline(self, rig: RigInfo) -> float:
@@ -221,6 +228,7 @@ class MonoSlam(KeyframeSlam):
         self.stats["initializations"].append({"frame": frame.index, "ref_frame": ref[0].index, "model": tv.model,
                                               "points": len(ids), "median_parallax_deg": float(np.median(tv.parallax_deg))})
         if self._reinit_from is not None:
+            self._restart_kfs.add(k0)
             self.stats["reinitializations"] += 1
             self._reinit_from = None
 
@@ -274,7 +282,26 @@ class MonoSlam(KeyframeSlam):
             self._start_init(frame, feats)
         return status
 
+    def _on_frame(self, frame: Frame):
+        est = super()._on_frame(frame)
+        if est.status == TrackingStatus.LOST:
+            self._lost_frames.append(frame.index)
+        return est
+
     # ------------------------------------------------------------------------------ loops
+    def try_loop(self, kf: Keyframe, cand: int) -> str:
+        """keyframe_slam's loop check, its allowed correction widened by the blind time (frames
+        answered lost) between the candidate's frame and kf's."""
+        lost = np.asarray(self._lost_frames)
+        blind_s = float(((lost >= self.map.keyframes[cand].frame_index) & (lost <= kf.frame_index)).sum()) / self.camera_rate_hz
+        base = self.loop_max_corr_m, self.loop_max_corr_rad
+        self.loop_max_corr_m = base[0] + self.loop_blind_mps * blind_s
+        self.loop_max_corr_rad = min(base[1] + self.loop_blind_rad_s * blind_s, np.pi)
+        try:
+            return super().try_loop(kf, cand)
+        finally:
+            self.loop_max_corr_m, self.loop_max_corr_rad = base
+
     def _match_masked(self, desc_a: np.ndarray, desc_b: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Matches a -> b allowed by mask (Na, Nb), ratio 0.8, at most triangulate_max_hamming bits;
         each b once (the closest)."""
@@ -318,10 +345,12 @@ class MonoSlam(KeyframeSlam):
         S_loop = T_world_cam_loop.copy()
         S_loop[:3, :3] *= s  # kf's camera, in its own map units, expressed in the old map
         self._loop_edges.append((cand, kf.id, inv_T(T_old[cand]) @ T_world_cam_loop))
-        edges = [(i, i + 1) for i in range(len(T_old) - 1)]
+        # a restarted map's first keyframe is joined to the last one before by its held pose only: a weak edge
+        edges = [(i, i + 1) for i in range(len(T_old) - 1) if i + 1 not in self._restart_kfs]
+        weak = [(i - 1, i) for i in sorted(self._restart_kfs)]
         edges += [(i, j) for i, k in enumerate(m.keyframes) for j, w in k.covis.items() if j > i + 1 and w >= 100]
         edges += self._loop_pairs  # earlier loops: held at the relative pose they were closed to
-        S_new = optimize_sim3_graph(T_old, edges, [(cand, kf.id, sim3_inv(T_old[cand]) @ S_loop)])
+        S_new = optimize_sim3_graph(T_old, edges, [(cand, kf.id, sim3_inv(T_old[cand]) @ S_loop)], weak_edges=weak)
         scale = np.array([sim3_scale(S) for S in S_new])
         corr = np.array([S_new[i] @ inv_T(T_old[i]) for i in range(len(T_old))])  # world similarity per kf
         n = m.n_landmarks

@@ -49,10 +49,12 @@ def from_gtsam(S: gtsam.Similarity3) -> np.ndarray:
 
 
 def optimize_sim3_graph(T_world_kf: list[np.ndarray], edges: list[tuple[int, int]],
-                        loops: list[tuple[int, int, np.ndarray]], iterations: int = 50) -> list[np.ndarray]:
+                        loops: list[tuple[int, int, np.ndarray]], weak_edges: list[tuple[int, int]] = (),
+                        iterations: int = 50) -> list[np.ndarray]:
     """Sim3 of every keyframe after the loop closure: new S_world_kf (4x4, [s R, t; 0, 1]) from the
     current rigid T_world_kf (scale 1). edges (i, j) keep the current T_i^-1 T_j; loops (i, j, S_i_j)
-    are measured similarities (kf j's map units expressed in kf i's).
+    are measured similarities (kf j's map units expressed in kf i's). weak_edges (i, j): as edges with
+    100x the sigmas (a map restarted at a held pose: its place and unit are guesses).
 
     The loop edges are Gaussian, not Cauchy as in the SE3 graph (slam.pose_graph): a scale drift puts
     the loop's error at tens of sigmas, where Cauchy(1) takes it for an outlier and down-weights it
@@ -67,6 +69,9 @@ def optimize_sim3_graph(T_world_kf: list[np.ndarray], edges: list[tuple[int, int
     loop = gtsam.noiseModel.Diagonal.Sigmas(_LOOP_SIGMAS)
     for i, j in edges:
         graph.add(gtsam.BetweenFactorSimilarity3(i, j, to_gtsam(np.linalg.inv(T_world_kf[i]) @ T_world_kf[j]), edge))
+    weak = gtsam.noiseModel.Diagonal.Sigmas(100 * _EDGE_SIGMAS)
+    for i, j in weak_edges:
+        graph.add(gtsam.BetweenFactorSimilarity3(i, j, to_gtsam(np.linalg.inv(T_world_kf[i]) @ T_world_kf[j]), weak))
     for i, j, S_ij in loops:
         graph.add(gtsam.BetweenFactorSimilarity3(i, j, to_gtsam(S_ij), loop))
     params = gtsam.LevenbergMarquardtParams()
