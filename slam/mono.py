@@ -17,6 +17,10 @@ recognition and relocalization are theirs, unchanged):
   old map's (the median ratio of the depths of the features that see a landmark in both), and the
   keyframes are corrected by a Sim3 pose graph (slam.mono_sim3); landmarks move with their first
   keyframe's similarity and every frame's offset from its keyframe is rescaled with it.
+- Loops are checked against the odometry as keyframe_slam does (same limits). Widening the allowed
+  correction with the time spent lost between the two keyframes (0.5 units/s, 30 deg/s) was tried on
+  apartment s1 (65.7 m): 37 closures accepted, 21 of them wrong by the bench's rule (> 0.3 m or 5 deg
+  from ground truth), so it is not done: the posters alias.
 - While lost it holds its last pose (no gyro to dead-reckon on); after `reinit_after_s` without a
   relocalization it initializes again from two views, at the held pose, with the unit of the old map
   (the median depth of its last keyframe's landmarks), joined to it by the pose graph's chain edge.
@@ -40,7 +44,6 @@ from slam.mono_sim3 import optimize_sim3_graph, sim3_inv, sim3_scale
 # keyframe_slam's defaults that mean something else without metric depth (see each comment)
 _MONO_DEFAULTS = {
     "max_depth_m": 20.0,  # triangulated points, gated by parallax, not by a sensor's range
-    "loop_drift_frac": 0.1,  # scale drift adds to pose drift before a loop closes
     "reinit_after_s": 2.0,  # a two-view restart is costlier than relocalization: give it longer
     # triangulated landmarks are fewer than depth gives (about 110 tracked of 1000 features): on
     # apartment s1 frames 380-560 (a turn past plain walls) 20 held 8 frames longer than 30 (0.35 vs 0.44 m)
@@ -56,17 +59,13 @@ class MonoSlam(KeyframeSlam):
     def __init__(self, init_median_depth: float = 2.5, init_window_px: float = 80.0, init_max_age_s: float = 1.0,
                  init_min_points: int = 100, init_min_parallax_deg: float = 1.0, min_parallax_deg: float = 0.6,
                  triangulate_kfs: int = 10, triangulate_max_hamming: int = 50, loop_scale_min_pairs: int = 20,
-                 loop_blind_mps: float = 0.5, loop_blind_dps: float = 30.0, **options):
+                 **options):
         super().__init__(**{**_MONO_DEFAULTS, **options})
         self.options.update(init_median_depth=init_median_depth, init_window_px=init_window_px,
                             init_max_age_s=init_max_age_s, init_min_points=init_min_points,
                             init_min_parallax_deg=init_min_parallax_deg, min_parallax_deg=min_parallax_deg,
                             triangulate_kfs=triangulate_kfs, triangulate_max_hamming=triangulate_max_hamming,
-                            loop_scale_min_pairs=loop_scale_min_pairs, loop_blind_mps=loop_blind_mps,
-                            loop_blind_dps=loop_blind_dps)
-        # a loop's allowed correction grows with the time spent lost between its two keyframes: a
-        # held pose is off by what the walk did meanwhile (map units / s, deg / s)
-        self.loop_blind_mps, self.loop_blind_rad_s = loop_blind_mps, np.radians(loop_blind_dps)
+                            loop_scale_min_pairs=loop_scale_min_pairs)
         self.init_median_depth, self.init_window_px, self.init_max_age_s = init_median_depth, init_window_px, init_max_age_s
         self.init_min_points, self.init_min_parallax_deg = init_min_points, init_min_parallax_deg
         self.min_parallax_deg, self.triangulate_kfs = min_parallax_deg, triangulate_kfs
@@ -76,7 +75,6 @@ class MonoSlam(KeyframeSlam):
     # ------------------------------------------------------------------ keyframe_slam's hooks
     def reset(self, rig: RigInfo) -> None:
         super().reset(rig)
-        self.camera_rate_hz = rig.camera_rate_hz
         self.depth_range = (1e-3, np.inf)  # map units; _new_keyframe gates by max_depth_m
         self._init_ref: tuple[Frame, Features] | None = None  # the two-view reference frame
         self._init_frames: list[tuple[int, Features]] = []
@@ -85,7 +83,6 @@ class MonoSlam(KeyframeSlam):
         self._feat_lm_new = np.zeros(0, int)
         self._verified = None  # the last loop verification's answer (T_world_cam, feat_lm, n)
         self._loop_pairs: list[tuple[int, int]] = []
-        self._lost_frames: list[int] = []  # indices of the frames answered lost
         self._restart_kfs: set[int] = set()  # first keyframe of each restarted map
         self.stats.update(initializations=[], loop_scale=[])
 
@@ -282,26 +279,7 @@ class MonoSlam(KeyframeSlam):
             self._start_init(frame, feats)
         return status
 
-    def _on_frame(self, frame: Frame):
-        est = super()._on_frame(frame)
-        if est.status == TrackingStatus.LOST:
-            self._lost_frames.append(frame.index)
-        return est
-
     # ------------------------------------------------------------------------------ loops
-    def try_loop(self, kf: Keyframe, cand: int) -> str:
-        """keyframe_slam's loop check, its allowed correction widened by the blind time (frames
-        answered lost) between the candidate's frame and kf's."""
-        lost = np.asarray(self._lost_frames)
-        blind_s = float(((lost >= self.map.keyframes[cand].frame_index) & (lost <= kf.frame_index)).sum()) / self.camera_rate_hz
-        base = self.loop_max_corr_m, self.loop_max_corr_rad
-        self.loop_max_corr_m = base[0] + self.loop_blind_mps * blind_s
-        self.loop_max_corr_rad = min(base[1] + self.loop_blind_rad_s * blind_s, np.pi)
-        try:
-            return super().try_loop(kf, cand)
-        finally:
-            self.loop_max_corr_m, self.loop_max_corr_rad = base
-
     def _match_masked(self, desc_a: np.ndarray, desc_b: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Matches a -> b allowed by mask (Na, Nb), ratio 0.8, at most triangulate_max_hamming bits;
         each b once (the closest)."""
