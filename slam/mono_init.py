@@ -81,7 +81,7 @@ def check_points(T_c1_c0: np.ndarray, p_c0: np.ndarray, uv0: np.ndarray, uv1: np
     return ok, np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
 
 
-def _motion_candidates(model: str, M: np.ndarray, inl: np.ndarray, uv0, uv1, K) -> list[np.ndarray]:
+def _motion_candidates(model: str, M: np.ndarray, K: np.ndarray) -> list[np.ndarray]:
     """T_c1_c0 hypotheses (|t| = 1) of a homography (its decompositions) or an essential matrix (the
     four (R, t) pairs; cheirality picks one below)."""
     out = []
@@ -122,7 +122,7 @@ def initialize_two_view(uv0: np.ndarray, uv1: np.ndarray, K: np.ndarray, sigma_p
     idx = np.flatnonzero(inl)
     gate = 2.0 * np.sqrt(_CHI2_2DOF) * sigma_px[idx]
     results = []
-    for T in _motion_candidates(model, M, inl, uv0, uv1, K):
+    for T in _motion_candidates(model, M, K):
         p = triangulate(T, uv0[idx], uv1[idx], K)
         ok, par = check_points(T, p, uv0[idx], uv1[idx], K, gate)
         ok &= par > point_parallax_deg
