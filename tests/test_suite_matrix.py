@@ -59,7 +59,7 @@ def test_overrides_deep_merge_into_the_episode_spec(tmp_path):
 @pytest.mark.parametrize("text, expected", [
     (TINY.replace("name: mini", "name: mini\ncolour: red"), "colour: unknown key"),
     (TINY.replace("    overrides", "    seed_list: [3]\n    overrides"), "matrix.0.seed_list: unknown key"),
-    (TINY.replace("slam: [oracle]", "slam: [orbslam9]"), "unknown SLAM system 'orbslam9'; valid: oracle"),
+    (TINY.replace("slam: [oracle]", "slam: [orbslam9]"), "unknown SLAM system 'orbslam9'; valid: mono, oracle"),
     (TINY.replace("scenes: [corridor]", "scenes: [castle]"), "unknown scene 'castle'"),
     (TINY.replace("nav: [tour]", "nav: [teleport]"), "unknown navigator 'teleport'"),
     (TINY.replace("seeds: [1, 2]", "seeds: [1, 1000]"), "seed 1000 is in the training range (>= 1000)"),
