@@ -14,6 +14,7 @@ _BUILTIN: dict[str, str | Callable] = {
     "rgbd": "slam.rgbd:RgbdSlam",
     "stereo": "slam.stereo:StereoSlam",
     "vio": "slam.vio:VioSlam",
+    "mono": "slam.mono:MonoSlam",
 }
 
 
