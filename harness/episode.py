@@ -155,14 +155,17 @@ class Episode:
         extra_streams: frozenset[str] = frozenset(),
         frame_hook: Callable[[Frame], None] | None = None,
         observers: tuple[Observer, ...] = (),
+        record_image_format: str = "jpg",
     ):
         """extra_streams: camera streams to render (and record) beyond what the consumers ask
         (benchmarks, tools); frame_hook: called with every frame after the SLAM system has seen it;
-        observers: more watchers of the loop (see Observer)."""
+        observers: more watchers of the loop (see Observer); record_image_format: "jpg" or "png" for
+        the recorded RGB (png is lossless: a replay then equals the live run byte for byte)."""
         self.spec = spec
         self.dir = Path(episode_dir)
         self.progress = progress
         self.extra_streams = frozenset(extra_streams)
+        self.record_image_format = record_image_format
         self.observers: list[Observer] = list(observers) + ([_FrameHook(frame_hook)] if frame_hook else [])
         self.trace = _Trace()
         self._wall_start = time.perf_counter()
@@ -287,7 +290,8 @@ class Episode:
         if spec.record:
             from harness.record import SensorLogWriter
 
-            writer = SensorLogWriter(self.dir, self.sensors.rig_true, self.sensors.rig_nominal, self.streams)
+            writer = SensorLogWriter(self.dir, self.sensors.rig_true, self.sensors.rig_nominal, self.streams,
+                                     image_format=self.record_image_format)
             self.observers.insert(0, _SensorLogObserver(writer))
         if spec.rerun:
             from harness.inspect.rerun_recorder import RerunObserver

@@ -23,7 +23,7 @@ and records the reason in `events` (the episode writes them to events.jsonl).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -62,8 +62,12 @@ class OmplNavigator:
 
     def __init__(self, planner: str = "rrtconnect", seed: int = 0, config: NavConfig | None = None,
                  grid: GridConfig | None = None, limits: MotionLimits | None = None,
-                 command_limits: CommandLimits | None = None) -> None:
+                 command_limits: CommandLimits | None = None, scan_rad: float | None = None) -> None:
+        """scan_rad: the look around before the first plan (rad; 0 none), overriding config's (so that a
+        spec's nav_options can set it)."""
         self.cfg = config or NavConfig()
+        if scan_rad is not None:
+            self.cfg = replace(self.cfg, scan_rad=float(scan_rad))
         self.planner = GridPlanner(PlannerConfig(name=planner))
         self.seed = int(seed)
         self.grid_cfg = grid or GridConfig()

@@ -135,6 +135,11 @@ def match_descriptors(desc_a: np.ndarray, desc_b: np.ndarray, ratio: float = 0.7
     pairs = cv2.BFMatcher(cv2.NORM_HAMMING).knnMatch(desc_a, desc_b, k=2)
     good = [(m[0].queryIdx, m[0].trainIdx, m[0].distance) for m in pairs
             if len(m) == 2 and m[0].distance < ratio * m[1].distance and m[0].distance <= max_hamming]
+    return closest_per_train(good)
+
+
+def closest_per_train(good: list[tuple[int, int, float]]) -> tuple[np.ndarray, np.ndarray]:
+    """(idx_a, idx_b) of matches (query, train, distance), each train index kept once: its closest."""
     if not good:
         return np.zeros(0, int), np.zeros(0, int)
     a, b, d = (np.array(x) for x in zip(*good))

@@ -35,7 +35,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from harness.types import Frame, RigInfo, TrackingStatus
-from slam.frontend import Features, match_in_window
+from slam.frontend import Features, closest_per_train, match_in_window
 from slam.keyframe_slam import KeyframeSlam, inv_T
 from slam.map import Keyframe
 from slam.mono_init import _CHI2_1DOF, _CHI2_2DOF, check_points, epipolar_mask, initialize_two_view, triangulate
@@ -287,13 +287,7 @@ class MonoSlam(KeyframeSlam):
         good = [(p[0].queryIdx, p[0].trainIdx, p[0].distance) for p in pairs
                 if p and p[0].distance <= self.triangulate_max_hamming
                 and (len(p) < 2 or p[0].distance < 0.8 * p[1].distance)]
-        if not good:
-            return np.zeros(0, int), np.zeros(0, int)
-        a, b, d = (np.array(x) for x in zip(*good))
-        order = np.lexsort((d, b))
-        a, b = a[order].astype(int), b[order].astype(int)
-        first = np.r_[True, b[1:] != b[:-1]]
-        return a[first], b[first]
+        return closest_per_train(good)
 
     def _verify_against(self, feats: Features, cand_kf: int, min_inliers: int):
         self._verified = super()._verify_against(feats, cand_kf, min_inliers)

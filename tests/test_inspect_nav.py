@@ -32,7 +32,7 @@ from harness.episode import Episode
 from harness.spec import EpisodeSpec
 d = Path(sys.argv[1])
 spec = EpisodeSpec(scene="apartment", seed=0, slam="oracle", nav="ompl", goals=1, duration_s=float(sys.argv[2]),
-                   rerun=True)
+                   rerun=True, nav_options={"scan_rad": 0.0})  # no look around first: plans within 5 s
 ep = Episode(spec, d)
 ep.run()
 show = ep.nav.display_state()

@@ -11,9 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import harness.record
 from harness.episode import Episode
-from harness.record import SensorLogWriter
 from harness.replay import prepare, replay
 from harness.spec import EpisodeSpec
 from harness.types import CameraCalib, CameraIntrinsics, Estimate, Frame, ImuNoise, RigInfo
@@ -28,21 +26,11 @@ from slam.stereo import StereoSlam
 ATE_BOUND_M = {"rgbd": 0.018, "stereo": 0.025, "seed-vo": 0.5}
 
 
-class _LosslessLog(SensorLogWriter):
-    """The recorder with PNG images: JPEG (its default) changes RGB by a few grey levels, so only a
-    lossless log can replay to the live run's trajectory byte for byte (harness/record.py)."""
-
-    def __init__(self, *args, **kwargs):
-        super().__init__(*args, **{**kwargs, "image_format": "png"})
-
-
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory):
     ep = tmp_path_factory.mktemp("rec") / "ep"
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(harness.record, "SensorLogWriter", _LosslessLog)
-        Episode(EpisodeSpec(scene="office", seed=1, duration_s=8.0, slam="rgbd", record=True), ep,
-                extra_streams=frozenset({"right"})).run()
+    Episode(EpisodeSpec(scene="office", seed=1, duration_s=8.0, slam="rgbd", record=True), ep,
+            extra_streams=frozenset({"right"}), record_image_format="png").run()
     return ep
 
 

@@ -14,10 +14,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import harness.record
 from harness.episode import Episode
 from harness.metrics.alignment import umeyama
-from harness.record import SensorLogReader, SensorLogWriter
+from harness.record import SensorLogReader
 from harness.replay import prepare, replay
 from harness.spec import EpisodeSpec
 from harness.types import Estimate, Frame, Trajectory
@@ -32,20 +31,11 @@ from slam.pose_graph import optimize_pose_graph
 ATE_BOUND_M = 0.07
 
 
-class _LosslessLog(SensorLogWriter):
-    """The recorder with PNG images: JPEG changes RGB by a few grey levels, so only a lossless log can
-    replay to the live run's trajectory byte for byte (harness/record.py)."""
-
-    def __init__(self, *args, **kwargs):
-        super().__init__(*args, **{**kwargs, "image_format": "png"})
-
-
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory):
     ep = tmp_path_factory.mktemp("rec") / "ep"
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(harness.record, "SensorLogWriter", _LosslessLog)
-        m = Episode(EpisodeSpec(scene="apartment", seed=1, duration_s=12.0, slam="mono", record=True), ep).run()
+    m = Episode(EpisodeSpec(scene="apartment", seed=1, duration_s=12.0, slam="mono", record=True), ep,
+                record_image_format="png").run()
     assert m["slam"]["align"] == "sim3"  # a left-camera-only system: scored Sim3
     return ep
 

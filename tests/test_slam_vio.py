@@ -15,11 +15,10 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-import harness.record
 from harness.driver import frame_for_streams, rig_for_streams
 from harness.episode import Episode
 from harness.metrics import alignment
-from harness.record import SensorLogReader, SensorLogWriter, time_ordered
+from harness.record import SensorLogReader, time_ordered
 from harness.replay import prepare, replay
 from harness.spec import EpisodeSpec
 from harness.types import CameraCalib, Frame, ImuSample
@@ -37,19 +36,11 @@ ATE_BOUND_M = 0.022
 BLANK_ERR_BOUND_M = 0.05
 
 
-class _LosslessLog(SensorLogWriter):
-    """PNG images, so that replay equals the live run byte for byte (tests/test_slam_map.py)."""
-
-    def __init__(self, *args, **kwargs):
-        super().__init__(*args, **{**kwargs, "image_format": "png"})
-
-
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory):
     ep = tmp_path_factory.mktemp("rec") / "ep"
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(harness.record, "SensorLogWriter", _LosslessLog)
-        Episode(EpisodeSpec(scene="office", seed=1, duration_s=DURATION_S, slam="vio", record=True), ep).run()
+    Episode(EpisodeSpec(scene="office", seed=1, duration_s=DURATION_S, slam="vio", record=True), ep,
+            record_image_format="png").run()
     return ep
 
 
