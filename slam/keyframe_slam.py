@@ -50,11 +50,7 @@ from slam.frontend import Features, OrbFrontend, match_descriptors, match_in_win
 from slam.local_ba import LocalBA
 from slam.map import Keyframe, Map
 from slam.place import PlaceDatabase, Vocabulary
-from slam.pnp import pnp_ransac, refine_from_prior, refine_pose
-
-
-def rotation_angle_rad(R: np.ndarray) -> float:
-    return float(np.arccos(np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)))
+from slam.pnp import pnp_ransac, refine_from_prior, refine_pose, rotation_angle_rad
 
 
 def so3_exp(w: np.ndarray) -> np.ndarray:

@@ -7,6 +7,11 @@ import cv2
 import numpy as np
 
 
+def rotation_angle_rad(R: np.ndarray) -> float:
+    """The angle (rad) of a 3x3 rotation matrix."""
+    return float(np.arccos(np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)))
+
+
 def T_from_rvec(rvec: np.ndarray, tvec: np.ndarray) -> np.ndarray:
     """T_cam_world from OpenCV's rvec/tvec (x_cam = R x_world + t)."""
     T = np.eye(4)

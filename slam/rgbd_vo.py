@@ -19,6 +19,7 @@ import numpy as np
 
 from harness.types import Estimate, Frame, ImuSample, RigInfo, TrackingStatus, Trajectory
 from slam.frontend import orb_uv_desc
+from slam.pnp import rotation_angle_rad
 
 
 class RgbdVO:
@@ -96,8 +97,7 @@ class RgbdVO:
             res = self._track(uv, desc)
             if res is not None:
                 step = np.linalg.inv(self._T) @ self._kf[0] @ res[0]  # motion since the last pose
-                angle = np.arccos(np.clip((np.trace(step[:3, :3]) - 1.0) / 2.0, -1.0, 1.0))
-                if np.linalg.norm(step[:3, 3]) > self.max_step_m or angle > self.max_step_rad:
+                if np.linalg.norm(step[:3, 3]) > self.max_step_m or rotation_angle_rad(step[:3, :3]) > self.max_step_rad:
                     res = None
             if res is None:
                 self._lost = True
@@ -107,9 +107,8 @@ class RgbdVO:
                 self._T = self._kf[0] @ T_kf_cam
                 status = TrackingStatus.RELOCALIZED if self._lost else TrackingStatus.TRACKING
                 self._lost = False
-                angle = np.arccos(np.clip((np.trace(T_kf_cam[:3, :3]) - 1.0) / 2.0, -1.0, 1.0))
                 if (n_inliers < self.keyframe_inliers or np.linalg.norm(T_kf_cam[:3, 3]) > self.keyframe_dist_m
-                        or angle > self.keyframe_angle_rad):
+                        or rotation_angle_rad(T_kf_cam[:3, :3]) > self.keyframe_angle_rad):
                     self._make_keyframe(frame, uv, desc, self._T)
         self._t.append(frame.t)
         self._poses.append(self._T.copy())

@@ -22,11 +22,7 @@ import numpy as np
 
 from harness.types import Estimate, Frame, ImuSample, RigInfo, TrackingStatus, Trajectory
 from slam.frontend import orb_uv_desc
-
-
-def rotation_angle_rad(R: np.ndarray) -> float:
-    """The angle (rad) of a 3x3 rotation matrix."""
-    return float(np.arccos(np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)))
+from slam.pnp import rotation_angle_rad
 
 
 class SeedVO:
