@@ -2,11 +2,17 @@
 
     python scripts/bench_slam.py [--families apartment office] [--seeds 1 2 3] [--duration S]
                                  [--systems seed-vo rgbd_vo rgbd stereo vio] [--recordings DIR] [--out DIR]
-                                 [--dynamic N] [--look-around DEG_PER_S]
+                                 [--dynamic N] [--look-around DEG_PER_S] [--jobs N] [--fresh]
 
-Recordings (default rig and realism, `--nav tour`, left + depth + right) are reused when their folder
-already holds a finished episode. Each replay runs in its own process so that its peak RSS and CPU
-time are its own; `rgbd`, `stereo` and `mono` run with loop closure on and off. A loop closure is counted wrong
+Finished work is kept, so a rerun (or the next session) computes only what is missing: recordings
+(default rig and realism, `--nav tour`, left + depth + right) are cached under --recordings
+(default results/bench_slam/recordings, git-ignored) in a folder keyed by family, seed, the spec's
+settings hash and the scene generator's and sensors' versions; each (system, recording) replay is kept
+under OUT/<recording>/<system>-<key>/ with its row's metrics in bench.json (written atomically once
+done), the key a hash of the system's version, its options and loop-closure switch. `--fresh`
+recomputes the replays asked for (the recordings stay); `--jobs N` runs recordings, then replays, in N
+parallel processes. Each replay runs in its own process so that its peak RSS and CPU time are its own;
+`rgbd`, `stereo` and `mono` run with loop closure on and off. A loop closure is counted wrong
 when its relative pose disagrees with ground truth by more than 0.3 m or 5 deg (the issue's rule).
 `vio` adds bg_err / ba_err (|bias estimate - true bias of imu.csv| near t = 30 s; bg_true the true
 gyro bias's size) and rot_ate_posyaw_deg (final rotation ATE after a 4-DoF yaw + translation fit of
@@ -26,6 +32,7 @@ import argparse
 import json
 import subprocess
 import sys
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -39,17 +46,33 @@ MAP_SYSTEMS = ("rgbd", "stereo", "vio", "mono")  # the ones with a loop-closure 
 WRONG_LOOP_M, WRONG_LOOP_DEG = 0.3, 5.0
 
 
-def record(family: str, seed: int, duration_s: float | None, recordings: Path, dynamic: int = 0,
-           look_around_dps: float = 0.0) -> Path:
-    from harness.episode import Episode
+def _spec(family: str, seed: int, duration_s: float | None, dynamic: int = 0, look_around_dps: float = 0.0):
     from harness.spec import EpisodeSpec
 
-    spec = EpisodeSpec(scene=family, seed=seed, record=True, dynamic=dynamic, look_around_dps=look_around_dps,
+    return EpisodeSpec(scene=family, seed=seed, record=True, dynamic=dynamic, look_around_dps=look_around_dps,
                        **({"duration_s": duration_s} if duration_s else {}))
-    d = recordings / f"{family}-s{seed}-{spec.settings_hash}"
+
+
+def recording_dir(family: str, seed: int, duration_s: float | None, recordings: Path, dynamic: int = 0,
+                  look_around_dps: float = 0.0) -> Path:
+    """The cache folder of a recording: family, seed, the spec's settings hash, scenes and sensors versions
+    (a new scene generator or sensor model makes new data, so a new folder)."""
+    import scenes
+    from harness.sim import SENSORS_VERSION
+
+    spec = _spec(family, seed, duration_s, dynamic, look_around_dps)
+    return recordings / f"{family}-s{seed}-{spec.settings_hash}-scenes{scenes.SCENES_VERSION}-sensors{SENSORS_VERSION}"
+
+
+def record(family: str, seed: int, duration_s: float | None, recordings: Path, dynamic: int = 0,
+           look_around_dps: float = 0.0) -> Path:
+    """The recording's folder, recorded here first unless it holds a finished episode."""
+    from harness.episode import Episode
+
+    d = recording_dir(family, seed, duration_s, recordings, dynamic, look_around_dps)
     if not (d / "metrics.json").exists():
         print(f"recording {d.name} ...", flush=True)
-        Episode(spec, d, extra_streams=frozenset({"right"})).run()
+        Episode(_spec(family, seed, duration_s, dynamic, look_around_dps), d, extra_streams=frozenset({"right"})).run()
     return d
 
 
@@ -133,14 +156,42 @@ def vio_figures(episode_dir: Path, out_dir: Path, stats: dict, at_s: float = 30.
     return out
 
 
-def run_replay(episode_dir: Path, name: str, loop_closure: bool, out: Path) -> dict:
-    tag = f"{name}{'' if loop_closure or name not in MAP_SYSTEMS else '-nolc'}"
-    out_dir = out / episode_dir.name / tag
+def system_key(name: str, loop_closure: bool) -> str:
+    """8 hex digits naming what a replay's result depends on besides the recording: the system's
+    version, its options (as it reports them in `options`, else none) and the loop-closure switch."""
+    import hashlib
+
+    import slam.registry
+    from harness.versions import system_version
+
+    system = slam.registry.create(name, **({} if loop_closure or name not in MAP_SYSTEMS else {"loop_closure": False}))
+    what = {"system": name, "version": system_version(system), "options": getattr(system, "options", {}),
+            "loop_closure": loop_closure}
+    return hashlib.sha1(json.dumps(what, sort_keys=True, default=str).encode()).hexdigest()[:8]
+
+
+def tag_of(name: str, loop_closure: bool) -> str:
+    return f"{name}{'' if loop_closure or name not in MAP_SYSTEMS else '-nolc'}"
+
+
+def replay_dir(episode_dir: Path, name: str, loop_closure: bool, out: Path) -> Path:
+    return out / episode_dir.name / f"{tag_of(name, loop_closure)}-{system_key(name, loop_closure)}"
+
+
+def run_replay(episode_dir: Path, name: str, loop_closure: bool, out: Path, fresh: bool = False) -> dict:
+    """The replay's metrics: from its cached bench.json (unless fresh), else computed in a child process."""
+    import shutil
+
+    out_dir = replay_dir(episode_dir, name, loop_closure, out)
+    if fresh and out_dir.exists():
+        shutil.rmtree(out_dir)
     if not (out_dir / "bench.json").exists():
+        if out_dir.exists():  # a replay stopped half-way: start it again
+            shutil.rmtree(out_dir)
         cmd = [sys.executable, __file__, "--one", str(episode_dir), name, str(int(loop_closure)), str(out_dir)]
         subprocess.run(cmd, check=True)
     m = json.loads((out_dir / "bench.json").read_text())
-    m["tag"] = tag
+    m["tag"] = tag_of(name, loop_closure)
     return m
 
 
@@ -215,11 +266,54 @@ def table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def _parallel(fn, tasks: list[tuple], jobs: int) -> list:
+    """fn(*task) for every task, in up to `jobs` threads (each runs a child process); the results in
+    task order, an exception in place of a task that failed."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    def safe(task):
+        try:
+            return fn(*task)
+        except Exception as exc:  # a failed child: reported, the others go on
+            return exc
+
+    with ThreadPoolExecutor(max(1, jobs)) as pool:
+        return list(pool.map(safe, tasks))
+
+
+def _record_in_child(family, seed, duration_s, recordings, dynamic, look_around_dps) -> Path:
+    d = recording_dir(family, seed, duration_s, recordings, dynamic, look_around_dps)
+    if not (d / "metrics.json").exists():
+        cmd = [sys.executable, __file__, "--record-one", family, str(seed), str(duration_s or 0), str(recordings),
+               str(dynamic), str(look_around_dps)]
+        subprocess.run(cmd, check=True)
+    return d
+
+
+def check_args(a) -> None:
+    """ValueError naming the first unknown family or system."""
+    import scenes
+    import slam.registry
+
+    for f in a.families:
+        if f not in scenes.names():
+            raise ValueError(f"unknown scene family {f!r}; valid: {', '.join(scenes.names())}")
+    for n in a.systems:
+        if n not in slam.registry.names():
+            raise ValueError(f"unknown SLAM system {n!r}; valid: {', '.join(slam.registry.names())}")
+    if a.jobs < 1:
+        raise ValueError(f"--jobs must be at least 1 (got {a.jobs})")
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     if argv[:1] == ["--one"]:
         episode_dir, name, lc, out_dir = argv[1:5]
         replay_one(Path(episode_dir), name, bool(int(lc)), Path(out_dir))
+        return 0
+    if argv[:1] == ["--record-one"]:
+        family, seed, duration_s, recordings, dynamic, look = argv[1:7]
+        record(family, int(seed), float(duration_s) or None, Path(recordings), int(dynamic), float(look))
         return 0
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--families", nargs="+", default=["apartment", "office", "warehouse", "corridor"])
@@ -231,21 +325,44 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--look-around", type=float, default=0.0, help="head look-around speed, deg/s")
     ap.add_argument("--recordings", type=Path, default=ROOT / "results" / "bench_slam" / "recordings")
     ap.add_argument("--out", type=Path, default=ROOT / "results" / "bench_slam")
+    ap.add_argument("--jobs", type=int, default=1, help="recordings and replays run in N parallel processes")
+    ap.add_argument("--fresh", action="store_true", help="recompute the replays even where a finished one is kept")
+    ap.add_argument("--resume", action="store_true", default=True,
+                    help="reuse kept recordings and replays (the default; --fresh turns it off for replays)")
     a = ap.parse_args(argv)
-    rows = []
-    for family in a.families:
-        for seed in a.seeds:
-            ep = record(family, seed, a.duration, a.recordings, a.dynamic, a.look_around)
-            label = family + (f" dyn{a.dynamic}" if a.dynamic else "") + (f" look{a.look_around:g}" if a.look_around else "")
-            for name in a.systems:
-                for lc in ((True, False) if name in MAP_SYSTEMS and not a.no_lc_runs else (True,)):
-                    m = run_replay(ep, name, lc, a.out)
-                    rows.append(row(m, label, seed))
-                    print(table(rows[-1:]).splitlines()[-1], flush=True)
-                    write_json_atomic(a.out / "bench_slam.json", rows)  # what is done, if stopped early
+    try:
+        check_args(a)
+    except ValueError as exc:
+        print(f"bench_slam: {exc}", file=sys.stderr)
+        return 2
+    label = (f" dyn{a.dynamic}" if a.dynamic else "") + (f" look{a.look_around:g}" if a.look_around else "")
+    tours = [(f, s) for f in a.families for s in a.seeds]
+    eps = _parallel(_record_in_child if a.jobs > 1 else record,
+                    [(f, s, a.duration, a.recordings, a.dynamic, a.look_around) for f, s in tours], a.jobs)
+    tasks = [(ep, name, lc, f, s) for (f, s), ep in zip(tours, eps) if not isinstance(ep, Exception)
+             for name in a.systems
+             for lc in ((True, False) if name in MAP_SYSTEMS and not a.no_lc_runs else (True,))]
+    failed = [f"recording {f} s{s}: {ep}" for (f, s), ep in zip(tours, eps) if isinstance(ep, Exception)]
+    done: dict[int, dict] = {}
+    lock = threading.Lock()
+
+    def one(i, ep, name, lc, family, seed):
+        r = row(run_replay(ep, name, lc, a.out, fresh=a.fresh), family + label, seed)
+        with lock:
+            done[i] = r
+            print(table([r]).splitlines()[-1], flush=True)
+            write_json_atomic(a.out / "bench_slam.json", [done[k] for k in sorted(done)])  # what is done, if stopped early
+        return r
+
+    results = _parallel(one, [(i, *t) for i, t in enumerate(tasks)], a.jobs)
+    failed += [f"{t[1]}{'' if t[2] else ' (no loop closure)'} on {t[0].name}: {r}"
+               for t, r in zip(tasks, results) if isinstance(r, Exception)]
+    rows = [done[k] for k in sorted(done)]
     print(table(rows))
     write_json_atomic(a.out / "bench_slam.json", rows)
-    return 0
+    for f in failed:
+        print(f"bench_slam: failed: {f}", file=sys.stderr)
+    return 1 if failed else 0
 
 
 if __name__ == "__main__":

@@ -1,0 +1,54 @@
+"""scripts/bench_slam.py keeps finished work: recordings keyed by what makes their data, each replay's row
+keyed by the system's version and options, so a rerun computes only what is missing."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import subprocess
+from pathlib import Path
+
+import pytest
+
+import scenes
+from harness.sim import SENSORS_VERSION
+
+_spec = importlib.util.spec_from_file_location("bench_slam", Path(__file__).parents[1] / "scripts" / "bench_slam.py")
+bench = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(bench)
+
+
+def test_recording_folders_are_keyed_by_family_seed_settings_and_versions(tmp_path):
+    a = bench.recording_dir("apartment", 1, None, tmp_path)
+    assert a.name.startswith("apartment-s1-") and f"scenes{scenes.SCENES_VERSION}" in a.name
+    assert f"sensors{SENSORS_VERSION}" in a.name
+    assert a == bench.recording_dir("apartment", 1, None, tmp_path)
+    others = {bench.recording_dir("apartment", 2, None, tmp_path), bench.recording_dir("office", 1, None, tmp_path),
+              bench.recording_dir("apartment", 1, 30.0, tmp_path), bench.recording_dir("apartment", 1, None, tmp_path, 3)}
+    assert a not in others and len(others) == 4
+
+
+def test_a_replay_key_changes_with_the_system_its_options_and_loop_closure():
+    k = bench.system_key("rgbd", True)
+    assert k == bench.system_key("rgbd", True)
+    assert len({k, bench.system_key("rgbd", False), bench.system_key("stereo", True), bench.system_key("seed-vo", True)}) == 4
+
+
+def test_a_kept_replay_is_reused_and_fresh_recomputes_it(tmp_path):
+    ep = tmp_path / "no-such-recording"  # a child replay of it would fail: reuse must not start one
+    d = bench.replay_dir(ep, "rgbd", False, tmp_path / "out")
+    assert d.name.startswith("rgbd-nolc-")
+    d.mkdir(parents=True)
+    (d / "bench.json").write_text(json.dumps({"slam": {"ate_rmse_m": 0.5}}))
+    m = bench.run_replay(ep, "rgbd", False, tmp_path / "out")
+    assert m["slam"]["ate_rmse_m"] == 0.5 and m["tag"] == "rgbd-nolc"
+    with pytest.raises(subprocess.CalledProcessError):
+        bench.run_replay(ep, "rgbd", False, tmp_path / "out", fresh=True)
+    assert not (d / "bench.json").exists()
+
+
+def test_an_unknown_family_or_system_is_a_one_line_error(capsys):
+    assert bench.main(["--families", "castle", "--out", "/nonexistent"]) == 2
+    assert bench.main(["--systems", "orbslam9", "--out", "/nonexistent"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 2 and "castle" in err[0] and "orbslam9" in err[1]
