@@ -29,8 +29,17 @@ deterministic. The correction the loop implies must agree with the odometry (at 
 scenes repeat posters on purpose, and a poster elsewhere gives a pose metres away; such a candidate
 counts in stats["loop_closures_rejected"]. An accepted loop adds a Cauchy edge to the keyframe pose
 graph (slam.pose_graph); the optimized keyframes carry their landmarks with them.
-finish() (with `global_ba`, off by default: on apartment s1 it raised the final ATE from 0.079 to
-0.171 m) runs one bundle adjustment over every keyframe, and returns every frame's pose
+With fuse_loops the loop keyframe's features matched to old landmarks observe them (their own
+landmarks merged into the old ones: ORB-SLAM's fusion), so tracking, local BA and a global BA see the
+loop in the map itself; with loop_max_depth_rel a loop whose inliers' measured depths disagree with the
+loop pose (median relative misfit) is rejected. With smooth_report the reported pose does not jump when
+a local BA or a loop moves the map: it catches up by report_catchup_m / _deg a frame (the map pose, and
+finish()'s trajectory, are not smoothed).
+finish() (with `global_ba`, off by default: on apartment s1 with fused loops it raised the final ATE
+from 0.051 to 0.071 m, the keyframes' from 0.051 to 0.083 m, whatever its iterations (2-20), landmark
+cap, depth sigma (x0.3-x20) or loop edges (none, Cauchy, Gaussian x1 or x5 tighter: worse, 0.096 m):
+the landmarks alone, without the gyro that gated the tracking, hold the keyframes less well than
+the odometry + loop pose graph does) runs one bundle adjustment over every keyframe, and returns every frame's pose
 relative to its reference keyframe, composed with the keyframe's final pose. `frame_log` holds, per
 frame, (index, status, features, landmarks or depth points tracked, how: init, map, dense, lost,
 local, place, reinit), to find where a tour loses track.
@@ -66,6 +75,14 @@ def inv_T(T: np.ndarray) -> np.ndarray:
     return out
 
 
+# rgbd's and stereo's settings (so vio's too, through stereo) beyond KeyframeSlam's own defaults, which
+# keep what mono was measured with. Measured on apartment s1 (scenes 0.3.0) rgbd: fusing the loops' landmarks took the
+# final ATE from 0.079 to 0.051 m and removed both wrong closures; a loop whose inliers' depths disagree
+# with the loop pose by a median 5.8 % was 3.4 deg off (right ones: 0-2.5 %); the smoothed online pose
+# took the bad frames from 3.8 to 3.0 %.
+MAP_DEFAULTS = {"fuse_loops": True, "loop_max_depth_rel": 0.04, "smooth_report": True}
+
+
 class KeyframeSlam:
     name = "keyframe-slam"
     streams: frozenset[str] = frozenset({"left"})
@@ -85,7 +102,10 @@ class KeyframeSlam:
                  icp_stride: int = 8, icp_min_inliers: int = 400, icp_max_rms_m: float = 0.01,
                  icp_prior_sigmas: tuple[float, ...] = (0.005, 0.005, 0.005, 0.01, 0.01, 0.01),
                  icp_depth_sigma_coeff: float = 0.0015, global_ba: bool = False, global_ba_iterations: int = 8,
-                 global_ba_landmarks: int = 8000):
+                 global_ba_landmarks: int = 8000, loop_drift_deg_per_m: float = 0.0,
+                 loop_max_depth_rel: float = float("inf"), fuse_loops: bool = False, smooth_report: bool = False,
+                 report_catchup_m: float = 0.004, report_catchup_deg: float = 0.15,
+                 global_ba_loop_sigma_scale: float = 1.0, global_ba_loop_robust: bool = True):
         self.options = {k: v for k, v in locals().items() if k not in ("self", "__class__")}
         self.options["icp_prior_sigmas"] = list(icp_prior_sigmas)
         self.loop_closure = loop_closure
@@ -99,6 +119,13 @@ class KeyframeSlam:
         self.walk_speed_mps, self.reinit_after_s = walk_speed_mps, reinit_after_s
         self.loop_min_inliers, self.loop_max_corr_m = loop_min_inliers, loop_max_corr_m
         self.loop_drift_frac, self.loop_max_corr_rad = loop_drift_frac, np.radians(loop_max_corr_deg)
+        self.loop_drift_rad_per_m = np.radians(loop_drift_deg_per_m)
+        self.loop_max_depth_rel = loop_max_depth_rel  # median relative depth misfit of a loop's inliers
+        self.fuse_loops = fuse_loops
+        # the reported (online) pose does not jump when the map moves under it (a local BA's answer, a
+        # loop closure): it catches up with the map's pose by at most these per frame
+        self.smooth_report = smooth_report
+        self.report_catchup_m, self.report_catchup_rad = report_catchup_m, np.radians(report_catchup_deg)
         self.loop_min_gap_kf = loop_min_gap_kf
         self.ba_background = ba_background
         self.imu_margin_s = imu_margin_s  # > any camera-IMU time offset
@@ -116,6 +143,7 @@ class KeyframeSlam:
         self.icp_depth_sigma_coeff = icp_depth_sigma_coeff  # depth sigma = coeff * z^2 (m)
         self.global_ba, self.global_ba_iterations = global_ba, global_ba_iterations
         self.global_ba_landmarks = global_ba_landmarks
+        self.global_ba_loop_sigma_scale, self.global_ba_loop_robust = global_ba_loop_sigma_scale, global_ba_loop_robust
         self.frontend = OrbFrontend(n_features)
         self.vocab = Vocabulary.load()
 
@@ -140,6 +168,7 @@ class KeyframeSlam:
         self._t_imu: float | None = None  # time up to which the gyro's rotation has been taken
         self._imu_buf: list[tuple[float, np.ndarray]] = []  # (t, gyro rad/s) not integrated yet
         self._T = np.eye(4)  # T_world_cam of the last frame
+        self._O = np.eye(4)  # reported pose = self._T @ self._O (smooth_report: a correction not caught up yet)
         self._velocity = np.eye(4)  # T_prev_cam^-1 T_cam of the last tracked step
         self._v_world = np.zeros(3)  # smoothed camera displacement per frame, world frame (m)
         self._ref_kf = -1
@@ -163,7 +192,7 @@ class KeyframeSlam:
         self.stats = {"loop_closures": 0, "loop_closures_rejected": 0, "loop_candidates_unverified": 0,
                       "relocalizations": 0, "reinitializations": 0, "keyframes": 0, "landmarks": 0, "dense_frames": 0,
                       "local_ba_runs": 0, "loop_closure_pairs": [], "ba_thread_cpu_s": 0.0,
-                      "on_frame_cpu_s": 0.0, "on_frame_cpu_ms": []}
+                      "on_frame_cpu_s": 0.0, "on_frame_cpu_ms": [], "loop_checks": [], "loop_fused_landmarks": 0}
 
     def on_imu(self, sample: ImuSample) -> None:
         # kept until a frame comes at least imu_margin_s after it: a live run delivers a frame (stamped
@@ -196,7 +225,27 @@ class KeyframeSlam:
         T_kf = self.map.keyframes[ref].T_world_cam if self.map.keyframes else np.eye(4)
         self._frame_refs.append((frame.t, ref, inv_T(T_kf) @ self._T))
         self.frame_log.append((frame.index, status.value, len(feats), self._n_tracked, self._via))
-        return Estimate(self._T.copy(), status)
+        if not self.smooth_report:
+            return Estimate(self._T.copy(), status)
+        self._catch_up()
+        return Estimate(self._T @ self._O, status)
+
+    def _absorb_correction(self, T_before: np.ndarray) -> None:
+        """The map moved the current pose from T_before to self._T: with smooth_report the reported
+        pose stays where it was and catches up over the next frames (_catch_up)."""
+        if self.smooth_report:
+            self._O = inv_T(self._T) @ T_before @ self._O
+
+    def _catch_up(self) -> None:
+        """Shrink the reported pose's offset from the map's by report_catchup_m / _deg (one frame's)."""
+        t = self._O[:3, 3]
+        n = np.linalg.norm(t)
+        w = cv2.Rodrigues(self._O[:3, :3])[0].ravel()
+        a = np.linalg.norm(w)
+        O = np.eye(4)
+        O[:3, 3] = t * (1 - self.report_catchup_m / n) if n > self.report_catchup_m else 0.0
+        O[:3, :3] = so3_exp(w * (1 - self.report_catchup_rad / a)) if a > self.report_catchup_rad else np.eye(3)
+        self._O = O
 
     def finish(self) -> Trajectory:
         self._join_ba()
@@ -520,9 +569,17 @@ class KeyframeSlam:
         """One bundle adjustment of every keyframe (keyframe 0 fixed) and the global_ba_landmarks most
         observed landmarks: after the pose graph has bent the keyframes into place, the landmarks and
         poses are made consistent again (frames move with their reference keyframes)."""
+        from dataclasses import replace
+
+        from slam.pose_graph import LOOP_SIGMAS
+
         ba = LocalBA(self.K, self.baseline_m, self.frontend.scale, self._disparity_sigma_px(),
                      iterations=self.global_ba_iterations)
-        res = ba.solve(ba.snapshot(self.map, list(range(len(self.map.keyframes))), 0, self.global_ba_landmarks))
+        pb = ba.snapshot(self.map, list(range(len(self.map.keyframes))), 0, self.global_ba_landmarks)
+        # the loops' relative poses too (Cauchy): the landmarks alone hold a loop only where they were fused
+        pb = replace(pb, between=tuple((i, j, T, LOOP_SIGMAS * self.global_ba_loop_sigma_scale, self.global_ba_loop_robust)
+                                       for i, j, T in self._loop_edges))
+        res = ba.solve(pb)
         ba.apply(self.map, res)
         self.stats["global_ba_cpu_s"] = res.cpu_s
 
@@ -538,7 +595,9 @@ class KeyframeSlam:
         self.ba.apply(m, res)
         m.cull(len(m.keyframes) - 1)
         # the current pose was tracked against the map before the solve: move it with its keyframe
+        T_cur_before = self._T
         self._T = m.keyframes[self._ref_kf].T_world_cam @ inv_T(T_ref_before) @ self._T
+        self._absorb_correction(T_cur_before)
         self.stats["ba_thread_cpu_s"] += res.cpu_s
 
     # ------------------------------------------------------------------ relocalization and loops
@@ -618,38 +677,72 @@ class KeyframeSlam:
         return {"kf": kf.id, "cand": cand, "feats": kf.feats, "T_kf": kf.T_world_cam.copy(),
                 "T_cand": m.keyframes[cand].T_world_cam.copy(),
                 "own_p": m.pos_world[own].copy(), "own_desc": m.desc[own].copy(),
-                "local_p": m.pos_world[local].copy(), "local_desc": m.desc[local].copy(),
+                "local_p": m.pos_world[local].copy(), "local_desc": m.desc[local].copy(), "local_ids": local,
+                "u_right": kf.u_right.copy(), "kf_frame": kf.frame_index, "cand_frame": m.keyframes[cand].frame_index,
                 "walked_m": float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum()) if len(p) > 1 else 0.0}
 
-    def _verify_loops(self, queries: list[dict]) -> list[tuple[int, int, str, np.ndarray | None]]:
+    def _loop_gate(self, corr: np.ndarray, walked_m: float) -> bool:
+        """Whether the correction corr (T_kf_now^-1 T_kf_loop) that a loop implies is one the odometry
+        could have drifted: translation within loop_max_corr_m + loop_drift_frac x walked, rotation
+        within loop_max_corr_deg + loop_drift_deg_per_m x walked (the gyro-held rotation drifts little:
+        a repeated poster seen from a wrong place turns the correction by degrees)."""
+        return bool(np.linalg.norm(corr[:3, 3]) <= self.loop_max_corr_m + self.loop_drift_frac * walked_m
+                    and rotation_angle_rad(corr[:3, :3]) <= self.loop_max_corr_rad + self.loop_drift_rad_per_m * walked_m)
+
+    def _depth_agreement(self, q: dict, T_loop: np.ndarray, feat_pt: np.ndarray) -> float:
+        """Median |z_measured - z_loop| / z over the loop's inliers that have their own depth (the
+        keyframe's depth image or stereo pair): z_loop is the old landmark's depth at the loop pose.
+        A right loop agrees to the depth noise (a few %); NaN without depths to compare."""
+        fi = np.flatnonzero(feat_pt >= 0)
+        disp = q["feats"].uv[fi, 0] - q["u_right"][fi]
+        ok = np.isfinite(disp) & (disp > 0)
+        if ok.sum() < 10:
+            return float("nan")
+        z_meas = self.fxb / disp[ok]
+        T_cw = inv_T(T_loop)
+        z_loop = q["local_p"][feat_pt[fi[ok]]] @ T_cw[2, :3] + T_cw[2, 3]
+        return float(np.median(np.abs(z_meas - z_loop) / z_meas))
+
+    def _verify_loops(self, queries: list[dict]) -> list[tuple]:
         """Verify candidates in order until one is accepted (touches no shared state: safe in the
-        worker). Each outcome: (kf, cand, "accepted" | "rejected" | "unverified", T_cand_kf or None)."""
+        worker). Each outcome: (kf, cand, "accepted" | "rejected" | "unverified", T_cand_kf or None,
+        what the check saw: a dict with inliers, corr_m, corr_deg, walked_m, depth_rel, and for an
+        accepted loop feat_lm, the old landmark id matched by each of kf's features or -1)."""
         out = []
         for q in queries:
-            T_loop = self._verify_points(q["feats"], q["own_p"], q["own_desc"], q["local_p"], q["local_desc"],
-                                         self.loop_min_inliers)
-            if T_loop is None:
-                out.append((q["kf"], q["cand"], "unverified", None))
+            found = self._verify_points_detail(q["feats"], q["own_p"], q["own_desc"], q["local_p"], q["local_desc"],
+                                               self.loop_min_inliers)
+            if found is None:
+                out.append((q["kf"], q["cand"], "unverified", None, {}))
                 continue
+            T_loop, n_inl, feat_pt = found
             corr = inv_T(q["T_kf"]) @ T_loop  # where the old map puts this keyframe, from where it is
-            if (np.linalg.norm(corr[:3, 3]) > self.loop_max_corr_m + self.loop_drift_frac * q["walked_m"]
-                    or rotation_angle_rad(corr[:3, :3]) > self.loop_max_corr_rad):
-                out.append((q["kf"], q["cand"], "rejected", None))  # an aliased place (a repeated poster)
+            depth_rel = self._depth_agreement(q, T_loop, feat_pt)
+            info = {"kf_frame": q["kf_frame"], "cand_frame": q["cand_frame"], "inliers": n_inl,
+                    "corr_m": float(np.linalg.norm(corr[:3, 3])),
+                    "corr_deg": float(np.degrees(rotation_angle_rad(corr[:3, :3]))), "walked_m": q["walked_m"],
+                    "depth_rel": depth_rel, "T_cand_kf": (inv_T(q["T_cand"]) @ T_loop).tolist()}
+            if not self._loop_gate(corr, q["walked_m"]) or depth_rel > self.loop_max_depth_rel:
+                out.append((q["kf"], q["cand"], "rejected", None, info))  # an aliased place (a repeated poster)
                 continue
-            out.append((q["kf"], q["cand"], "accepted", inv_T(q["T_cand"]) @ T_loop))
+            info["feat_lm"] = np.where(feat_pt >= 0, q["local_ids"][np.maximum(feat_pt, 0)], -1)
+            out.append((q["kf"], q["cand"], "accepted", inv_T(q["T_cand"]) @ T_loop, info))
             break
         return out
 
     def _apply_loop_outcomes(self, outcomes) -> str | None:
         """Count the outcomes and close the accepted loop; returns the last outcome's verdict."""
         verdict = None
-        for kf_id, cand, verdict, T_cand_kf in outcomes:
+        for kf_id, cand, verdict, T_cand_kf, *rest in outcomes:
+            info = rest[0] if rest else {}
+            if verdict != "unverified":
+                self.stats["loop_checks"].append({"verdict": verdict, **{k: v for k, v in info.items() if k != "feat_lm"}})
             if verdict == "unverified":
                 self.stats["loop_candidates_unverified"] += 1
             elif verdict == "rejected":
                 self.stats["loop_closures_rejected"] += 1
             else:
-                self._close_loop_edge(kf_id, cand, T_cand_kf)
+                self._close_loop_edge(kf_id, cand, T_cand_kf, info.get("feat_lm"))
         return verdict
 
     def _verify_points(self, feats: Features, own_p: np.ndarray, own_desc: np.ndarray, local_p: np.ndarray,
@@ -657,6 +750,12 @@ class KeyframeSlam:
         """T_world_cam of feats from a candidate keyframe's own landmarks (brute-force matches with a
         loose ratio test, PnP RANSAC), confirmed by the candidate's local map (at least min_inliers
         after a tight window match and refinement), or None."""
+        found = self._verify_points_detail(feats, own_p, own_desc, local_p, local_desc, min_inliers)
+        return None if found is None else found[0]
+
+    def _verify_points_detail(self, feats: Features, own_p: np.ndarray, own_desc: np.ndarray, local_p: np.ndarray,
+                              local_desc: np.ndarray, min_inliers: int):
+        """_verify_points with what it found: (T_world_cam, inliers, feature -> local point index or -1)."""
         fi, li = match_descriptors(feats.desc, own_desc, ratio=0.9, max_hamming=80)
         if len(fi) < min_inliers // 2:
             return None
@@ -671,7 +770,7 @@ class KeyframeSlam:
         second = self._match_and_refine_points(feats, local_p, local_desc, first[0], self.refine_window_px,
                                                ransac=False)
         best = second if second is not None and second[2] >= first[2] else first
-        return best[0] if best[2] >= min_inliers else None
+        return (best[0], best[2], best[1]) if best[2] >= min_inliers else None
 
     def try_loop(self, kf: Keyframe, cand: int) -> str:
         """Verify loop candidate keyframe cand for keyframe kf now, in this thread; close the loop when
@@ -679,17 +778,36 @@ class KeyframeSlam:
         an aliased place) or "unverified" (too few PnP inliers)."""
         return self._apply_loop_outcomes(self._verify_loops([self._loop_query(kf, cand)]))
 
+    def _fuse(self, kf_id: int, feat_lm: np.ndarray) -> int:
+        """Keyframe kf_id's features matched to old landmarks feat_lm (-1: none) observe them: a feature
+        without a landmark gains the observation, one with a landmark of its own has it merged into the
+        old one (ORB-SLAM's loop fusion). Returns the number of landmarks fused."""
+        m, kf, n = self.map, self.map.keyframes[kf_id], 0
+        for fi in np.flatnonzero(feat_lm >= 0):
+            old, cur = int(feat_lm[fi]), int(kf.lm_ids[fi])
+            if old >= m.n_landmarks or not m.alive[old] or old == cur or kf_id in m.obs[old]:
+                continue
+            if cur < 0:
+                m.add_observation(old, kf_id, int(fi))
+            else:
+                m.merge_landmark(old, cur)
+            n += 1
+        return n
+
     def _close_loop(self, kf: Keyframe, cand: int, T_world_cam_loop: np.ndarray) -> None:
         """Close the loop kf -> cand where the old map puts kf at T_world_cam_loop."""
         self._close_loop_edge(kf.id, cand, inv_T(self.map.keyframes[cand].T_world_cam) @ T_world_cam_loop)
 
-    def _close_loop_edge(self, kf_id: int, cand: int, T_cand_kf: np.ndarray) -> None:
+    def _close_loop_edge(self, kf_id: int, cand: int, T_cand_kf: np.ndarray, feat_lm: np.ndarray | None = None) -> None:
         """Add the loop edge cand -> kf_id (measured T_cand_kf), optimize the pose graph, move the
-        landmarks with their first keyframe and the current pose with its reference keyframe."""
+        landmarks with their first keyframe and the current pose with its reference keyframe; with
+        feat_lm (kf_id's features -> the old landmarks the loop matched) and fuse_loops, those landmarks
+        are fused with kf_id's own, so the map (its later tracking, local and global BA) holds the loop."""
         from slam.pose_graph import optimize_pose_graph
 
         self._join_ba()
         m = self.map
+        T_cur_before = self._T.copy()
         T_old = [k.T_world_cam.copy() for k in m.keyframes]
         self._loop_edges.append((cand, kf_id, T_cand_kf))
         odom = [(i, i + 1) for i in range(len(T_old) - 1)]
@@ -703,6 +821,9 @@ class KeyframeSlam:
         for k, T in zip(m.keyframes, T_new):
             k.T_world_cam = T
         self._T = delta[self._ref_kf] @ self._T
+        self._absorb_correction(T_cur_before)
+        if feat_lm is not None and self.fuse_loops:
+            self.stats["loop_fused_landmarks"] += self._fuse(kf_id, feat_lm)
         self._last_loop_kf = kf_id
         self.stats["loop_closures"] += 1
         # (older frame, newer frame, measured T_old_new) so that a benchmark can judge it against truth

@@ -48,6 +48,9 @@ class BAProblem:
     p_world: np.ndarray
     obs: np.ndarray
     meas: np.ndarray
+    # relative-pose factors (i, j, T_i_j 4x4, sigmas rotation then translation) with a Cauchy kernel:
+    # the loop closures, in a global BA
+    between: tuple = ()
 
 
 @dataclass(frozen=True)
@@ -138,6 +141,12 @@ class LocalBA:
                 graph.add(gtsam.PriorFactorPose3(X(k), pose, self.fixed_noise))
         for lm, p in zip(pb.landmarks, pb.p_world):
             values.insert(L(int(lm)), gtsam.Point3(*p))
+        for i, j, T_ij, sigmas, *robust in pb.between:
+            if i in pb.poses and j in pb.poses:
+                noise = gtsam.noiseModel.Diagonal.Sigmas(np.asarray(sigmas, float))
+                if not robust or robust[0]:
+                    noise = gtsam.noiseModel.Robust.Create(gtsam.noiseModel.mEstimator.Cauchy.Create(1.0), noise)
+                graph.add(gtsam.BetweenFactorPose3(X(int(i)), X(int(j)), gtsam.Pose3(T_ij), noise))
         for (lm, k, _), (u, v, ur, o) in zip(pb.obs, pb.meas):
             o = int(o)
             if np.isfinite(ur):

@@ -109,6 +109,19 @@ class Map:
                         del c[y]
         self.obs[lm] = {}
 
+    def merge_landmark(self, keep: int, drop: int) -> None:
+        """Landmark drop is the same point as keep (a loop closure found it again): keep takes drop's
+        observations by keyframes that do not see keep yet, and its visible/found counts; drop is erased.
+        keep's position (the older map's) stays."""
+        if keep == drop or not self.alive[keep] or not self.alive[drop]:
+            return
+        moved = [(k, f) for k, f in self.obs[drop].items() if k not in self.obs[keep]]
+        self.n_visible[keep] += self.n_visible[drop]
+        self.n_found[keep] += self.n_found[drop]
+        self.erase_landmark(drop)
+        for k, f in moved:
+            self.add_observation(keep, k, f)
+
     def cull(self, current_kf: int, min_found_ratio: float = 0.25, young_kfs: int = 3) -> int:
         """Erase landmarks found in under min_found_ratio of the frames that should have seen them, or
         seen by one keyframe only once young_kfs newer keyframes exist. Returns how many were erased."""

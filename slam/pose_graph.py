@@ -13,6 +13,7 @@ import numpy as np
 # sigmas of an edge, rotation (rad) then translation (m): GTSAM's Pose3 order
 _ODOM_SIGMAS = np.array([0.01, 0.01, 0.01, 0.02, 0.02, 0.02])
 _LOOP_SIGMAS = np.array([0.01, 0.01, 0.01, 0.02, 0.02, 0.02])
+LOOP_SIGMAS = _LOOP_SIGMAS  # public: a global BA weighs the loop edges the same
 
 
 def optimize_pose_graph(T_world_kf: list[np.ndarray], odom_edges: list[tuple[int, int]],

@@ -15,7 +15,7 @@ import numpy as np
 
 from harness.types import Frame, RigInfo
 from slam.frontend import Features
-from slam.keyframe_slam import KeyframeSlam
+from slam.keyframe_slam import MAP_DEFAULTS, KeyframeSlam
 
 _HALF_PATCH = 5  # 11x11 SAD patch
 _SEARCH_PX = 3  # +-3 px around the descriptor match
@@ -25,14 +25,14 @@ class StereoSlam(KeyframeSlam):
     name = "stereo"
     # the gyro is its motion prior between frames and its dead reckoning while blind (slam/keyframe_slam.py)
     streams: frozenset[str] = frozenset({"left", "right", "imu"})
-    version = "3"
+    version = "4"  # 4: loop fusion, depth-checked loops, smoothed online pose
 
     # No dense fallback (KeyframeSlam.dense_depth gives none): block matching (cv2.StereoBM) found
     # disparities on 5-7 % of the pixels of apartment s1's plain-wall frames, too scattered for a
     # single surface normal at ICP's 8 px grid, so where ORB fails stereo dead-reckons on the gyro.
 
     def __init__(self, max_hamming: int = 60, disparity_sigma_px: float = 0.3, **options):
-        super().__init__(**options)
+        super().__init__(**{**MAP_DEFAULTS, **options})
         self.options.update(max_hamming=max_hamming, disparity_sigma_px=disparity_sigma_px)
         self.disparity_sigma = disparity_sigma_px  # sub-pixel SAD on a noisy, blurred pair
         self.max_hamming = max_hamming

@@ -285,3 +285,27 @@ def test_depth_icp_finds_the_step_between_two_recorded_frames(recorded):
         angle = np.degrees(np.arccos(np.clip((np.trace(E[:3, :3]) - 1) / 2, -1, 1)))
         assert res.n_inliers > 1000 and res.rms_m < 0.03  # a view out to 8 m: 1.5 cm measured
         assert np.linalg.norm(E[:3, 3]) < max_err_m and angle < 0.3, (E[:3, 3], angle)
+
+
+def test_a_loop_fuses_a_landmark_seen_again_into_the_old_one():
+    """Map.merge_landmark: the old landmark takes the new one's observations (and the covisibility they
+    give), the new one is erased, a keyframe that already sees the old one keeps that observation only."""
+    from slam.frontend import Features
+    from slam.map import Map
+
+    m = Map()
+    feats = Features(np.zeros((3, 2)), np.zeros(3, int), np.zeros((3, 32), np.uint8))
+    kfs = [Keyframe(i, i, np.eye(4), feats, np.full(3, np.nan), np.full(3, -1)) for i in range(3)]
+    m.add_keyframe(kfs[0])
+    old = m.add_landmarks(kfs[0], np.array([0, 1]), np.zeros((2, 3)))  # kf 0 sees old[0], old[1]
+    m.add_keyframe(kfs[1])
+    new = m.add_landmarks(kfs[1], np.array([0, 2]), np.ones((2, 3)))  # kf 1 sees new[0], new[1]
+    m.add_keyframe(kfs[2])
+    m.add_observation(int(new[0]), 2, 1)  # kf 2 sees new[0]
+    m.add_observation(int(old[0]), 2, 0)  # and old[0] already
+    m.merge_landmark(int(old[0]), int(new[0]))
+    assert not m.alive[new[0]] and m.obs[new[0]] == {}
+    assert m.obs[old[0]] == {0: 0, 1: 0, 2: 0}  # kf 2's second view of the point is dropped
+    assert kfs[1].lm_ids[0] == old[0] and kfs[2].lm_ids[1] == -1
+    assert m.pos_world[old[0]].tolist() == [0.0, 0.0, 0.0]  # the old map's position stays
+    assert kfs[0].covis == {1: 1, 2: 1} and kfs[1].covis == {0: 1, 2: 1}
