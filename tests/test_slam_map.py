@@ -20,10 +20,10 @@ from slam.map import Keyframe
 from slam.rgbd import RgbdSlam
 from slam.stereo import StereoSlam
 
-# final ATE bounds on the 8 s walk (about 2.5 m of path), metres. Measured with scenes 0.2.0 and
-# sensors 0.3.0: rgbd 10.8 mm (broken: depth x1.05 27.0, principal point +5 px 27.3, inverted 57.1),
-# stereo 12.4 mm (principal point 42.9, inverted 57.1), seed-vo 0.168 m.
-ATE_BOUND_M = {"rgbd": 0.018, "stereo": 0.025, "seed-vo": 0.5}
+# final ATE bounds on the 8 s walk (about 2.5 m of path), metres. Measured with scenes 0.3.0, sensors
+# 0.3.0, rgbd/stereo version 4: rgbd 6.5 mm (broken: depth x1.05 27.4, principal point +5 px 25.5,
+# inverted 56.0), stereo 14.0 mm (principal point 35.4, inverted 57.2), seed-vo 0.118 m.
+ATE_BOUND_M = {"rgbd": 0.012, "stereo": 0.02, "seed-vo": 0.5}
 
 
 @pytest.fixture(scope="module")
@@ -164,11 +164,13 @@ def test_a_repeated_place_far_from_the_odometry_is_rejected_and_the_true_one_acc
     feats = system.frontend.extract(seen.left)
     z, ur = system.feature_depths(seen, feats)
     # that view again, as a repeated poster would show it: once where the odometry says the camera
-    # is (a true revisit), once 2 m away (the same appearance at another place)
-    for offset_m, want in ((2.0, "rejected"), (0.0, "accepted")):
+    # is (a true revisit), once 2 m away (the same appearance at another place), and once in place but
+    # with depths 10 % off what the loop pose puts there (the depth check: a poster at another distance)
+    ur_far = feats.uv[:, 0] - system.fxb / (1.1 * z)
+    for offset_m, u_right, want in ((2.0, ur, "rejected"), (0.0, ur_far, "rejected"), (0.0, ur, "accepted")):
         T = m.keyframes[cand].T_world_cam.copy()
         T[:3, 3] += [offset_m, 0.0, 0.0]
-        kf = Keyframe(len(m.keyframes), seen.index, T, feats, ur, np.full(len(feats), -1))
+        kf = Keyframe(len(m.keyframes), seen.index, T, feats, u_right, np.full(len(feats), -1))
         m.add_keyframe(kf)
         before = dict(system.stats)
         assert system.try_loop(kf, cand) == want
