@@ -76,11 +76,13 @@ def inv_T(T: np.ndarray) -> np.ndarray:
 
 
 # rgbd's and stereo's settings (so vio's too, through stereo) beyond KeyframeSlam's own defaults, which
-# keep what mono was measured with. Measured on apartment s1 (scenes 0.3.0) rgbd: fusing the loops' landmarks took the
-# final ATE from 0.079 to 0.051 m and removed both wrong closures; a loop whose inliers' depths disagree
-# with the loop pose by a median 5.8 % was 3.4 deg off (right ones: 0-2.5 %); the smoothed online pose
-# took the bad frames from 3.8 to 3.0 %.
-MAP_DEFAULTS = {"fuse_loops": True, "loop_max_depth_rel": 0.04, "smooth_report": True}
+# keep what mono was measured with. Measured on apartment s1 (scenes 0.3.0) rgbd: fusing the loops'
+# landmarks took the final ATE from 0.079 to 0.051 m and removed both wrong closures; the smoothed online
+# pose took the bad frames from 3.8 to 3.0 %. The depth check of a loop (loop_max_depth_rel) stays off:
+# at 0.04 it rejected a loop 3.4 deg off (median misfit 5.8 %; right ones 0-2.5 %), but the odometry
+# then drifted 15 deg past a plain wall with no loop to catch it, the 10 deg gate refused the next
+# 35 right loops and the final ATE rose to 0.089 m.
+MAP_DEFAULTS = {"fuse_loops": True, "smooth_report": True}
 
 
 class KeyframeSlam:

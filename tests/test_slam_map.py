@@ -151,7 +151,7 @@ def test_a_repeated_place_far_from_the_odometry_is_rejected_and_the_true_one_acc
     from harness.record import SensorLogReader
 
     log = SensorLogReader(recorded)
-    system = RgbdSlam(loop_min_gap_kf=1)
+    system = RgbdSlam(loop_min_gap_kf=1, loop_max_depth_rel=0.04)  # the depth check on
     system.reset(log.rig_nominal)
     frames = {}
     for f, _ in log.frames(streams=frozenset({"left", "depth"})):
