@@ -39,7 +39,8 @@ finish() (with `global_ba`, off by default: on apartment s1 with fused loops it 
 from 0.051 to 0.071 m, the keyframes' from 0.051 to 0.083 m, whatever its iterations (2-20), landmark
 cap, depth sigma (x0.3-x20) or loop edges (none, Cauchy, Gaussian x1 or x5 tighter: worse, 0.096 m):
 the landmarks alone, without the gyro that gated the tracking, hold the keyframes less well than
-the odometry + loop pose graph does) runs one bundle adjustment over every keyframe, and returns every frame's pose
+the odometry + loop pose graph does; with the consecutive keyframes' relative poses as factors too,
+global_ba_odom_sigmas, it took that map to 0.026 m) runs one bundle adjustment over every keyframe, and returns every frame's pose
 relative to its reference keyframe, composed with the keyframe's final pose. `frame_log` holds, per
 frame, (index, status, features, landmarks or depth points tracked, how: init, map, dense, lost,
 local, place, reinit), to find where a tour loses track.
@@ -82,7 +83,11 @@ def inv_T(T: np.ndarray) -> np.ndarray:
 # at 0.04 it rejected a loop 3.4 deg off (median misfit 5.8 %; right ones 0-2.5 %), but the odometry
 # then drifted 15 deg past a plain wall with no loop to catch it, the 10 deg gate refused the next
 # 35 right loops and the final ATE rose to 0.089 m.
-MAP_DEFAULTS = {"fuse_loops": True, "smooth_report": True}
+# The global BA in finish() with the keyframes' relative poses as factors (global_ba_odom_sigmas): on
+# the same tour's saved map, 0.051 -> 0.026 m (rotation 1.7-2.9 mrad and translation 1-2 cm per
+# keyframe pair all gave 0.025-0.028 m; without them 0.071 m, see the module docstring).
+MAP_DEFAULTS = {"fuse_loops": True, "smooth_report": True, "global_ba": True, "global_ba_iterations": 10,
+                "global_ba_landmarks": 20000, "global_ba_odom_sigmas": (0.003, 0.003, 0.003, 0.01, 0.01, 0.01)}
 
 
 class KeyframeSlam:
@@ -107,7 +112,8 @@ class KeyframeSlam:
                  global_ba_landmarks: int = 8000, loop_drift_deg_per_m: float = 0.0,
                  loop_max_depth_rel: float = float("inf"), fuse_loops: bool = False, smooth_report: bool = False,
                  report_catchup_m: float = 0.004, report_catchup_deg: float = 0.15,
-                 global_ba_loop_sigma_scale: float = 1.0, global_ba_loop_robust: bool = True):
+                 global_ba_loop_sigma_scale: float = 1.0, global_ba_loop_robust: bool = True,
+                 global_ba_odom_sigmas: tuple[float, ...] | None = None):
         self.options = {k: v for k, v in locals().items() if k not in ("self", "__class__")}
         self.options["icp_prior_sigmas"] = list(icp_prior_sigmas)
         self.loop_closure = loop_closure
@@ -146,6 +152,11 @@ class KeyframeSlam:
         self.global_ba, self.global_ba_iterations = global_ba, global_ba_iterations
         self.global_ba_landmarks = global_ba_landmarks
         self.global_ba_loop_sigma_scale, self.global_ba_loop_robust = global_ba_loop_sigma_scale, global_ba_loop_robust
+        # per consecutive keyframe pair, rotation (rad) then translation (m): the global BA keeps the
+        # relative poses that tracking (gyro-gated) and the pose graph gave them, within these
+        self.global_ba_odom_sigmas = None if global_ba_odom_sigmas is None else np.asarray(global_ba_odom_sigmas, float)
+        if global_ba_odom_sigmas is not None:
+            self.options["global_ba_odom_sigmas"] = list(global_ba_odom_sigmas)
         self.frontend = OrbFrontend(n_features)
         self.vocab = Vocabulary.load()
 
@@ -579,8 +590,13 @@ class KeyframeSlam:
                      iterations=self.global_ba_iterations)
         pb = ba.snapshot(self.map, list(range(len(self.map.keyframes))), 0, self.global_ba_landmarks)
         # the loops' relative poses too (Cauchy): the landmarks alone hold a loop only where they were fused
-        pb = replace(pb, between=tuple((i, j, T, LOOP_SIGMAS * self.global_ba_loop_sigma_scale, self.global_ba_loop_robust)
-                                       for i, j, T in self._loop_edges))
+        between = [(i, j, T, LOOP_SIGMAS * self.global_ba_loop_sigma_scale, self.global_ba_loop_robust)
+                   for i, j, T in self._loop_edges]
+        if self.global_ba_odom_sigmas is not None:
+            kfs = self.map.keyframes
+            between += [(i, i + 1, inv_T(kfs[i].T_world_cam) @ kfs[i + 1].T_world_cam, self.global_ba_odom_sigmas, False)
+                        for i in range(len(kfs) - 1)]
+        pb = replace(pb, between=tuple(between))
         res = ba.solve(pb)
         ba.apply(self.map, res)
         self.stats["global_ba_cpu_s"] = res.cpu_s
@@ -723,7 +739,8 @@ class KeyframeSlam:
             info = {"kf_frame": q["kf_frame"], "cand_frame": q["cand_frame"], "inliers": n_inl,
                     "corr_m": float(np.linalg.norm(corr[:3, 3])),
                     "corr_deg": float(np.degrees(rotation_angle_rad(corr[:3, :3]))), "walked_m": q["walked_m"],
-                    "depth_rel": depth_rel, "T_cand_kf": (inv_T(q["T_cand"]) @ T_loop).tolist()}
+                    "depth_rel": depth_rel if np.isfinite(depth_rel) else None,
+                    "T_cand_kf": (inv_T(q["T_cand"]) @ T_loop).tolist()}
             if not self._loop_gate(corr, q["walked_m"]) or depth_rel > self.loop_max_depth_rel:
                 out.append((q["kf"], q["cand"], "rejected", None, info))  # an aliased place (a repeated poster)
                 continue

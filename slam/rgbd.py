@@ -20,7 +20,7 @@ class RgbdSlam(KeyframeSlam):
     name = "rgbd"
     # the gyro is its motion prior between frames and its dead reckoning while blind (slam/keyframe_slam.py)
     streams: frozenset[str] = frozenset({"left", "depth", "imu"})
-    version = "4"  # 4: loop fusion, depth-checked loops, smoothed online pose
+    version = "5"  # 4: loop fusion, smoothed online pose; 5: global BA with odometry factors
 
     def __init__(self, virtual_baseline_m: float = 0.08, depth_noise_coeff: float = 0.0015,
                  min_disparity_sigma_px: float = 0.05, **options):
