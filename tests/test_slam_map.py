@@ -21,8 +21,8 @@ from slam.rgbd import RgbdSlam
 from slam.stereo import StereoSlam
 
 # final ATE bounds on the 8 s walk (about 2.5 m of path), metres. Measured with scenes 0.3.0, sensors
-# 0.3.0, rgbd/stereo version 4: rgbd 6.5 mm (broken: depth x1.05 27.4, principal point +5 px 25.5,
-# inverted 56.0), stereo 14.0 mm (principal point 35.4, inverted 57.2), seed-vo 0.118 m.
+# 0.3.0, rgbd/stereo version 5: rgbd 6.8 mm (broken: depth x1.05 27.4, principal point +5 px 27.8,
+# inverted 55.6), stereo 10.8 mm (principal point 34.1, inverted 57.1), seed-vo 0.118 m.
 ATE_BOUND_M = {"rgbd": 0.012, "stereo": 0.02, "seed-vo": 0.5}
 
 
