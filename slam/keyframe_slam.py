@@ -35,7 +35,8 @@ loop in the map itself; with loop_max_depth_rel a loop whose inliers' measured d
 loop pose (median relative misfit) is rejected. With smooth_report the reported pose does not jump when
 a local BA or a loop moves the map: it catches up by report_catchup_m / _deg a frame (the map pose, and
 finish()'s trajectory, are not smoothed).
-finish() (with `global_ba`, off by default: on apartment s1 with fused loops it raised the final ATE
+finish() (with `global_ba`, off in KeyframeSlam's defaults, on in rgbd's and stereo's (MAP_DEFAULTS);
+alone, on apartment s1 with fused loops, it raised the final ATE
 from 0.051 to 0.071 m, the keyframes' from 0.051 to 0.083 m, whatever its iterations (2-20), landmark
 cap, depth sigma (x0.3-x20) or loop edges (none, Cauchy, Gaussian x1 or x5 tighter: worse, 0.096 m):
 the landmarks alone, without the gyro that gated the tracking, hold the keyframes less well than
@@ -76,8 +77,8 @@ def inv_T(T: np.ndarray) -> np.ndarray:
     return out
 
 
-# rgbd's and stereo's settings (so vio's too, through stereo) beyond KeyframeSlam's own defaults, which
-# keep what mono was measured with. Measured on apartment s1 (scenes 0.3.0) rgbd: fusing the loops'
+# rgbd's and stereo's settings (not vio's, though it subclasses stereo) beyond KeyframeSlam's own
+# defaults, which keep what mono and vio were measured with. Measured on apartment s1 (scenes 0.3.0) rgbd: fusing the loops'
 # landmarks took the final ATE from 0.079 to 0.051 m and removed both wrong closures; the smoothed online
 # pose took the bad frames from 3.8 to 3.0 %. The depth check of a loop (loop_max_depth_rel) stays off:
 # at 0.04 it rejected a loop 3.4 deg off (median misfit 5.8 %; right ones 0-2.5 %), but the odometry
