@@ -10,20 +10,28 @@ recognition and relocalization are theirs, unchanged):
   depth of its points is `init_median_depth` (a room's typical depth in metres, so that the walking
   thresholds of keyframe_slam, in map units, keep their meaning).
 - New landmarks: at a keyframe, features without a landmark are matched along epipolar lines with the
-  unmatched features of its most covisible keyframes and triangulated (ray angle >= `min_parallax_deg`,
-  in front of both, within the reprojection gate); each gets both observations, so local BA (GTSAM
-  projection factors: no depth) can use it at once.
-- Loop closure with scale: a verified loop measures the scale between the keyframe's map units and the
-  old map's (the median ratio of the depths of the features that see a landmark in both), and the
-  keyframes are corrected by a Sim3 pose graph (slam.mono_sim3); landmarks move with their first
-  keyframe's similarity and every frame's offset from its keyframe is rescaled with it.
-- Loops are checked against the odometry as keyframe_slam does (same limits). Widening the allowed
-  correction with the time spent lost between the two keyframes (0.5 units/s, 30 deg/s) was tried on
-  apartment s1 (65.7 m): 37 closures accepted, 21 of them wrong by the bench's rule (> 0.3 m or 5 deg
-  from ground truth), so it is not done: the posters alias.
+  unmatched features of its most covisible keyframes, the widest baselines first and none under
+  `triangulate_min_baseline` x that keyframe's median depth, and triangulated (ray angle >=
+  `min_parallax_deg`, in front of both, within the reprojection gate); each gets both observations, so
+  local BA (GTSAM projection factors: no depth) can use it at once. A pair whose baseline barely
+  clears the parallax gate keeps the points whose noise made them pass, which are too near: with
+  keyframes 1-2 frames apart on apartment s1 (frames 160-180) the map shrank 4x in 15 frames.
+- Loop closure with scale: keyframe_slam verifies a loop (PnP, then the candidate's local map) and
+  checks it against the odometry; here the closure (_close_loop_edge) measures the scale between the
+  keyframe's map units and the old map's (the median ratio of the depths of the features that see a
+  landmark in both, matched again at the loop pose), and the keyframes are corrected by a Sim3 pose
+  graph (slam.mono_sim3); landmarks move with their first keyframe's similarity and every frame's
+  offset from its keyframe is rescaled with it. A graph that comes back degenerate is not applied.
+- Map merging: a loop candidate from before a restart cannot pass the odometry check (the restarted
+  map began at a held pose, in a guessed unit), so it is accepted on the geometry alone with
+  `merge_min_inliers` and closed the same way (ORB-SLAM Atlas's place recognition + Sim3 merge). The
+  link of a restart's first keyframe, and of the first keyframe after a relocalization by place
+  recognition, to the keyframe before is weak in the Sim3 graph.
 - While lost it holds its last pose (no gyro to dead-reckon on); after `reinit_after_s` without a
-  relocalization it initializes again from two views, at the held pose, with the unit of the old map
-  (the median depth of its last keyframe's landmarks), joined to it by the pose graph's chain edge.
+  relocalization it initializes again from two views at least `init_min_frames` apart, at the held
+  pose, with the unit of the old map (the median depth of its last keyframe's landmarks), joined to it
+  by a weak chain edge. finish() places the frames lost between two posed ones on the straight line
+  between those (`bridge_lost`).
 """
 
 from __future__ import annotations
@@ -32,9 +40,9 @@ import dataclasses
 
 import cv2
 import numpy as np
-from scipy.spatial.transform import Rotation
+from scipy.spatial.transform import Rotation, Slerp
 
-from harness.types import Frame, RigInfo, TrackingStatus
+from harness.types import Frame, RigInfo, TrackingStatus, Trajectory
 from slam.frontend import Features, closest_per_train, match_in_window
 from slam.keyframe_slam import KeyframeSlam, inv_T
 from slam.map import Keyframe
@@ -54,22 +62,31 @@ _MONO_DEFAULTS = {
 class MonoSlam(KeyframeSlam):
     name = "mono"
     streams: frozenset[str] = frozenset({"left"})
-    version = "1"
+    version = "2"
 
     def __init__(self, init_median_depth: float = 2.5, init_window_px: float = 80.0, init_max_age_s: float = 1.0,
-                 init_min_points: int = 100, init_min_parallax_deg: float = 1.0, min_parallax_deg: float = 0.6,
-                 triangulate_kfs: int = 10, triangulate_max_hamming: int = 50, loop_scale_min_pairs: int = 20,
+                 init_min_points: int = 100, init_min_parallax_deg: float = 1.0, min_parallax_deg: float = 1.0,
+                 triangulate_kfs: int = 20, triangulate_max_hamming: int = 50,
+                 triangulate_min_baseline: float = 0.02, init_min_frames: int = 4,
+                 merge_min_inliers: int = 100, bridge_lost: bool = True, weak_reloc_links: bool = True, loop_scale_min_pairs: int = 20,
                  **options):
         super().__init__(**{**_MONO_DEFAULTS, **options})
         self.options.update(init_median_depth=init_median_depth, init_window_px=init_window_px,
                             init_max_age_s=init_max_age_s, init_min_points=init_min_points,
                             init_min_parallax_deg=init_min_parallax_deg, min_parallax_deg=min_parallax_deg,
                             triangulate_kfs=triangulate_kfs, triangulate_max_hamming=triangulate_max_hamming,
+                            triangulate_min_baseline=triangulate_min_baseline, init_min_frames=init_min_frames,
+                            merge_min_inliers=merge_min_inliers,
+                            bridge_lost=bridge_lost, weak_reloc_links=weak_reloc_links,
                             loop_scale_min_pairs=loop_scale_min_pairs)
         self.init_median_depth, self.init_window_px, self.init_max_age_s = init_median_depth, init_window_px, init_max_age_s
         self.init_min_points, self.init_min_parallax_deg = init_min_points, init_min_parallax_deg
         self.min_parallax_deg, self.triangulate_kfs = min_parallax_deg, triangulate_kfs
         self.triangulate_max_hamming, self.loop_scale_min_pairs = triangulate_max_hamming, loop_scale_min_pairs
+        self.triangulate_min_baseline = triangulate_min_baseline
+        self.init_min_frames = init_min_frames
+        self.merge_min_inliers, self.bridge_lost = merge_min_inliers, bridge_lost
+        self.weak_reloc_links = weak_reloc_links
         self._matcher = cv2.BFMatcher(cv2.NORM_HAMMING)
 
     # ------------------------------------------------------------------ keyframe_slam's hooks
@@ -81,10 +98,41 @@ class MonoSlam(KeyframeSlam):
         self._reinit_from: tuple[np.ndarray, float] | None = None  # (held T_world_cam, map unit) when restarting
         self._pairs: dict[int, tuple[int, int]] = {}  # new keyframe's feature -> (older keyframe, its feature)
         self._feat_lm_new = np.zeros(0, int)
-        self._verified = None  # the last loop verification's answer (T_world_cam, feat_lm, n)
         self._loop_pairs: list[tuple[int, int]] = []
-        self._restart_kfs: set[int] = set()  # first keyframe of each restarted map
-        self.stats.update(initializations=[], loop_scale=[])
+        self._restart_kfs: set[int] = set()  # first keyframe of each restarted map not merged yet
+        # keyframes whose link to the one before is weak in the Sim3 graph: a restart's first keyframe and
+        # the first after a relocalization by place recognition (the relative pose across a loss is
+        # the held pose's guess, and the map relocalized into may have another unit)
+        self._weak_links: set[int] = set()
+        self._link_weak = False  # the next keyframe follows a relocalization
+        self._init_localized: set[int] = set()  # frames (lost online) that _localize_init_frames posed
+        self.stats.update(initializations=[], loop_scale=[], map_merges=0, loop_sim3_failed=0)
+
+    def finish(self) -> Trajectory:
+        """keyframe_slam's final trajectory, with the frames lost between two posed ones (held at the
+        last good pose online, having nothing to go on) placed between those two instead: positions
+        linear in the frame index, rotations slerped."""
+        traj = super().finish()
+        if not self.bridge_lost:
+            return traj
+        T = traj.matrices().copy()
+        lost = np.array([st == "lost" for _, st, *_ in self.frame_log], bool)
+        lost[sorted(self._init_localized)] = False  # posed afterwards by _localize_init_frames
+        i, n = 0, len(lost)
+        while i < n:
+            if not lost[i]:
+                i += 1
+                continue
+            j = i
+            while j < n and lost[j]:
+                j += 1
+            if i > 0 and j < n:
+                w = (np.arange(i, j) - (i - 1)) / (j - (i - 1))
+                rots = Slerp([0.0, 1.0], Rotation.from_matrix([T[i - 1, :3, :3], T[j, :3, :3]]))(w)
+                T[i:j, :3, :3] = rots.as_matrix()
+                T[i:j, :3, 3] = (1 - w)[:, None] * T[i - 1, :3, 3] + w[:, None] * T[j, :3, 3]
+            i = j
+        return Trajectory.from_matrices(traj.t, T)
 
     def _baseline(self, rig: RigInfo) -> float:
         return 0.0  # no right camera, real or virtual: every BA factor is a projection factor
@@ -102,12 +150,19 @@ class MonoSlam(KeyframeSlam):
         m = self.map
         ref = m.keyframes[self._ref_kf]
         near = [self._ref_kf] + [k for k, _ in sorted(ref.covis.items(), key=lambda kv: (-kv[1], kv[0]))]
+        # the widest baselines first, and none under triangulate_min_baseline x the keyframe's median
+        # depth: a point kept for passing a parallax gate that its baseline barely clears is kept for
+        # its noise, which shortens it (apartment s1 frames 160-180, keyframes 1-2 frames apart: the
+        # map shrank 4x in 15 frames)
+        pairs = []
         for c in near[: self.triangulate_kfs]:
-            kf = m.keyframes[c]
-            T_cur_c = T_cw @ kf.T_world_cam
+            T_cur_c = T_cw @ m.keyframes[c].T_world_cam
             depth = self._median_depth(c)
-            if not np.isfinite(depth) or np.linalg.norm(T_cur_c[:3, 3]) < 0.01 * depth:
-                continue  # too short a baseline for this keyframe's depths
+            base = float(np.linalg.norm(T_cur_c[:3, 3]))
+            if np.isfinite(depth) and base >= self.triangulate_min_baseline * depth:
+                pairs.append((-base / depth, c, T_cur_c))
+        for _, c, T_cur_c in sorted(pairs, key=lambda p: (p[0], p[1])):
+            kf = m.keyframes[c]
             ci = np.flatnonzero(kf.lm_ids < 0)
             fi = np.flatnonzero(free)
             if len(ci) < 2 or len(fi) < 2:
@@ -132,7 +187,11 @@ class MonoSlam(KeyframeSlam):
     def _new_keyframe(self, frame: Frame, feats: Features, feat_lm: np.ndarray, min_new: int = 0) -> int | None:
         self._join_ba()  # the triangulation below reads keyframe poses: let the BA in flight land first
         self._feat_lm_new = feat_lm
-        return super()._new_keyframe(frame, feats, feat_lm, min_new)
+        kf_id = super()._new_keyframe(frame, feats, feat_lm, min_new)
+        if kf_id is not None and self._link_weak:
+            self._weak_links.add(kf_id)
+            self._link_weak = False
+        return kf_id
 
     def _landmarks_created(self, kf: Keyframe, feat_idx: np.ndarray, lm_ids: np.ndarray) -> None:
         for f, lm in zip(feat_idx, lm_ids):
@@ -149,6 +208,11 @@ class MonoSlam(KeyframeSlam):
         if ref is None or frame.t - ref[0].t > self.init_max_age_s or len(ref[1]) < self.init_min_points:
             self._start_init(frame, feats)
             return TrackingStatus.LOST
+        if frame.index - ref[0].index < self.init_min_frames:
+            # a pair a frame or two apart has too short a baseline: what parallax it shows is mostly the
+            # rotation's error (apartment s1: a homography from frames 529-530 restarted the map 3.7x off)
+            self._init_frames.append((len(self._frame_refs), feats))
+            return TrackingStatus.LOST
         pi, fi = match_in_window(feats, ref[1].uv, ref[1].desc, self.init_window_px, ratio=0.9, k_nearest=20)
         if len(pi) < self.init_min_points:
             self._start_init(frame, feats)  # the view changed too much: start over from here
@@ -159,9 +223,10 @@ class MonoSlam(KeyframeSlam):
         if tv is None:
             self._init_frames.append((len(self._frame_refs), feats))
             return TrackingStatus.LOST
+        restart = self._reinit_from is not None
         self._make_initial_map(ref, frame, feats, pi[tv.good], fi[tv.good], tv)
         self._localize_init_frames()
-        return TrackingStatus.TRACKING if self._reinit_from is None else TrackingStatus.RELOCALIZED
+        return TrackingStatus.RELOCALIZED if restart else TrackingStatus.TRACKING
 
     def _start_init(self, frame: Frame, feats: Features) -> None:
         self._init_ref = (frame, feats)
@@ -182,6 +247,7 @@ class MonoSlam(KeyframeSlam):
             if res is not None:
                 t, _, _ = self._frame_refs[entry]
                 self._frame_refs[entry] = (t, k1 - 1, inv_T(T0) @ res[0])
+                self._init_localized.add(entry)
         self._init_frames = []
 
     def _make_initial_map(self, ref: tuple[Frame, Features], frame: Frame, feats: Features, pi: np.ndarray,
@@ -226,6 +292,7 @@ class MonoSlam(KeyframeSlam):
                                               "points": len(ids), "median_parallax_deg": float(np.median(tv.parallax_deg))})
         if self._reinit_from is not None:
             self._restart_kfs.add(k0)
+            self._weak_links.add(k0)
             self.stats["reinitializations"] += 1
             self._reinit_from = None
 
@@ -259,6 +326,15 @@ class MonoSlam(KeyframeSlam):
         T_cw = inv_T(kf.T_world_cam)
         return float(np.median(self.map.pos_world[lms] @ T_cw[2, :3] + T_cw[2, 3]))
 
+    def _map_unit(self) -> float:
+        """The median landmark depth (map units) of the reference keyframe, or of the newest keyframe that
+        still has landmarks (culling can leave a keyframe with none), or init_median_depth."""
+        for k in [self._ref_kf] + list(range(len(self.map.keyframes) - 1, -1, -1)):
+            depth = self._median_depth(k)
+            if np.isfinite(depth) and depth > 0:
+                return depth
+        return self.init_median_depth
+
     def _recover(self, frame: Frame, feats: Features) -> TrackingStatus:
         if self._reinit_from is not None:  # restarting: a relocalization into the old map still wins
             res = self._relocalize(frame, feats)
@@ -267,6 +343,7 @@ class MonoSlam(KeyframeSlam):
             self._reinit_from, self._init_ref = None, None
             self.stats["relocalizations"] += 1
             self._lost_since, self._velocity, self._T, self._frames_since_kf = None, np.eye(4), res[0], 0
+            self._link_weak = self.weak_reloc_links
             return TrackingStatus.RELOCALIZED
         lost_for = frame.t - self._lost_since
         reinit, self.reinit_after_s = self.reinit_after_s, np.inf  # keyframe_slam's restart needs depth
@@ -274,8 +351,10 @@ class MonoSlam(KeyframeSlam):
             status = super()._recover(frame, feats)
         finally:
             self.reinit_after_s = reinit
+        if status == TrackingStatus.RELOCALIZED and self._via == "place" and self.weak_reloc_links:
+            self._link_weak = True
         if status == TrackingStatus.LOST and lost_for >= self.reinit_after_s:
-            self._reinit_from = (self._T.copy(), self._median_depth(self._ref_kf))
+            self._reinit_from = (self._T.copy(), self._map_unit())
             self._start_init(frame, feats)
         return status
 
@@ -289,9 +368,30 @@ class MonoSlam(KeyframeSlam):
                 and (len(p) < 2 or p[0].distance < 0.8 * p[1].distance)]
         return closest_per_train(good)
 
-    def _verify_against(self, feats: Features, cand_kf: int, min_inliers: int):
-        self._verified = super()._verify_against(feats, cand_kf, min_inliers)
-        return self._verified
+    def _loop_query(self, kf: Keyframe, cand: int) -> dict:
+        q = super()._loop_query(kf, cand)
+        # a restart between the two: the chain's odometry says nothing of where the old map lies
+        q["merge"] = any(cand < r <= kf.id for r in self._restart_kfs)
+        return q
+
+    def _verify_loops(self, queries: list[dict]) -> list[tuple[int, int, str, np.ndarray | None]]:
+        """keyframe_slam's verification, except for a candidate in the map before a restart: there the
+        odometry check cannot hold (the restarted map began at a held pose, in a guessed unit), so the
+        loop is a map merge, accepted on the geometry alone with merge_min_inliers (ORB-SLAM's Atlas
+        merges maps the same way: place recognition, then a Sim3 between them)."""
+        out = []
+        for q in queries:
+            if not q["merge"]:
+                res = super()._verify_loops([q])
+            else:
+                T_loop = self._verify_points(q["feats"], q["own_p"], q["own_desc"], q["local_p"], q["local_desc"],
+                                             self.merge_min_inliers)
+                res = [(q["kf"], q["cand"], "unverified", None) if T_loop is None
+                       else (q["kf"], q["cand"], "accepted", inv_T(q["T_cand"]) @ T_loop)]
+            out += res
+            if res[-1][2] == "accepted":
+                break
+        return out
 
     def loop_scale(self, kf: Keyframe, T_world_cam_loop: np.ndarray, feat_lm_old: np.ndarray) -> tuple[float, int]:
         """(scale of kf's map units in the old map's, pairs used): the median ratio of the depths, at
@@ -309,21 +409,34 @@ class MonoSlam(KeyframeSlam):
             return 1.0, int(ok.sum())
         return float(np.median(z_old[ok] / z_cur[ok])), int(ok.sum())
 
-    def _close_loop(self, kf: Keyframe, cand: int, T_world_cam_loop: np.ndarray) -> None:
+    def _close_loop_edge(self, kf_id: int, cand: int, T_cand_kf: np.ndarray) -> None:
+        """keyframe_slam's loop closure (a verified, odometry-consistent loop kf_id -> cand measured
+        rigidly as T_cand_kf) made scale-aware: the scale between the two maps' units from the
+        landmarks the loop keyframe sees in both, then the Sim3 pose graph."""
         self._join_ba()
         m = self.map
-        s, n_pairs = self.loop_scale(kf, T_world_cam_loop, self._verified[1])
+        kf = m.keyframes[kf_id]
+        T_world_cam_loop = m.keyframes[cand].T_world_cam @ T_cand_kf
+        # which of kf's features see the old map's landmarks at the loop pose (the worker's matches were on copies)
+        old_map = m.landmarks_of(m.local_keyframes(cand, n_recent=0))  # not the newest keyframes': those are kf's own
+        res = self._match_and_refine(kf.feats, old_map, T_world_cam_loop, self.refine_window_px, ransac=False)
+        feat_lm_old = res[1] if res is not None else np.full(len(kf.feats), -1)
+        s, n_pairs = self.loop_scale(kf, T_world_cam_loop, feat_lm_old)
         T_old = [k.T_world_cam.copy() for k in m.keyframes]
         S_loop = T_world_cam_loop.copy()
         S_loop[:3, :3] *= s  # kf's camera, in its own map units, expressed in the old map
         self._loop_edges.append((cand, kf.id, inv_T(T_old[cand]) @ T_world_cam_loop))
-        # a restarted map's first keyframe is joined to the last one before by its held pose only: a weak edge
-        edges = [(i, i + 1) for i in range(len(T_old) - 1) if i + 1 not in self._restart_kfs]
-        weak = [(i - 1, i) for i in sorted(self._restart_kfs)]
+        # across a restart or a relocalization the link is the held pose's guess: a weak edge
+        edges = [(i, i + 1) for i in range(len(T_old) - 1) if i + 1 not in self._weak_links]
+        weak = [(i - 1, i) for i in sorted(self._weak_links)]
         edges += [(i, j) for i, k in enumerate(m.keyframes) for j, w in k.covis.items() if j > i + 1 and w >= 100]
         edges += self._loop_pairs  # earlier loops: held at the relative pose they were closed to
         S_new = optimize_sim3_graph(T_old, edges, [(cand, kf.id, sim3_inv(T_old[cand]) @ S_loop)], weak_edges=weak)
         scale = np.array([sim3_scale(S) for S in S_new])
+        if not (np.isfinite(np.array(S_new)).all() and np.isfinite(s) and (scale > 0).all()):
+            self.stats["loop_sim3_failed"] += 1  # a degenerate graph: keep the map as it was
+            self._loop_edges.pop()
+            return
         corr = np.array([S_new[i] @ inv_T(T_old[i]) for i in range(len(T_old))])  # world similarity per kf
         n = m.n_landmarks
         C = corr[m.first_kf[:n]]
@@ -344,6 +457,10 @@ class MonoSlam(KeyframeSlam):
         self._velocity[:3, 3] *= scale[r]
         self._v_world = corr[r][:3, :3] @ self._v_world  # rotated and rescaled with its keyframe
         self._loop_pairs.append((cand, kf.id))
+        merged = {r for r in self._restart_kfs if cand < r <= kf.id}
+        if merged:  # placed in the old map: later loops to it must pass the odometry check again
+            self._restart_kfs -= merged
+            self.stats["map_merges"] += 1
         self._last_loop_kf = kf.id
         self.stats["loop_closures"] += 1
         self.stats["loop_scale"].append({"scale": s, "pairs": n_pairs})

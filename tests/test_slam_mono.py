@@ -203,3 +203,96 @@ def test_the_sim3_pose_graph_recovers_scale_consistency_after_a_loop_closure():
         return np.sqrt((((a.scale * p @ a.R.T + a.t) - p_gt) ** 2).sum(1).mean())
 
     assert ate(np.array([S[:3, 3] for S in S_new])) < 0.3 * ate(p_est)
+
+
+def _wall_loop(system, n=40, drift_per_kf=0.01, seed=0):
+    """A map in `system` as a drifting monocular run would leave it: n keyframes on a 2 m circle
+    looking out at a textured cylindrical wall (5 m radius, points with unique random descriptors),
+    each keyframe's landmarks the wall points it sees in its own map unit, which shrinks by
+    drift_per_kf a keyframe (positions chained from true relative poses so scaled). One frame per
+    keyframe. Returns the true keyframe poses and the estimated ones."""
+    from slam.frontend import Features
+    from slam.map import Keyframe
+
+    rng = np.random.default_rng(seed)
+    a_pts = rng.uniform(0, 2 * np.pi, 6000)
+    P = np.stack([5 * np.sin(a_pts), rng.uniform(-1.5, 1.5, 6000), -5 * np.cos(a_pts)], 1)
+    desc = rng.integers(0, 256, (len(P), 32), dtype=np.uint8)
+
+    def pose(a):  # optical z out along the radius, y down the world's y axis
+        T = np.eye(4)
+        z, y = np.array([np.sin(a), 0, -np.cos(a)]), np.array([0.0, 1.0, 0.0])
+        T[:3, :3] = np.stack([np.cross(y, z), y, z], 1)
+        T[:3, 3] = 2 * z
+        return T
+
+    gt = [pose(2 * np.pi * k / n * 0.95) for k in range(n)]
+    est, units = [gt[0]], [1.0]
+    for k in range(1, n):
+        rel = inv_T(gt[k - 1]) @ gt[k]
+        units.append(units[-1] * (1 - drift_per_kf))
+        rel[:3, 3] *= units[-1]
+        est.append(est[-1] @ rel)
+    K, (w, h) = system.K, system.size
+    m = system.map
+    for k in range(n):
+        p_cam = P @ inv_T(gt[k])[:3, :3].T + inv_T(gt[k])[:3, 3]
+        uv = p_cam[:, :2] / p_cam[:, 2:3] * [K[0, 0], K[1, 1]] + K[:2, 2]
+        vis = np.flatnonzero((p_cam[:, 2] > 0.5) & (uv[:, 0] > 0) & (uv[:, 0] < w) & (uv[:, 1] > 0) & (uv[:, 1] < h))
+        feats = Features(uv[vis], np.zeros(len(vis), int), desc[vis])
+        kf = Keyframe(k, k, est[k].copy(), feats, np.full(len(vis), np.nan), np.full(len(vis), -1))
+        m.add_keyframe(kf)
+        p_world = (units[k] * p_cam[vis]) @ est[k][:3, :3].T + est[k][:3, 3]
+        m.add_landmarks(kf, np.arange(len(vis)), p_world)
+        system._frame_refs.append((float(k), k, np.eye(4)))
+    system._ref_kf, system._T = n - 1, est[-1].copy()
+    return gt, est
+
+
+def test_mono_loop_closure_recovers_scale_consistency(recorded):
+    """Through mono's own loop closure (verification, the scale measured from the landmarks the loop
+    keyframe sees in both maps, the Sim3 pose graph, landmarks and frames moved with their keyframes):
+    on a loop whose map unit shrinks 1 % a keyframe the second half's Sim3 scale is 1.22x the first's
+    before the closure and within 3 % after it, the loop's measured scale is the true 1/0.99^39, and the
+    finished trajectory is what finish() returns. keyframe_slam's SE3 closure of the same loop leaves
+    the scale drift (the bug this catches: a mono closure that is not scale-aware)."""
+    from slam.keyframe_slam import KeyframeSlam
+    from slam.mono import MonoSlam
+
+    rig = SensorLogReader(recorded).rig_nominal
+    ratios = {}
+    for how in ("mono", "se3"):
+        system = MonoSlam(loop_max_corr_m=3.0, ba_background=False)
+        system.reset(rig)
+        gt, est = _wall_loop(system)
+        p_gt = np.array([T[:3, 3] for T in gt])
+        before = _segment_scale_ratio(p_gt, np.array([T[:3, 3] for T in est]))
+        if how == "mono":
+            assert system.try_loop(system.map.keyframes[-1], 0) == "accepted"
+            measured = system.stats["loop_scale"][0]
+            assert measured["pairs"] >= 100 and measured["scale"] == pytest.approx(1 / 0.99 ** 39, rel=0.01)
+        else:
+            T_loop = system.map.keyframes[0].T_world_cam @ inv_T(gt[0]) @ gt[-1]
+            KeyframeSlam._close_loop_edge(system, len(gt) - 1, 0, inv_T(system.map.keyframes[0].T_world_cam) @ T_loop)
+        traj = system.finish().matrices()
+        ratios[how] = _segment_scale_ratio(p_gt, traj[:, :3, 3])
+    print(f"second-half / first-half scale: before {before:.3f}, mono closure {ratios['mono']:.3f}, SE3 {ratios['se3']:.3f}")
+    assert before > 1.15
+    assert abs(ratios["mono"] - 1) < 0.03
+    assert abs(ratios["se3"] - 1) > 0.1
+
+
+def test_a_restart_from_a_keyframe_without_landmarks_keeps_a_finite_unit(recorded):
+    """Culling can leave the reference keyframe with no landmark; a restart then takes its unit from
+    the newest keyframe that has some (a NaN unit made every later pose NaN: apartment s1 frame 1264)."""
+    from slam.mono import MonoSlam
+
+    system = MonoSlam(ba_background=False)
+    system.reset(SensorLogReader(recorded).rig_nominal)
+    _wall_loop(system, n=6)
+    m = system.map
+    expected = system._median_depth(4)
+    for lm in m.landmarks_of([5]):
+        m.erase_landmark(int(lm))
+    assert not np.isfinite(system._median_depth(5))
+    assert system._map_unit() == pytest.approx(expected) and np.isfinite(expected)
