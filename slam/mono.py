@@ -21,7 +21,8 @@ recognition and relocalization are theirs, unchanged):
   keyframe's map units and the old map's (the median ratio of the depths of the features that see a
   landmark in both, matched again at the loop pose), and the keyframes are corrected by a Sim3 pose
   graph (slam.mono_sim3); landmarks move with their first keyframe's similarity and every frame's
-  offset from its keyframe is rescaled with it. A graph that comes back degenerate is not applied.
+  offset from its keyframe is rescaled with it. A loop whose scale is off by more than
+  `loop_max_scale` (`merge_max_scale` for a merge), or whose graph comes back degenerate, is not applied.
 - Map merging: a loop candidate from before a restart cannot pass the odometry check (the restarted
   map began at a held pose, in a guessed unit), so it is accepted on the geometry alone with
   `merge_min_inliers` and closed the same way (ORB-SLAM Atlas's place recognition + Sim3 merge). The
@@ -68,7 +69,8 @@ class MonoSlam(KeyframeSlam):
                  init_min_points: int = 100, init_min_parallax_deg: float = 1.0, min_parallax_deg: float = 1.0,
                  triangulate_kfs: int = 20, triangulate_max_hamming: int = 50,
                  triangulate_min_baseline: float = 0.02, init_min_frames: int = 4,
-                 merge_min_inliers: int = 100, bridge_lost: bool = True, weak_reloc_links: bool = True, loop_scale_min_pairs: int = 20,
+                 merge_min_inliers: int = 100, bridge_lost: bool = True, weak_reloc_links: bool = True,
+                 loop_max_scale: float = 3.0, merge_max_scale: float = 10.0, loop_scale_min_pairs: int = 20,
                  **options):
         super().__init__(**{**_MONO_DEFAULTS, **options})
         self.options.update(init_median_depth=init_median_depth, init_window_px=init_window_px,
@@ -78,6 +80,7 @@ class MonoSlam(KeyframeSlam):
                             triangulate_min_baseline=triangulate_min_baseline, init_min_frames=init_min_frames,
                             merge_min_inliers=merge_min_inliers,
                             bridge_lost=bridge_lost, weak_reloc_links=weak_reloc_links,
+                            loop_max_scale=loop_max_scale, merge_max_scale=merge_max_scale,
                             loop_scale_min_pairs=loop_scale_min_pairs)
         self.init_median_depth, self.init_window_px, self.init_max_age_s = init_median_depth, init_window_px, init_max_age_s
         self.init_min_points, self.init_min_parallax_deg = init_min_points, init_min_parallax_deg
@@ -87,6 +90,7 @@ class MonoSlam(KeyframeSlam):
         self.init_min_frames = init_min_frames
         self.merge_min_inliers, self.bridge_lost = merge_min_inliers, bridge_lost
         self.weak_reloc_links = weak_reloc_links
+        self.loop_max_scale, self.merge_max_scale = loop_max_scale, merge_max_scale
         self._matcher = cv2.BFMatcher(cv2.NORM_HAMMING)
 
     # ------------------------------------------------------------------ keyframe_slam's hooks
@@ -106,7 +110,8 @@ class MonoSlam(KeyframeSlam):
         self._weak_links: set[int] = set()
         self._link_weak = False  # the next keyframe follows a relocalization
         self._init_localized: set[int] = set()  # frames (lost online) that _localize_init_frames posed
-        self.stats.update(initializations=[], loop_scale=[], map_merges=0, loop_sim3_failed=0)
+        self.stats.update(initializations=[], loop_scale=[], map_merges=0, loop_sim3_failed=0,
+                          loop_scale_rejected=0)
 
     def finish(self) -> Trajectory:
         """keyframe_slam's final trajectory, with the frames lost between two posed ones (held at the
@@ -422,6 +427,13 @@ class MonoSlam(KeyframeSlam):
         res = self._match_and_refine(kf.feats, old_map, T_world_cam_loop, self.refine_window_px, ransac=False)
         feat_lm_old = res[1] if res is not None else np.full(len(kf.feats), -1)
         s, n_pairs = self.loop_scale(kf, T_world_cam_loop, feat_lm_old)
+        merge = any(cand < r <= kf_id for r in self._restart_kfs)
+        if not np.isfinite(s) or abs(np.log(s)) > np.log(self.merge_max_scale if merge else self.loop_max_scale):
+            # more scale change than tracking drifts between two keyframes (or a restart's guessed unit
+            # is off): a wrong match set (apartment s1: one loop at 0.05 blew the tour's end up 20x)
+            self.stats["loop_closures_rejected"] += 1
+            self.stats["loop_scale_rejected"] += 1
+            return
         T_old = [k.T_world_cam.copy() for k in m.keyframes]
         S_loop = T_world_cam_loop.copy()
         S_loop[:3, :3] *= s  # kf's camera, in its own map units, expressed in the old map
