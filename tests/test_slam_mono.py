@@ -5,8 +5,9 @@ One walk is simulated once (apartment seed 1, 12 s, about 3.9 m, default rig and
 running live and the left images logged losslessly; the tests replay it. The ATE bound is one that a
 broken system cannot meet: frames delivered out of order (each odd frame shows the image of two frames
 before) or the answer inverted (T_cam_world for T_world_cam) exceed it (test_broken_inputs_fail_the_bound).
-The principal point told 5 px off does not: on this walk it gave 45.4 mm against 44.0 mm, which Sim3
-alignment and BA absorb at this length, so it is not among them.
+The principal point told 5 px off does not: on this walk (mono 1) it gave 45.4 mm against 44.0 mm, which
+Sim3 alignment and BA absorb at this length, so it is not among them. The loop-closure tests build a
+drifting map in a real MonoSlam and close it through its own code; the Sim3 graph alone is tested too.
 """
 
 from __future__ import annotations
@@ -27,7 +28,8 @@ from slam.mono_sim3 import optimize_sim3_graph, sim3_scale
 from slam.pose_graph import optimize_pose_graph
 
 # Sim3 final ATE bound on the 12 s walk (3.85 m of path), metres. Measured with scenes 0.3.0, sensors as
-# committed (lossless log): mono 44.0 mm (1.1 % of the path); frames out of order 245 mm.
+# committed (lossless log): mono 2 29.1 mm (0.75 % of the path; mono 1 44.0 mm); frames out of order
+# 123 mm, the answer inverted 352 mm.
 ATE_BOUND_M = 0.07
 
 
