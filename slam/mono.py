@@ -414,10 +414,11 @@ class MonoSlam(KeyframeSlam):
             return 1.0, int(ok.sum())
         return float(np.median(z_old[ok] / z_cur[ok])), int(ok.sum())
 
-    def _close_loop_edge(self, kf_id: int, cand: int, T_cand_kf: np.ndarray) -> None:
+    def _close_loop_edge(self, kf_id: int, cand: int, T_cand_kf: np.ndarray, feat_lm: np.ndarray | None = None) -> None:
         """keyframe_slam's loop closure (a verified, odometry-consistent loop kf_id -> cand measured
         rigidly as T_cand_kf) made scale-aware: the scale between the two maps' units from the
-        landmarks the loop keyframe sees in both, then the Sim3 pose graph."""
+        landmarks the loop keyframe sees in both, then the Sim3 pose graph. feat_lm (the worker's
+        matches, for rgbd/stereo's loop fusion) is not used: mono matches again at the loop pose."""
         self._join_ba()
         m = self.map
         kf = m.keyframes[kf_id]
