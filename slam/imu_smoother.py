@@ -21,11 +21,14 @@ _V = lambda i: gtsam.symbol("v", i)  # noqa: E731  velocity in nav, m/s
 _B = lambda i: gtsam.symbol("b", i)  # noqa: E731  accel then gyro bias (GTSAM's ConstantBias order)
 
 
-def preintegration_params(noise: ImuNoise, gravity_mps2: float, noise_scale: float) -> gtsam.PreintegrationCombinedParams:
+def preintegration_params(noise: ImuNoise, gravity_mps2: float, noise_scale: float,
+                          n_gravity: np.ndarray | None = None) -> gtsam.PreintegrationCombinedParams:
     """GTSAM's combined-IMU parameters from the rig's continuous-time noise: white-noise densities
     (rad/s/sqrt(Hz), m/s^2/sqrt(Hz)) times noise_scale, bias random walks (rad/s^2/sqrt(Hz),
-    m/s^3/sqrt(Hz)) as given."""
-    p = gtsam.PreintegrationCombinedParams.MakeSharedU(gravity_mps2)
+    m/s^3/sqrt(Hz)) as given. Gravity -z of gravity_mps2 (a z-up nav frame), or the vector n_gravity
+    (m/s^2) of another frame."""
+    p = (gtsam.PreintegrationCombinedParams.MakeSharedU(gravity_mps2) if n_gravity is None
+         else gtsam.PreintegrationCombinedParams(np.asarray(n_gravity, float)))
     I3 = np.eye(3)
     p.setGyroscopeCovariance(I3 * (noise_scale * noise.gyro_noise_density) ** 2)
     p.setAccelerometerCovariance(I3 * (noise_scale * noise.accel_noise_density) ** 2)

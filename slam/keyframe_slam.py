@@ -508,13 +508,17 @@ class KeyframeSlam:
         the same points whatever the thread's speed, so the same seed gives the same trajectory."""
         m = self.map
         window = list(range(max(0, len(m.keyframes) - self.ba_window), len(m.keyframes)))
-        problem = self.ba.snapshot(m, window)
+        problem = self._ba_problem(window)
         self._kf_since_ba = 0
         self.stats["local_ba_runs"] += 1
         if self._ba_pool is None:
             self._apply_ba(self.ba.solve(problem))
         else:
             self._ba_job = self._ba_pool.submit(self.ba.solve, problem)
+
+    def _ba_problem(self, window: list[int]):
+        """The local BA's snapshot of keyframes `window` (a subclass adds its own factors: vio's IMU)."""
+        return self.ba.snapshot(self.map, window)
 
     def _global_ba(self) -> None:
         """One bundle adjustment of every keyframe (keyframe 0 fixed) and the global_ba_landmarks most

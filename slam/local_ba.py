@@ -48,6 +48,9 @@ class BAProblem:
     p_world: np.ndarray
     obs: np.ndarray
     meas: np.ndarray
+    # more factors a subclass adds (vio's IMU terms): an object with add(graph, values, pose_key) and
+    # read(result) -> its part of the answer (BAResult.extra)
+    extra: object | None = None
 
 
 @dataclass(frozen=True)
@@ -61,6 +64,7 @@ class BAResult:
     bad_obs: np.ndarray
     n_factors: int
     cpu_s: float
+    extra: object | None = None
 
 
 class LocalBA:
@@ -146,6 +150,8 @@ class LocalBA:
             else:
                 graph.add(gtsam.GenericProjectionFactorCal3_S2(gtsam.Point2(u, v), self.noise_mono[o],
                                                                X(int(k)), L(int(lm)), self.K_mono))
+        if pb.extra is not None:
+            pb.extra.add(graph, values, X)
         params = gtsam.LevenbergMarquardtParams()
         params.setMaxIterations(self.iterations)
         opt = gtsam.LevenbergMarquardtOptimizer(graph, values, params)
@@ -161,7 +167,8 @@ class LocalBA:
         pts = np.array([result.atPoint3(L(int(lm))) for lm in pb.landmarks]).reshape(-1, 3)
         T_all = {**pb.poses, **poses}
         bad = self._outliers(pb, T_all, dict(zip(pb.landmarks.tolist(), pts)))
-        return BAResult(poses, pb.landmarks, pts, pb.obs[bad], len(pb.obs), time.thread_time() - t0)
+        extra = pb.extra.read(result) if pb.extra is not None else None
+        return BAResult(poses, pb.landmarks, pts, pb.obs[bad], len(pb.obs), time.thread_time() - t0, extra)
 
     def apply(self, m: Map, res: BAResult) -> dict:
         """Write a solve's poses and points into the map and drop its outlier observations (those

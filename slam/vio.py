@@ -25,13 +25,17 @@ clock plus `camera_imu_time_offset_s` (the offset, when known, is compensated).
 
 from __future__ import annotations
 
+import dataclasses
+
+import gtsam
 import numpy as np
 
 from harness.types import Estimate, Frame, ImuSample, RigInfo, TrackingStatus
 from slam.imu_init import gravity_and_velocity, rotation_to_z_up, static_gyro_bias
-from slam.imu_smoother import ImuSmoother
+from slam.imu_smoother import ImuSmoother, preintegration_params
 from slam.keyframe_slam import inv_T, rotation_angle_rad
 from slam.stereo import StereoSlam
+from slam.vio_inertial_ba import InertialTerms
 
 
 class VioSlam(StereoSlam):
@@ -42,13 +46,14 @@ class VioSlam(StereoSlam):
     def __init__(self, init_window_s: float = 2.0, smoother_lag_s: float = 2.0, imu_noise_scale: float = 5.0,
                  visual_rot_sigma_deg: float = 0.3, visual_pos_sigma_m: float = 0.03, max_blind_s: float = 3.0,
                  restart_jump_m: float = 0.2, camera_imu_time_offset_s: float = 0.0,
-                 vertical_speed_sigma_mps: float | None = 0.05, **options):
+                 vertical_speed_sigma_mps: float | None = 0.05, inertial_ba: bool = True, **options):
         super().__init__(**options)
         self.options.update(init_window_s=init_window_s, smoother_lag_s=smoother_lag_s,
                             imu_noise_scale=imu_noise_scale, visual_rot_sigma_deg=visual_rot_sigma_deg,
                             visual_pos_sigma_m=visual_pos_sigma_m, max_blind_s=max_blind_s,
                             restart_jump_m=restart_jump_m, camera_imu_time_offset_s=camera_imu_time_offset_s,
-                            vertical_speed_sigma_mps=vertical_speed_sigma_mps)
+                            vertical_speed_sigma_mps=vertical_speed_sigma_mps, inertial_ba=inertial_ba)
+        self.inertial_ba = inertial_ba  # IMU factors between keyframes in the local BA (slam.vio_inertial_ba)
         self.vertical_speed_sigma_mps = vertical_speed_sigma_mps
         self.init_window_s, self.smoother_lag_s = init_window_s, smoother_lag_s
         # the nominal white noise x5: the 10 ms hold before each frame (imu_margin_s) and an unknown
@@ -69,16 +74,21 @@ class VioSlam(StereoSlam):
                                     self.visual_rot_sigma_rad, self.visual_pos_sigma_m,
                                     vertical_speed_sigma_mps=self.vertical_speed_sigma_mps)
         self.gravity_mps2 = rig.gravity_mps2
+        self.rig_imu_noise = rig.imu_noise
         self.T_nav_world = np.eye(4)  # gravity-aligned nav frame (z up) of the visual world, set at init
         self._imu_buf = []  # (t, gyro rad/s, accel m/s^2) not integrated yet
         self._last_imu_t = -np.inf
         self._init_frames: list[tuple] = []  # (t IMU clock, T_world_cam, dp, dv since the last) tracked
         self._init_imu: list[tuple[float, np.ndarray, np.ndarray]] = []
         self._pim = None
+        self._kf_pim = None  # the IMU since the last keyframe (once initialized), world-gravity params
+        self._kf_params = None
+        self._kf_imu: dict[int, tuple[int, object]] = {}  # keyframe -> (keyframe before, pim between)
+        self._kf_state: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # keyframe -> (v_world, bias (6,))
         self._next_bias_t = 0.0
         self._t_frame = 0.0
         self.stats.update(imu_rejected=0, imu_only_frames=0, smoother_restarts=0, imu_steps_refused=0, bias_estimates=[],
-                          gravity_world=None, R_nav_world=None, vio_initialized_t=None)
+                          gravity_world=None, R_nav_world=None, vio_initialized_t=None, inertial_ba_runs=0)
 
     def on_imu(self, sample: ImuSample) -> None:
         t = float(sample.t)
@@ -106,16 +116,19 @@ class VioSlam(StereoSlam):
         t_cut = t_frame - self.camera_imu_time_offset_s  # the frame's time on the IMU's clock
         pim = self.smoother.preintegration()
         n = sum(1 for t, _, _ in self._imu_buf if t <= t_cut - self.imu_margin_s)
+        pims = [pim] if self._kf_pim is None else [pim, self._kf_pim]  # the frame's, the keyframe's
         if n:
             for t, w, a in self._imu_buf[:n]:
                 if self._t_imu is not None and t > self._t_imu:
-                    pim.integrateMeasurement(a, w, t - self._t_imu)
+                    for p in pims:
+                        p.integrateMeasurement(a, w, t - self._t_imu)
                 self._t_imu = t if self._t_imu is None else max(t, self._t_imu)
                 if not self.smoother.started:
                     self._init_imu.append((t, w, a))
             if t_cut > self._t_imu:
                 _, w, a = self._imu_buf[n - 1]
-                pim.integrateMeasurement(a, w, t_cut - self._t_imu)
+                for p in pims:
+                    p.integrateMeasurement(a, w, t_cut - self._t_imu)
                 self._t_imu = t_cut
             del self._imu_buf[:n]
         self._pim = pim if pim.deltaTij() > 0 else None
@@ -199,11 +212,53 @@ class VioSlam(StereoSlam):
         bg = static_gyro_bias(np.array([s[1] for s in imu]), np.array([s[2] for s in imu]), self.gravity_mps2)
         self.smoother.start(t, self._nav_imu(self._T), self.T_nav_world[:3, :3] @ v_world,
                             np.zeros(3) if bg is None else bg, np.zeros(3))
+        if self.inertial_ba:
+            self._kf_params = preintegration_params(self.rig_imu_noise, self.gravity_mps2, self.imu_noise_scale,
+                                                    n_gravity=self.gravity_mps2 * g_world / np.linalg.norm(g_world))
         self.stats["gravity_world"] = g_world.tolist()
         self.stats["R_nav_world"] = self.T_nav_world[:3, :3].tolist()
         self.stats["vio_initialized_t"] = round(t, 6)
         self._init_frames.clear()
         self._init_imu.clear()
+
+    # --------------------------------------------------------------- the visual-inertial map
+    def _landmarks_created(self, kf, feat_idx, lm_ids) -> None:
+        """A new keyframe (before its local BA): once the IMU is initialized it takes the smoother's
+        velocity and bias at this frame, and the IMU since the keyframe before as its factor."""
+        super()._landmarks_created(kf, feat_idx, lm_ids)
+        if self._kf_params is None or not self.smoother.started:
+            return
+        _, v_nav = self.smoother.predict(self._pim) if self._pim is not None else (None, self.smoother.v_nav)
+        b = self.smoother.bias
+        self._kf_state[kf.id] = (self.T_nav_world[:3, :3].T @ v_nav, np.r_[b.accelerometer(), b.gyroscope()])
+        prev = kf.id - 1
+        if self._kf_pim is not None and prev in self._kf_state and self._kf_pim.deltaTij() > 0:
+            self._kf_imu[kf.id] = (prev, self._kf_pim)
+        self._kf_pim = gtsam.PreintegratedCombinedMeasurements(self._kf_params, b)
+
+    def _ba_problem(self, window: list[int]):
+        pb = super()._ba_problem(window)
+        chain = [(self._kf_imu[j][0], j, self._kf_imu[j][1]) for j in sorted(pb.poses)
+                 if j in self._kf_imu and self._kf_imu[j][0] in pb.poses]
+        if not chain:
+            return pb
+        kfs = {k for i, j, _ in chain for k in (i, j)}
+        extra = InertialTerms(chain, {k: pb.poses[k] for k in kfs}, {k: self._kf_state[k][0].copy() for k in kfs},
+                              {k: self._kf_state[k][1].copy() for k in kfs}, self.T_cam_imu)
+        return dataclasses.replace(pb, extra=extra)
+
+    def _apply_ba(self, res) -> None:
+        super()._apply_ba(res)
+        if res.extra:
+            self._kf_state.update(res.extra)
+            self.stats["inertial_ba_runs"] += 1
+
+    def _close_loop_edge(self, kf_id: int, cand: int, T_cand_kf: np.ndarray) -> None:
+        """A loop closure turns the keyframes: their velocities turn with them."""
+        R_old = {k: self.map.keyframes[k].T_world_cam[:3, :3].copy() for k in self._kf_state}
+        super()._close_loop_edge(kf_id, cand, T_cand_kf)
+        for k, (v, b) in self._kf_state.items():
+            self._kf_state[k] = (self.map.keyframes[k].T_world_cam[:3, :3] @ R_old[k].T @ v, b)
 
     def _restart(self, t: float, v_nav: np.ndarray | None = None) -> None:
         """Start the smoother again at the current visual pose, keeping its bias and its velocity (or
