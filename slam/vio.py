@@ -18,6 +18,15 @@ What the IMU changes against `stereo` (whose motion prior is the gyro's rotation
 A loop closure (or a relocalization far from the IMU's prediction) moves the visual world: the smoother
 restarts there, keeping its velocity and bias.
 
+The map itself is visual-inertial (`inertial_ba`, slam.vio_inertial_ba): once initialized, every new
+keyframe takes the smoother's velocity and bias, the IMU samples between it and the keyframe before are
+preintegrated exactly (split at the keyframes' times), and stereo's local BA joins its consecutive
+keyframes with those IMU factors, holding the window's roll and pitch to gravity and carrying it across
+weakly seen keyframes; its answer (poses, velocities, biases) is applied as stereo's is. Without it the
+stereo map's tilt drifted 4.5 deg over office s1 and the smoother's accel bias took it up (0.77 m/s^2).
+The final trajectory is stereo's: loop-closed keyframes (now visual-inertial) and each frame relative
+to its keyframe.
+
 IMU samples with a non-finite value or a stamp not after the last accepted one are dropped and
 counted in stats["imu_rejected"] (metrics.json slam.imu_rejected). Frame stamps are taken as the IMU's
 clock plus `camera_imu_time_offset_s` (the offset, when known, is compensated).
@@ -41,18 +50,25 @@ from slam.vio_inertial_ba import InertialTerms
 class VioSlam(StereoSlam):
     name = "vio"
     streams: frozenset[str] = frozenset({"left", "right", "imu"})
-    version = "1"
+    version = "2"  # 2: the visual-inertial local BA
 
     def __init__(self, init_window_s: float = 2.0, smoother_lag_s: float = 2.0, imu_noise_scale: float = 5.0,
                  visual_rot_sigma_deg: float = 0.3, visual_pos_sigma_m: float = 0.03, max_blind_s: float = 3.0,
                  restart_jump_m: float = 0.2, camera_imu_time_offset_s: float = 0.0,
-                 vertical_speed_sigma_mps: float | None = 0.05, inertial_ba: bool = True, **options):
+                 vertical_speed_sigma_mps: float | None = 0.05, inertial_ba: bool = True,
+                 ba_imu_noise_scale: float = 5.0, **options):
         super().__init__(**options)
         self.options.update(init_window_s=init_window_s, smoother_lag_s=smoother_lag_s,
                             imu_noise_scale=imu_noise_scale, visual_rot_sigma_deg=visual_rot_sigma_deg,
                             visual_pos_sigma_m=visual_pos_sigma_m, max_blind_s=max_blind_s,
                             restart_jump_m=restart_jump_m, camera_imu_time_offset_s=camera_imu_time_offset_s,
-                            vertical_speed_sigma_mps=vertical_speed_sigma_mps, inertial_ba=inertial_ba)
+                            vertical_speed_sigma_mps=vertical_speed_sigma_mps, inertial_ba=inertial_ba,
+                            ba_imu_noise_scale=ba_imu_noise_scale)
+        # the keyframe-to-keyframe factors integrate every sample exactly (_keyframe_imu), yet nearer
+        # the nominal noise did worse on the 12 s office s1 walk (final ATE x5 25.9 mm, x2 29.6, x1
+        # 33.5): the map and the IMU disagree by more than the sensor's noise (calibration errors, the
+        # uncompensated 2 ms camera-IMU offset), so x5 as the smoother
+        self.ba_imu_noise_scale = ba_imu_noise_scale
         self.inertial_ba = inertial_ba  # IMU factors between keyframes in the local BA (slam.vio_inertial_ba)
         self.vertical_speed_sigma_mps = vertical_speed_sigma_mps
         self.init_window_s, self.smoother_lag_s = init_window_s, smoother_lag_s
@@ -82,6 +98,8 @@ class VioSlam(StereoSlam):
         self._init_imu: list[tuple[float, np.ndarray, np.ndarray]] = []
         self._pim = None
         self._kf_pim = None  # the IMU since the last keyframe (once initialized), world-gravity params
+        self._kf_t: float | None = None  # the time of the last sample in it
+        self._kf_cut = None  # (keyframe, its time on the IMU clock, bias) waiting for the sample over it
         self._kf_params = None
         self._kf_imu: dict[int, tuple[int, object]] = {}  # keyframe -> (keyframe before, pim between)
         self._kf_state: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # keyframe -> (v_world, bias (6,))
@@ -116,19 +134,17 @@ class VioSlam(StereoSlam):
         t_cut = t_frame - self.camera_imu_time_offset_s  # the frame's time on the IMU's clock
         pim = self.smoother.preintegration()
         n = sum(1 for t, _, _ in self._imu_buf if t <= t_cut - self.imu_margin_s)
-        pims = [pim] if self._kf_pim is None else [pim, self._kf_pim]  # the frame's, the keyframe's
         if n:
             for t, w, a in self._imu_buf[:n]:
                 if self._t_imu is not None and t > self._t_imu:
-                    for p in pims:
-                        p.integrateMeasurement(a, w, t - self._t_imu)
+                    pim.integrateMeasurement(a, w, t - self._t_imu)
                 self._t_imu = t if self._t_imu is None else max(t, self._t_imu)
                 if not self.smoother.started:
                     self._init_imu.append((t, w, a))
+                self._keyframe_imu(t, w, a)
             if t_cut > self._t_imu:
                 _, w, a = self._imu_buf[n - 1]
-                for p in pims:
-                    p.integrateMeasurement(a, w, t_cut - self._t_imu)
+                pim.integrateMeasurement(a, w, t_cut - self._t_imu)
                 self._t_imu = t_cut
             del self._imu_buf[:n]
         self._pim = pim if pim.deltaTij() > 0 else None
@@ -213,7 +229,7 @@ class VioSlam(StereoSlam):
         self.smoother.start(t, self._nav_imu(self._T), self.T_nav_world[:3, :3] @ v_world,
                             np.zeros(3) if bg is None else bg, np.zeros(3))
         if self.inertial_ba:
-            self._kf_params = preintegration_params(self.rig_imu_noise, self.gravity_mps2, self.imu_noise_scale,
+            self._kf_params = preintegration_params(self.rig_imu_noise, self.gravity_mps2, self.ba_imu_noise_scale,
                                                     n_gravity=self.gravity_mps2 * g_world / np.linalg.norm(g_world))
         self.stats["gravity_world"] = g_world.tolist()
         self.stats["R_nav_world"] = self.T_nav_world[:3, :3].tolist()
@@ -231,10 +247,29 @@ class VioSlam(StereoSlam):
         _, v_nav = self.smoother.predict(self._pim) if self._pim is not None else (None, self.smoother.v_nav)
         b = self.smoother.bias
         self._kf_state[kf.id] = (self.T_nav_world[:3, :3].T @ v_nav, np.r_[b.accelerometer(), b.gyroscope()])
-        prev = kf.id - 1
-        if self._kf_pim is not None and prev in self._kf_state and self._kf_pim.deltaTij() > 0:
-            self._kf_imu[kf.id] = (prev, self._kf_pim)
-        self._kf_pim = gtsam.PreintegratedCombinedMeasurements(self._kf_params, b)
+        # the IMU between the keyframes is finished when the sample that covers this frame's time comes
+        self._kf_cut = (kf.id, self._t_frame - self.camera_imu_time_offset_s, b)
+
+    def _keyframe_imu(self, t: float, gyro: np.ndarray, accel: np.ndarray) -> None:
+        """One IMU sample (it holds over the interval since the sample before it) into the
+        preintegration between keyframes, split exactly at a keyframe's time: unlike the frame-to-frame
+        one, which must hold the newest sample on to the frame (the next comes after it), this one
+        waits for the sample that covers the keyframe, so its only error is the sensor's."""
+        t0, self._kf_t = self._kf_t, t
+        if t0 is None or t <= t0:
+            return
+        if self._kf_cut is not None and self._kf_cut[1] <= t:
+            j, t_cut, b = self._kf_cut
+            self._kf_cut = None
+            if self._kf_pim is not None and t_cut > t0:
+                self._kf_pim.integrateMeasurement(accel, gyro, t_cut - t0)
+            prev = j - 1
+            if self._kf_pim is not None and prev in self._kf_state and self._kf_pim.deltaTij() > 0:
+                self._kf_imu[j] = (prev, self._kf_pim)
+            self._kf_pim = gtsam.PreintegratedCombinedMeasurements(self._kf_params, b)
+            t0 = max(t0, t_cut)
+        if self._kf_pim is not None and t > t0:
+            self._kf_pim.integrateMeasurement(accel, gyro, t - t0)
 
     def _ba_problem(self, window: list[int]):
         pb = super()._ba_problem(window)

@@ -26,14 +26,17 @@ from slam.vio import VioSlam
 
 DURATION_S = 12.0
 BLANK_S = (6.0, 8.0)  # 2 s of black frames
-# Final ATE (m, SE3-aligned) of the walk with the blank 2 s, measured: vio 20.2 mm; the IMU rotated 5 deg
-# in the extrinsic 400 mm, IMU data x1.02 23.4 mm, a 20 ms time offset uncompensated 68.9 mm. The scale
-# error is the one a bias-estimating smoother hides best (the gravity part of it becomes accel bias):
-# 16 % above vio's figure, so the bound sits between.
-ATE_BOUND_M = 0.022
+# Final ATE (m, SE3-aligned) of the walk with the blank 2 s, measured with the visual-inertial local BA
+# (vio version 2): vio 25.9 mm; the IMU rotated 5 deg in the extrinsic 299 mm, IMU data x1.02 41.7 mm,
+# a 20 ms time offset uncompensated 87.5 mm. The x1.02 scale is the fault a bias-estimating smoother hides
+# best (its gravity part becomes accel bias): with the IMU in the map's BA it shows (before, with the IMU
+# only in the smoother, x1.02 gave 23.4 mm against vio's 20.2). The bound sits between: 31 % above vio,
+# 23 % below x1.02.
+ATE_BOUND_M = 0.034
 # Largest position error (m, after the same alignment) over the blank 2 s and the 0.5 s after it:
-# measured 45 mm (x1.02: 53 mm, 20 ms: 301 mm, 5 deg: 1.6 m); the status stays "tracking" throughout.
-BLANK_ERR_BOUND_M = 0.05
+# measured 49 mm (x1.02: 108 mm, 20 ms: 380 mm, 5 deg: 1.39 m); the status stays "tracking" throughout.
+# Each fault must fail both bounds.
+BLANK_ERR_BOUND_M = 0.075
 
 
 @pytest.fixture(scope="module")
@@ -110,13 +113,45 @@ def test_vio_meets_its_bound_and_rides_two_blank_seconds_on_the_imu(recorded):
     g_true = r["G0"][:3, :3].T @ np.array([0.0, 0.0, -1.0])
     assert np.degrees(np.arccos(np.clip(g @ g_true / np.linalg.norm(g), -1, 1))) < 0.5
     assert r["stats"]["imu_rejected"] == 0
+    assert r["stats"]["inertial_ba_runs"] >= 5  # the map's local BA carried IMU factors
 
 
 @pytest.mark.parametrize("fault", ["extrinsic5", "scale102", "offset20"])
 def test_each_miscalibration_fails_the_bound(recorded, fault):
     r = _cached(recorded, fault)
     print(fault, r["ate_m"], r["blank_err_m"])
-    assert r["ate_m"] > ATE_BOUND_M
+    assert r["ate_m"] > ATE_BOUND_M and r["blank_err_m"] > BLANK_ERR_BOUND_M
+
+
+def test_the_imu_between_keyframes_is_split_exactly_at_the_keyframe():
+    """The keyframe-to-keyframe preintegration (the visual-inertial BA's factor) ends at the keyframe's
+    own time, with the sample that covers it, and the next one starts there: no sample is held over
+    the cut, none counted twice, whatever the frame's 10 ms wait for late samples."""
+    import gtsam
+
+    from harness.types import ImuNoise
+    from slam.imu_smoother import preintegration_params
+
+    system = VioSlam()
+    system._kf_t, system._kf_cut, system._kf_pim, system._kf_imu = None, None, None, {}
+    system._kf_params = preintegration_params(ImuNoise(), 9.81, 5.0, n_gravity=np.array([0.0, 9.81, 0.0]))
+    system._kf_state = {0: (np.zeros(3), np.zeros(6)), 1: (np.zeros(3), np.zeros(6))}
+    bias = gtsam.imuBias.ConstantBias()
+    samples = [(0.005 * k, np.array([0.0, 0.0, 0.2 * k]), np.array([0.0, -9.81, 0.0])) for k in range(1, 101)]
+    system._kf_cut = (0, 0.0123, bias)  # keyframe 0 at 12.3 ms: starts the chain
+    for t, w, a in samples[:40]:
+        system._keyframe_imu(t, w, a)
+    system._kf_cut = (1, 0.2977, bias)  # keyframe 1 between the samples at 295 and 300 ms
+    for t, w, a in samples[40:]:
+        system._keyframe_imu(t, w, a)
+    pim = system._kf_imu[1][1]
+    assert system._kf_imu[1][0] == 0 and abs(pim.deltaTij() - (0.2977 - 0.0123)) < 1e-12
+    assert abs(system._kf_pim.deltaTij() - (0.5 - 0.2977)) < 1e-12  # the next keyframe's, from the cut on
+    # the rotation about z is the rate integrated piecewise (each sample over the interval before it)
+    rates = {round(t, 6): w[2] for t, w, _ in samples}
+    expected = (0.015 - 0.0123) * rates[0.015] + sum(0.005 * rates[round(0.005 * k, 6)] for k in range(4, 60)) \
+        + (0.2977 - 0.295) * rates[0.3]
+    assert abs(gtsam.Rot3.Logmap(pim.deltaRij())[2] - expected) < 1e-9
 
 
 class _BadImuLog:
