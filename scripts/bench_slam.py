@@ -148,6 +148,10 @@ def run_replay(episode_dir: Path, name: str, loop_closure: bool, out: Path) -> d
 TARGETS = [("ate", "ate_pct", 0.05), ("lost", "lost_pct", 2.0), ("bad", "bad_pct", 2.0), ("drift", "drift_pct", 0.5),
            ("wrong-loop", "loops_wrong", 0)]
 TARGETS_RGBD = [("p50", "cpu_p50_ms", 20.0), ("p95", "cpu_p95_ms", 40.0), ("cpu", "cpu_all_s_per_sim_s", 0.5)]
+# issue 14's for vio, in place of the lost/bad bounds above; misses() adds "bias": the gyro bias error
+# at 30 s over 20 % of the true bias or 0.001 rad/s, whichever is larger
+TARGETS_VIO = [("lost", "lost_pct", 1.0), ("bad", "bad_pct", 1.0), ("p50", "cpu_p50_ms", 30.0),
+               ("cpu", "cpu_all_s_per_sim_s", 0.7)]
 
 
 def misses(r: dict) -> str:
@@ -155,8 +159,12 @@ def misses(r: dict) -> str:
     name = r["system"].removesuffix("-nolc")
     if name not in MAP_SYSTEMS:
         return "-"
-    out = [n for n, c, bound in TARGETS + (TARGETS_RGBD if name == "rgbd" else [])
-           if r.get(c) is None or not r[c] <= bound]
+    targets = TARGETS + (TARGETS_RGBD if name == "rgbd" else [])
+    if name == "vio":
+        targets = [t for t in targets if t[0] not in ("lost", "bad")] + TARGETS_VIO
+    out = [n for n, c, bound in targets if r.get(c) is None or not r[c] <= bound]
+    if name == "vio" and not (r.get("bg_err") is not None and r["bg_err"] <= max(0.2 * r["bg_true"], 0.001)):
+        out.append("bias")
     return " ".join(out) or "ok"
 
 
