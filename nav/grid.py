@@ -16,6 +16,13 @@ Update per frame (`integrate_depth`), vectorised numpy:
 Log-odds are clamped so a cell can change its mind in a few frames. Unknown cells (log-odds 0) count
 as free for planning: the map is built as the robot goes.
 
+Transient cells (people): a hit on a cell that the map had already seen as free (log-odds at
+`free_seen_logodds` or below) is something that moved in. Such a cell is forgotten (log-odds back to
+0) once it has gone `transient_forget_s` without a hit, out of view, unless it lies within
+`transient_keep_m` of the camera (the blind zone under the camera, where nothing is seen again).
+A person standing still in view keeps being hit and stays on the map; one who walked on out of view
+no longer closes a passage they stood in (a plain log-odds map kept them there as a wall).
+
 Inflation (`inflated`): a cell is blocked when an occupied cell's centre lies within the robot's radius
 plus a safety margin of its centre (touching a wall can topple the walker). With the defaults
 (0.28 + 0.07 m, and one cell more for planning) a 1.1 m door (the scenes' narrowest) keeps a lane of free centres open
@@ -57,6 +64,13 @@ class GridConfig:
     clamp_min: float = -2.0
     clamp_max: float = 3.5
     occupied_logodds: float = 0.6  # one hit marks a cell; a few misses clear it
+    free_seen_logodds: float = -1.5  # four misses: the cell was seen free (floor), so a hit there moved in
+    transient_forget_s: float = 4.0  # a moved-in cell not hit for this long (out of view) is forgotten
+    # ... unless this close to the camera: a level camera 1.5 m up with a 60 deg vertical view sees the
+    # floor only from 2.7 m on and a 0.5 m-high bed from 1.9 m on, so what is nearer is never re-seen
+    transient_keep_m: float = 2.5
+    # a person's near side is 6-8 cells; single moved-in cells are noise at a wall's edge, not people
+    people_min_cells: int = 4
     robot_radius_m: float = ROBOT_RADIUS_M
     safety_margin_m: float = SAFETY_MARGIN_M
 
@@ -86,6 +100,11 @@ class OccupancyGrid:
         half = (n - 1) / 2.0 * self.cfg.resolution_m
         self.origin_xy = np.array([-half, -half])
         self._inflated: np.ndarray | None = None  # cached until the next update
+        self.free_seen = np.zeros((n, n), dtype=bool)  # cells once seen free (see the module docstring)
+        self.static = np.zeros((n, n), dtype=bool)  # cells of a given map (mark_occupied): never cleared outside
+        self._transient = np.zeros(0, dtype=np.int64)  # flat indices of moved-in cells on the map
+        self._transient_hit_t = np.zeros(0, dtype=np.float64)  # their last hit, s
+        self.last_transient_t = -np.inf  # sim time of the latest hit on a moved-in cell, s
 
     # -- coordinates --------------------------------------------------------------------------
     @property
@@ -139,6 +158,7 @@ class OccupancyGrid:
         r, c = self.world_to_cell(np.asarray(xy, dtype=np.float64).reshape(-1, 2))
         ok = self.in_bounds(r, c)
         self.logodds[r[ok], c[ok]] = self.cfg.clamp_max
+        self.static[r[ok], c[ok]] = True
         self._inflated = None
 
     def clear_around(self, xy, radius_m: float) -> None:
@@ -151,6 +171,36 @@ class OccupancyGrid:
         self.logodds[rr[inside], cc[inside]] = 0.0
         self._inflated = None
 
+    def clear_outside(self, xy, radius_m: float) -> None:
+        """Forget every sensed cell farther than radius_m from xy (ROS's costmap clearing): after a failed
+        plan, when pose error may have smeared old parts of the map across the way; what is near the
+        robot (in view, and in its blind zone) and the cells of a given map (mark_occupied, like ROS's
+        static layer) are kept."""
+        r, c = self.world_to_cell(np.asarray(xy, dtype=np.float64))
+        k = radius_m / self.cfg.resolution_m
+        rows, cols = np.nonzero((self.logodds != 0) & ~self.static)
+        far = (rows - r) ** 2 + (cols - c) ** 2 > k * k
+        self.logodds[rows[far], cols[far]] = 0.0
+        self.free_seen[rows[far], cols[far]] = False
+        self._inflated = None
+
+    def decay(self, factor: float) -> None:
+        """Scale every log-odds by factor in [0, 1] (after a jump of the pose estimate the old map is
+        misplaced by the jump: it is believed less, and what is seen from now on wins)."""
+        self.logodds[~self.static] *= np.float32(factor)
+        self.free_seen &= self.logodds <= self.cfg.free_seen_logodds
+        self._inflated = None
+
+    @property
+    def transient_cells(self) -> int:
+        """How many moved-in (people) cells the map holds now."""
+        return int(len(self._transient))
+
+    @property
+    def people_on_map(self) -> bool:
+        """Enough moved-in cells on the map now to be someone (people_min_cells)."""
+        return len(self._transient) >= self.cfg.people_min_cells
+
     def blocked_at(self, xy) -> np.ndarray:
         """True where the robot's centre at xy (..., 2) would be inside the inflated map or off the grid."""
         r, c = self.world_to_cell(xy)
@@ -161,12 +211,14 @@ class OccupancyGrid:
         return out
 
     # -- update -------------------------------------------------------------------------------
-    def integrate_depth(self, depth_m: np.ndarray, K: CameraIntrinsics, pose: Pose2D, camera_height_m: float) -> None:
+    def integrate_depth(self, depth_m: np.ndarray, K: CameraIntrinsics, pose: Pose2D, camera_height_m: float,
+                        t: float | None = None) -> None:
         """Fold one depth image into the map.
 
         depth_m: (H, W) float planar z-depth in metres, 0 = no return. K: its intrinsics (pixels).
         pose: the camera's 2-D pose in the start frame (x, y m, yaw rad of its optical axis).
         camera_height_m: the optical centre's height above the floor, m.
+        t: sim time, s; with it, moved-in cells are tracked and forgotten (see the module docstring).
         """
         cfg = self.cfg
         step = cfg.pixel_step
@@ -209,7 +261,31 @@ class OccupancyGrid:
         flat[misses] += np.float32(cfg.miss_logodds)
         flat[hits] += np.float32(cfg.hit_logodds)
         np.clip(self.logodds, cfg.clamp_min, cfg.clamp_max, out=self.logodds)
+        if t is not None:
+            self._track_transient(hits, misses, float(t), np.array([pose.x, pose.y]))
         self._inflated = None
+
+    def _track_transient(self, hits: np.ndarray, misses: np.ndarray, t: float, cam_xy: np.ndarray) -> None:
+        """Note this frame's hits on cells once seen free, forget moved-in cells not hit for a while."""
+        seen = self.free_seen.reshape(-1)
+        moved_in = hits[seen[hits]]
+        if len(moved_in) >= self.cfg.people_min_cells:
+            self.last_transient_t = t
+        cells = np.concatenate([self._transient, moved_in])
+        hit_t = np.concatenate([self._transient_hit_t, np.full(len(moved_in), t)])
+        cells, first = np.unique(cells[::-1], return_index=True)  # the newest time of a cell listed twice
+        hit_t = hit_t[::-1][first]
+        hit_t[np.isin(cells, hits, assume_unique=True)] = t  # hit again this frame
+        flat = self.logodds.reshape(-1)
+        gone = flat[cells] <= self.cfg.occupied_logodds  # cleared by misses: no longer on the map
+        old = t - hit_t > self.cfg.transient_forget_s
+        if old.any():
+            xy = self.cell_to_world(cells // self.shape[1], cells % self.shape[1])
+            old &= np.linalg.norm(xy - cam_xy, axis=1) > self.cfg.transient_keep_m
+        flat[cells[old]] = 0.0
+        keep = ~(gone | old)
+        self._transient, self._transient_hit_t = cells[keep], hit_t[keep]
+        seen[misses] |= flat[misses] <= self.cfg.free_seen_logodds
 
     def _cells(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Unique flat indices of the in-grid cells holding the points: one update per cell per frame,

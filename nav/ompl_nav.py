@@ -16,8 +16,20 @@ Modes, one per camera tick:
   (a rotating camera re-finds mapped texture), then replan;
 - backoff: stuck (no progress while commanded forward) or the pose inside an inflated obstacle: step
   back for a moment, forget the map near the robot (it may hold stale or wrong cells) and replan.
-A goal that cannot be planned to after `max_plan_failures` tries ends as failed: the navigator stops
-and records the reason in `events` (the episode writes them to events.jsonl).
+A failed plan is retried: while people are on the map or were seen lately (cells seen free, then hit:
+nav/grid.py) it waits where it stands, retrying after 1, 2, 4, 8 s (a person in a door walks on or steps
+aside), and these tries do not count until `people_wait_s` of waiting are spent; otherwise the first
+failure forgets the sensed map beyond `clear_outside_m` (costmap clearing: pose error may have smeared
+old walls across the way) and replans at once. A goal that cannot be planned to after
+`max_plan_failures` counted tries ends as failed: the navigator stops and records the reason in
+`events` (the episode writes them to events.jsonl).
+
+SLAM in the loop: a jump of the estimate (more than `jump_m` or `jump_rad` beyond what the last command
+moved in one tick: a loop closure's correction, a relocalization) decays the map (it was built where the
+old estimate put it), replans, and walks at `jump_speed_scale` of the speed for `jump_slow_s`.
+Arrival: the navigator stops when the estimate is within `arrive_centre_m` of the goal, or within
+`arrive_radius_m` once the trajectory has ended and the robot has had `settle_s` to close on its end (so
+it stops near the goal's centre, not on the edge of a radius, leaving the estimate's error the most room).
 """
 
 from __future__ import annotations
@@ -27,7 +39,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from harness.types import Frame, NavTask, Pose2D, WalkCommand
+from harness.types import Frame, NavTask, Pose2D, WalkCommand, wrap_angle
 from nav.follower import CommandLimits, StuckDetector, TrajectoryFollower
 from nav.grid import GridConfig, OccupancyGrid
 from nav.interface import NavDisplay
@@ -39,7 +51,9 @@ LOST_STATUSES = frozenset({"lost"})
 
 @dataclass(frozen=True)
 class NavConfig:
-    arrive_radius_m: float = 0.2  # stop this close (estimated) to the goal; success needs < 0.36 m
+    arrive_centre_m: float = 0.08  # stop this close (estimated) to the goal at once; success needs < 0.36 m
+    arrive_radius_m: float = 0.2  # ... or this close, once the trajectory is done and settle_s have passed
+    settle_s: float = 2.0
     stray_m: float = 0.6  # replan when the base is this far from the remaining path
     max_plan_failures: int = 6
     plan_retry_s: float = 1.0  # after a failed plan, the next try this much later (looking around meanwhile)
@@ -53,6 +67,16 @@ class NavConfig:
     keep_going_rad: float = 0.25  # a replan within this of the heading keeps walking (no turn in place)
     plan_margin_m: float = 3.0  # the planner samples the seen map's box plus this, start and goal included
     scan_rad: float = 2 * math.pi  # the look around before the first plan (0: none)
+    people_recent_s: float = 10.0  # people seen this recently (or on the map now): a failed plan waits
+    people_wait_s: float = 40.0  # waiting for people this long (per goal) before failures count
+    people_retry_max_s: float = 8.0  # the wait between tries doubles from plan_retry_s up to this
+    clear_outside_m: float = 2.5  # costmap clearing after a failed plan (once per goal)
+    jump_m: float = 0.12  # estimate jumps beyond the commanded motion of one tick: m ...
+    jump_rad: float = 0.15  # ... or rad
+    jump_decay: float = 0.3  # the map's log-odds scaled by this after a jump (a wall at the clamp needs
+    #                          two misses to clear instead of fourteen)
+    jump_slow_s: float = 3.0
+    jump_speed_scale: float = 0.5
 
 
 class OmplNavigator:
@@ -102,6 +126,9 @@ class OmplNavigator:
         self.mode = "idle"
         self._last_plan_t = -np.inf
         self._last_cmd = WalkCommand()
+        self._last_pose: tuple[float, Pose2D] | None = None
+        self._last_status = "tracking"
+        self._slow_until = -np.inf
 
     def begin_goal(self, index: int) -> None:
         if not 0 <= index < len(self.goals):
@@ -116,22 +143,54 @@ class OmplNavigator:
         self._frames = 0
         self._mode_since = None
         self._retry_at = -np.inf  # no planning before this sim time (after a failed try)
+        self._waited_s = 0.0  # waiting for people on this goal, s
+        self._wait_step_s = self.cfg.plan_retry_s
+        self._cleared = False  # costmap clearing done on this goal
+        self._settle_since: float | None = None
 
     def step(self, t: float, pose: Pose2D, status: str, frame: Frame | None) -> WalkCommand:
         if self.goal_index < 0:
             raise RuntimeError("begin_goal(0) must be called before step()")
         lost = str(status) in LOST_STATUSES
+        self._here = np.array([pose.x, pose.y])
+        jumped = not lost and self._estimate_jumped(t, pose, str(status))
+        self._last_status = str(status)
+        if jumped:
+            self.grid.decay(self.cfg.jump_decay)
+            self._slow_until = t + self.cfg.jump_slow_s
         if frame is not None and frame.depth is not None and not lost:
             import time
 
             t0 = time.perf_counter()
-            self.grid.integrate_depth(frame.depth, self.K, self._camera_pose(pose), self.camera_height_m)
+            self.grid.integrate_depth(frame.depth, self.K, self._camera_pose(pose), self.camera_height_m, t=t)
             self.map_ms.append(1e3 * (time.perf_counter() - t0))
         self._frames += 1
+        if jumped and self.mode == "follow":
+            self._set_mode("plan", t)  # the path was planned on the map and pose before the jump
         cmd = self._decide(t, pose, lost)
+        if t < self._slow_until and not cmd.stop:
+            cmd = WalkCommand(cmd.vx * self.cfg.jump_speed_scale, cmd.vy * self.cfg.jump_speed_scale, cmd.yaw_rate)
         self.commands.append((t, cmd.vx, cmd.vy, cmd.yaw_rate))
         self._last_cmd = cmd
+        self._last_pose = (t, pose)
         return cmd
+
+    def _estimate_jumped(self, t: float, pose: Pose2D, status: str) -> bool:
+        """True (and an event) when the pose moved farther since the last tick than the last command
+        could have moved it, or SLAM says it relocalized."""
+        if self._last_pose is None:
+            return False
+        t0, p0 = self._last_pose
+        dt = max(t - t0, 0.0)
+        c = self._last_cmd
+        moved = math.hypot(pose.x - p0.x, pose.y - p0.y) - dt * math.hypot(c.vx, c.vy)
+        turned = abs(float(wrap_angle(pose.yaw - p0.yaw))) - dt * abs(c.yaw_rate)
+        relocalized = status == "relocalized" and self._last_status != "relocalized"
+        if moved <= self.cfg.jump_m and turned <= self.cfg.jump_rad and not relocalized:
+            return False
+        self._event(t, "nav_pose_jump", moved_m=round(float(moved), 3), turned_rad=round(float(turned), 3),
+                    reason="the estimate jumped: map decayed, replanning, walking slower for a while")
+        return True
 
     def _camera_pose(self, pose: Pose2D) -> Pose2D:
         c, s = math.cos(pose.yaw), math.sin(pose.yaw)
@@ -151,7 +210,7 @@ class OmplNavigator:
             self._event(t, "nav_replan", reason="SLAM tracking again")
             self._set_mode("plan", t)
         here = np.array([pose.x, pose.y])
-        if np.linalg.norm(self.goal - here) < self.cfg.arrive_radius_m:
+        if self._arrived(t, float(np.linalg.norm(self.goal - here))):
             self._set_mode("arrived", t)
             self._event(t, "nav_arrived", goal=self.goal_index)
             return WalkCommand(stop=True)
@@ -174,7 +233,7 @@ class OmplNavigator:
                 self._event(t, "nav_replan", reason=why)
                 self._set_mode("plan", t)
         if self.mode == "plan" and t < self._retry_at:
-            return WalkCommand(0.0, 0.0, self.cfg.lost_turn_rate)  # after a failed plan: looking around
+            return self._waiting_command()  # after a failed plan
         if self.mode == "plan":
             out = self._plan(t, pose)
             if out is not None:
@@ -182,11 +241,35 @@ class OmplNavigator:
         cmd = self.follower.command(t, pose)
         if self.follower.finished and np.linalg.norm(self.goal - here) >= self.cfg.arrive_radius_m:
             self._set_mode("plan", t)  # trajectory done but not there (tracking error): plan the rest
+            self._settle_since = None
         if self.stuck.update(t, pose, cmd):
             self._event(t, "nav_stuck", reason="no progress while walking: backing off, clearing, replanning")
             self.stuck.reset()
             self._set_mode("backoff", t)
         return cmd
+
+    def _arrived(self, t: float, dist_m: float) -> bool:
+        """At the goal's centre, or near it once the trajectory has ended and the walker has settled."""
+        if dist_m < self.cfg.arrive_centre_m:
+            return True
+        ended = self.mode == "follow" and self.follower is not None and self.follower.finished
+        if not (ended and dist_m < self.cfg.arrive_radius_m):
+            self._settle_since = None
+            return False
+        if self._settle_since is None:
+            self._settle_since = t
+        return t - self._settle_since >= self.cfg.settle_s
+
+    def _people_about(self, t: float) -> bool:
+        """People on the map now, or seen moving in lately (nav/grid.py's moved-in cells)."""
+        return self.grid.people_on_map or t - self.grid.last_transient_t <= self.cfg.people_recent_s
+
+    def _waiting_command(self) -> WalkCommand:
+        """Between plan tries: stand and watch while people are on the map (they walk on or step aside:
+        scenes/dynamic.py), else turn slowly to bring more of the map into view."""
+        if self.grid.people_on_map:
+            return WalkCommand(0.0, 0.0, 0.0)
+        return WalkCommand(0.0, 0.0, self.cfg.lost_turn_rate)
 
     def _plan(self, t: float, pose: Pose2D) -> WalkCommand | None:
         """Plan and start following; a WalkCommand when planning did not give a trajectory this tick."""
@@ -238,17 +321,31 @@ class OmplNavigator:
         return start, goal, None
 
     def _plan_failed(self, t: float, reason: str) -> WalkCommand:
+        cfg = self.cfg
+        if self._people_about(t) and self._waited_s < cfg.people_wait_s:
+            # People may be what closes the way (mapped where they stood): wait for them, longer each time.
+            wait = self._wait_step_s
+            self._waited_s += wait
+            self._wait_step_s = min(2.0 * wait, cfg.people_retry_max_s)
+            self._retry_at = t + wait
+            self._event(t, "nav_plan_failed", reason=reason, waiting_for_people_s=wait)
+            return self._waiting_command()
         self.failures += 1
-        if self.failures >= self.cfg.max_plan_failures:
+        if self.failures >= cfg.max_plan_failures:
             self._set_mode("failed", t)
             self._event(t, "nav_goal_failed", goal=self.goal_index, reason=reason)
             return WalkCommand(stop=True)
         self._event(t, "nav_plan_failed", reason=reason, attempt=self.failures)
+        if not self._cleared:  # costmap clearing, once a goal: replan on what is near, at once
+            self._cleared = True
+            self.grid.clear_outside(self._here, cfg.clear_outside_m)
+            self._event(t, "nav_clear_map", reason=f"forgot the sensed map beyond {cfg.clear_outside_m:g} m")
+            self._retry_at = t
+            return self._waiting_command()
         # Look around while the map may still be wrong: a slow turn brings more of it into view, and the
-        # next try waits a moment (a person in a door or on the goal may have moved on by then; six tries
-        # in six frames gave a goal up in 0.4 s).
-        self._retry_at = t + self.cfg.plan_retry_s
-        return WalkCommand(0.0, 0.0, self.cfg.lost_turn_rate)
+        # next try waits a moment (six tries in six frames gave a goal up in 0.4 s).
+        self._retry_at = t + cfg.plan_retry_s
+        return self._waiting_command()
 
     def _plan_bounds(self) -> tuple[np.ndarray, np.ndarray] | None:
         rows, cols = np.nonzero(self.grid.logodds != 0)

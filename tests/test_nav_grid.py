@@ -54,3 +54,37 @@ def test_inflation_blocks_near_walls_and_keeps_a_1_1_m_door_open():
     # the door's centre line stays passable
     r, c = g.world_to_cell(np.array([[x, 0.0] for x in np.arange(1.0, 3.0, res)]))
     assert not blocked[r, c].any()
+
+
+def test_a_person_mapped_where_the_floor_was_seen_is_forgotten_once_out_of_view():
+    g = OccupancyGrid()
+    cam = Pose2D(0.0, 0.0, 0.0)
+    t = 0.0
+    for _ in range(6):  # the floor up to a wall 4 m ahead: seen free
+        g.integrate_depth(wall_depth(4.0), K, cam, CAM_H, t=t)
+        t += 1 / 15
+    assert g.transient_cells == 0 and g.occupied[g.world_to_cell([4.0, 0.0])]
+    for _ in range(3):  # someone steps in 3 m ahead, where the floor was seen
+        g.integrate_depth(wall_depth(3.0), K, cam, CAM_H, t=t)
+        t += 1 / 15
+    person = g.world_to_cell([3.0, 0.0])
+    assert g.occupied[person] and g.transient_cells > 0 and g.last_transient_t > 0.0
+    # the camera turns away (the person out of view) for longer than transient_forget_s
+    away = Pose2D(0.0, 0.0, np.pi)
+    for _ in range(int(15 * (g.cfg.transient_forget_s + 0.5))):
+        g.integrate_depth(wall_depth(4.0), K, away, CAM_H, t=t)
+        t += 1 / 15
+    assert not g.occupied[person] and g.transient_cells == 0
+    assert g.occupied[g.world_to_cell([4.0, 0.0])]  # the wall seen from the start is kept
+    assert g.occupied[g.world_to_cell([-4.0, 0.0])]  # and so is the one behind
+
+
+def test_costmap_clearing_forgets_sensed_cells_far_away_and_keeps_near_and_given_ones():
+    g = OccupancyGrid()
+    g.mark_occupied([[0.0, 5.0]])  # a given map's cell
+    g.integrate_depth(wall_depth(1.5), K, Pose2D(0.0, 0.0, 0.0), CAM_H)  # a wall ahead, near
+    g.integrate_depth(wall_depth(3.5), K, Pose2D(0.0, 0.0, np.pi), CAM_H)  # one behind, far
+    g.clear_outside(np.zeros(2), 2.5)
+    assert g.occupied[g.world_to_cell([1.5, 0.0])] and g.occupied[g.world_to_cell([0.0, 5.0])]
+    assert g.logodds[g.world_to_cell([-3.5, 0.0])] == 0.0 and g.logodds[g.world_to_cell([-3.0, 0.0])] == 0.0
+    assert g.logodds[g.world_to_cell([-2.0, 0.0])] < 0.0  # seen free, near: kept

@@ -70,7 +70,8 @@ def test_slam_lost_turns_in_place_then_replans_when_tracking_again():
     drive(nav, pose, status="relocalized", steps=5)
     kinds = [e["type"] for e in nav.drain_events()]
     after = kinds[kinds.index("nav_lost"):]
-    assert after[1] == "nav_replan" and "nav_plan" in after  # replanned once tracking again
+    # relocalized: the estimate may have jumped (map decayed), then replanned once tracking again
+    assert after[1:3] == ["nav_pose_jump", "nav_replan"] and "nav_plan" in after
     assert nav.mode == "follow"
 
 
@@ -83,6 +84,25 @@ def test_unreachable_goal_ends_as_failed_with_a_reason():
     assert cmds[-1].stop and nav.mode == "failed"
     failed = [e for e in nav.drain_events() if e["type"] == "nav_goal_failed"]
     assert len(failed) == 1 and "no path" in failed[0]["reason"]
+
+
+def test_a_door_closed_while_people_were_seen_is_waited_for_then_walked_through():
+    g = rooms_grid()
+    door = np.array([[3.0, y] for y in np.arange(1.4, 2.6, 0.025)])
+    g.mark_occupied(door)  # someone stands in the door ...
+    g.last_transient_t = 0.0  # ... and people were seen moving in (nav/grid.py's moved-in cells)
+    nav = navigator([[7.5, -0.5]], g)
+    nav._t = 0.0
+    pose, cmds = drive(nav, Pose2D(0.0, -1.0, 0.0), steps=15 * 12)
+    assert nav.mode == "plan" and not any(c.stop for c in cmds)  # waiting, not given up
+    assert all(c.vx == 0.0 and c.vy == 0.0 for c in cmds)
+    waits = [e["waiting_for_people_s"] for e in nav.drain_events() if e["type"] == "nav_plan_failed"]
+    assert waits[:4] == [1.0, 2.0, 4.0, 8.0]  # retried with a growing wait, no failure counted
+    assert nav.failures == 0
+    g.logodds[g.world_to_cell(door)] = 0.0  # they walked on
+    pose, cmds = drive(nav, pose, steps=15 * 90)
+    assert cmds[-1].stop and nav.mode == "arrived"
+    assert np.hypot(pose.x - 7.5, pose.y + 0.5) < 0.36
 
 
 def test_stuck_detector_fires_only_on_commanded_motion_without_progress():
