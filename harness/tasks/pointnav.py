@@ -125,6 +125,10 @@ class PointNavTask:
         self.success_radius_m = success_radius_m
         self.nav_rate_hz = nav_rate_hz
         start_xy = self.T_world_start[:2, 3]
+        r, c = free_map.world_to_cell(start_xy)
+        if not (free_map.in_bounds(r, c) and free_map.free[r, c]):
+            raise ValueError(f"the start {np.round(start_xy, 2).tolist()} m (world) is inside an obstacle or off "
+                             f"the scene's free-space map: no goal can be sampled or reached from it")
         self.goals_world = sample_goals(free_map, start_xy, k, rng)
         self.nav_task = NavTask(goals=to_start_frame(self.T_world_start, self.goals_world),
                                 success_radius_m=success_radius_m)
