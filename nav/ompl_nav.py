@@ -16,11 +16,11 @@ Modes, one per camera tick:
   (a rotating camera re-finds mapped texture), then replan;
 - backoff: stuck (no progress while commanded forward) or the pose inside an inflated obstacle: step
   back for a moment, forget the map near the robot (it may hold stale or wrong cells) and replan.
-A failed plan is retried: while people are on the map or were seen lately (cells seen free, then hit:
-nav/grid.py) it waits where it stands, retrying after 1, 2, 4, 8 s (a person in a door walks on or steps
-aside), and these tries do not count until `people_wait_s` of waiting are spent; otherwise the first
-failure forgets the sensed map beyond `clear_outside_m` (costmap clearing: pose error may have smeared
-old walls across the way) and replans at once. A goal that cannot be planned to after
+A failed plan is retried: the first failure of a goal forgets the sensed map beyond `clear_outside_m`
+(costmap clearing: pose error may have smeared old walls across the way) and replans at once; then,
+while people are on the map or were seen lately (cells seen free, then hit: nav/grid.py) it waits,
+retrying after 1, 2, 2, ... s (a person in a door walks on or steps aside), and these tries do not
+count until `people_wait_s` of waiting are spent (a goal off the map is not waited for). A goal that cannot be planned to after
 `max_plan_failures` counted tries ends as failed: the navigator stops and records the reason in
 `events` (the episode writes them to events.jsonl).
 
@@ -68,8 +68,9 @@ class NavConfig:
     plan_margin_m: float = 3.0  # the planner samples the seen map's box plus this, start and goal included
     scan_rad: float = 2 * math.pi  # the look around before the first plan (0: none)
     people_recent_s: float = 10.0  # people seen this recently (or on the map now): a failed plan waits
-    people_wait_s: float = 40.0  # waiting for people this long (per goal) before failures count
-    people_retry_max_s: float = 8.0  # the wait between tries doubles from plan_retry_s up to this
+    people_wait_s: float = 30.0  # waiting for people this long (per goal) before failures count
+    people_retry_max_s: float = 2.0  # the wait between tries doubles from plan_retry_s up to this (people
+    #                                  step aside after 2 s and turn round after 4 s more: scenes/dynamic.py)
     clear_outside_m: float = 2.5  # costmap clearing after a failed plan (once per goal)
     jump_m: float = 0.12  # estimate jumps beyond the commanded motion of one tick: m ...
     jump_rad: float = 0.15  # ... or rad
@@ -281,6 +282,9 @@ class OmplNavigator:
             self._set_mode("backoff", t)
             return WalkCommand(-self.cfg.backoff_speed_mps, 0.0, 0.0)
         if why == "goal":
+            r, c = self.grid.world_to_cell(self.goal)
+            if not self.grid.in_bounds(r, c):  # nothing that moves can change that: no waiting
+                return self._plan_failed(t, "goal is off the map", people_may_clear=False)
             return self._plan_failed(t, "goal is off the map or inside a mapped obstacle")
         try:
             res = self.planner.plan(blocked, self.grid.origin_xy, self.grid_cfg.resolution_m, start, goal,
@@ -320,9 +324,15 @@ class OmplNavigator:
                 return start, None, "goal"
         return start, goal, None
 
-    def _plan_failed(self, t: float, reason: str) -> WalkCommand:
+    def _plan_failed(self, t: float, reason: str, people_may_clear: bool = True) -> WalkCommand:
         cfg = self.cfg
-        if self._people_about(t) and self._waited_s < cfg.people_wait_s:
+        if not self._cleared:  # costmap clearing, once a goal: replan at once on what is near
+            self._cleared = True
+            self.grid.clear_outside(self._here, cfg.clear_outside_m)
+            self._event(t, "nav_clear_map", reason=f"{reason}: forgot the sensed map beyond {cfg.clear_outside_m:g} m")
+            self._retry_at = t
+            return self._waiting_command()
+        if people_may_clear and self._people_about(t) and self._waited_s < cfg.people_wait_s:
             # People may be what closes the way (mapped where they stood): wait for them, longer each time.
             wait = self._wait_step_s
             self._waited_s += wait
@@ -336,12 +346,6 @@ class OmplNavigator:
             self._event(t, "nav_goal_failed", goal=self.goal_index, reason=reason)
             return WalkCommand(stop=True)
         self._event(t, "nav_plan_failed", reason=reason, attempt=self.failures)
-        if not self._cleared:  # costmap clearing, once a goal: replan on what is near, at once
-            self._cleared = True
-            self.grid.clear_outside(self._here, cfg.clear_outside_m)
-            self._event(t, "nav_clear_map", reason=f"forgot the sensed map beyond {cfg.clear_outside_m:g} m")
-            self._retry_at = t
-            return self._waiting_command()
         # Look around while the map may still be wrong: a slow turn brings more of it into view, and the
         # next try waits a moment (six tries in six frames gave a goal up in 0.4 s).
         self._retry_at = t + cfg.plan_retry_s

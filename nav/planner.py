@@ -225,12 +225,14 @@ class GridPlanner:
         ch, cw = check.shape
 
         inv, ox, oy = 1.0 / res, origin[0] + (c0 - 0.5) * res, origin[1] + (r0 - 0.5) * res
-        cells = check.tolist()  # nested lists: a Python index is cheaper than a numpy one here
+        # one byte a cell: indexing bytes is as cheap as nested lists in Python, and making it costs
+        # microseconds where tolist() cost ~10 ms on a large grid
+        cells = np.ascontiguousarray(check, dtype=np.uint8).tobytes()
 
         def state_valid(s) -> bool:  # the planner's hot loop (a Python call per state)
             c = (s[0] - ox) * inv  # + 0.5 cell folded into ox, oy: floor = nearest cell
             r = (s[1] - oy) * inv
-            return 0.0 <= r < ch and 0.0 <= c < cw and not cells[int(r)][int(c)]
+            return 0.0 <= r < ch and 0.0 <= c < cw and not cells[int(r) * cw + int(c)]
 
         si = ob.SpaceInformation(space)
         si.setStateValidityChecker(state_valid)
@@ -315,19 +317,25 @@ def _dilated_crop(blocked: np.ndarray, origin: np.ndarray, res: float, lo: np.nd
     """(the blocked cells inside the sampling bounds grown by one cell, first col, first row): a point
     within half a cell of a free sample then lies in a free cell of `blocked`. Within two cells of the
     start and the goal the cells are the original ones."""
-    from scipy import ndimage
-
     h, w = blocked.shape
     c0, r0 = (np.floor((lo - origin) / res).astype(int) - 2).clip(0)
     c1, r1 = np.ceil((hi - origin) / res).astype(int) + 3
     c1, r1 = min(c1, w), min(r1, h)
     crop = blocked[r0:r1, c0:c1]
-    grown = ndimage.binary_dilation(crop, structure=np.ones((3, 3), dtype=bool))
-    rr, cc = np.mgrid[r0:r1, c0:c1]
-    for p in (start, goal):
-        pc, pr = np.rint((p - origin) / res).astype(int)
+    # 8-neighbour dilation as nine shifted ORs of views (scipy's binary_dilation took ~14 ms on the
+    # whole grid, this ~1 ms)
+    pad = np.pad(crop, 1)
+    grown = np.zeros_like(crop)
+    for dr in range(3):
+        for dc in range(3):
+            grown |= pad[dr:dr + crop.shape[0], dc:dc + crop.shape[1]]
+    for p in (start, goal):  # the original cells in a small window round each end
+        pc, pr = np.rint((p - origin) / res).astype(int) - (c0, r0)
+        ra, rb, ca, cb = max(pr - 2, 0), max(pr + 3, 0), max(pc - 2, 0), max(pc + 3, 0)
+        rr, cc = np.mgrid[ra:rb, ca:cb]
         near = (rr - pr) ** 2 + (cc - pc) ** 2 <= 4
-        grown[near] = crop[near]
+        win = grown[ra:rb, ca:cb]
+        win[near] = crop[ra:rb, ca:cb][near]
     return grown, int(c0), int(r0)
 
 

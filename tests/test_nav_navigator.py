@@ -93,13 +93,15 @@ def test_a_door_closed_while_people_were_seen_is_waited_for_then_walked_through(
     g.last_transient_t = 0.0  # ... and people were seen moving in (nav/grid.py's moved-in cells)
     nav = navigator([[7.5, -0.5]], g)
     nav._t = 0.0
-    pose, cmds = drive(nav, Pose2D(0.0, -1.0, 0.0), steps=15 * 12)
+    pose, cmds = drive(nav, Pose2D(0.0, -1.0, 0.0), steps=15 * 9)  # within people_recent_s (10 s)
     assert nav.mode == "plan" and not any(c.stop for c in cmds)  # waiting, not given up
     assert all(c.vx == 0.0 and c.vy == 0.0 for c in cmds)
-    waits = [e["waiting_for_people_s"] for e in nav.drain_events() if e["type"] == "nav_plan_failed"]
-    assert waits[:4] == [1.0, 2.0, 4.0, 8.0]  # retried with a growing wait, no failure counted
+    events = nav.drain_events()
+    assert events[0]["type"] == "nav_clear_map"  # the first failure forgets the far sensed map (none here)
+    waits = [e.get("waiting_for_people_s") for e in events if e["type"] == "nav_plan_failed"]
+    assert waits[:4] == [1.0, 2.0, 2.0, 2.0]  # retried with a growing wait, no failure counted
     assert nav.failures == 0
-    g.logodds[g.world_to_cell(door)] = 0.0  # they walked on
+    g.clear_around(np.array([3.0, 2.0]), 0.6)  # they walked on (their cells seen free again)
     pose, cmds = drive(nav, pose, steps=15 * 90)
     assert cmds[-1].stop and nav.mode == "arrived"
     assert np.hypot(pose.x - 7.5, pose.y + 0.5) < 0.36
