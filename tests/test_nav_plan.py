@@ -126,8 +126,10 @@ def test_default_plan_is_nearly_the_shortest_way_round():
         res = GridPlanner().plan(blocked, g.origin_xy, 0.05, [0.0, -1.0], [7.5, -0.5])
         assert res.path_xy is not None, res.reason
         assert length(res.path_xy) >= bound_m - 0.05  # (the bound is a bound)
-        short += length(res.path_xy) < 1.05 * bound_m
+        short += length(res.path_xy) < 1.10 * bound_m  # the short way: 9.4-9.9 m; the long way: 11.5 m
         assert not g.blocked_at(densify(res.path_xy, 0.01)).any()  # free, checked at 1 cm
     # one solve in four goes the long way round the box (below it: 11.5 m against 9.4 m); of the 4 tries
-    # all four do so about once in 250 plans, so two such plans in five would be a broken planner
+    # all four do so about once in 250 plans, so two such plans in five would be a broken planner (at
+    # 1.05 x the bound the test was marginal: 2 % of short-way plans end at 9.83-9.9 m, and the OMPL
+    # stream left by the tests run before it in the same process decided whether it passed)
     assert short >= 4
