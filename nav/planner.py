@@ -75,15 +75,32 @@ def seed_ompl(seed: int) -> None:
 def path_is_free(blocked: np.ndarray, origin_xy: np.ndarray, resolution_m: float, path_xy: np.ndarray) -> bool:
     """True when no cell that the polyline path_xy (N, 2) crosses is blocked (or off the grid).
 
-    Each segment is sampled at a quarter cell, finer than any cell it can cross."""
+    Exact, not sampled: every cell a segment passes through is checked (a sampled check at a quarter
+    cell let a segment clip a blocked cell's corner by up to a centimetre between two samples)."""
     path = np.asarray(path_xy, dtype=np.float64).reshape(-1, 2)
-    pts = densify(path, 0.25 * resolution_m)
-    rc = np.rint((pts - origin_xy) / resolution_m).astype(np.int64)
+    origin = np.asarray(origin_xy, dtype=np.float64)
+    pts = np.concatenate([path] + [_inside_crossed_cells(a, b, origin, resolution_m) for a, b in zip(path[:-1], path[1:])])
+    rc = np.rint((pts - origin) / resolution_m).astype(np.int64)
     r, c = rc[:, 1], rc[:, 0]
     h, w = blocked.shape
     if np.any((r < 0) | (r >= h) | (c < 0) | (c >= w)):
         return False
     return not bool(blocked[r, c].any())
+
+
+def _inside_crossed_cells(a: np.ndarray, b: np.ndarray, origin: np.ndarray, res: float) -> np.ndarray:
+    """(M, 2) one point strictly inside each cell the segment a -> b passes through: the midpoints between
+    the parameters where it crosses cell boundaries (at origin + (k + 1/2) res on either axis)."""
+    d = b - a
+    ts = [np.array([0.0, 1.0])]
+    for ax in (0, 1):
+        if abs(d[ax]) > 1e-12:
+            lo, hi = sorted((a[ax], b[ax]))
+            ks = np.arange(math.ceil((lo - origin[ax]) / res - 0.5), math.floor((hi - origin[ax]) / res - 0.5) + 1)
+            ts.append((origin[ax] + (ks + 0.5) * res - a[ax]) / d[ax])
+    t = np.unique(np.clip(np.concatenate(ts), 0.0, 1.0))
+    mid = 0.5 * (t[:-1] + t[1:])
+    return a + mid[:, None] * d
 
 
 def shortcut(blocked: np.ndarray, origin_xy: np.ndarray, resolution_m: float, path_xy: np.ndarray,
