@@ -72,8 +72,10 @@ class NavConfig:
     people_retry_max_s: float = 2.0  # the wait between tries doubles from plan_retry_s up to this (people
     #                                  step aside after 2 s and turn round after 4 s more: scenes/dynamic.py)
     clear_outside_m: float = 2.5  # costmap clearing after a failed plan (once per goal)
-    jump_m: float = 0.12  # estimate jumps beyond the commanded motion of one tick: m ...
-    jump_rad: float = 0.15  # ... or rad
+    # estimate jumps beyond the commanded motion of one tick: m ... (vio on apartment s2 stepped 0.08-0.09 m
+    # more than the truth in single frames; a walker still slowing from 0.42 m/s moves 0.03 m a tick)
+    jump_m: float = 0.06
+    jump_rad: float = 0.10  # ... or rad (the trunk's gait wobble turns it ~0.03 rad a tick)
     jump_decay: float = 0.3  # the map's log-odds scaled by this after a jump (a wall at the clamp needs
     #                          two misses to clear instead of fourteen)
     jump_slow_s: float = 3.0

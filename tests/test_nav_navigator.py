@@ -107,6 +107,23 @@ def test_a_door_closed_while_people_were_seen_is_waited_for_then_walked_through(
     assert np.hypot(pose.x - 7.5, pose.y + 0.5) < 0.36
 
 
+def test_an_estimate_jump_decays_the_map_replans_and_slows_down():
+    nav = navigator([[7.5, -0.5]], rooms_grid())
+    nav._t = 0.0
+    pose, cmds = drive(nav, Pose2D(0.0, -1.0, 0.0), steps=15 * 8)  # walking the first straight run
+    assert nav.mode == "follow" and min(c.vx for c in cmds[-15:]) > 0.4
+    nav.drain_events()
+    seen = nav.grid.world_to_cell(np.array([8.5, 2.5]))  # a cell the depth camera marked (not the given map)
+    nav.grid.logodds[seen] = 3.0
+    jumped = Pose2D(pose.x + 0.25, pose.y, pose.yaw)  # a loop closure moves the estimate 0.25 m
+    _, after = drive(nav, jumped, steps=15)
+    kinds = [e["type"] for e in nav.drain_events()]
+    assert kinds[:2] == ["nav_pose_jump", "nav_plan"]
+    assert abs(nav.grid.logodds[seen] - 3.0 * nav.cfg.jump_decay) < 1e-6  # the old sensed map is believed less
+    assert nav.grid.occupied[nav.grid.world_to_cell(np.array([3.0, 0.0]))]  # the given map is kept
+    assert max(c.vx for c in after) <= 0.5 * 0.5 + 1e-9  # half the follower's 0.5 m/s cap for a while
+
+
 def test_stuck_detector_fires_only_on_commanded_motion_without_progress():
     from harness.types import WalkCommand
 
