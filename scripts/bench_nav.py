@@ -6,6 +6,12 @@ success, SPL, planning time p50/p95, commands inside the walker's range, command
 p95, falls and collisions. Goals come from the pointnav task (harness/tasks/pointnav.py), which also scores success and SPL.
 
     python scripts/bench_nav.py --scenes apartment office warehouse --seeds 0 1 --goals 2 --slam oracle
+
+`--offline` compares the planners without walking: on each scene's free-space map (the ground truth,
+inflated as the navigator inflates its own map) it plans the pointnav legs (start -> goal 0 -> goal 1 ...,
+sampled as the task samples them from the scene's start) with every planner named, in one process, and
+prints per planner: legs planned, the planned length against the scoring's geodesic (an SPL of the plan
+alone), and planning time p50/p95. It says how the planners compare, not how an episode goes.
 """
 
 from __future__ import annotations
@@ -81,6 +87,43 @@ def _legs(ep) -> list[dict]:
     return out
 
 
+def offline(scenes_: list[str], seeds: list[int], goals: int, planners: list[str], out: Path) -> str:
+    """The planners on the known maps (see the module docstring); the table as text."""
+    import scenes
+    from harness.tasks import RNG_GOALS
+    from harness.tasks.pointnav import geodesic_m, sample_goals
+    from nav.grid import GridConfig
+    from nav.planner import GridPlanner, PlannerConfig, path_is_free, seed_ompl
+
+    seed_ompl(seeds[0])
+    res = {p: {"ok": 0, "legs": 0, "spl": [], "ms": []} for p in planners}
+    for scene in scenes_:
+        for seed in seeds:
+            sc = scenes.generate(scene, seed, asset_dir=out / "assets" / f"{scene}-s{seed}")
+            fm = sc.free_map
+            blocked = ~fm.free | (fm.clearance_map() < GridConfig().inflation_m)
+            start = np.asarray(sc.start[:2], dtype=float)
+            stops = [start, *sample_goals(fm, start, goals, np.random.default_rng([seed, RNG_GOALS]))]
+            for a, b in zip(stops[:-1], stops[1:]):
+                geo = geodesic_m(fm, a, b)
+                for name in planners:
+                    r = GridPlanner(PlannerConfig(name=name)).plan(blocked, fm.origin_xy, fm.resolution_m, a, b)
+                    cell = res[name]
+                    cell["legs"] += 1
+                    cell["ms"].append(r.plan_ms)
+                    ok = r.path_xy is not None and path_is_free(blocked, fm.origin_xy, fm.resolution_m, r.path_xy)
+                    length = float(np.sum(np.linalg.norm(np.diff(r.path_xy, axis=0), axis=1))) if ok else np.inf
+                    cell["ok"] += ok
+                    cell["spl"].append(geo / max(length, geo) if ok else 0.0)
+    lines = ["planner          legs  planned  plan SPL  plan p50/p95 ms   (offline: known maps, no walking)"]
+    for name in planners:
+        c = res[name]
+        p50, p95 = np.percentile(c["ms"], [50, 95])
+        lines.append(f"{name:<15} {c['legs']:>5}  {c['ok'] / max(c['legs'], 1):>7.0%}  {np.mean(c['spl']):>8.3f}  "
+                     f"{p50:>7.1f} / {p95:>6.1f}")
+    return "\n".join(lines)
+
+
 def _table(rows: list[dict]) -> str:
     keys = sorted({(r["planner"], r["slam"], r["dynamic"]) for r in rows})
     lines = ["planner         slam    dyn  episodes  goals  success  SPL    plan p50/p95 ms  map p95 ms  "
@@ -115,20 +158,28 @@ def main() -> None:
     ap.add_argument("--planners", nargs="+", default=["rrtconnect"])
     ap.add_argument("--dynamic", type=int, default=0)
     ap.add_argument("--out", type=Path, default=Path("results/runs/bench_nav"))
-    ap.add_argument("--table", type=Path, help="print the table of a bench_nav.json (a finished or a running bench)")
+    ap.add_argument("--table", type=Path, nargs="+",
+                    help="print the table of bench_nav.json files (finished or running benches), rows pooled")
+    ap.add_argument("--offline", action="store_true", help="compare the planners on the known maps, no walking")
     ap.add_argument("--one", help=argparse.SUPPRESS)  # internal: scene,seed,slam,planner: run it, print JSON
     args = ap.parse_args()
     from nav.planner import PLANNERS
 
     if args.table:
-        if not args.table.is_file():
-            sys.exit(f"bench_nav: no such file {args.table}")
-        print(_table(json.loads(args.table.read_text())))
+        rows = []
+        for path in args.table:
+            if not path.is_file():
+                sys.exit(f"bench_nav: no such file {path}")
+            rows += json.loads(path.read_text())
+        print(_table(rows))
         return
 
     for p in args.planners:
         if p not in PLANNERS:
             sys.exit(f"bench_nav: unknown planner {p!r}; valid: {', '.join(PLANNERS)}")
+    if args.offline:
+        print(offline(args.scenes, args.seeds, args.goals, args.planners, args.out))
+        return
     import slam.registry
 
     for name in args.slam:  # any registered system (vio once it is registered), else a one-line error
