@@ -25,11 +25,12 @@ count until `people_wait_s` of waiting are spent (a goal off the map is not wait
 `events` (the episode writes them to events.jsonl).
 
 SLAM in the loop: a jump of the estimate (more than `jump_m` or `jump_rad` beyond what the last command
-moved in one tick: a loop closure's correction, a relocalization) decays the map (it was built where the
-old estimate put it), replans, and walks at `jump_speed_scale` of the speed for `jump_slow_s`.
+moved in one tick) walks at `jump_speed_scale` of the speed for `jump_slow_s`; a big one (`big_jump_m`,
+`big_jump_rad`: a loop closure's correction, a relocalization) also decays the map (it was built where
+the old estimate put it) and replans.
 Arrival: the navigator stops when the estimate is within `arrive_centre_m` of the goal, or within
-`arrive_radius_m` once the trajectory has ended and the robot has had `settle_s` to close on its end (so
-it stops near the goal's centre, not on the edge of a radius, leaving the estimate's error the most room).
+`arrive_radius_m` once `settle_s` have passed since it first came that close (so it stops near the
+goal's centre, not on the edge of a radius, leaving the estimate's error the most room).
 """
 
 from __future__ import annotations
@@ -52,7 +53,7 @@ LOST_STATUSES = frozenset({"lost"})
 @dataclass(frozen=True)
 class NavConfig:
     arrive_centre_m: float = 0.08  # stop this close (estimated) to the goal at once; success needs < 0.36 m
-    arrive_radius_m: float = 0.2  # ... or this close, once the trajectory is done and settle_s have passed
+    arrive_radius_m: float = 0.2  # ... or this close, settle_s after it first came this close
     settle_s: float = 2.0
     stray_m: float = 0.6  # replan when the base is this far from the remaining path
     max_plan_failures: int = 6
@@ -76,6 +77,8 @@ class NavConfig:
     # more than the truth in single frames; a walker still slowing from 0.42 m/s moves 0.03 m a tick)
     jump_m: float = 0.06
     jump_rad: float = 0.10  # ... or rad (the trunk's gait wobble turns it ~0.03 rad a tick)
+    big_jump_m: float = 0.2  # a jump this large (a loop closure's correction) also decays the map and replans
+    big_jump_rad: float = 0.15
     jump_decay: float = 0.3  # the map's log-odds scaled by this after a jump (a wall at the clamp needs
     #                          two misses to clear instead of fourteen)
     jump_slow_s: float = 3.0
@@ -156,11 +159,13 @@ class OmplNavigator:
             raise RuntimeError("begin_goal(0) must be called before step()")
         lost = str(status) in LOST_STATUSES
         self._here = np.array([pose.x, pose.y])
-        jumped = not lost and self._estimate_jumped(t, pose, str(status))
+        jump = self._estimate_jump(t, pose, str(status)) if not lost else None
         self._last_status = str(status)
+        if jump is not None:
+            self._slow_until = t + self.cfg.jump_slow_s
+        jumped = jump == "big"
         if jumped:
             self.grid.decay(self.cfg.jump_decay)
-            self._slow_until = t + self.cfg.jump_slow_s
         if frame is not None and frame.depth is not None and not lost:
             import time
 
@@ -178,11 +183,13 @@ class OmplNavigator:
         self._last_pose = (t, pose)
         return cmd
 
-    def _estimate_jumped(self, t: float, pose: Pose2D, status: str) -> bool:
-        """True (and an event) when the pose moved farther since the last tick than the last command
-        could have moved it, or SLAM says it relocalized."""
+    def _estimate_jump(self, t: float, pose: Pose2D, status: str) -> str | None:
+        """"small" or "big" (and an event) when the pose moved farther since the last tick than the last
+        command could have moved it (big: by `big_jump_m` / `big_jump_rad` or SLAM says it relocalized),
+        else None. A small jump (estimate jitter, a small correction) only slows the walker; a big one
+        also decays the map and replans (decaying at every jitter would wipe the map)."""
         if self._last_pose is None:
-            return False
+            return None
         t0, p0 = self._last_pose
         dt = max(t - t0, 0.0)
         c = self._last_cmd
@@ -190,10 +197,11 @@ class OmplNavigator:
         turned = abs(float(wrap_angle(pose.yaw - p0.yaw))) - dt * abs(c.yaw_rate)
         relocalized = status == "relocalized" and self._last_status != "relocalized"
         if moved <= self.cfg.jump_m and turned <= self.cfg.jump_rad and not relocalized:
-            return False
+            return None
+        big = relocalized or moved > self.cfg.big_jump_m or turned > self.cfg.big_jump_rad
         self._event(t, "nav_pose_jump", moved_m=round(float(moved), 3), turned_rad=round(float(turned), 3),
-                    reason="the estimate jumped: map decayed, replanning, walking slower for a while")
-        return True
+                    reason="the estimate jumped: " + ("map decayed, replanning, " if big else "") + "walking slower")
+        return "big" if big else "small"
 
     def _camera_pose(self, pose: Pose2D) -> Pose2D:
         c, s = math.cos(pose.yaw), math.sin(pose.yaw)
@@ -244,7 +252,6 @@ class OmplNavigator:
         cmd = self.follower.command(t, pose)
         if self.follower.finished and np.linalg.norm(self.goal - here) >= self.cfg.arrive_radius_m:
             self._set_mode("plan", t)  # trajectory done but not there (tracking error): plan the rest
-            self._settle_since = None
         if self.stuck.update(t, pose, cmd):
             self._event(t, "nav_stuck", reason="no progress while walking: backing off, clearing, replanning")
             self.stuck.reset()
@@ -252,16 +259,20 @@ class OmplNavigator:
         return cmd
 
     def _arrived(self, t: float, dist_m: float) -> bool:
-        """At the goal's centre, or near it once the trajectory has ended and the walker has settled."""
+        """At the goal's centre, or near it for settle_s (the clock starts when the estimate first comes
+        within arrive_radius_m and runs through replans and estimate jitter until it is twice as far
+        again: in office s2 with rgbd a clock reset by every replan kept the walker 0.39 m off the goal
+        until its time ran out)."""
         if dist_m < self.cfg.arrive_centre_m:
             return True
-        ended = self.mode == "follow" and self.follower is not None and self.follower.finished
-        if not (ended and dist_m < self.cfg.arrive_radius_m):
+        if dist_m > 2.0 * self.cfg.arrive_radius_m:
             self._settle_since = None
             return False
         if self._settle_since is None:
+            if dist_m >= self.cfg.arrive_radius_m:
+                return False
             self._settle_since = t
-        return t - self._settle_since >= self.cfg.settle_s
+        return t - self._settle_since >= self.cfg.settle_s and dist_m < self.cfg.arrive_radius_m
 
     def _people_about(self, t: float) -> bool:
         """People on the map now, or seen moving in lately (nav/grid.py's moved-in cells)."""

@@ -124,6 +124,25 @@ def test_an_estimate_jump_decays_the_map_replans_and_slows_down():
     assert max(c.vx for c in after) <= 0.5 * 0.5 + 1e-9  # half the follower's 0.5 m/s cap for a while
 
 
+def test_arrives_near_the_goal_with_a_jittering_estimate_once_it_has_settled():
+    nav = navigator([[1.0, -1.0]], rooms_grid())
+    nav._t = 0.0
+    rng = np.random.default_rng(0)
+    pose, stopped_at = Pose2D(0.0, -1.0, 0.0), None
+    for k in range(15 * 30):
+        seen = Pose2D(pose.x + rng.normal(0, 0.03), pose.y + rng.normal(0, 0.03), pose.yaw)  # SLAM jitter
+        cmd = nav.step(nav._t, seen, "tracking", None)
+        if cmd.stop:
+            stopped_at = nav._t
+            break
+        nav._t += 1 / 15
+        c, s = np.cos(pose.yaw), np.sin(pose.yaw)
+        pose = Pose2D(pose.x + (c * cmd.vx - s * cmd.vy) / 15, pose.y + (s * cmd.vx + c * cmd.vy) / 15,
+                      pose.yaw + cmd.yaw_rate / 15)
+    assert stopped_at is not None and stopped_at < 20.0 and nav.mode == "arrived"
+    assert np.hypot(pose.x - 1.0, pose.y + 1.0) < 0.2  # near the centre, not at the 0.36 m edge
+
+
 def test_stuck_detector_fires_only_on_commanded_motion_without_progress():
     from harness.types import WalkCommand
 
