@@ -136,22 +136,38 @@ class OccupancyGrid:
         """(H, W) bool: cells the robot's centre must not enter (an occupied cell's centre within the
         inflation radius of the cell's centre; off-grid counts as blocked by the callers)."""
         if self._inflated is None:
-            occ = self.occupied
-            if not occ.any():
-                self._inflated = occ
-            else:
-                # Only the bounding box of occupied cells plus the radius can be blocked: the EDT on the
-                # whole 960 x 960 grid costs ~40 ms, on the seen part a few ms.
-                r_cells = self.cfg.inflation_m / self.cfg.resolution_m
-                pad = int(np.ceil(r_cells)) + 1
-                rows, cols = np.nonzero(occ)
-                r0, r1 = max(rows.min() - pad, 0), min(rows.max() + pad + 1, occ.shape[0])
-                c0, c1 = max(cols.min() - pad, 0), min(cols.max() + pad + 1, occ.shape[1])
-                d = ndimage.distance_transform_edt(~occ[r0:r1, c0:c1])
-                out = np.zeros_like(occ)
-                out[r0:r1, c0:c1] = d <= r_cells
-                self._inflated = out
+            self._inflated = self._inflate(self.occupied)
         return self._inflated
+
+    def inflated_for_planning(self, xy, near_m: float) -> np.ndarray:
+        """(H, W) bool like inflated(), but moved-in (people) cells farther than near_m from xy count
+        as free: a person far down a corridor will have moved on by the time the robot gets there (as
+        one walking away along it does), and the path is re-checked as they come near."""
+        far = self._transient
+        if len(far):
+            r, c = self.world_to_cell(np.asarray(xy, dtype=np.float64))
+            k = near_m / self.cfg.resolution_m
+            far = far[(far // self.shape[1] - r) ** 2 + (far % self.shape[1] - c) ** 2 > k * k]
+        if not len(far):
+            return self.inflated()
+        occ = self.occupied
+        occ.reshape(-1)[far] = False  # a fresh array: the map is not changed
+        return self._inflate(occ)
+
+    def _inflate(self, occ: np.ndarray) -> np.ndarray:
+        if not occ.any():
+            return occ
+        # Only the bounding box of occupied cells plus the radius can be blocked: the EDT on the whole
+        # 960 x 960 grid costs ~40 ms, on the seen part a few ms.
+        r_cells = self.cfg.inflation_m / self.cfg.resolution_m
+        pad = int(np.ceil(r_cells)) + 1
+        rows, cols = np.nonzero(occ)
+        r0, r1 = max(rows.min() - pad, 0), min(rows.max() + pad + 1, occ.shape[0])
+        c0, c1 = max(cols.min() - pad, 0), min(cols.max() + pad + 1, occ.shape[1])
+        d = ndimage.distance_transform_edt(~occ[r0:r1, c0:c1])
+        out = np.zeros_like(occ)
+        out[r0:r1, c0:c1] = d <= r_cells
+        return out
 
     def mark_occupied(self, xy) -> None:
         """Set the cells holding the points xy (N, 2) to fully occupied (tests and known maps)."""
@@ -201,12 +217,13 @@ class OccupancyGrid:
         """Enough moved-in cells on the map now to be someone (people_min_cells)."""
         return len(self._transient) >= self.cfg.people_min_cells
 
-    def blocked_at(self, xy) -> np.ndarray:
-        """True where the robot's centre at xy (..., 2) would be inside the inflated map or off the grid."""
+    def blocked_at(self, xy, inflated: np.ndarray | None = None) -> np.ndarray:
+        """True where the robot's centre at xy (..., 2) would be inside the inflated map (or the given
+        `inflated` array, e.g. inflated_for_planning's) or off the grid."""
         r, c = self.world_to_cell(xy)
         ok = self.in_bounds(r, c)
         out = np.ones(np.shape(r), dtype=bool)
-        inf = self.inflated()
+        inf = self.inflated() if inflated is None else inflated
         out[ok] = inf[r[ok], c[ok]]
         return out
 

@@ -68,6 +68,7 @@ class NavConfig:
     keep_going_rad: float = 0.25  # a replan within this of the heading keeps walking (no turn in place)
     plan_margin_m: float = 3.0  # the planner samples the seen map's box plus this, start and goal included
     scan_rad: float = 2 * math.pi  # the look around before the first plan (0: none)
+    people_near_m: float = 3.0  # people (moved-in cells) farther than this are planned through (nav/grid.py)
     people_recent_s: float = 10.0  # people seen this recently (or on the map now): a failed plan waits
     people_wait_s: float = 30.0  # waiting for people this long (per goal) before failures count
     people_retry_max_s: float = 2.0  # the wait between tries doubles from plan_retry_s up to this (people
@@ -288,7 +289,7 @@ class OmplNavigator:
     def _plan(self, t: float, pose: Pose2D) -> WalkCommand | None:
         """Plan and start following; a WalkCommand when planning did not give a trajectory this tick."""
         here = np.array([pose.x, pose.y])
-        blocked = self.grid.inflated()
+        blocked = self.grid.inflated_for_planning(here, self.cfg.people_near_m)
         start, goal, why = self._free_ends(here, blocked)
         if why == "start":
             self._event(t, "nav_backoff", reason="inside an inflated obstacle with no free cell near")
@@ -312,7 +313,7 @@ class OmplNavigator:
         traj = time_path(path, pose.yaw, self.limits, v0=max(self._last_cmd.vx, 0.0), keep_going_rad=self.cfg.keep_going_rad,
                          yaw_rate0=self._last_cmd.yaw_rate if abs(self._last_cmd.vx) < 0.05 else 0.0)
         ref_xy = traj.sample_grid(0.1)[:, 1:3]
-        on_free = ~self.grid.blocked_at(ref_xy)
+        on_free = ~self.grid.blocked_at(ref_xy, blocked)
         if not on_free[np.linalg.norm(ref_xy - here, axis=1) > 0.3].all():  # the sampled reference, re-checked
             return self._plan_failed(t, "sampled trajectory crosses a blocked cell")
         self.path = path
@@ -377,7 +378,7 @@ class OmplNavigator:
         ref = np.array([x, y])
         rest = _rest_of_path(self.path, ref)
         pts = densify(rest, 0.25 * self.grid_cfg.resolution_m)
-        hit = self.grid.blocked_at(pts)
+        hit = self.grid.blocked_at(pts, self.grid.inflated_for_planning(here, self.cfg.people_near_m))
         hit[: int(np.argmax(~hit))] = False  # a reference already inside a blocked cell: judge what follows
         if hit.any():
             ahead_m = float(np.sum(np.linalg.norm(np.diff(pts[: int(np.argmax(hit)) + 1], axis=0), axis=1)))

@@ -69,6 +69,10 @@ def test_a_person_mapped_where_the_floor_was_seen_is_forgotten_once_out_of_view(
         t += 1 / 15
     person = g.world_to_cell([3.0, 0.0])
     assert g.occupied[person] and g.transient_cells > 0 and g.last_transient_t > 0.0
+    # planning treats them as gone while they are farther than near_m, the wall stays in either case
+    assert not g.inflated_for_planning(np.zeros(2), near_m=2.0)[person] and g.inflated()[person]
+    assert g.inflated_for_planning(np.zeros(2), near_m=3.5)[person]
+    assert g.inflated_for_planning(np.zeros(2), near_m=2.0)[g.world_to_cell([4.0, 0.0])]
     # the camera turns away (the person out of view) for longer than transient_forget_s
     away = Pose2D(0.0, 0.0, np.pi)
     for _ in range(int(15 * (g.cfg.transient_forget_s + 0.5))):
