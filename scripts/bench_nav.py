@@ -99,6 +99,7 @@ def offline(scenes_: list[str], seeds: list[int], goals: int, planners: list[str
     res = {p: {"ok": 0, "legs": 0, "spl": [], "ms": []} for p in planners}
     for scene in scenes_:
         for seed in seeds:
+            print(f"offline: {scene} s{seed}", file=sys.stderr, flush=True)  # long work shows progress
             sc = scenes.generate(scene, seed, asset_dir=out / "assets" / f"{scene}-s{seed}")
             fm = sc.free_map
             blocked = ~fm.free | (fm.clearance_map() < GridConfig().inflation_m)
