@@ -232,7 +232,8 @@ class GridPlanner:
         if best is not None:
             return PlanResult(best, "ok", ms)
         if not found:
-            return PlanResult(None, f"no path found in {cap} planner iterations ({self.cfg.name})", ms)
+            budget = f"{self.cfg.prm_seconds:g} s" if self.cfg.name == "prmstar" else f"{cap} planner iterations"
+            return PlanResult(None, f"no path found in {budget} ({self.cfg.name})", ms)
         # Discrete motion checks clipped a grid corner on every solution.
         return PlanResult(None, "path crosses a blocked cell in the cell-by-cell re-check", ms)
 
@@ -292,8 +293,12 @@ class GridPlanner:
             return checks[0] > cap
 
         ptc = ob.PlannerTerminationCondition(stop)
-        if self.cfg.name == "prmstar":  # its roadmap thread ignores the count: bound it by time (not reproducible)
-            ptc = ob.plannerOrTerminationCondition(ptc, ob.timedPlannerTerminationCondition(self.cfg.prm_seconds))
+        if self.cfg.name == "prmstar":
+            # PRM* checks its termination condition from a second thread (OMPL's PRM::checkForSolution): a
+            # Python callable there waits for the GIL that the solving thread holds, and the episode hung
+            # (found by bench_nav --offline on apartment s2). Only a C++ condition, wall-clock time: not
+            # reproducible, as the module docstring says.
+            ptc = ob.timedPlannerTerminationCondition(self.cfg.prm_seconds)
         planner.solve(ptc)
         if not pdef.hasExactSolution():
             return False

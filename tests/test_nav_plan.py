@@ -133,3 +133,28 @@ def test_default_plan_is_nearly_the_shortest_way_round():
     # 1.05 x the bound the test was marginal: 2 % of short-way plans end at 9.83-9.9 m, and the OMPL
     # stream left by the tests run before it in the same process decided whether it passed)
     assert short >= 4
+
+
+PRM_SCRIPT = """
+import sys
+import numpy as np
+sys.path.insert(0, '.')
+import scenes
+from nav.grid import GridConfig
+from nav.planner import GridPlanner, PlannerConfig, seed_ompl
+seed_ompl(2)
+fm = scenes.generate('apartment', 2, asset_dir=sys.argv[1]).free_map
+blocked = ~fm.free | (fm.clearance_map() < GridConfig().inflation_m)
+res = GridPlanner(PlannerConfig(name='prmstar')).plan(blocked, fm.origin_xy, fm.resolution_m, [6.275, 5.975], [10.375, 3.175])
+print(res.reason)
+"""
+
+
+def test_prmstar_returns_on_a_scene_map(tmp_path):
+    # PRM* checks its stop condition from a second thread; with a Python stop condition it waited for the
+    # GIL there and never returned on this map. A child process, so a hang fails this test, not the suite.
+    out = subprocess.run([sys.executable, "-c", PRM_SCRIPT, str(tmp_path)], capture_output=True, text=True,
+                         timeout=120, cwd=".")
+    assert out.returncode == 0, out.stderr[-2000:]
+    reason = out.stdout.strip().splitlines()[-1]
+    assert reason == "ok" or "no path found in 0.08 s (prmstar)" in reason
