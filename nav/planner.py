@@ -72,14 +72,19 @@ def seed_ompl(seed: int) -> None:
         pass
 
 
-def path_is_free(blocked: np.ndarray, origin_xy: np.ndarray, resolution_m: float, path_xy: np.ndarray) -> bool:
+def path_is_free(blocked: np.ndarray, origin_xy: np.ndarray, resolution_m: float, path_xy: np.ndarray,
+                 exact: bool = True) -> bool:
     """True when no cell that the polyline path_xy (N, 2) crosses is blocked (or off the grid).
 
-    Exact, not sampled: every cell a segment passes through is checked (a sampled check at a quarter
-    cell let a segment clip a blocked cell's corner by up to a centimetre between two samples)."""
+    exact: every cell a segment passes through is checked (a check sampled every quarter cell, exact=False,
+    lets a segment clip a blocked cell's corner by up to a centimetre between two samples)."""
     path = np.asarray(path_xy, dtype=np.float64).reshape(-1, 2)
     origin = np.asarray(origin_xy, dtype=np.float64)
-    pts = np.concatenate([path] + [_inside_crossed_cells(a, b, origin, resolution_m) for a, b in zip(path[:-1], path[1:])])
+    if exact:
+        pts = np.concatenate([path] + [_inside_crossed_cells(a, b, origin, resolution_m)
+                                       for a, b in zip(path[:-1], path[1:])])
+    else:
+        pts = densify(path, 0.25 * resolution_m)
     rc = np.rint((pts - origin) / resolution_m).astype(np.int64)
     r, c = rc[:, 1], rc[:, 0]
     h, w = blocked.shape
@@ -307,9 +312,11 @@ class GridPlanner:
         simplifier = og.PathSimplifier(si)
         simplifier.reduceVertices(path)
         simplifier.ropeShortcutPath(path)
-        for xy in (_states_xy(path, start, goal), raw):  # simplified first; the raw path if it clips
-            if path_is_free(blocked, origin, res, xy):
-                return xy
+        candidates = (_states_xy(path, start, goal), raw)  # simplified first; the raw path if it clips
+        for exact in (True, False):  # a path that grazes a corner between quarter-cell samples only if no other
+            for xy in candidates:
+                if path_is_free(blocked, origin, res, xy, exact=exact):
+                    return xy
         return None
 
     def _make(self, og, ob, si, pdef):
