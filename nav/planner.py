@@ -269,7 +269,9 @@ class GridPlanner:
         planner = self._make(og, ob, si, pdef)
         planner.setProblemDefinition(pdef)
         planner.setup()
-        tries = self.cfg.tries if self.cfg.name == "rrtconnect" else 1  # the optimal ones improve their own
+        # the optimal ones improve their own path: a second solve only when the first one's path clipped a cell
+        optimal = self.cfg.name != "rrtconnect"
+        tries = 2 if optimal else self.cfg.tries
         best, found = None, False
         for k in range(tries):
             if k:
@@ -281,8 +283,8 @@ class GridPlanner:
             found = True
             if xy is not None and (best is None or _length(xy) < _length(best)):
                 best = xy
-            if best is not None and _length(best) <= 1.02 * float(np.linalg.norm(goal - start)):
-                break  # as short as the straight line allows: another try cannot do better
+            if best is not None and (optimal or _length(best) <= 1.02 * float(np.linalg.norm(goal - start))):
+                break  # as short as the straight line allows (or an optimal planner's): another try cannot do better
         if best is not None:  # string-pulled on the checker grid, so it keeps the checker's clearance
             pulled = shortcut(check, origin + np.array([c0, r0]) * res, res, best)
             best = pulled if path_is_free(blocked, origin, res, pulled) else best
