@@ -223,14 +223,14 @@ class GridPlanner:
         # cell then cannot clip a corner of the real grid between its samples (next to the start and goal
         # the cells stay as they are, so both stay valid), and the path keeps a cell of clearance, so a
         # wall that grows by a cell as more of it comes into view does not invalidate it (hysteresis).
-        # Where the grown cells close a narrow passage, the real grid, checked every half cell.
+        # Where the grown cells close a narrow passage, the real grid, checked every quarter cell.
         for grown in (True, False):
             if grown:
                 check, c0, r0 = _dilated_crop(blocked, origin, res, lo, hi, start, goal)
             else:
                 check, c0, r0 = blocked, 0, 0
             best, found = self._search(og, ob, space, check, c0, r0, origin, res, cap, start, goal, blocked,
-                                       1.0 if grown else 0.5)
+                                       1.0 if grown else 0.25)  # on the real grid: motions checked as the path is
             if best is not None:
                 break
         ms = 1e3 * (time.perf_counter() - t0)

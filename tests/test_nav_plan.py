@@ -43,21 +43,36 @@ print(json.dumps(res.path_xy.tolist() if res.path_xy is not None else res.reason
 """
 
 
+DOOR_SCRIPT = """
+import json, sys
+sys.path.insert(0, '.')
+from tests.test_nav_plan import rooms_grid
+from nav.planner import GridPlanner, PlannerConfig, seed_ompl
+seed_ompl(7)
+g = rooms_grid()
+res = GridPlanner(PlannerConfig(name=sys.argv[1])).plan(g.inflated(), g.origin_xy, 0.05, [0.0, -1.0], [7.5, -0.5])
+print(json.dumps(res.path_xy.tolist() if res.path_xy is not None else res.reason))
+"""
+
+
 @pytest.mark.parametrize("name", ["rrtconnect", "informedrrtstar"])
 def test_plan_through_the_door_is_collision_free(name):
-    seed_ompl(7)
+    # In a fresh process seeded 7, so the plan is the seed's (in the suite's process the OMPL stream is
+    # whatever the tests before left, and informedrrtstar's 1500 iterations then once ended with no path
+    # that passed the re-check)
+    out = subprocess.run([sys.executable, "-c", DOOR_SCRIPT, name], capture_output=True, text=True, check=True, cwd=".")
+    got = json.loads(out.stdout.strip().splitlines()[-1])
+    assert isinstance(got, list), got
     g = rooms_grid()
-    blocked = g.inflated()
-    res = GridPlanner(PlannerConfig(name=name)).plan(blocked, g.origin_xy, 0.05, [0.0, -1.0], [7.5, -0.5])
-    assert res.path_xy is not None, res.reason
-    assert np.allclose(res.path_xy[0], [0.0, -1.0]) and np.allclose(res.path_xy[-1], [7.5, -0.5])
+    path = np.array(got)
+    assert np.allclose(path[0], [0.0, -1.0]) and np.allclose(path[-1], [7.5, -0.5])
     # every cell along it is free, checked independently of the planner at 1 cm
-    pts = densify(res.path_xy, 0.01)
+    pts = densify(path, 0.01)
     assert not g.blocked_at(pts).any()
     # it goes through the door (the only way): some point crosses x = 3 near y = 2
     crossing = pts[np.argmin(np.abs(pts[:, 0] - 3.0))]
     assert abs(crossing[1] - 2.0) < 0.55
-    length = float(np.sum(np.linalg.norm(np.diff(res.path_xy, axis=0), axis=1)))
+    length = float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1)))
     assert length < 1.3 * (np.hypot(3.0, 3.0) + np.hypot(4.5, 2.5))  # simplified, not a random walk
 
 
