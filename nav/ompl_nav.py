@@ -16,8 +16,21 @@ Modes, one per camera tick:
   (a rotating camera re-finds mapped texture), then replan;
 - backoff: stuck (no progress while commanded forward) or the pose inside an inflated obstacle: step
   back for a moment, forget the map near the robot (it may hold stale or wrong cells) and replan.
-A goal that cannot be planned to after `max_plan_failures` tries ends as failed: the navigator stops
-and records the reason in `events` (the episode writes them to events.jsonl).
+A failed plan is retried: the first failure of a goal forgets the sensed map beyond `clear_outside_m`
+(costmap clearing: pose error may have smeared old walls across the way) and replans at once; then,
+while people are on the map or were seen lately (cells seen free, then hit: nav/grid.py) it waits,
+retrying after 1, 2, 2, ... s (a person in a door walks on or steps aside), and these tries do not
+count until `people_wait_s` of waiting are spent (a goal off the map is not waited for). A goal that cannot be planned to after
+`max_plan_failures` counted tries ends as failed: the navigator stops and records the reason in
+`events` (the episode writes them to events.jsonl).
+
+SLAM in the loop: a jump of the estimate (more than `jump_m` or `jump_rad` beyond what the last command
+moved in one tick) walks at `jump_speed_scale` of the speed for `jump_slow_s`; a big one (`big_jump_m`,
+`big_jump_rad`: a loop closure's correction, a relocalization) also decays the map (it was built where
+the old estimate put it) and replans.
+Arrival: the navigator stops when the estimate is within `arrive_centre_m` of the goal, or within
+`arrive_radius_m` once `settle_s` have passed since it first came that close (so it stops near the
+goal's centre, not on the edge of a radius, leaving the estimate's error the most room).
 """
 
 from __future__ import annotations
@@ -27,7 +40,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from harness.types import Frame, NavTask, Pose2D, WalkCommand
+from harness.types import Frame, NavTask, Pose2D, WalkCommand, wrap_angle
 from nav.follower import CommandLimits, StuckDetector, TrajectoryFollower
 from nav.grid import GridConfig, OccupancyGrid
 from nav.interface import NavDisplay
@@ -39,7 +52,9 @@ LOST_STATUSES = frozenset({"lost"})
 
 @dataclass(frozen=True)
 class NavConfig:
-    arrive_radius_m: float = 0.2  # stop this close (estimated) to the goal; success needs < 0.36 m
+    arrive_centre_m: float = 0.08  # stop this close (estimated) to the goal at once; success needs < 0.36 m
+    arrive_radius_m: float = 0.2  # ... or this close, settle_s after it first came this close
+    settle_s: float = 2.0
     stray_m: float = 0.6  # replan when the base is this far from the remaining path
     max_plan_failures: int = 6
     plan_retry_s: float = 1.0  # after a failed plan, the next try this much later (looking around meanwhile)
@@ -53,6 +68,22 @@ class NavConfig:
     keep_going_rad: float = 0.25  # a replan within this of the heading keeps walking (no turn in place)
     plan_margin_m: float = 3.0  # the planner samples the seen map's box plus this, start and goal included
     scan_rad: float = 2 * math.pi  # the look around before the first plan (0: none)
+    people_near_m: float = 3.0  # people (moved-in cells) farther than this are planned through (nav/grid.py)
+    people_recent_s: float = 10.0  # people seen this recently (or on the map now): a failed plan waits
+    people_wait_s: float = 30.0  # waiting for people this long (per goal) before failures count
+    people_retry_max_s: float = 2.0  # the wait between tries doubles from plan_retry_s up to this (people
+    #                                  step aside after 2 s and turn round after 4 s more: scenes/dynamic.py)
+    clear_outside_m: float = 2.5  # costmap clearing after a failed plan (once per goal)
+    # estimate jumps beyond the commanded motion of one tick: m ... (vio on apartment s2 stepped 0.08-0.09 m
+    # more than the truth in single frames; a walker still slowing from 0.42 m/s moves 0.03 m a tick)
+    jump_m: float = 0.06
+    jump_rad: float = 0.10  # ... or rad (the trunk's gait wobble turns it ~0.03 rad a tick)
+    big_jump_m: float = 0.2  # a jump this large (a loop closure's correction) also decays the map and replans
+    big_jump_rad: float = 0.15
+    jump_decay: float = 0.3  # the map's log-odds scaled by this after a jump (a wall at the clamp needs
+    #                          two misses to clear instead of fourteen)
+    jump_slow_s: float = 3.0
+    jump_speed_scale: float = 0.5
 
 
 class OmplNavigator:
@@ -102,6 +133,9 @@ class OmplNavigator:
         self.mode = "idle"
         self._last_plan_t = -np.inf
         self._last_cmd = WalkCommand()
+        self._last_pose: tuple[float, Pose2D] | None = None
+        self._last_status = "tracking"
+        self._slow_until = -np.inf
 
     def begin_goal(self, index: int) -> None:
         if not 0 <= index < len(self.goals):
@@ -116,22 +150,59 @@ class OmplNavigator:
         self._frames = 0
         self._mode_since = None
         self._retry_at = -np.inf  # no planning before this sim time (after a failed try)
+        self._waited_s = 0.0  # waiting for people on this goal, s
+        self._wait_step_s = self.cfg.plan_retry_s
+        self._cleared = False  # costmap clearing done on this goal
+        self._settle_since: float | None = None
 
     def step(self, t: float, pose: Pose2D, status: str, frame: Frame | None) -> WalkCommand:
         if self.goal_index < 0:
             raise RuntimeError("begin_goal(0) must be called before step()")
         lost = str(status) in LOST_STATUSES
+        self._here = np.array([pose.x, pose.y])
+        jump = self._estimate_jump(t, pose, str(status)) if not lost else None
+        self._last_status = str(status)
+        if jump is not None:
+            self._slow_until = t + self.cfg.jump_slow_s
+        jumped = jump == "big"
+        if jumped:
+            self.grid.decay(self.cfg.jump_decay)
         if frame is not None and frame.depth is not None and not lost:
             import time
 
             t0 = time.perf_counter()
-            self.grid.integrate_depth(frame.depth, self.K, self._camera_pose(pose), self.camera_height_m)
+            self.grid.integrate_depth(frame.depth, self.K, self._camera_pose(pose), self.camera_height_m, t=t)
             self.map_ms.append(1e3 * (time.perf_counter() - t0))
         self._frames += 1
+        if jumped and self.mode == "follow":
+            self._set_mode("plan", t)  # the path was planned on the map and pose before the jump
         cmd = self._decide(t, pose, lost)
+        if t < self._slow_until and not cmd.stop:
+            cmd = WalkCommand(cmd.vx * self.cfg.jump_speed_scale, cmd.vy * self.cfg.jump_speed_scale, cmd.yaw_rate)
         self.commands.append((t, cmd.vx, cmd.vy, cmd.yaw_rate))
         self._last_cmd = cmd
+        self._last_pose = (t, pose)
         return cmd
+
+    def _estimate_jump(self, t: float, pose: Pose2D, status: str) -> str | None:
+        """"small" or "big" (and an event) when the pose moved farther since the last tick than the last
+        command could have moved it (big: by `big_jump_m` / `big_jump_rad` or SLAM says it relocalized),
+        else None. A small jump (estimate jitter, a small correction) only slows the walker; a big one
+        also decays the map and replans (decaying at every jitter would wipe the map)."""
+        if self._last_pose is None:
+            return None
+        t0, p0 = self._last_pose
+        dt = max(t - t0, 0.0)
+        c = self._last_cmd
+        moved = math.hypot(pose.x - p0.x, pose.y - p0.y) - dt * math.hypot(c.vx, c.vy)
+        turned = abs(float(wrap_angle(pose.yaw - p0.yaw))) - dt * abs(c.yaw_rate)
+        relocalized = status == "relocalized" and self._last_status != "relocalized"
+        if moved <= self.cfg.jump_m and turned <= self.cfg.jump_rad and not relocalized:
+            return None
+        big = relocalized or moved > self.cfg.big_jump_m or turned > self.cfg.big_jump_rad
+        self._event(t, "nav_pose_jump", moved_m=round(float(moved), 3), turned_rad=round(float(turned), 3),
+                    reason="the estimate jumped: " + ("map decayed, replanning, " if big else "") + "walking slower")
+        return "big" if big else "small"
 
     def _camera_pose(self, pose: Pose2D) -> Pose2D:
         c, s = math.cos(pose.yaw), math.sin(pose.yaw)
@@ -151,7 +222,7 @@ class OmplNavigator:
             self._event(t, "nav_replan", reason="SLAM tracking again")
             self._set_mode("plan", t)
         here = np.array([pose.x, pose.y])
-        if np.linalg.norm(self.goal - here) < self.cfg.arrive_radius_m:
+        if self._arrived(t, float(np.linalg.norm(self.goal - here))):
             self._set_mode("arrived", t)
             self._event(t, "nav_arrived", goal=self.goal_index)
             return WalkCommand(stop=True)
@@ -174,7 +245,7 @@ class OmplNavigator:
                 self._event(t, "nav_replan", reason=why)
                 self._set_mode("plan", t)
         if self.mode == "plan" and t < self._retry_at:
-            return WalkCommand(0.0, 0.0, self.cfg.lost_turn_rate)  # after a failed plan: looking around
+            return self._waiting_command()  # after a failed plan
         if self.mode == "plan":
             out = self._plan(t, pose)
             if out is not None:
@@ -188,16 +259,46 @@ class OmplNavigator:
             self._set_mode("backoff", t)
         return cmd
 
+    def _arrived(self, t: float, dist_m: float) -> bool:
+        """At the goal's centre, or near it for settle_s (the clock starts when the estimate first comes
+        within arrive_radius_m and runs through replans and estimate jitter until it is twice as far
+        again: in office s2 with rgbd a clock reset by every replan kept the walker 0.39 m off the goal
+        until its time ran out)."""
+        if dist_m < self.cfg.arrive_centre_m:
+            return True
+        if dist_m > 2.0 * self.cfg.arrive_radius_m:
+            self._settle_since = None
+            return False
+        if self._settle_since is None:
+            if dist_m >= self.cfg.arrive_radius_m:
+                return False
+            self._settle_since = t
+        return t - self._settle_since >= self.cfg.settle_s and dist_m < self.cfg.arrive_radius_m
+
+    def _people_about(self, t: float) -> bool:
+        """People on the map now, or seen moving in lately (nav/grid.py's moved-in cells)."""
+        return self.grid.people_on_map or t - self.grid.last_transient_t <= self.cfg.people_recent_s
+
+    def _waiting_command(self) -> WalkCommand:
+        """Between plan tries: stand and watch while people are on the map (they walk on or step aside:
+        scenes/dynamic.py), else turn slowly to bring more of the map into view."""
+        if self.grid.people_on_map:
+            return WalkCommand(0.0, 0.0, 0.0)
+        return WalkCommand(0.0, 0.0, self.cfg.lost_turn_rate)
+
     def _plan(self, t: float, pose: Pose2D) -> WalkCommand | None:
         """Plan and start following; a WalkCommand when planning did not give a trajectory this tick."""
         here = np.array([pose.x, pose.y])
-        blocked = self.grid.inflated()
+        blocked = self.grid.inflated_for_planning(here, self.cfg.people_near_m)
         start, goal, why = self._free_ends(here, blocked)
         if why == "start":
             self._event(t, "nav_backoff", reason="inside an inflated obstacle with no free cell near")
             self._set_mode("backoff", t)
             return WalkCommand(-self.cfg.backoff_speed_mps, 0.0, 0.0)
         if why == "goal":
+            r, c = self.grid.world_to_cell(self.goal)
+            if not self.grid.in_bounds(r, c):  # nothing that moves can change that: no waiting
+                return self._plan_failed(t, "goal is off the map", people_may_clear=False)
             return self._plan_failed(t, "goal is off the map or inside a mapped obstacle")
         try:
             res = self.planner.plan(blocked, self.grid.origin_xy, self.grid_cfg.resolution_m, start, goal,
@@ -212,7 +313,7 @@ class OmplNavigator:
         traj = time_path(path, pose.yaw, self.limits, v0=max(self._last_cmd.vx, 0.0), keep_going_rad=self.cfg.keep_going_rad,
                          yaw_rate0=self._last_cmd.yaw_rate if abs(self._last_cmd.vx) < 0.05 else 0.0)
         ref_xy = traj.sample_grid(0.1)[:, 1:3]
-        on_free = ~self.grid.blocked_at(ref_xy)
+        on_free = ~self.grid.blocked_at(ref_xy, blocked)
         if not on_free[np.linalg.norm(ref_xy - here, axis=1) > 0.3].all():  # the sampled reference, re-checked
             return self._plan_failed(t, "sampled trajectory crosses a blocked cell")
         self.path = path
@@ -237,18 +338,32 @@ class OmplNavigator:
                 return start, None, "goal"
         return start, goal, None
 
-    def _plan_failed(self, t: float, reason: str) -> WalkCommand:
+    def _plan_failed(self, t: float, reason: str, people_may_clear: bool = True) -> WalkCommand:
+        cfg = self.cfg
+        if not self._cleared:  # costmap clearing, once a goal: replan at once on what is near
+            self._cleared = True
+            self.grid.clear_outside(self._here, cfg.clear_outside_m)
+            self._event(t, "nav_clear_map", reason=f"{reason}: forgot the sensed map beyond {cfg.clear_outside_m:g} m")
+            self._retry_at = t
+            return self._waiting_command()
+        if people_may_clear and self._people_about(t) and self._waited_s < cfg.people_wait_s:
+            # People may be what closes the way (mapped where they stood): wait for them, longer each time.
+            wait = self._wait_step_s
+            self._waited_s += wait
+            self._wait_step_s = min(2.0 * wait, cfg.people_retry_max_s)
+            self._retry_at = t + wait
+            self._event(t, "nav_plan_failed", reason=reason, waiting_for_people_s=wait)
+            return self._waiting_command()
         self.failures += 1
-        if self.failures >= self.cfg.max_plan_failures:
+        if self.failures >= cfg.max_plan_failures:
             self._set_mode("failed", t)
             self._event(t, "nav_goal_failed", goal=self.goal_index, reason=reason)
             return WalkCommand(stop=True)
         self._event(t, "nav_plan_failed", reason=reason, attempt=self.failures)
         # Look around while the map may still be wrong: a slow turn brings more of it into view, and the
-        # next try waits a moment (a person in a door or on the goal may have moved on by then; six tries
-        # in six frames gave a goal up in 0.4 s).
-        self._retry_at = t + self.cfg.plan_retry_s
-        return WalkCommand(0.0, 0.0, self.cfg.lost_turn_rate)
+        # next try waits a moment (six tries in six frames gave a goal up in 0.4 s).
+        self._retry_at = t + cfg.plan_retry_s
+        return self._waiting_command()
 
     def _plan_bounds(self) -> tuple[np.ndarray, np.ndarray] | None:
         rows, cols = np.nonzero(self.grid.logodds != 0)
@@ -263,7 +378,7 @@ class OmplNavigator:
         ref = np.array([x, y])
         rest = _rest_of_path(self.path, ref)
         pts = densify(rest, 0.25 * self.grid_cfg.resolution_m)
-        hit = self.grid.blocked_at(pts)
+        hit = self.grid.blocked_at(pts, self.grid.inflated_for_planning(here, self.cfg.people_near_m))
         hit[: int(np.argmax(~hit))] = False  # a reference already inside a blocked cell: judge what follows
         if hit.any():
             ahead_m = float(np.sum(np.linalg.norm(np.diff(pts[: int(np.argmax(hit)) + 1], axis=0), axis=1)))

@@ -72,18 +72,40 @@ def seed_ompl(seed: int) -> None:
         pass
 
 
-def path_is_free(blocked: np.ndarray, origin_xy: np.ndarray, resolution_m: float, path_xy: np.ndarray) -> bool:
+def path_is_free(blocked: np.ndarray, origin_xy: np.ndarray, resolution_m: float, path_xy: np.ndarray,
+                 exact: bool = True) -> bool:
     """True when no cell that the polyline path_xy (N, 2) crosses is blocked (or off the grid).
 
-    Each segment is sampled at a quarter cell, finer than any cell it can cross."""
+    exact: every cell a segment passes through is checked (a check sampled every quarter cell, exact=False,
+    lets a segment clip a blocked cell's corner by up to a centimetre between two samples)."""
     path = np.asarray(path_xy, dtype=np.float64).reshape(-1, 2)
-    pts = densify(path, 0.25 * resolution_m)
-    rc = np.rint((pts - origin_xy) / resolution_m).astype(np.int64)
+    origin = np.asarray(origin_xy, dtype=np.float64)
+    if exact:
+        pts = np.concatenate([path] + [_inside_crossed_cells(a, b, origin, resolution_m)
+                                       for a, b in zip(path[:-1], path[1:])])
+    else:
+        pts = densify(path, 0.25 * resolution_m)
+    rc = np.rint((pts - origin) / resolution_m).astype(np.int64)
     r, c = rc[:, 1], rc[:, 0]
     h, w = blocked.shape
     if np.any((r < 0) | (r >= h) | (c < 0) | (c >= w)):
         return False
     return not bool(blocked[r, c].any())
+
+
+def _inside_crossed_cells(a: np.ndarray, b: np.ndarray, origin: np.ndarray, res: float) -> np.ndarray:
+    """(M, 2) one point strictly inside each cell the segment a -> b passes through: the midpoints between
+    the parameters where it crosses cell boundaries (at origin + (k + 1/2) res on either axis)."""
+    d = b - a
+    ts = [np.array([0.0, 1.0])]
+    for ax in (0, 1):
+        if abs(d[ax]) > 1e-12:
+            lo, hi = sorted((a[ax], b[ax]))
+            ks = np.arange(math.ceil((lo - origin[ax]) / res - 0.5), math.floor((hi - origin[ax]) / res - 0.5) + 1)
+            ts.append((origin[ax] + (ks + 0.5) * res - a[ax]) / d[ax])
+    t = np.unique(np.clip(np.concatenate(ts), 0.0, 1.0))
+    mid = 0.5 * (t[:-1] + t[1:])
+    return a + mid[:, None] * d
 
 
 def shortcut(blocked: np.ndarray, origin_xy: np.ndarray, resolution_m: float, path_xy: np.ndarray,
@@ -201,21 +223,22 @@ class GridPlanner:
         # cell then cannot clip a corner of the real grid between its samples (next to the start and goal
         # the cells stay as they are, so both stay valid), and the path keeps a cell of clearance, so a
         # wall that grows by a cell as more of it comes into view does not invalidate it (hysteresis).
-        # Where the grown cells close a narrow passage, the real grid, checked every half cell.
+        # Where the grown cells close a narrow passage, the real grid, checked every quarter cell.
         for grown in (True, False):
             if grown:
                 check, c0, r0 = _dilated_crop(blocked, origin, res, lo, hi, start, goal)
             else:
                 check, c0, r0 = blocked, 0, 0
             best, found = self._search(og, ob, space, check, c0, r0, origin, res, cap, start, goal, blocked,
-                                       1.0 if grown else 0.5)
+                                       1.0 if grown else 0.25)  # on the real grid: motions checked as the path is
             if best is not None:
                 break
         ms = 1e3 * (time.perf_counter() - t0)
         if best is not None:
             return PlanResult(best, "ok", ms)
         if not found:
-            return PlanResult(None, f"no path found in {cap} planner iterations ({self.cfg.name})", ms)
+            budget = f"{self.cfg.prm_seconds:g} s" if self.cfg.name == "prmstar" else f"{cap} planner iterations"
+            return PlanResult(None, f"no path found in {budget} ({self.cfg.name})", ms)
         # Discrete motion checks clipped a grid corner on every solution.
         return PlanResult(None, "path crosses a blocked cell in the cell-by-cell re-check", ms)
 
@@ -225,12 +248,14 @@ class GridPlanner:
         ch, cw = check.shape
 
         inv, ox, oy = 1.0 / res, origin[0] + (c0 - 0.5) * res, origin[1] + (r0 - 0.5) * res
-        cells = check.tolist()  # nested lists: a Python index is cheaper than a numpy one here
+        # one byte a cell: indexing bytes is as cheap as nested lists in Python, and making it costs
+        # microseconds where tolist() cost ~10 ms on a large grid
+        cells = np.ascontiguousarray(check, dtype=np.uint8).tobytes()
 
         def state_valid(s) -> bool:  # the planner's hot loop (a Python call per state)
             c = (s[0] - ox) * inv  # + 0.5 cell folded into ox, oy: floor = nearest cell
             r = (s[1] - oy) * inv
-            return 0.0 <= r < ch and 0.0 <= c < cw and not cells[int(r)][int(c)]
+            return 0.0 <= r < ch and 0.0 <= c < cw and not cells[int(r) * cw + int(c)]
 
         si = ob.SpaceInformation(space)
         si.setStateValidityChecker(state_valid)
@@ -244,7 +269,9 @@ class GridPlanner:
         planner = self._make(og, ob, si, pdef)
         planner.setProblemDefinition(pdef)
         planner.setup()
-        tries = self.cfg.tries if self.cfg.name == "rrtconnect" else 1  # the optimal ones improve their own
+        # the optimal ones improve their own path: a second solve only when the first one's path clipped a cell
+        optimal = self.cfg.name != "rrtconnect"
+        tries = 2 if optimal else self.cfg.tries
         best, found = None, False
         for k in range(tries):
             if k:
@@ -256,8 +283,8 @@ class GridPlanner:
             found = True
             if xy is not None and (best is None or _length(xy) < _length(best)):
                 best = xy
-            if best is not None and _length(best) <= 1.02 * float(np.linalg.norm(goal - start)):
-                break  # as short as the straight line allows: another try cannot do better
+            if best is not None and (optimal or _length(best) <= 1.02 * float(np.linalg.norm(goal - start))):
+                break  # as short as the straight line allows (or an optimal planner's): another try cannot do better
         if best is not None:  # string-pulled on the checker grid, so it keeps the checker's clearance
             pulled = shortcut(check, origin + np.array([c0, r0]) * res, res, best)
             best = pulled if path_is_free(blocked, origin, res, pulled) else best
@@ -273,8 +300,12 @@ class GridPlanner:
             return checks[0] > cap
 
         ptc = ob.PlannerTerminationCondition(stop)
-        if self.cfg.name == "prmstar":  # its roadmap thread ignores the count: bound it by time (not reproducible)
-            ptc = ob.plannerOrTerminationCondition(ptc, ob.timedPlannerTerminationCondition(self.cfg.prm_seconds))
+        if self.cfg.name == "prmstar":
+            # PRM* checks its termination condition from a second thread (OMPL's PRM::checkForSolution): a
+            # Python callable there waits for the GIL that the solving thread holds, and the episode hung
+            # (found by bench_nav --offline on apartment s2). Only a C++ condition, wall-clock time: not
+            # reproducible, as the module docstring says.
+            ptc = ob.timedPlannerTerminationCondition(self.cfg.prm_seconds)
         planner.solve(ptc)
         if not pdef.hasExactSolution():
             return False
@@ -283,9 +314,11 @@ class GridPlanner:
         simplifier = og.PathSimplifier(si)
         simplifier.reduceVertices(path)
         simplifier.ropeShortcutPath(path)
-        for xy in (_states_xy(path, start, goal), raw):  # simplified first; the raw path if it clips
-            if path_is_free(blocked, origin, res, xy):
-                return xy
+        candidates = (_states_xy(path, start, goal), raw)  # simplified first; the raw path if it clips
+        for exact in (True, False):  # a path that grazes a corner between quarter-cell samples only if no other
+            for xy in candidates:
+                if path_is_free(blocked, origin, res, xy, exact=exact):
+                    return xy
         return None
 
     def _make(self, og, ob, si, pdef):
@@ -315,19 +348,25 @@ def _dilated_crop(blocked: np.ndarray, origin: np.ndarray, res: float, lo: np.nd
     """(the blocked cells inside the sampling bounds grown by one cell, first col, first row): a point
     within half a cell of a free sample then lies in a free cell of `blocked`. Within two cells of the
     start and the goal the cells are the original ones."""
-    from scipy import ndimage
-
     h, w = blocked.shape
     c0, r0 = (np.floor((lo - origin) / res).astype(int) - 2).clip(0)
     c1, r1 = np.ceil((hi - origin) / res).astype(int) + 3
     c1, r1 = min(c1, w), min(r1, h)
     crop = blocked[r0:r1, c0:c1]
-    grown = ndimage.binary_dilation(crop, structure=np.ones((3, 3), dtype=bool))
-    rr, cc = np.mgrid[r0:r1, c0:c1]
-    for p in (start, goal):
-        pc, pr = np.rint((p - origin) / res).astype(int)
+    # 8-neighbour dilation as nine shifted ORs of views (scipy's binary_dilation took ~14 ms on the
+    # whole grid, this ~1 ms)
+    pad = np.pad(crop, 1)
+    grown = np.zeros_like(crop)
+    for dr in range(3):
+        for dc in range(3):
+            grown |= pad[dr:dr + crop.shape[0], dc:dc + crop.shape[1]]
+    for p in (start, goal):  # the original cells in a small window round each end
+        pc, pr = np.rint((p - origin) / res).astype(int) - (c0, r0)
+        ra, rb, ca, cb = max(pr - 2, 0), max(pr + 3, 0), max(pc - 2, 0), max(pc + 3, 0)
+        rr, cc = np.mgrid[ra:rb, ca:cb]
         near = (rr - pr) ** 2 + (cc - pc) ** 2 <= 4
-        grown[near] = crop[near]
+        win = grown[ra:rb, ca:cb]
+        win[near] = crop[ra:rb, ca:cb][near]
     return grown, int(c0), int(r0)
 
 

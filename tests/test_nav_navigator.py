@@ -70,7 +70,8 @@ def test_slam_lost_turns_in_place_then_replans_when_tracking_again():
     drive(nav, pose, status="relocalized", steps=5)
     kinds = [e["type"] for e in nav.drain_events()]
     after = kinds[kinds.index("nav_lost"):]
-    assert after[1] == "nav_replan" and "nav_plan" in after  # replanned once tracking again
+    # relocalized: the estimate may have jumped (map decayed), then replanned once tracking again
+    assert after[1:3] == ["nav_pose_jump", "nav_replan"] and "nav_plan" in after
     assert nav.mode == "follow"
 
 
@@ -83,6 +84,63 @@ def test_unreachable_goal_ends_as_failed_with_a_reason():
     assert cmds[-1].stop and nav.mode == "failed"
     failed = [e for e in nav.drain_events() if e["type"] == "nav_goal_failed"]
     assert len(failed) == 1 and "no path" in failed[0]["reason"]
+
+
+def test_a_door_closed_while_people_were_seen_is_waited_for_then_walked_through():
+    g = rooms_grid()
+    door = np.array([[3.0, y] for y in np.arange(1.4, 2.6, 0.025)])
+    g.mark_occupied(door)  # someone stands in the door ...
+    g.last_transient_t = 0.0  # ... and people were seen moving in (nav/grid.py's moved-in cells)
+    nav = navigator([[7.5, -0.5]], g)
+    nav._t = 0.0
+    pose, cmds = drive(nav, Pose2D(0.0, -1.0, 0.0), steps=15 * 9)  # within people_recent_s (10 s)
+    assert nav.mode == "plan" and not any(c.stop for c in cmds)  # waiting, not given up
+    assert all(c.vx == 0.0 and c.vy == 0.0 for c in cmds)
+    events = nav.drain_events()
+    assert events[0]["type"] == "nav_clear_map"  # the first failure forgets the far sensed map (none here)
+    waits = [e.get("waiting_for_people_s") for e in events if e["type"] == "nav_plan_failed"]
+    assert waits[:4] == [1.0, 2.0, 2.0, 2.0]  # retried with a growing wait, no failure counted
+    assert nav.failures == 0
+    g.clear_around(np.array([3.0, 2.0]), 0.6)  # they walked on (their cells seen free again)
+    pose, cmds = drive(nav, pose, steps=15 * 90)
+    assert cmds[-1].stop and nav.mode == "arrived"
+    assert np.hypot(pose.x - 7.5, pose.y + 0.5) < 0.36
+
+
+def test_an_estimate_jump_decays_the_map_replans_and_slows_down():
+    nav = navigator([[7.5, -0.5]], rooms_grid())
+    nav._t = 0.0
+    pose, cmds = drive(nav, Pose2D(0.0, -1.0, 0.0), steps=15 * 8)  # walking the first straight run
+    assert nav.mode == "follow" and min(c.vx for c in cmds[-15:]) > 0.4
+    nav.drain_events()
+    seen = nav.grid.world_to_cell(np.array([8.5, 2.5]))  # a cell the depth camera marked (not the given map)
+    nav.grid.logodds[seen] = 3.0
+    jumped = Pose2D(pose.x + 0.25, pose.y, pose.yaw)  # a loop closure moves the estimate 0.25 m
+    _, after = drive(nav, jumped, steps=15)
+    kinds = [e["type"] for e in nav.drain_events()]
+    assert kinds[:2] == ["nav_pose_jump", "nav_plan"]
+    assert abs(nav.grid.logodds[seen] - 3.0 * nav.cfg.jump_decay) < 1e-6  # the old sensed map is believed less
+    assert nav.grid.occupied[nav.grid.world_to_cell(np.array([3.0, 0.0]))]  # the given map is kept
+    assert max(c.vx for c in after) <= 0.5 * 0.5 + 1e-9  # half the follower's 0.5 m/s cap for a while
+
+
+def test_arrives_near_the_goal_with_a_jittering_estimate_once_it_has_settled():
+    nav = navigator([[1.0, -1.0]], rooms_grid())
+    nav._t = 0.0
+    rng = np.random.default_rng(0)
+    pose, stopped_at = Pose2D(0.0, -1.0, 0.0), None
+    for k in range(15 * 30):
+        seen = Pose2D(pose.x + rng.normal(0, 0.03), pose.y + rng.normal(0, 0.03), pose.yaw)  # SLAM jitter
+        cmd = nav.step(nav._t, seen, "tracking", None)
+        if cmd.stop:
+            stopped_at = nav._t
+            break
+        nav._t += 1 / 15
+        c, s = np.cos(pose.yaw), np.sin(pose.yaw)
+        pose = Pose2D(pose.x + (c * cmd.vx - s * cmd.vy) / 15, pose.y + (s * cmd.vx + c * cmd.vy) / 15,
+                      pose.yaw + cmd.yaw_rate / 15)
+    assert stopped_at is not None and stopped_at < 20.0 and nav.mode == "arrived"
+    assert np.hypot(pose.x - 1.0, pose.y + 1.0) < 0.2  # near the centre, not at the 0.36 m edge
 
 
 def test_stuck_detector_fires_only_on_commanded_motion_without_progress():

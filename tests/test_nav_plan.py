@@ -43,21 +43,36 @@ print(json.dumps(res.path_xy.tolist() if res.path_xy is not None else res.reason
 """
 
 
+DOOR_SCRIPT = """
+import json, sys
+sys.path.insert(0, '.')
+from tests.test_nav_plan import rooms_grid
+from nav.planner import GridPlanner, PlannerConfig, seed_ompl
+seed_ompl(7)
+g = rooms_grid()
+res = GridPlanner(PlannerConfig(name=sys.argv[1])).plan(g.inflated(), g.origin_xy, 0.05, [0.0, -1.0], [7.5, -0.5])
+print(json.dumps(res.path_xy.tolist() if res.path_xy is not None else res.reason))
+"""
+
+
 @pytest.mark.parametrize("name", ["rrtconnect", "informedrrtstar"])
 def test_plan_through_the_door_is_collision_free(name):
-    seed_ompl(7)
+    # In a fresh process seeded 7, so the plan is the seed's (in the suite's process the OMPL stream is
+    # whatever the tests before left, and informedrrtstar's 1500 iterations then once ended with no path
+    # that passed the re-check)
+    out = subprocess.run([sys.executable, "-c", DOOR_SCRIPT, name], capture_output=True, text=True, check=True, cwd=".")
+    got = json.loads(out.stdout.strip().splitlines()[-1])
+    assert isinstance(got, list), got
     g = rooms_grid()
-    blocked = g.inflated()
-    res = GridPlanner(PlannerConfig(name=name)).plan(blocked, g.origin_xy, 0.05, [0.0, -1.0], [7.5, -0.5])
-    assert res.path_xy is not None, res.reason
-    assert np.allclose(res.path_xy[0], [0.0, -1.0]) and np.allclose(res.path_xy[-1], [7.5, -0.5])
+    path = np.array(got)
+    assert np.allclose(path[0], [0.0, -1.0]) and np.allclose(path[-1], [7.5, -0.5])
     # every cell along it is free, checked independently of the planner at 1 cm
-    pts = densify(res.path_xy, 0.01)
+    pts = densify(path, 0.01)
     assert not g.blocked_at(pts).any()
     # it goes through the door (the only way): some point crosses x = 3 near y = 2
     crossing = pts[np.argmin(np.abs(pts[:, 0] - 3.0))]
     assert abs(crossing[1] - 2.0) < 0.55
-    length = float(np.sum(np.linalg.norm(np.diff(res.path_xy, axis=0), axis=1)))
+    length = float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1)))
     assert length < 1.3 * (np.hypot(3.0, 3.0) + np.hypot(4.5, 2.5))  # simplified, not a random walk
 
 
@@ -126,8 +141,35 @@ def test_default_plan_is_nearly_the_shortest_way_round():
         res = GridPlanner().plan(blocked, g.origin_xy, 0.05, [0.0, -1.0], [7.5, -0.5])
         assert res.path_xy is not None, res.reason
         assert length(res.path_xy) >= bound_m - 0.05  # (the bound is a bound)
-        short += length(res.path_xy) < 1.05 * bound_m
+        short += length(res.path_xy) < 1.10 * bound_m  # the short way: 9.4-9.9 m; the long way: 11.5 m
         assert not g.blocked_at(densify(res.path_xy, 0.01)).any()  # free, checked at 1 cm
     # one solve in four goes the long way round the box (below it: 11.5 m against 9.4 m); of the 4 tries
-    # all four do so about once in 250 plans, so two such plans in five would be a broken planner
+    # all four do so about once in 250 plans, so two such plans in five would be a broken planner (at
+    # 1.05 x the bound the test was marginal: 2 % of short-way plans end at 9.83-9.9 m, and the OMPL
+    # stream left by the tests run before it in the same process decided whether it passed)
     assert short >= 4
+
+
+PRM_SCRIPT = """
+import sys
+import numpy as np
+sys.path.insert(0, '.')
+import scenes
+from nav.grid import GridConfig
+from nav.planner import GridPlanner, PlannerConfig, seed_ompl
+seed_ompl(2)
+fm = scenes.generate('apartment', 2, asset_dir=sys.argv[1]).free_map
+blocked = ~fm.free | (fm.clearance_map() < GridConfig().inflation_m)
+res = GridPlanner(PlannerConfig(name='prmstar')).plan(blocked, fm.origin_xy, fm.resolution_m, [6.275, 5.975], [10.375, 3.175])
+print(res.reason)
+"""
+
+
+def test_prmstar_returns_on_a_scene_map(tmp_path):
+    # PRM* checks its stop condition from a second thread; with a Python stop condition it waited for the
+    # GIL there and never returned on this map. A child process, so a hang fails this test, not the suite.
+    out = subprocess.run([sys.executable, "-c", PRM_SCRIPT, str(tmp_path)], capture_output=True, text=True,
+                         timeout=120, cwd=".")
+    assert out.returncode == 0, out.stderr[-2000:]
+    reason = out.stdout.strip().splitlines()[-1]
+    assert reason == "ok" or "no path found in 0.08 s (prmstar)" in reason
