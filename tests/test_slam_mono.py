@@ -149,6 +149,18 @@ def test_two_view_initialization_finds_the_true_motion_and_refuses_no_parallax(r
     assert initialize_two_view(b.uv[pj], c.uv[fj] + 0.3, K, fe.scale ** c.octave[fj]) is None
 
 
+def _shrinking_chain(gt, drift_per_kf):
+    """The estimate of true poses gt chained from their relative poses, whose translation shrinks by
+    drift_per_kf a keyframe (a monocular map's scale drift); returns it and each keyframe's unit."""
+    est, units = [gt[0]], [1.0]
+    for k in range(1, len(gt)):
+        rel = inv_T(gt[k - 1]) @ gt[k]
+        units.append(units[-1] * (1 - drift_per_kf))
+        rel[:3, 3] *= units[-1]
+        est.append(est[-1] @ rel)
+    return est, units
+
+
 def _drifting_loop(n: int = 40, drift_per_kf: float = 0.01):
     """Keyframes on a 4 m circle (ground truth, camera looking inward) and their estimate, chained from
     relative poses whose translation shrinks by drift_per_kf a keyframe (a monocular map's scale
@@ -161,12 +173,7 @@ def _drifting_loop(n: int = 40, drift_per_kf: float = 0.01):
         return T
 
     gt = [pose(2 * np.pi * k / n * 0.95) for k in range(n)]
-    est, units = [gt[0]], [1.0]
-    for k in range(1, n):
-        rel = inv_T(gt[k - 1]) @ gt[k]
-        units.append(units[-1] * (1 - drift_per_kf))
-        rel[:3, 3] *= units[-1]
-        est.append(est[-1] @ rel)
+    est, units = _shrinking_chain(gt, drift_per_kf)
     S_loop = inv_T(gt[0]) @ gt[-1]  # true relative pose; the last keyframe's unit is units[-1] of kf 0's
     S_loop[:3, :3] /= units[-1]
     return gt, est, S_loop
@@ -229,12 +236,7 @@ def _wall_loop(system, n=40, drift_per_kf=0.01, seed=0):
         return T
 
     gt = [pose(2 * np.pi * k / n * 0.95) for k in range(n)]
-    est, units = [gt[0]], [1.0]
-    for k in range(1, n):
-        rel = inv_T(gt[k - 1]) @ gt[k]
-        units.append(units[-1] * (1 - drift_per_kf))
-        rel[:3, 3] *= units[-1]
-        est.append(est[-1] @ rel)
+    est, units = _shrinking_chain(gt, drift_per_kf)
     K, (w, h) = system.K, system.size
     m = system.map
     for k in range(n):
