@@ -288,10 +288,10 @@ class VioSlam(StereoSlam):
             self._kf_state.update(res.extra)
             self.stats["inertial_ba_runs"] += 1
 
-    def _close_loop_edge(self, kf_id: int, cand: int, T_cand_kf: np.ndarray) -> None:
+    def _close_loop_edge(self, kf_id: int, cand: int, T_cand_kf: np.ndarray, feat_lm: np.ndarray | None = None) -> None:
         """A loop closure turns the keyframes: their velocities turn with them."""
         R_old = {k: self.map.keyframes[k].T_world_cam[:3, :3].copy() for k in self._kf_state}
-        super()._close_loop_edge(kf_id, cand, T_cand_kf)
+        super()._close_loop_edge(kf_id, cand, T_cand_kf, feat_lm)
         for k, (v, b) in self._kf_state.items():
             self._kf_state[k] = (self.map.keyframes[k].T_world_cam[:3, :3] @ R_old[k].T @ v, b)
 
