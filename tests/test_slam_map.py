@@ -14,11 +14,12 @@ import pytest
 from harness.episode import Episode
 from harness.replay import prepare, replay
 from harness.spec import EpisodeSpec
-from harness.types import CameraCalib, CameraIntrinsics, Estimate, Frame, ImuNoise, RigInfo
+from harness.types import CameraCalib, CameraIntrinsics, Frame, ImuNoise, RigInfo
 from slam.keyframe_slam import inv_T
 from slam.map import Keyframe
 from slam.rgbd import RgbdSlam
 from slam.stereo import StereoSlam
+from slam_faults import FaultySystem
 
 # final ATE bounds on the 8 s walk (about 2.5 m of path), metres. Measured with scenes 0.3.0, sensors
 # 0.3.0, rgbd/stereo version 5: rgbd 6.8 mm (broken: depth x1.05 27.4, principal point +5 px 27.8,
@@ -57,42 +58,26 @@ def test_replay_gives_the_live_run_byte_for_byte_and_is_repeatable(recorded, tmp
     assert (tmp_path / "b" / "est_final.tum").read_bytes() == live
 
 
-class _Broken:
+class _Broken(FaultySystem):
     """A system with one thing wrong: depth scaled, principal point told wrong, or its answer inverted."""
 
-    def __init__(self, inner, how):
-        self.inner, self.how = inner, how
-        self.name, self.streams, self.oracle = inner.name, inner.streams, False
+    def alter_rig(self, rig):
+        if self.how != "principal_point":
+            return rig
+        left = rig.cameras["left"]
+        i = left.intrinsics
+        bad = CameraIntrinsics(i.width, i.height, i.fx, i.fy, i.cx + 5.0, i.cy)
+        cams = dict(rig.cameras, left=CameraCalib("left", bad, left.T_imu_cam))
+        if "right" in cams:
+            r = cams["right"]
+            cams["right"] = CameraCalib("right", bad, r.T_imu_cam)
+        return RigInfo(cams, rig.camera_rate_hz, rig.imu_rate_hz, rig.imu_noise, rig.has_depth,
+                       rig.has_right, rig.has_imu, rig.gravity_mps2, rig.depth_range_m)
 
-    def reset(self, rig):
-        if self.how == "principal_point":
-            left = rig.cameras["left"]
-            i = left.intrinsics
-            bad = CameraIntrinsics(i.width, i.height, i.fx, i.fy, i.cx + 5.0, i.cy)
-            cams = dict(rig.cameras, left=CameraCalib("left", bad, left.T_imu_cam))
-            if "right" in cams:
-                r = cams["right"]
-                cams["right"] = CameraCalib("right", bad, r.T_imu_cam)
-            rig = RigInfo(cams, rig.camera_rate_hz, rig.imu_rate_hz, rig.imu_noise, rig.has_depth,
-                          rig.has_right, rig.has_imu, rig.gravity_mps2, rig.depth_range_m)
-        self.inner.reset(rig)
-
-    def on_imu(self, s):
-        self.inner.on_imu(s)
-
-    def on_frame(self, f):
+    def alter_frame(self, f):
         if self.how == "depth_scale" and f.depth is not None:
-            f = Frame(f.index, f.t, f.left, f.right, f.depth * 1.05)
-        e = self.inner.on_frame(f)
-        return Estimate(inv_T(e.T_world_cam), e.status) if self.how == "inverted" else e
-
-    def finish(self):
-        from harness.types import Trajectory
-
-        traj = self.inner.finish()
-        if self.how == "inverted":
-            traj = Trajectory.from_matrices(traj.t, np.array([inv_T(T) for T in traj.matrices()]))
-        return traj
+            return Frame(f.index, f.t, f.left, f.right, f.depth * 1.05)
+        return f
 
 
 @pytest.mark.parametrize("name,how", [("rgbd", "depth_scale"), ("rgbd", "principal_point"), ("rgbd", "inverted"),

@@ -20,12 +20,13 @@ from harness.metrics.alignment import umeyama
 from harness.record import SensorLogReader
 from harness.replay import prepare, replay
 from harness.spec import EpisodeSpec
-from harness.types import Estimate, Frame, Trajectory
+from harness.types import Frame
 from slam.frontend import OrbFrontend, match_in_window
 from slam.keyframe_slam import inv_T
 from slam.mono_init import initialize_two_view
 from slam.mono_sim3 import optimize_sim3_graph, sim3_scale
 from slam.pose_graph import optimize_pose_graph
+from slam_faults import FaultySystem
 
 # Sim3 final ATE bound on the 12 s walk (3.85 m of path), metres. Measured with scenes 0.3.0, sensors as
 # committed (lossless log): mono 2 29.1 mm (0.75 % of the path; mono 1 44.0 mm); frames out of order
@@ -81,33 +82,19 @@ def test_replay_gives_the_live_run_byte_for_byte_and_is_repeatable(recorded, tmp
     assert (tmp_path / "a" / "est_online.tum").read_bytes() == (recorded / "est_online.tum").read_bytes()
 
 
-class _Broken:
+class _Broken(FaultySystem):
     """mono with one thing wrong: the frames out of order, or its answer inverted."""
 
     def __init__(self, inner, how):
-        self.inner, self.how = inner, how
-        self.name, self.streams, self.oracle = inner.name, inner.streams, False
+        super().__init__(inner, how)
         self._older: list[np.ndarray] = []
 
-    def reset(self, rig):
-        self.inner.reset(rig)
-
-    def on_imu(self, s):
-        self.inner.on_imu(s)
-
-    def on_frame(self, f):
+    def alter_frame(self, f):
         if self.how == "out_of_order":
             self._older = (self._older + [f.left])[-3:]
             if f.index % 2 == 1 and len(self._older) == 3:
                 f = Frame(f.index, f.t, self._older[0], f.right, f.depth)
-        e = self.inner.on_frame(f)
-        return Estimate(inv_T(e.T_world_cam), e.status) if self.how == "inverted" else e
-
-    def finish(self):
-        traj = self.inner.finish()
-        if self.how == "inverted":
-            traj = Trajectory.from_matrices(traj.t, np.array([inv_T(T) for T in traj.matrices()]))
-        return traj
+        return f
 
 
 @pytest.mark.parametrize("how", ["out_of_order", "inverted"])
