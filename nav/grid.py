@@ -105,6 +105,10 @@ class OccupancyGrid:
         self._transient = np.zeros(0, dtype=np.int64)  # flat indices of moved-in cells on the map
         self._transient_hit_t = np.zeros(0, dtype=np.float64)  # their last hit, s
         self.last_transient_t = -np.inf  # sim time of the latest hit on a moved-in cell, s
+        # rows r0..r1, cols c0..c1 (half open) holding every cell ever given log-odds: a box that only
+        # grows, so the known part is found in it instead of by scanning the whole grid (a 960 x 960 scan
+        # cost ~5 ms a plan on the loaded VM)
+        self._touched = [n, 0, n, 0]
 
     # -- coordinates --------------------------------------------------------------------------
     @property
@@ -125,6 +129,25 @@ class OccupancyGrid:
         h, w = self.shape
         rows, cols = np.asarray(rows), np.asarray(cols)
         return (rows >= 0) & (rows < h) & (cols >= 0) & (cols < w)
+
+    def _touch(self, rows: np.ndarray, cols: np.ndarray) -> None:
+        """Grow the touched box to hold these cells (in-grid rows and cols)."""
+        if len(rows):
+            b = self._touched
+            b[0], b[1] = min(b[0], int(rows.min())), max(b[1], int(rows.max()) + 1)
+            b[2], b[3] = min(b[2], int(cols.min())), max(b[3], int(cols.max()) + 1)
+
+    def known_box(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """(low, high) start-frame metres: the centres of the extreme cells with non-zero log-odds (seen
+        or given), or None when the map knows nothing; the same as scanning the whole grid."""
+        r0, r1, c0, c1 = self._touched
+        if r0 >= r1:
+            return None
+        known = self.logodds[r0:r1, c0:c1] != 0
+        rows, cols = np.flatnonzero(known.any(axis=1)), np.flatnonzero(known.any(axis=0))
+        if not len(rows):
+            return None
+        return self.cell_to_world(r0 + rows[0], c0 + cols[0]), self.cell_to_world(r0 + rows[-1], c0 + cols[-1])
 
     # -- state --------------------------------------------------------------------------------
     @property
@@ -161,7 +184,11 @@ class OccupancyGrid:
         # 960 x 960 grid costs ~40 ms, on the seen part a few ms.
         r_cells = self.cfg.inflation_m / self.cfg.resolution_m
         pad = int(np.ceil(r_cells)) + 1
-        rows, cols = np.nonzero(occ)
+        t0, t1, u0, u1 = self._touched  # occupied cells lie in the touched box: scan only that
+        rows, cols = np.nonzero(occ[t0:t1, u0:u1])
+        if not len(rows):
+            return np.zeros_like(occ)
+        rows, cols = rows + t0, cols + u0
         r0, r1 = max(rows.min() - pad, 0), min(rows.max() + pad + 1, occ.shape[0])
         c0, c1 = max(cols.min() - pad, 0), min(cols.max() + pad + 1, occ.shape[1])
         d = ndimage.distance_transform_edt(~occ[r0:r1, c0:c1])
@@ -175,6 +202,7 @@ class OccupancyGrid:
         ok = self.in_bounds(r, c)
         self.logodds[r[ok], c[ok]] = self.cfg.clamp_max
         self.static[r[ok], c[ok]] = True
+        self._touch(r[ok], c[ok])
         self._inflated = None
 
     def clear_around(self, xy, radius_m: float) -> None:
@@ -277,6 +305,9 @@ class OccupancyGrid:
         flat = self.logodds.reshape(-1)
         flat[misses] += np.float32(cfg.miss_logodds)
         flat[hits] += np.float32(cfg.hit_logodds)
+        for cells in (hits, misses):  # sorted (np.unique, then a subset): the ends bound the rows
+            if len(cells):
+                self._touch(cells[[0, -1]] // w, cells % w)
         np.clip(self.logodds, cfg.clamp_min, cfg.clamp_max, out=self.logodds)
         if t is not None:
             self._track_transient(hits, misses, float(t), np.array([pose.x, pose.y]))

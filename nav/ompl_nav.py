@@ -366,12 +366,11 @@ class OmplNavigator:
         return self._waiting_command()
 
     def _plan_bounds(self) -> tuple[np.ndarray, np.ndarray] | None:
-        rows, cols = np.nonzero(self.grid.logodds != 0)
-        if not len(rows):
+        """The box the planner samples in: the known part of the map plus plan_margin_m (metres)."""
+        box = self.grid.known_box()
+        if box is None:
             return None
-        lo = self.grid.cell_to_world(rows.min(), cols.min()) - self.cfg.plan_margin_m
-        hi = self.grid.cell_to_world(rows.max(), cols.max()) + self.cfg.plan_margin_m
-        return lo, hi
+        return box[0] - self.cfg.plan_margin_m, box[1] + self.cfg.plan_margin_m
 
     def _path_invalid(self, here: np.ndarray, t: float) -> str | None:
         x, y, *_ = self.follower.reference()

@@ -220,22 +220,34 @@ class GridPlanner:
         space.setBounds(bounds)
         cap = self.cfg.max_iterations if self.cfg.name == "rrtconnect" else self.cfg.optimal_iterations
         # The checker first sees the blocked cells grown by one cell (8-neighbours): a motion sampled every
-        # cell then cannot clip a corner of the real grid between its samples (next to the start and goal
+        # 2 cells then cannot clip a corner of the real grid between its samples (next to the start and goal
         # the cells stay as they are, so both stay valid), and the path keeps a cell of clearance, so a
         # wall that grows by a cell as more of it comes into view does not invalidate it (hysteresis).
         # Where the grown cells close a narrow passage, the real grid, checked every quarter cell.
+        # A grid whose free cells do not join the start to the goal (8-connected, inside the sampling box)
+        # has no path: OMPL would spend its whole budget finding none (a closed door, a person in a 1.1 m
+        # corridor cost 4000 iterations on the grown cells, then 4000 more at four times the resolution).
+        best, found, connected = None, False, False
         for grown in (True, False):
             if grown:
                 check, c0, r0 = _dilated_crop(blocked, origin, res, lo, hi, start, goal)
             else:
                 check, c0, r0 = blocked, 0, 0
+            if not _connected(check, c0, r0, origin, res, lo, hi, start, goal):
+                continue
+            connected = True
+            # Motions on the grown cells are checked every 2 cells: every point of a motion then lies within
+            # one cell of a checked state, in a cell next to it, which the growing kept free on the real grid.
+            # On the real grid (a narrow passage the grown cells close): every quarter cell, as the path is.
             best, found = self._search(og, ob, space, check, c0, r0, origin, res, cap, start, goal, blocked,
-                                       1.0 if grown else 0.25)  # on the real grid: motions checked as the path is
+                                       2.0 if grown else 0.25)
             if best is not None:
                 break
         ms = 1e3 * (time.perf_counter() - t0)
         if best is not None:
             return PlanResult(best, "ok", ms)
+        if not connected:
+            return PlanResult(None, "no path: no free cells join the start to the goal on the map", ms)
         if not found:
             budget = f"{self.cfg.prm_seconds:g} s" if self.cfg.name == "prmstar" else f"{cap} planner iterations"
             return PlanResult(None, f"no path found in {budget} ({self.cfg.name})", ms)
@@ -368,6 +380,26 @@ def _dilated_crop(blocked: np.ndarray, origin: np.ndarray, res: float, lo: np.nd
         win = grown[ra:rb, ca:cb]
         win[near] = crop[ra:rb, ca:cb][near]
     return grown, int(c0), int(r0)
+
+
+def _connected(check: np.ndarray, c0: int, r0: int, origin: np.ndarray, res: float, lo: np.ndarray,
+               hi: np.ndarray, start: np.ndarray, goal: np.ndarray) -> bool:
+    """Whether the free cells of `check` (its cell (0, 0) is the grid's (r0, c0)) within the sampling box
+    lo..hi (metres, one cell of margin) join the start's cell to the goal's, 8-connected. 8-connected is
+    the generous reading (a motion between diagonal cells needs a free side cell too), so False means
+    no planner can find a path there; a few ms on a seen map where a failing search cost hundreds."""
+    from scipy import ndimage
+
+    ca, ra = np.floor((lo - origin) / res).astype(int) - 1 - (c0, r0)
+    cb, rb = np.ceil((hi - origin) / res).astype(int) + 2 - (c0, r0)
+    ca, ra = max(int(ca), 0), max(int(ra), 0)
+    box = ~check[ra:max(int(rb), ra), ca:max(int(cb), ca)]
+    (sc, sr), (gc, gr) = (np.rint((p - origin) / res).astype(int) - (c0 + ca, r0 + ra) for p in (start, goal))
+    h, w = box.shape
+    if not (0 <= sr < h and 0 <= sc < w and 0 <= gr < h and 0 <= gc < w) or not (box[sr, sc] and box[gr, gc]):
+        return True  # an end the box does not hold as free: let the search and its checks say
+    labels, _ = ndimage.label(box, structure=np.ones((3, 3), dtype=bool))
+    return bool(labels[sr, sc] == labels[gr, gc])
 
 
 def _length(path_xy: np.ndarray) -> float:

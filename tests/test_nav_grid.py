@@ -92,3 +92,22 @@ def test_costmap_clearing_forgets_sensed_cells_far_away_and_keeps_near_and_given
     assert g.occupied[g.world_to_cell([1.5, 0.0])] and g.occupied[g.world_to_cell([0.0, 5.0])]
     assert g.logodds[g.world_to_cell([-3.5, 0.0])] == 0.0 and g.logodds[g.world_to_cell([-3.0, 0.0])] == 0.0
     assert g.logodds[g.world_to_cell([-2.0, 0.0])] < 0.0  # seen free, near: kept
+
+
+def test_known_box_and_inflation_match_a_scan_of_the_whole_grid():
+    # the touched box replaces two whole-grid scans per plan (the planner's sampling box, the inflation's
+    # extent): after views in several directions, a given cell and a clearing, both give what a scan gives
+    g = OccupancyGrid()
+    assert g.known_box() is None
+    g.mark_occupied([[-6.0, 7.0]])
+    for k, yaw in enumerate(np.linspace(0.0, 2 * np.pi, 7)[:-1]):
+        g.integrate_depth(wall_depth(2.0 + 0.4 * k), K, Pose2D(0.5 * k, -0.3 * k, yaw), CAM_H, t=0.1 * k)
+    g.clear_outside(np.array([1.0, -0.5]), 2.0)  # cells forgotten: the box may be larger than the known part
+    rows, cols = np.nonzero(g.logodds != 0)
+    lo, hi = g.known_box()
+    assert np.allclose(lo, g.cell_to_world(rows.min(), cols.min()))
+    assert np.allclose(hi, g.cell_to_world(rows.max(), cols.max()))
+    from scipy import ndimage
+
+    full = ndimage.distance_transform_edt(~g.occupied) <= g.cfg.inflation_m / g.cfg.resolution_m
+    assert np.array_equal(g.inflated(), full) and g.inflated().any()

@@ -173,3 +173,20 @@ def test_prmstar_returns_on_a_scene_map(tmp_path):
     assert out.returncode == 0, out.stderr[-2000:]
     reason = out.stdout.strip().splitlines()[-1]
     assert reason == "ok" or "no path found in 0.08 s (prmstar)" in reason
+
+
+def test_goal_cut_off_by_the_map_fails_at_once_without_spending_the_budget():
+    # free cells that do not join start and goal (the door closed) end the plan before any search: a
+    # failing plan cost the whole iteration budget twice (grown cells, then the real grid), the plan
+    # time tail in closed loop
+    g = rooms_grid()
+    g.mark_occupied(np.array([[3.0, y] for y in np.arange(1.4, 2.6, 0.025)]))
+    seed_ompl(7)
+    res = GridPlanner().plan(g.inflated(), g.origin_xy, 0.05, [0.0, -1.0], [7.5, -0.5])
+    assert res.path_xy is None and "no free cells join the start to the goal" in res.reason
+    # with the door open the cells join (the check does not refuse a plan that has a way)
+    from nav.planner import _connected
+
+    open_door = rooms_grid().inflated()
+    lo, hi = np.array([-3.0, -3.0]), np.array([9.0, 3.0])
+    assert _connected(open_door, 0, 0, g.origin_xy, 0.05, lo, hi, np.array([0.0, -1.0]), np.array([7.5, -0.5]))
