@@ -21,7 +21,10 @@ Transient cells (people): a hit on a cell that the map had already seen as free 
 0) once it has gone `transient_forget_s` without a hit, out of view, unless it lies within
 `transient_keep_m` of the camera (the blind zone under the camera, where nothing is seen again).
 A person standing still in view keeps being hit and stays on the map; one who walked on out of view
-no longer closes a passage they stood in (a plain log-odds map kept them there as a wall).
+no longer closes a passage they stood in (a plain log-odds map kept them there as a wall). A body spans
+cells never seen free too (someone walking away down a corridor steps onto floor their body hid): hits
+within `person_reach_m` of a moved-in cell hit in the last half second, on cells not yet mapped as
+occupied, are moved in as well.
 
 Inflation (`inflated`): a cell is blocked when an occupied cell's centre lies within the robot's radius
 plus a safety margin of its centre (touching a wall can topple the walker). With the defaults
@@ -71,6 +74,11 @@ class GridConfig:
     transient_keep_m: float = 2.5
     # a person's near side is 6-8 cells; single moved-in cells are noise at a wall's edge, not people
     people_min_cells: int = 4
+    # A person's body spans cells seen free and cells never seen (in front of someone walking away down a
+    # corridor, the floor they step on was hidden behind them): cells hit in the same frame within this of
+    # a moved-in hit, not yet known as occupied, are moved in too (else their trail stayed on the map as a
+    # wall and closed a 1.1 m corridor behind them)
+    person_reach_m: float = 0.5
     robot_radius_m: float = ROBOT_RADIUS_M
     safety_margin_m: float = SAFETY_MARGIN_M
 
@@ -240,6 +248,10 @@ class OccupancyGrid:
         """How many moved-in (people) cells the map holds now."""
         return int(len(self._transient))
 
+    def transient_xy(self) -> np.ndarray:
+        """(N, 2) start-frame centres (m) of the moved-in (people) cells on the map now."""
+        return self.cell_to_world(self._transient // self.shape[1], self._transient % self.shape[1]).reshape(-1, 2)
+
     @property
     def people_on_map(self) -> bool:
         """Enough moved-in cells on the map now to be someone (people_min_cells)."""
@@ -319,6 +331,11 @@ class OccupancyGrid:
         moved_in = hits[seen[hits]]
         if len(moved_in) >= self.cfg.people_min_cells:
             self.last_transient_t = t
+        # this frame's hits on cells seen free and the moved-in cells hit in the last half second: someone
+        # is in view (one walking away leaves their cells within a frame or two); the rest of their body too
+        body = np.union1d(moved_in, self._transient[self._transient_hit_t >= t - 0.5])
+        if len(body) >= self.cfg.people_min_cells:
+            moved_in = self._same_body(hits, moved_in, body)
         cells = np.concatenate([self._transient, moved_in])
         hit_t = np.concatenate([self._transient_hit_t, np.full(len(moved_in), t)])
         cells, first = np.unique(cells[::-1], return_index=True)  # the newest time of a cell listed twice
@@ -334,6 +351,19 @@ class OccupancyGrid:
         keep = ~(gone | old)
         self._transient, self._transient_hit_t = cells[keep], hit_t[keep]
         seen[misses] |= flat[misses] <= self.cfg.free_seen_logodds
+
+    def _same_body(self, hits: np.ndarray, moved_in: np.ndarray, body: np.ndarray) -> np.ndarray:
+        """moved_in plus this frame's other hits within person_reach_m of a cell of `body` whose log-odds
+        before this frame were not above 0 (unknown or free: not a wall already on the map) and that are
+        not given cells (mark_occupied)."""
+        flat, w = self.logodds.reshape(-1), self.shape[1]
+        cand = hits[~np.isin(hits, moved_in, assume_unique=True)]
+        cand = cand[(flat[cand] <= self.cfg.hit_logodds + 1e-6) & ~self.static.reshape(-1)[cand]]
+        if not len(cand):
+            return moved_in
+        k2 = (self.cfg.person_reach_m / self.cfg.resolution_m) ** 2
+        d2 = (cand[:, None] // w - body[None, :] // w) ** 2 + (cand[:, None] % w - body[None, :] % w) ** 2
+        return np.union1d(moved_in, cand[d2.min(axis=1) <= k2])
 
     def _cells(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Unique flat indices of the in-grid cells holding the points: one update per cell per frame,

@@ -20,7 +20,11 @@ A failed plan is retried: the first failure of a goal forgets the sensed map bey
 (costmap clearing: pose error may have smeared old walls across the way) and replans at once; then,
 while people are on the map or were seen lately (cells seen free, then hit: nav/grid.py) it waits,
 retrying after 1, 2, 2, ... s (a person in a door walks on or steps aside), and these tries do not
-count until `people_wait_s` of waiting are spent (a goal off the map is not waited for). A goal that cannot be planned to after
+count until `people_wait_s` of waiting are spent (a goal off the map is not waited for). Before any of that,
+with people on the map, a plan that treats every moved-in cell as free is tried: where people close the
+only way (one walking along a 1.1 m corridor ahead), the robot follows behind them, slowing as their
+cells come within `follow_gap_slow_m` along the path and standing at `follow_gap_stop_m` (people stop
+for it, then step aside or turn round), and replans after `follow_hold_s` of standing. A goal that cannot be planned to after
 `max_plan_failures` counted tries ends as failed: the navigator stops and records the reason in
 `events` (the episode writes them to events.jsonl).
 
@@ -74,6 +78,14 @@ class NavConfig:
     people_retry_max_s: float = 2.0  # the wait between tries doubles from plan_retry_s up to this (people
     #                                  step aside after 2 s and turn round after 4 s more: scenes/dynamic.py)
     clear_outside_m: float = 2.5  # costmap clearing after a failed plan (once per goal)
+    # Behind people: when people close the only way (a 1.1 m corridor), plan through them and keep a gap
+    # instead: along the path, the walk slows from full speed where their inflated cells are this far
+    # ahead (m) ...
+    follow_gap_slow_m: float = 1.5
+    # ... to a stop this far (the person's surface then ~0.85 m from the base's centre: people stop for
+    # an agent 1.2 m ahead of them, step aside or turn round after 2 s: scenes/dynamic.py)
+    follow_gap_stop_m: float = 0.5
+    follow_hold_s: float = 12.0  # held still behind people this long: replan (they may stand for good)
     # estimate jumps beyond the commanded motion of one tick: m ... (vio on apartment s2 stepped 0.08-0.09 m
     # more than the truth in single frames; a walker still slowing from 0.42 m/s moves 0.03 m a tick)
     jump_m: float = 0.06
@@ -153,6 +165,8 @@ class OmplNavigator:
         self._waited_s = 0.0  # waiting for people on this goal, s
         self._wait_step_s = self.cfg.plan_retry_s
         self._cleared = False  # costmap clearing done on this goal
+        self._through_people = False  # the path followed was planned through people (kept behind them)
+        self._held_since: float | None = None  # held still behind people since (s)
         self._settle_since: float | None = None
 
     def step(self, t: float, pose: Pose2D, status: str, frame: Frame | None) -> WalkCommand:
@@ -251,6 +265,8 @@ class OmplNavigator:
             if out is not None:
                 return out
         cmd = self.follower.command(t, pose)
+        if self._through_people and self.mode == "follow":
+            cmd = self._keep_behind_people(t, here, cmd)
         if self.follower.finished and np.linalg.norm(self.goal - here) >= self.cfg.arrive_radius_m:
             self._set_mode("plan", t)  # trajectory done but not there (tracking error): plan the rest
         if self.stuck.update(t, pose, cmd):
@@ -286,10 +302,60 @@ class OmplNavigator:
             return WalkCommand(0.0, 0.0, 0.0)
         return WalkCommand(0.0, 0.0, self.cfg.lost_turn_rate)
 
+    def _keep_behind_people(self, t: float, here: np.ndarray, cmd: WalkCommand) -> WalkCommand:
+        """On a path planned through people: cmd with its forward speed scaled down as their inflated
+        cells come nearer along the path (follow_gap_slow_m .. follow_gap_stop_m), so the walker follows
+        them at a gap or waits for them; held still follow_hold_s: replan."""
+        cfg = self.cfg
+        gap = self._people_gap_m(here)
+        scale = float(np.clip((gap - cfg.follow_gap_stop_m) / (cfg.follow_gap_slow_m - cfg.follow_gap_stop_m), 0, 1))
+        if scale * cmd.vx < 0.05:  # a creep would only trip the stuck detector: stand
+            scale = 0.0
+        if scale > 0.0 or cmd.vx <= 0.0:
+            self._held_since = None
+            return cmd if scale >= 1.0 or cmd.vx <= 0.0 else WalkCommand(cmd.vx * scale, cmd.vy * scale, cmd.yaw_rate)
+        if self._held_since is None:
+            self._held_since = t
+            self._event(t, "nav_wait_people", gap_m=round(gap, 2), reason="people ahead on the path: standing behind them")
+        elif t - self._held_since >= cfg.follow_hold_s:
+            self._held_since = None
+            self._event(t, "nav_replan", reason=f"held behind people for {cfg.follow_hold_s:g} s")
+            self._set_mode("plan", t)
+        return WalkCommand(0.0, 0.0, cmd.yaw_rate)
+
+    def _people_gap_m(self, here: np.ndarray) -> float:
+        """Metres along the rest of the path to its first point within the inflation radius of a moved-in
+        (people) cell; inf when none lies on the next follow_gap_slow_m + 1 m."""
+        people = self.grid.transient_xy()
+        if len(people) < self.grid.cfg.people_min_cells:
+            return float("inf")
+        pts = densify(_rest_of_path(self.path, here), self.grid_cfg.resolution_m)
+        along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+        near = along <= self.cfg.follow_gap_slow_m + 1.0
+        pts, along = pts[near], along[near]
+        d2 = ((pts[:, None, :] - people[None, :, :]) ** 2).sum(axis=2).min(axis=1)
+        on = np.flatnonzero(d2 <= self.grid_cfg.inflation_m ** 2)
+        return float(along[on[0]]) if len(on) else float("inf")
+
     def _plan(self, t: float, pose: Pose2D) -> WalkCommand | None:
-        """Plan and start following; a WalkCommand when planning did not give a trajectory this tick."""
+        """Plan and start following; a WalkCommand when planning did not give a trajectory this tick.
+        Near people block the map (the plan goes round them); where that finds no way and people are on
+        the map (they close the only way: a 1.1 m corridor), the plan goes through them and the walk
+        keeps behind them (_keep_behind_people) instead of waiting for the way to open."""
         here = np.array([pose.x, pose.y])
-        blocked = self.grid.inflated_for_planning(here, self.cfg.people_near_m)
+        out = self._plan_on(t, pose, self.grid.inflated_for_planning(here, self.cfg.people_near_m), False)
+        if isinstance(out, tuple) and self.grid.people_on_map:
+            if self._plan_on(t, pose, self.grid.inflated_for_planning(here, 0.0), True) is None:  # people free
+                return None
+        if isinstance(out, tuple):
+            return self._plan_failed(t, *out)
+        return out
+
+    def _plan_on(self, t: float, pose: Pose2D, blocked: np.ndarray, through_people: bool):
+        """One plan on `blocked`: None when it gave a trajectory to follow (mode follow); a WalkCommand
+        to send (backing off a start inside an obstacle); or (reason, people_may_clear) of a failed plan,
+        for _plan_failed."""
+        here = np.array([pose.x, pose.y])
         start, goal, why = self._free_ends(here, blocked)
         if why == "start":
             self._event(t, "nav_backoff", reason="inside an inflated obstacle with no free cell near")
@@ -298,16 +364,16 @@ class OmplNavigator:
         if why == "goal":
             r, c = self.grid.world_to_cell(self.goal)
             if not self.grid.in_bounds(r, c):  # nothing that moves can change that: no waiting
-                return self._plan_failed(t, "goal is off the map", people_may_clear=False)
-            return self._plan_failed(t, "goal is off the map or inside a mapped obstacle")
+                return "goal is off the map", False
+            return "goal is off the map or inside a mapped obstacle", True
         try:
             res = self.planner.plan(blocked, self.grid.origin_xy, self.grid_cfg.resolution_m, start, goal,
                                     bounds_xy=self._plan_bounds())
         except PlanningError as exc:
-            return self._plan_failed(t, str(exc))
+            return str(exc), True
         self.plan_ms.append(res.plan_ms)
         if res.path_xy is None:
-            return self._plan_failed(t, res.reason)
+            return res.reason, True
         path = res.path_xy if start is here else np.vstack([here, res.path_xy])
         self._last_plan_t = t
         traj = time_path(path, pose.yaw, self.limits, v0=max(self._last_cmd.vx, 0.0), keep_going_rad=self.cfg.keep_going_rad,
@@ -315,13 +381,15 @@ class OmplNavigator:
         ref_xy = traj.sample_grid(0.1)[:, 1:3]
         on_free = ~self.grid.blocked_at(ref_xy, blocked)
         if not on_free[np.linalg.norm(ref_xy - here, axis=1) > 0.3].all():  # the sampled reference, re-checked
-            return self._plan_failed(t, "sampled trajectory crosses a blocked cell")
+            return "sampled trajectory crosses a blocked cell", True
         self.path = path
         self.follower = TrajectoryFollower(traj, t, limits=self.command_limits)
         self.failures = 0
+        self._through_people, self._held_since = through_people, None
         self._set_mode("follow", t)
         self._event(t, "nav_plan", plan_ms=round(res.plan_ms, 2), waypoints=len(path),
-                    length_m=round(float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1))), 3))
+                    length_m=round(float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1))), 3),
+                    **({"through_people": True} if through_people else {}))
         return None
 
     def _free_ends(self, here: np.ndarray, blocked: np.ndarray):
@@ -377,7 +445,8 @@ class OmplNavigator:
         ref = np.array([x, y])
         rest = _rest_of_path(self.path, ref)
         pts = densify(rest, 0.25 * self.grid_cfg.resolution_m)
-        hit = self.grid.blocked_at(pts, self.grid.inflated_for_planning(here, self.cfg.people_near_m))
+        near_m = 0.0 if self._through_people else self.cfg.people_near_m  # through people: they are waited for
+        hit = self.grid.blocked_at(pts, self.grid.inflated_for_planning(here, near_m))
         hit[: int(np.argmax(~hit))] = False  # a reference already inside a blocked cell: judge what follows
         if hit.any():
             ahead_m = float(np.sum(np.linalg.norm(np.diff(pts[: int(np.argmax(hit)) + 1], axis=0), axis=1)))

@@ -185,3 +185,64 @@ def test_a_goal_beyond_the_default_grid_grows_the_map_and_is_planned_to():
     _, cmds = drive(nav, Pose2D(0.0, 0.0, 0.0), steps=30)
     assert nav.mode == "follow" and not any(c.stop for c in cmds)
     assert not any(e["type"] == "nav_plan_failed" for e in nav.drain_events())
+
+
+def corridor_depth(cam: Pose2D, person_x: float | None, K, cam_h: float = 1.5, half_w: float = 0.6) -> np.ndarray:
+    """Planar depth (m) seen by a level camera at cam (start frame) in a corridor along x with walls at
+    y = +-half_w, and a 0.4 m square person (1.7 m tall) centred at (person_x, 0) when not None."""
+    u = np.arange(K.width, dtype=np.float64)
+    v = np.arange(K.height, dtype=np.float64)[:, None]
+    lat = -(u - K.cx) / K.fx  # left per metre forward of each column's ray
+    theta = cam.yaw + np.arctan(lat)
+    dx, dy = np.cos(theta), np.sin(theta)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r_wall = np.where(np.abs(dy) > 1e-9, (np.sign(dy) * half_w - cam.y) / dy, np.inf)
+        r_person = np.full_like(u, np.inf)
+        if person_x is not None:  # ray / box slabs
+            lo = np.stack([(person_x - 0.2 - cam.x) / dx, (-0.2 - cam.y) / dy])
+            hi = np.stack([(person_x + 0.2 - cam.x) / dx, (0.2 - cam.y) / dy])
+            t0, t1 = np.minimum(lo, hi).max(axis=0), np.maximum(lo, hi).min(axis=0)
+            r_person = np.where((t1 >= t0) & (t0 > 0), t0, np.inf)
+    z_wall, z_person = r_wall * np.cos(np.arctan(lat)), r_person * np.cos(np.arctan(lat))  # planar depth
+    y_opt = (v - K.cy) / K.fy  # down per metre of depth
+    z = np.where(v > K.cy, cam_h / np.maximum(y_opt, 1e-9), 50.0) * np.ones((1, K.width))  # floor or far
+    for zz, top in ((z_wall, 2.5), (z_person, 1.7)):
+        h = cam_h - y_opt * zz  # height of the hit
+        z = np.where((h >= 0.0) & (h <= top) & (zz < z), zz * np.ones_like(z), z)
+    return z.astype(np.float32)
+
+
+def test_a_person_walking_ahead_in_a_narrow_corridor_is_followed_at_a_gap():
+    # A 1.2 m corridor (faces 1.1 m apart at the inflation's edge) and someone walking along it ahead of the
+    # robot, slower than it: near people block the map, so nothing goes round them. The navigator plans
+    # through them and keeps behind at a gap, instead of failing plans (and waiting) until they are gone.
+    from harness.types import CameraIntrinsics
+    from nav.grid import GridConfig, OccupancyGrid
+
+    K = CameraIntrinsics.from_fovy(160, 120, 60.0)  # the grid's 160 x 120 rays, rendered at that size
+    g = OccupancyGrid(GridConfig(pixel_step=1))
+    xs, ys = np.arange(-1.0, 12.0, 0.025), np.arange(-0.65, 0.66, 0.025)
+    walls = [[x, s * w] for x in xs for s in (-1, 1) for w in (0.6, 0.65)] + [[x, y] for x in (-1.0, 12.0) for y in ys]
+    g.mark_occupied(np.array(walls))  # closed at both ends: the only way to the goal is along it
+    nav = navigator([[6.0, 0.0]], g)
+    nav._t = 0.0
+    pose, dt, gaps, cmds = Pose2D(0.0, 0.0, 0.0), 1 / 15, [], []
+    for k in range(15 * 60):
+        t = nav._t
+        person_x = None if t < 0.5 else 2.6 + 0.25 * (t - 0.5)  # steps in where the floor was seen free
+        g.integrate_depth(corridor_depth(pose, person_x, K), K, pose, 1.5, t=t)
+        pose, cmd = drive(nav, pose, steps=1)
+        cmds += cmd
+        if person_x is not None:
+            gaps.append(person_x - pose.x)
+        if cmd[-1].stop:
+            break
+    events = nav.drain_events()
+    kinds = [e["type"] for e in events]
+    assert cmds[-1].stop and nav.mode == "arrived" and np.hypot(pose.x - 6.0, pose.y) < 0.2
+    assert "nav_plan_failed" not in kinds and "nav_clear_map" not in kinds  # no plan failed for them
+    # centre to centre: more than the person's 0.2 m + the robot's 0.28 m + room to stop, and less than
+    # where the slowing starts (1.5 m + the 0.35 m inflation + 0.2 m): it did close up and follow them
+    assert 1.0 < min(gaps) < 2.0
+    assert any(e.get("through_people") for e in events if e["type"] == "nav_plan")
+    assert all(in_walker_range(c) for c in cmds)
