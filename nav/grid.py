@@ -21,10 +21,9 @@ Transient cells (people): a hit on a cell that the map had already seen as free 
 0) once it has gone `transient_forget_s` without a hit, out of view, unless it lies within
 `transient_keep_m` of the camera (the blind zone under the camera, where nothing is seen again).
 A person standing still in view keeps being hit and stays on the map; one who walked on out of view
-no longer closes a passage they stood in (a plain log-odds map kept them there as a wall). A body spans
-cells never seen free too (someone walking away down a corridor steps onto floor their body hid): hits
-within `person_reach_m` of a moved-in cell hit in the last half second, on cells not yet mapped as
-occupied, are moved in as well.
+no longer closes a passage they stood in (a plain log-odds map kept them there as a wall). Someone
+walking away steps onto floor their own body hid, never seen free: a first hit within `person_reach_m`
+of a cell that misses just cleared (vacated: something left it) is moved in as well.
 
 Inflation (`inflated`): a cell is blocked when an occupied cell's centre lies within the robot's radius
 plus a safety margin of its centre (touching a wall can topple the walker). With the defaults
@@ -74,11 +73,12 @@ class GridConfig:
     transient_keep_m: float = 2.5
     # a person's near side is 6-8 cells; single moved-in cells are noise at a wall's edge, not people
     people_min_cells: int = 4
-    # A person's body spans cells seen free and cells never seen (in front of someone walking away down a
-    # corridor, the floor they step on was hidden behind them): cells hit in the same frame within this of
-    # a moved-in hit, not yet known as occupied, are moved in too (else their trail stayed on the map as a
-    # wall and closed a 1.1 m corridor behind them)
+    # Someone walking away down a corridor steps onto floor their own body hid, never seen free: a hit on
+    # a cell not yet occupied within this of a cell that misses just cleared (vacated in the last
+    # vacated_keep_s) is moved in too (else each step they took was mapped as a wall, which closed a
+    # 1.1 m corridor behind them)
     person_reach_m: float = 0.5
+    vacated_keep_s: float = 1.0
     robot_radius_m: float = ROBOT_RADIUS_M
     safety_margin_m: float = SAFETY_MARGIN_M
 
@@ -113,6 +113,8 @@ class OccupancyGrid:
         self._transient = np.zeros(0, dtype=np.int64)  # flat indices of moved-in cells on the map
         self._transient_hit_t = np.zeros(0, dtype=np.float64)  # their last hit, s
         self.last_transient_t = -np.inf  # sim time of the latest hit on a moved-in cell, s
+        self._vacated = np.zeros(0, dtype=np.int64)  # flat indices of cells lately cleared by misses ...
+        self._vacated_t = np.zeros(0, dtype=np.float64)  # ... and when, s
         # rows r0..r1, cols c0..c1 (half open) holding every cell ever given log-odds: a box that only
         # grows, so the known part is found in it instead of by scanning the whole grid (a 960 x 960 scan
         # cost ~5 ms a plan on the loaded VM)
@@ -315,6 +317,7 @@ class OccupancyGrid:
         guard = np.unique(np.concatenate([hits, hits - 1, hits + 1, hits - w, hits + w]))
         misses = misses[~np.isin(misses, guard, assume_unique=True)]
         flat = self.logodds.reshape(-1)
+        was_occupied = misses[flat[misses] > cfg.occupied_logodds]
         flat[misses] += np.float32(cfg.miss_logodds)
         flat[hits] += np.float32(cfg.hit_logodds)
         for cells in (hits, misses):  # sorted (np.unique, then a subset): the ends bound the rows
@@ -322,20 +325,19 @@ class OccupancyGrid:
                 self._touch(cells[[0, -1]] // w, cells % w)
         np.clip(self.logodds, cfg.clamp_min, cfg.clamp_max, out=self.logodds)
         if t is not None:
-            self._track_transient(hits, misses, float(t), np.array([pose.x, pose.y]))
+            vacated = was_occupied[flat[was_occupied] <= cfg.occupied_logodds]
+            self._track_transient(hits, misses, vacated, float(t), np.array([pose.x, pose.y]))
         self._inflated = None
 
-    def _track_transient(self, hits: np.ndarray, misses: np.ndarray, t: float, cam_xy: np.ndarray) -> None:
-        """Note this frame's hits on cells once seen free, forget moved-in cells not hit for a while."""
+    def _track_transient(self, hits: np.ndarray, misses: np.ndarray, vacated: np.ndarray, t: float,
+                         cam_xy: np.ndarray) -> None:
+        """Note this frame's hits on cells once seen free or next to cells just vacated, forget moved-in
+        cells not hit for a while. vacated: cells this frame's misses took from occupied to not."""
         seen = self.free_seen.reshape(-1)
         moved_in = hits[seen[hits]]
         if len(moved_in) >= self.cfg.people_min_cells:
             self.last_transient_t = t
-        # this frame's hits on cells seen free and the moved-in cells hit in the last half second: someone
-        # is in view (one walking away leaves their cells within a frame or two); the rest of their body too
-        body = np.union1d(moved_in, self._transient[self._transient_hit_t >= t - 0.5])
-        if len(body) >= self.cfg.people_min_cells:
-            moved_in = self._same_body(hits, moved_in, body)
+        moved_in = np.union1d(moved_in, self._next_to_vacated(hits, vacated, t))
         cells = np.concatenate([self._transient, moved_in])
         hit_t = np.concatenate([self._transient_hit_t, np.full(len(moved_in), t)])
         cells, first = np.unique(cells[::-1], return_index=True)  # the newest time of a cell listed twice
@@ -352,18 +354,24 @@ class OccupancyGrid:
         self._transient, self._transient_hit_t = cells[keep], hit_t[keep]
         seen[misses] |= flat[misses] <= self.cfg.free_seen_logodds
 
-    def _same_body(self, hits: np.ndarray, moved_in: np.ndarray, body: np.ndarray) -> np.ndarray:
-        """moved_in plus this frame's other hits within person_reach_m of a cell of `body` whose log-odds
-        before this frame were not above 0 (unknown or free: not a wall already on the map) and that are
-        not given cells (mark_occupied)."""
+    def _next_to_vacated(self, hits: np.ndarray, vacated: np.ndarray, t: float) -> np.ndarray:
+        """This frame's hits within person_reach_m of a cell vacated in the last `vacated_keep_s` (something
+        left it: a person's body moves on from the cells it held into the next ones), on cells not yet
+        occupied before this frame and not given (mark_occupied)."""
+        cfg = self.cfg
+        self._vacated = np.concatenate([self._vacated[self._vacated_t >= t - cfg.vacated_keep_s], vacated])
+        self._vacated_t = np.concatenate([self._vacated_t[self._vacated_t >= t - cfg.vacated_keep_s],
+                                          np.full(len(vacated), t)])
+        if len(self._vacated) < cfg.people_min_cells or not len(hits):
+            return hits[:0]
         flat, w = self.logodds.reshape(-1), self.shape[1]
-        cand = hits[~np.isin(hits, moved_in, assume_unique=True)]
-        cand = cand[(flat[cand] <= self.cfg.hit_logodds + 1e-6) & ~self.static.reshape(-1)[cand]]
+        cand = hits[(flat[hits] <= cfg.hit_logodds + 1e-6) & ~self.static.reshape(-1)[hits]]
         if not len(cand):
-            return moved_in
-        k2 = (self.cfg.person_reach_m / self.cfg.resolution_m) ** 2
-        d2 = (cand[:, None] // w - body[None, :] // w) ** 2 + (cand[:, None] % w - body[None, :] % w) ** 2
-        return np.union1d(moved_in, cand[d2.min(axis=1) <= k2])
+            return cand
+        k2 = (cfg.person_reach_m / cfg.resolution_m) ** 2
+        vr, vc = self._vacated // w, self._vacated % w
+        d2 = (cand[:, None] // w - vr[None, :]) ** 2 + (cand[:, None] % w - vc[None, :]) ** 2
+        return cand[d2.min(axis=1) <= k2]
 
     def _cells(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Unique flat indices of the in-grid cells holding the points: one update per cell per frame,
