@@ -24,7 +24,7 @@ count until `people_wait_s` of waiting are spent (a goal off the map is not wait
 with people on the map, a plan that treats every moved-in cell as free is tried: where people close the
 only way (one walking along a 1.1 m corridor ahead), the robot follows behind them, slowing as their
 cells come within `follow_gap_slow_m` along the path and standing at `follow_gap_stop_m` (people stop
-for it, then step aside or turn round), and replans after `follow_hold_s` of standing. A goal that cannot be planned to after
+for it, then step aside or turn round); after `follow_hold_s` of standing it backs off (gives way) and replans. A goal that cannot be planned to after
 `max_plan_failures` counted tries ends as failed: the navigator stops and records the reason in
 `events` (the episode writes them to events.jsonl).
 
@@ -85,7 +85,10 @@ class NavConfig:
     # ... to a stop this far (the person's surface then ~0.85 m from the base's centre: people stop for
     # an agent 1.2 m ahead of them, step aside or turn round after 2 s: scenes/dynamic.py)
     follow_gap_stop_m: float = 0.5
-    follow_hold_s: float = 12.0  # held still behind people this long: replan (they may stand for good)
+    # held still behind people this long: back off (backoff_s), then replan. People stand still while a
+    # move would bring them within 0.8 m of the robot (scenes/dynamic.py): one whose route passed the
+    # robot at 0.7-0.8 m stood for 50 s facing it on apartment s2 while it waited for them
+    follow_hold_s: float = 6.0
     # estimate jumps beyond the commanded motion of one tick: m ... (vio on apartment s2 stepped 0.08-0.09 m
     # more than the truth in single frames; a walker still slowing from 0.42 m/s moves 0.03 m a tick)
     jump_m: float = 0.06
@@ -305,7 +308,7 @@ class OmplNavigator:
     def _keep_behind_people(self, t: float, here: np.ndarray, cmd: WalkCommand) -> WalkCommand:
         """On a path planned through people: cmd with its forward speed scaled down as their inflated
         cells come nearer along the path (follow_gap_slow_m .. follow_gap_stop_m), so the walker follows
-        them at a gap or waits for them; held still follow_hold_s: replan."""
+        them at a gap or waits for them; held still follow_hold_s: back off, then replan."""
         cfg = self.cfg
         gap = self._people_gap_m(here)
         scale = float(np.clip((gap - cfg.follow_gap_stop_m) / (cfg.follow_gap_slow_m - cfg.follow_gap_stop_m), 0, 1))
@@ -319,8 +322,8 @@ class OmplNavigator:
             self._event(t, "nav_wait_people", gap_m=round(gap, 2), reason="people ahead on the path: standing behind them")
         elif t - self._held_since >= cfg.follow_hold_s:
             self._held_since = None
-            self._event(t, "nav_replan", reason=f"held behind people for {cfg.follow_hold_s:g} s")
-            self._set_mode("plan", t)
+            self._event(t, "nav_backoff", reason=f"held behind people for {cfg.follow_hold_s:g} s: backing off to give way")
+            self._set_mode("backoff", t)
         return WalkCommand(0.0, 0.0, cmd.yaw_rate)
 
     def _people_gap_m(self, here: np.ndarray) -> float:
