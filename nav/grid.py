@@ -310,13 +310,21 @@ class OccupancyGrid:
         my = pose.y + np.sin(ang)[:, None] * ts[None, :]
         hits = self._cells(wx[in_band], wy[in_band])
         misses = self._cells(mx[along], my[along])
+        # Nearer than where the lowest image row meets the band's bottom, a ray only shows that nothing
+        # tall stands there: a bed or a table below the view is not seen. Occupied cells there keep their
+        # log-odds (rays over a bed cleared it and the walker stepped into the blanket and fell: apartment
+        # s2 --dynamic 3); people (moved-in cells), tall, are still cleared when they leave.
+        blind_m = (camera_height_m - cfg.band_min_m) * K.fy / max(K.height - 1 - K.cy, 1e-9)
+        near = self._cells(mx[along & (ts[None, :] < blind_m)], my[along & (ts[None, :] < blind_m)])
+        flat = self.logodds.reshape(-1)
+        keep = near[(flat[near] > cfg.occupied_logodds) & ~np.isin(near, self._transient)]
+        misses = misses[~np.isin(misses, keep, assume_unique=True)]
         # A ray that grazes a wall passes through cells that neighbouring columns hit in this very frame:
         # those cells and their 4-neighbours take no miss (it opened walls seen edge-on, and the planner
         # then routed through them).
         w = self.shape[1]
         guard = np.unique(np.concatenate([hits, hits - 1, hits + 1, hits - w, hits + w]))
         misses = misses[~np.isin(misses, guard, assume_unique=True)]
-        flat = self.logodds.reshape(-1)
         was_occupied = misses[flat[misses] > cfg.occupied_logodds]
         flat[misses] += np.float32(cfg.miss_logodds)
         flat[hits] += np.float32(cfg.hit_logodds)
