@@ -79,6 +79,9 @@ class GridConfig:
     # 1.1 m corridor behind them)
     person_reach_m: float = 0.5
     vacated_keep_s: float = 1.0
+    # an obstacle hit above this is seen by a level camera from 0.6 m on (1.58 m up, 30 deg half view):
+    # rays may clear it when it has gone; one never hit above it may be low and unseen when near
+    tall_m: float = 1.2
     robot_radius_m: float = ROBOT_RADIUS_M
     safety_margin_m: float = SAFETY_MARGIN_M
 
@@ -110,6 +113,7 @@ class OccupancyGrid:
         self._inflated: np.ndarray | None = None  # cached until the next update
         self.free_seen = np.zeros((n, n), dtype=bool)  # cells once seen free (see the module docstring)
         self.static = np.zeros((n, n), dtype=bool)  # cells of a given map (mark_occupied): never cleared outside
+        self.tall = np.zeros((n, n), dtype=bool)  # cells ever hit above cfg.tall_m (walls, people; not a bed)
         self._transient = np.zeros(0, dtype=np.int64)  # flat indices of moved-in cells on the map
         self._transient_hit_t = np.zeros(0, dtype=np.float64)  # their last hit, s
         self.last_transient_t = -np.inf  # sim time of the latest hit on a moved-in cell, s
@@ -311,13 +315,14 @@ class OccupancyGrid:
         hits = self._cells(wx[in_band], wy[in_band])
         misses = self._cells(mx[along], my[along])
         # Nearer than where the lowest image row meets the band's bottom, a ray only shows that nothing
-        # tall stands there: a bed or a table below the view is not seen. Occupied cells there keep their
-        # log-odds (rays over a bed cleared it and the walker stepped into the blanket and fell: apartment
-        # s2 --dynamic 3); people (moved-in cells), tall, are still cleared when they leave.
+        # tall stands there: a bed or a table below the view is not seen. Occupied cells there that were
+        # never hit above tall_m keep their log-odds (rays over a bed cleared it and the walker stepped
+        # into the blanket and fell: apartment s2 --dynamic 3); tall ones (walls, people) would be seen.
+        flat = self.logodds.reshape(-1)
+        self.tall.reshape(-1)[self._cells(wx[in_band & (height > cfg.tall_m)], wy[in_band & (height > cfg.tall_m)])] = True
         blind_m = (camera_height_m - cfg.band_min_m) * K.fy / max(K.height - 1 - K.cy, 1e-9)
         near = self._cells(mx[along & (ts[None, :] < blind_m)], my[along & (ts[None, :] < blind_m)])
-        flat = self.logodds.reshape(-1)
-        keep = near[(flat[near] > cfg.occupied_logodds) & ~np.isin(near, self._transient)]
+        keep = near[(flat[near] > cfg.occupied_logodds) & ~self.tall.reshape(-1)[near]]
         misses = misses[~np.isin(misses, keep, assume_unique=True)]
         # A ray that grazes a wall passes through cells that neighbouring columns hit in this very frame:
         # those cells and their 4-neighbours take no miss (it opened walls seen edge-on, and the planner

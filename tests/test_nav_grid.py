@@ -20,14 +20,17 @@ def wall_depth(dist_m: float) -> np.ndarray:
 def test_ray_through_a_cell_clears_it_and_the_hit_cell_is_occupied():
     g = OccupancyGrid()
     g.mark_occupied([[2.6, 0.0]])  # a stale obstacle 2.6 m ahead, where the view reaches the floor
-    g.mark_occupied([[1.2, 0.8]])  # and a low one nearer, below the view (a bed's edge)
-    assert g.occupied[g.world_to_cell([2.6, 0.0])]
+    g.mark_occupied([[1.0, 0.6]])  # and a low one nearer, below the view (a bed's edge)
+    g.integrate_depth(wall_depth(1.2), K, Pose2D(0.0, 0.0, 0.0), CAM_H)  # someone tall stood 1.2 m ahead
+    assert g.occupied[g.world_to_cell([2.6, 0.0])] and g.occupied[g.world_to_cell([1.2, 0.0])]
     for _ in range(12):  # the camera now sees a wall 3.5 m ahead straight through them
         g.integrate_depth(wall_depth(3.5), K, Pose2D(0.0, 0.0, 0.0), CAM_H)
     assert not g.occupied[g.world_to_cell([2.6, 0.0])]
     assert g.logodds[g.world_to_cell([2.6, 0.0])] < 0  # believed free, not merely unknown
-    # the near one is not seen (nothing taller than ~0.8 m stands there is all the rays show): kept
-    assert g.occupied[g.world_to_cell([1.2, 0.8])]
+    # near, the rays show only that nothing taller than ~0.9 m stands there: the low cell is kept, the
+    # tall one (hit up to the top of the view) is cleared
+    assert g.occupied[g.world_to_cell([1.0, 0.6])]
+    assert not g.occupied[g.world_to_cell([1.2, 0.0])]
     assert g.occupied[g.world_to_cell([3.5, 0.0])]
     assert not g.occupied[g.world_to_cell([2.0, 0.3])]
     # the floor is not an obstacle: nothing between the camera and the wall is occupied
