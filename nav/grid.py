@@ -319,7 +319,8 @@ class OccupancyGrid:
         # never hit above tall_m keep their log-odds (rays over a bed cleared it and the walker stepped
         # into the blanket and fell: apartment s2 --dynamic 3); tall ones (walls, people) would be seen.
         flat = self.logodds.reshape(-1)
-        self.tall.reshape(-1)[self._cells(wx[in_band & (height > cfg.tall_m)], wy[in_band & (height > cfg.tall_m)])] = True
+        high = in_band & (height > cfg.tall_m)
+        self.tall.reshape(-1)[self._cells(wx[high], wy[high])] = True
         blind_m = (camera_height_m - cfg.band_min_m) * K.fy / max(K.height - 1 - K.cy, 1e-9)
         near = self._cells(mx[along & (ts[None, :] < blind_m)], my[along & (ts[None, :] < blind_m)])
         keep = near[(flat[near] > cfg.occupied_logodds) & ~self.tall.reshape(-1)[near]]

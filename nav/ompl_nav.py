@@ -20,13 +20,14 @@ A failed plan is retried: the first failure of a goal forgets the sensed map bey
 (costmap clearing: pose error may have smeared old walls across the way) and replans at once; then,
 while people are on the map or were seen lately (cells seen free, then hit: nav/grid.py) it waits,
 retrying after 1, 2, 2, ... s (a person in a door walks on or steps aside), and these tries do not
-count until `people_wait_s` of waiting are spent (a goal off the map is not waited for). Before any of that,
-with people on the map, a plan that treats every moved-in cell as free is tried: where people close the
-only way (one walking along a 1.1 m corridor ahead), the robot follows behind them, slowing as their
-cells come within `follow_gap_slow_m` along the path and standing at `follow_gap_stop_m` (people stop
-for it, then step aside or turn round); after `follow_hold_s` of standing it backs off (gives way) and replans. A goal that cannot be planned to after
-`max_plan_failures` counted tries ends as failed: the navigator stops and records the reason in
-`events` (the episode writes them to events.jsonl).
+count until `people_wait_s` of waiting are spent (a goal off the map is not waited for). Before any of
+that, with people on the map, a plan that treats every moved-in cell as free is tried: where people
+close the only way (one walking along a 1.1 m corridor ahead), the robot follows behind them, slowing
+as their cells come within `follow_gap_slow_m` along the path and standing at `follow_gap_stop_m`
+(people stop for it, then step aside or turn round); after `follow_hold_s` of standing it backs off
+(gives way) and replans. A goal that cannot be planned to after `max_plan_failures` counted tries ends
+as failed: the navigator stops and records the reason in `events` (the episode writes them to
+events.jsonl).
 
 SLAM in the loop: a jump of the estimate (more than `jump_m` or `jump_rad` beyond what the last command
 moved in one tick) walks at `jump_speed_scale` of the speed for `jump_slow_s`; a big one (`big_jump_m`,
