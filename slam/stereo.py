@@ -10,6 +10,8 @@ is 4 % of depth at 3 m with an 8 cm baseline). z = fx * b / disparity.
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 import cv2
 import numpy as np
 
@@ -31,10 +33,11 @@ class StereoSlam(KeyframeSlam):
     # disparities on 5-7 % of the pixels of apartment s1's plain-wall frames, too scattered for a
     # single surface normal at ICP's 8 px grid, so where ORB fails stereo dead-reckons on the gyro.
 
+    # the map's settings beyond KeyframeSlam's defaults; a subclass (vio) declares its own
+    map_defaults: ClassVar[dict] = MAP_DEFAULTS
+
     def __init__(self, max_hamming: int = 60, disparity_sigma_px: float = 0.3, **options):
-        # vio (slam/vio.py) subclasses stereo and was measured without MAP_DEFAULTS: it opts in itself
-        # (with them its x1.02-scaled test walk scored 20 mm, under its 22 mm bound for a broken rig)
-        super().__init__(**{**(MAP_DEFAULTS if type(self) is StereoSlam else {}), **options})
+        super().__init__(**{**self.map_defaults, **options})
         self.options.update(max_hamming=max_hamming, disparity_sigma_px=disparity_sigma_px)
         self.disparity_sigma = disparity_sigma_px  # sub-pixel SAD on a noisy, blurred pair
         self.max_hamming = max_hamming

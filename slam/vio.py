@@ -35,6 +35,7 @@ clock plus `camera_imu_time_offset_s` (the offset, when known, is compensated).
 from __future__ import annotations
 
 import dataclasses
+from typing import ClassVar
 
 import gtsam
 import numpy as np
@@ -51,6 +52,7 @@ class VioSlam(StereoSlam):
     name = "vio"
     streams: frozenset[str] = frozenset({"left", "right", "imu"})
     version = "2"  # 2: the visual-inertial local BA
+    map_defaults: ClassVar[dict] = {}  # measured without stereo's MAP_DEFAULTS
 
     def __init__(self, init_window_s: float = 2.0, smoother_lag_s: float = 2.0, imu_noise_scale: float = 5.0,
                  visual_rot_sigma_deg: float = 0.3, visual_pos_sigma_m: float = 0.03, max_blind_s: float = 3.0,
