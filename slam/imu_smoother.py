@@ -44,13 +44,19 @@ class ImuSmoother:
 
     def __init__(self, noise: ImuNoise, gravity_mps2: float, lag_s: float = 2.0, noise_scale: float = 5.0,
                  visual_rot_sigma_rad: float = 0.005, visual_pos_sigma_m: float = 0.01, visual_huber: float = 3.0,
-                 vertical_speed_sigma_mps: float | None = None):
+                 vertical_speed_sigma_mps: float | None = None, accel_bias_sigma_mps2: float | None = None):
         self.params = preintegration_params(noise, gravity_mps2, noise_scale)
         self.lag_s = lag_s
         # a walking head keeps its height (16 mm of bob): a soft prior on the vertical velocity
         # bounds the IMU's vertical drift while it alone carries the pose
         self._vertical = None if vertical_speed_sigma_mps is None else gtsam.noiseModel.Diagonal.Sigmas(
             np.array([1e3, 1e3, vertical_speed_sigma_mps]))
+        # the accelerometer's bias is small (a calibrated IMU's turn-on range: about 0.1 m/s^2): a
+        # zero-mean prior on every state (its weight shared over the lag's states), or a tilted visual
+        # pose factor is taken up as accel bias instead of being corrected (warehouse s1: 0.48 m/s^2
+        # against a true 0.03)
+        self._accel_bias = None if accel_bias_sigma_mps2 is None else gtsam.noiseModel.Diagonal.Sigmas(
+            np.r_[[accel_bias_sigma_mps2] * 3, [1.0] * 3])
         self._visual_noise = gtsam.noiseModel.Robust.Create(
             gtsam.noiseModel.mEstimator.Huber.Create(visual_huber),
             gtsam.noiseModel.Diagonal.Sigmas(np.r_[[visual_rot_sigma_rad] * 3, [visual_pos_sigma_m] * 3]))
@@ -104,6 +110,8 @@ class ImuSmoother:
             graph.add(gtsam.PriorFactorPose3(_X(j), gtsam.Pose3(T_nav_imu_visual), self._visual_noise))
         if self._vertical is not None:
             graph.add(gtsam.PriorFactorVector(_V(j), np.zeros(3), self._vertical))
+        if self._accel_bias is not None:
+            graph.add(gtsam.PriorFactorConstantBias(_B(j), gtsam.imuBias.ConstantBias(), self._accel_bias))
         values.insert(_X(j), gtsam.Pose3(T_pred))
         values.insert(_V(j), v_pred)
         values.insert(_B(j), self.bias)

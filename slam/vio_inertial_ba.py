@@ -38,11 +38,15 @@ class InertialTerms:
 
     def __init__(self, chain: list[tuple[int, int, gtsam.PreintegratedCombinedMeasurements]], poses: dict,
                  v0: dict, b0: dict, T_cam_imu: np.ndarray, v_sigma_mps: float = 0.1, ba_sigma: float = 0.05,
-                 bg_sigma: float = 1e-3):
+                 bg_sigma: float = 1e-3, accel_bias_sigma_mps2: float | None = None):
         self.chain, self.poses, self.v0, self.b0 = chain, poses, v0, b0
         self.T_cam_imu = gtsam.Pose3(T_cam_imu)
         self.v_prior = gtsam.noiseModel.Isotropic.Sigma(3, v_sigma_mps)
         self.b_prior = gtsam.noiseModel.Diagonal.Sigmas(np.r_[[ba_sigma] * 3, [bg_sigma] * 3])
+        # zero-mean accel bias on every keyframe (see slam.imu_smoother): the heads' priors re-anchor
+        # each window at the last estimate, so without it the bias walks by ba_sigma a window
+        self.ba_abs = None if accel_bias_sigma_mps2 is None else gtsam.noiseModel.Diagonal.Sigmas(
+            np.r_[[accel_bias_sigma_mps2] * 3, [1.0] * 3])
         self.kfs = sorted({k for i, j, _ in chain for k in (i, j)})
 
     def add(self, graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, pose_key) -> None:
@@ -53,6 +57,8 @@ class InertialTerms:
             values.insert(_V(k), np.asarray(self.v0[k], float))
             values.insert(_B(k), gtsam.imuBias.ConstantBias(self.b0[k][:3], self.b0[k][3:]))
             graph.add(gtsam.BetweenFactorPose3(pose_key(k), _I(k), self.T_cam_imu, _RIGID))
+            if self.ba_abs is not None:
+                graph.add(gtsam.PriorFactorConstantBias(_B(k), gtsam.imuBias.ConstantBias(), self.ba_abs))
             if k in heads:
                 graph.add(gtsam.PriorFactorVector(_V(k), np.asarray(self.v0[k], float), self.v_prior))
                 graph.add(gtsam.PriorFactorConstantBias(
