@@ -44,7 +44,8 @@ class ImuSmoother:
 
     def __init__(self, noise: ImuNoise, gravity_mps2: float, lag_s: float = 2.0, noise_scale: float = 5.0,
                  visual_rot_sigma_rad: float = 0.005, visual_pos_sigma_m: float = 0.01, visual_huber: float = 3.0,
-                 vertical_speed_sigma_mps: float | None = None, accel_bias_sigma_mps2: float | None = None):
+                 vertical_speed_sigma_mps: float | None = None, accel_bias_sigma_mps2: float | None = None,
+                 visual_tilt_sigma_rad: float | None = None):
         self.params = preintegration_params(noise, gravity_mps2, noise_scale)
         self.lag_s = lag_s
         # a walking head keeps its height (16 mm of bob): a soft prior on the vertical velocity
@@ -57,9 +58,12 @@ class ImuSmoother:
         # against a true 0.03)
         self._accel_bias = None if accel_bias_sigma_mps2 is None else gtsam.noiseModel.Diagonal.Sigmas(
             np.r_[[accel_bias_sigma_mps2] * 3, [1.0] * 3])
+        # visual_tilt_sigma_rad: the rotation about the IMU's x and y axes (roll and pitch for an upright
+        # head), looser than about z, lets gravity rather than the map's tilt set them
         self._visual_noise = gtsam.noiseModel.Robust.Create(
             gtsam.noiseModel.mEstimator.Huber.Create(visual_huber),
-            gtsam.noiseModel.Diagonal.Sigmas(np.r_[[visual_rot_sigma_rad] * 3, [visual_pos_sigma_m] * 3]))
+            gtsam.noiseModel.Diagonal.Sigmas(np.r_[[visual_tilt_sigma_rad or visual_rot_sigma_rad] * 2, visual_rot_sigma_rad,
+                                                   [visual_pos_sigma_m] * 3]))
         self.i = -1
         self.T_nav_imu = np.eye(4)
         self.v_nav = np.zeros(3)

@@ -69,19 +69,6 @@ def so3_exp(w: np.ndarray) -> np.ndarray:
     return cv2.Rodrigues(w.reshape(3, 1))[0]
 
 
-def shrink_offset(O: np.ndarray, max_m: float, max_rad: float) -> np.ndarray:
-    """The rigid offset O (4x4) moved towards identity by at most max_m of translation and max_rad of
-    rotation (identity once within them)."""
-    t = O[:3, 3]
-    n = np.linalg.norm(t)
-    w = cv2.Rodrigues(O[:3, :3])[0].ravel()
-    a = np.linalg.norm(w)
-    out = np.eye(4)
-    out[:3, 3] = t * (1 - max_m / n) if n > max_m else 0.0
-    out[:3, :3] = so3_exp(w * (1 - max_rad / a)) if a > max_rad else np.eye(3)
-    return out
-
-
 def inv_T(T: np.ndarray) -> np.ndarray:
     """Inverse of a rigid 4x4 transform."""
     out = np.eye(4)
@@ -265,7 +252,14 @@ class KeyframeSlam:
 
     def _catch_up(self) -> None:
         """Shrink the reported pose's offset from the map's by report_catchup_m / _deg (one frame's)."""
-        self._O = shrink_offset(self._O, self.report_catchup_m, self.report_catchup_rad)
+        t = self._O[:3, 3]
+        n = np.linalg.norm(t)
+        w = cv2.Rodrigues(self._O[:3, :3])[0].ravel()
+        a = np.linalg.norm(w)
+        O = np.eye(4)
+        O[:3, 3] = t * (1 - self.report_catchup_m / n) if n > self.report_catchup_m else 0.0
+        O[:3, :3] = so3_exp(w * (1 - self.report_catchup_rad / a)) if a > self.report_catchup_rad else np.eye(3)
+        self._O = O
 
     def finish(self) -> Trajectory:
         self._join_ba()

@@ -43,7 +43,7 @@ import numpy as np
 from harness.types import Estimate, Frame, ImuSample, RigInfo, TrackingStatus
 from slam.imu_init import gravity_and_velocity, rotation_to_z_up, static_gyro_bias
 from slam.imu_smoother import ImuSmoother, preintegration_params
-from slam.keyframe_slam import inv_T, rotation_angle_rad, shrink_offset
+from slam.keyframe_slam import inv_T, rotation_angle_rad
 from slam.stereo import StereoSlam
 from slam.vio_inertial_ba import InertialTerms
 
@@ -60,7 +60,7 @@ class VioSlam(StereoSlam):
                  vertical_speed_sigma_mps: float | None = 0.05, inertial_ba: bool = True,
                  ba_imu_noise_scale: float = 5.0, imu_pred_dev_m: float = 0.03,
                  accel_bias_sigma_mps2: float | None = None, ba_accel_bias_sigma_mps2: float | None = None,
-                 imu_report: bool = True, **options):
+                 visual_tilt_sigma_deg: float | None = None, **options):
         super().__init__(**options)
         self.options.update(init_window_s=init_window_s, smoother_lag_s=smoother_lag_s,
                             imu_noise_scale=imu_noise_scale, visual_rot_sigma_deg=visual_rot_sigma_deg,
@@ -69,11 +69,8 @@ class VioSlam(StereoSlam):
                             vertical_speed_sigma_mps=vertical_speed_sigma_mps, inertial_ba=inertial_ba,
                             ba_imu_noise_scale=ba_imu_noise_scale, imu_pred_dev_m=imu_pred_dev_m,
                             accel_bias_sigma_mps2=accel_bias_sigma_mps2, ba_accel_bias_sigma_mps2=ba_accel_bias_sigma_mps2,
-                            imu_report=imu_report)
-        # the reported pose moves by the smoother's step and catches up with the smoother's pose by at
-        # most report_catchup_m / _deg a frame: on warehouse s1 the map-tracked pose's one-frame steps
-        # erred by 1-6 cm where the smoother's erred by 2-10 mm, and a loop or a restart moves it at once
-        self.imu_report = imu_report
+                            visual_tilt_sigma_deg=visual_tilt_sigma_deg)
+        self.visual_tilt_sigma_rad = None if visual_tilt_sigma_deg is None else np.radians(visual_tilt_sigma_deg)
         self.accel_bias_sigma_mps2, self.ba_accel_bias_sigma_mps2 = accel_bias_sigma_mps2, ba_accel_bias_sigma_mps2
         # a tracked step must land within this of the IMU's 6-DoF prediction (stereo's gate, for a
         # constant-velocity guess, is max_pred_dev_m = 10 cm a frame): on warehouse s1 vio v2 (which
@@ -104,7 +101,8 @@ class VioSlam(StereoSlam):
         self.smoother = ImuSmoother(rig.imu_noise, rig.gravity_mps2, self.smoother_lag_s, self.imu_noise_scale,
                                     self.visual_rot_sigma_rad, self.visual_pos_sigma_m,
                                     vertical_speed_sigma_mps=self.vertical_speed_sigma_mps,
-                                    accel_bias_sigma_mps2=self.accel_bias_sigma_mps2)
+                                    accel_bias_sigma_mps2=self.accel_bias_sigma_mps2,
+                                    visual_tilt_sigma_rad=self.visual_tilt_sigma_rad)
         self.gravity_mps2 = rig.gravity_mps2
         self.rig_imu_noise = rig.imu_noise
         self.T_nav_world = np.eye(4)  # gravity-aligned nav frame (z up) of the visual world, set at init
@@ -122,7 +120,6 @@ class VioSlam(StereoSlam):
         self._next_bias_t = 0.0
         self._t_frame = 0.0
         self._imu_step = False  # the last prediction was the smoother's IMU step
-        self._O_report: np.ndarray | None = None  # reported pose = the smoother's camera pose @ this
         self.stats.update(imu_rejected=0, imu_only_frames=0, smoother_restarts=0, imu_steps_refused=0, bias_estimates=[],
                           gravity_world=None, R_nav_world=None, vio_initialized_t=None, inertial_ba_runs=0)
 
@@ -210,22 +207,17 @@ class VioSlam(StereoSlam):
         t = frame.t - self.camera_imu_time_offset_s
         seen = est.status != TrackingStatus.LOST
         status = est.status
-        T_out = est.T_world_cam
         if not self.smoother.started:
             self._collect_init(t, seen)
         else:
             T_vis = self._nav_imu(self._T) if seen else None
-            T_pred = None if self._pim is None else self._world_cam(self.smoother.predict(self._pim)[0])
             jumped = seen and self._pim is not None and self._far_from_prediction(T_vis)
-            restarts = self.stats["smoother_restarts"]
             if self.stats["loop_closures"] != loops_before or jumped:
                 self._restart(t)  # the visual world moved under the chain
             elif self._pim is not None:
                 self.smoother.add(t, self._pim, T_vis)
                 if np.linalg.norm(self.smoother.v_nav) > self.walk_speed_mps:
                     self._restart(t, self.T_nav_world[:3, :3] @ self._v_world / self._pim.deltaTij())
-            if self.imu_report:
-                T_out = self._report(T_out, T_pred, self.stats["smoother_restarts"] != restarts)
             if not seen and self._lost_since is not None and not self._blind_too_long():
                 status = TrackingStatus.TRACKING  # riding the outage on the IMU
                 self.stats["imu_only_frames"] += 1
@@ -233,20 +225,7 @@ class VioSlam(StereoSlam):
                 self.stats["bias_estimates"].append((round(t, 6), self.smoother.gyro_bias.tolist(),
                                                      self.smoother.accel_bias.tolist()))
                 self._next_bias_t = t + 1.0
-        return Estimate(T_out, status)
-
-    def _report(self, T_base: np.ndarray, T_pred: np.ndarray | None, restarted: bool) -> np.ndarray:
-        """The reported T_world_cam: the smoother's pose times an offset (as stereo's smooth_report,
-        with the smoother's pose for the map's) that takes up the smoother's restarts (a loop, a
-        relocalization jump: it restarted away from its IMU prediction T_pred) and shrinks by
-        report_catchup_m / _deg a frame; T_base (what stereo reports) sets it at the first frame."""
-        T_s = self._world_cam(self.smoother.T_nav_imu)
-        if self._O_report is None:
-            self._O_report = inv_T(T_s) @ T_base
-        elif restarted and T_pred is not None:
-            self._O_report = inv_T(T_s) @ T_pred @ self._O_report
-        self._O_report = shrink_offset(self._O_report, self.report_catchup_m, self.report_catchup_rad)
-        return T_s @ self._O_report
+        return Estimate(est.T_world_cam, status)
 
     def _far_from_prediction(self, T_nav_imu_visual: np.ndarray) -> bool:
         T_pred, _ = self.smoother.predict(self._pim)
