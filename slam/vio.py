@@ -43,7 +43,7 @@ import numpy as np
 from harness.types import Estimate, Frame, ImuSample, RigInfo, TrackingStatus
 from slam.imu_init import gravity_and_velocity, rotation_to_z_up, static_gyro_bias
 from slam.imu_smoother import ImuSmoother, preintegration_params
-from slam.keyframe_slam import inv_T, rotation_angle_rad
+from slam.keyframe_slam import MAP_DEFAULTS, inv_T, rotation_angle_rad
 from slam.stereo import StereoSlam
 from slam.vio_inertial_ba import InertialTerms
 
@@ -51,15 +51,19 @@ from slam.vio_inertial_ba import InertialTerms
 class VioSlam(StereoSlam):
     name = "vio"
     streams: frozenset[str] = frozenset({"left", "right", "imu"})
-    version = "2"  # 2: the visual-inertial local BA
-    map_defaults: ClassVar[dict] = {}  # measured without stereo's MAP_DEFAULTS
+    version = "3"  # 2: the visual-inertial local BA; 3: steps held to the IMU, landmarks to 8 m, accel bias priors, MAP_DEFAULTS
+    # stereo's map settings (loop fusion, the global BA in finish()) but not its smoothed report: on
+    # office/apartment/warehouse s1 the raw map pose had fewer bad frames (14.8/6.7/5.8 %) than the
+    # smoothed one (28.8 % on office); landmarks to the stereo range's 8 m, not 6: warehouse s1's aisles
+    # left 40-55 features nearer than 6 m at 24 s (200+ with depth) and vio v2 lost the map there
+    map_defaults: ClassVar[dict] = {**MAP_DEFAULTS, "smooth_report": False, "max_depth_m": 8.0}
 
     def __init__(self, init_window_s: float = 2.0, smoother_lag_s: float = 2.0, imu_noise_scale: float = 5.0,
                  visual_rot_sigma_deg: float = 0.3, visual_pos_sigma_m: float = 0.03, max_blind_s: float = 3.0,
                  restart_jump_m: float = 0.2, camera_imu_time_offset_s: float = 0.0,
                  vertical_speed_sigma_mps: float | None = 0.05, inertial_ba: bool = True,
                  ba_imu_noise_scale: float = 5.0, imu_pred_dev_m: float = 0.03,
-                 accel_bias_sigma_mps2: float | None = None, ba_accel_bias_sigma_mps2: float | None = None,
+                 accel_bias_sigma_mps2: float | None = 0.3, ba_accel_bias_sigma_mps2: float | None = 0.1,
                  visual_tilt_sigma_deg: float | None = None, **options):
         super().__init__(**options)
         self.options.update(init_window_s=init_window_s, smoother_lag_s=smoother_lag_s,

@@ -26,17 +26,21 @@ from slam.vio import VioSlam
 
 DURATION_S = 12.0
 BLANK_S = (6.0, 8.0)  # 2 s of black frames
-# Final ATE (m, SE3-aligned) of the walk with the blank 2 s, measured with the visual-inertial local BA
-# (vio version 2): vio 25.9 mm; the IMU rotated 5 deg in the extrinsic 299 mm, IMU data x1.02 41.7 mm,
-# a 20 ms time offset uncompensated 87.5 mm. The x1.02 scale is the fault a bias-estimating smoother hides
-# best (its gravity part becomes accel bias): with the IMU in the map's BA it shows (before, with the IMU
-# only in the smoother, x1.02 gave 23.4 mm against vio's 20.2). The bound sits between: 31 % above vio,
-# 23 % below x1.02.
-ATE_BOUND_M = 0.034
+# Measured with vio version 3 (stereo's map defaults, steps held to the IMU, accel bias priors) on the
+# walk with the blank 2 s: final ATE (m, SE3-aligned) vio 20.7 mm; the IMU rotated 5 deg in the
+# extrinsic 257 mm, IMU data x1.02 25.7 mm, a 20 ms time offset uncompensated 37.1 mm. The global BA
+# and the loop-free map hide the x1.02 scale in the final trajectory (within 25 % of vio's), so that
+# fault is judged where it shows: the accel bias estimate and the IMU-carried outage (below).
+ATE_BOUND_M = 0.028  # 35 % above vio, 25 % below the 20 ms offset
 # Largest position error (m, after the same alignment) over the blank 2 s and the 0.5 s after it:
-# measured 49 mm (x1.02: 108 mm, 20 ms: 380 mm, 5 deg: 1.39 m); the status stays "tracking" throughout.
-# Each fault must fail both bounds.
-BLANK_ERR_BOUND_M = 0.075
+# vio 56.7 mm (x1.02: 82.1 mm, 20 ms: 145 mm, 5 deg: 879 mm); the status stays "tracking" throughout.
+BLANK_ERR_BOUND_M = 0.068
+# |accel bias estimate - true bias| (m/s^2) at the walk's last estimate (imu.csv's true bias): vio
+# 0.047, x1.02 0.197 (the 2 % of gravity it cannot hide elsewhere), 5 deg 0.166, 20 ms 0.037
+ACCEL_BIAS_ERR_BOUND = 0.1
+# what each fault breaks, of: "ate" (final ATE), "blank" (the outage's error), "accel_bias"
+FAULT_BREAKS = {"extrinsic5": ("ate", "blank", "accel_bias"), "scale102": ("blank", "accel_bias"),
+                "offset20": ("ate", "blank")}
 
 
 @pytest.fixture(scope="module")
@@ -60,7 +64,7 @@ def _run(recorded, fault: str | None = None, blank=BLANK_S) -> dict:
     """Feed the recorded walk into a new VioSlam, in the replay's order, with one fault: "extrinsic5"
     (told T_imu_cam 5 deg off), "scale102" (gyro and accel x1.02), "offset20" (IMU stamps 20 ms late,
     the system not told); blank: (t0, t1) s of black frames. Returns the final ATE, the largest error
-    around the blank, statuses and stats."""
+    around the blank, the last accel bias estimate's error, statuses and stats."""
     log = SensorLogReader(recorded)
     system = VioSlam()
     rig = log.rig_nominal if fault != "extrinsic5" else _rotated_extrinsic(log.rig_nominal, 5.0)
@@ -85,7 +89,10 @@ def _run(recorded, fault: str | None = None, blank=BLANK_S) -> dict:
     p_al = alignment.umeyama(E[:, :3, 3], G[:, :3, 3], False).apply(E[:, :3, :3], E[:, :3, 3])[1]
     err = np.linalg.norm(p_al - G[:, :3, 3], axis=1)
     around = (t >= blank[0]) & (t < blank[1] + 0.5) if blank else np.zeros(len(t), bool)
+    imu = np.loadtxt(recorded / "imu.csv", delimiter=",", skiprows=1)  # columns 10-12: the true accel bias
+    t_b, _, ba = system.stats["bias_estimates"][-1]
     return {"ate_m": float(np.sqrt(np.mean(err ** 2))), "blank_err_m": float(err[around].max()) if around.any() else None,
+            "accel_bias_err": float(np.linalg.norm(np.array(ba) - imu[np.argmin(np.abs(imu[:, 0] - t_b)), 10:13])),
             "statuses": statuses, "around": around, "stats": system.stats, "G0": G[0], "t": t}
 
 
@@ -101,13 +108,13 @@ def _cached(recorded, fault=None) -> dict:
 
 def test_vio_meets_its_bound_and_rides_two_blank_seconds_on_the_imu(recorded):
     r = _cached(recorded)
-    print("vio", r["ate_m"], r["blank_err_m"])
+    print("vio", r["ate_m"], r["blank_err_m"], r["accel_bias_err"])
     assert 1e-5 < r["ate_m"] < ATE_BOUND_M
     # the 2 s of black frames: tracking throughout on the IMU, within the bound, never lost
     during = [s for s, a in zip(r["statuses"], r["around"]) if a]
     assert during.count("tracking") >= len(during) - 1 and "lost" not in r["statuses"]
     assert r["stats"]["imu_only_frames"] >= 29  # 30 blank frames at 15 Hz
-    assert r["blank_err_m"] < BLANK_ERR_BOUND_M
+    assert r["blank_err_m"] < BLANK_ERR_BOUND_M and r["accel_bias_err"] < ACCEL_BIAS_ERR_BOUND
     # gravity in the system's world (its first camera frame) within 0.5 deg of the truth
     g = np.array(r["stats"]["gravity_world"])
     g_true = r["G0"][:3, :3].T @ np.array([0.0, 0.0, -1.0])
@@ -119,8 +126,12 @@ def test_vio_meets_its_bound_and_rides_two_blank_seconds_on_the_imu(recorded):
 @pytest.mark.parametrize("fault", ["extrinsic5", "scale102", "offset20"])
 def test_each_miscalibration_fails_the_bound(recorded, fault):
     r = _cached(recorded, fault)
-    print(fault, r["ate_m"], r["blank_err_m"])
-    assert r["ate_m"] > ATE_BOUND_M and r["blank_err_m"] > BLANK_ERR_BOUND_M
+    print(fault, r["ate_m"], r["blank_err_m"], r["accel_bias_err"])
+    figures = {"ate": (r["ate_m"], ATE_BOUND_M), "blank": (r["blank_err_m"], BLANK_ERR_BOUND_M),
+               "accel_bias": (r["accel_bias_err"], ACCEL_BIAS_ERR_BOUND)}
+    for what in FAULT_BREAKS[fault]:
+        value, bound = figures[what]
+        assert value > bound, f"{fault}: {what} {value:.4f} within the clean run's bound {bound}"
 
 
 def test_the_imu_between_keyframes_is_split_exactly_at_the_keyframe():
@@ -196,3 +207,40 @@ def test_vio_without_the_imu_stream_is_a_one_line_error():
                   15.0, 200.0, ImuNoise(), False, True, False)
     with pytest.raises(ValueError, match="imu stream"):
         VioSlam().reset(rig)
+
+
+def test_a_tracked_step_must_land_near_the_imu_prediction():
+    """Once the smoother predicts the 6-DoF step, a tracked pose more than imu_pred_dev_m (3 cm) from
+    it is refused (warehouse s1: vio v2 checked no step and took 10-22 cm one-frame jumps into its map
+    until it broke); before that, stereo's 10 cm gate for a constant-velocity guess holds."""
+    from slam.keyframe_slam import so3_exp
+
+    system = VioSlam()
+    T_last = np.eye(4)
+    system._step_pred = np.eye(4)
+    system._step_pred[:3, 3] = [0.0, 0.0, 0.03]  # 3 cm forward
+    system._gyro_step, system._imu_step = True, True
+
+    def step(dx_m: float, turn_deg: float = 0.0) -> np.ndarray:
+        T = system._step_pred.copy()
+        T[0, 3] += dx_m
+        T[:3, :3] = so3_exp(np.radians([0.0, turn_deg, 0.0]))
+        return T
+
+    assert system._agrees_with_gyro(step(0.01), T_last)
+    assert not system._agrees_with_gyro(step(0.05), T_last)
+    assert not system._agrees_with_gyro(step(0.0, turn_deg=3.0), T_last)  # the gyro's 2 deg
+    system._imu_step = False  # the prediction is not the IMU's: stereo's looser gate
+    assert system._agrees_with_gyro(step(0.05), T_last) and not system._agrees_with_gyro(step(0.12), T_last)
+
+
+def test_vio_takes_its_own_map_defaults():
+    """vio declares its map settings (StereoSlam.map_defaults): stereo's loop fusion and global BA,
+    not its smoothed report; landmarks to 8 m. An option given still wins."""
+    from slam.keyframe_slam import MAP_DEFAULTS
+    from slam.stereo import StereoSlam
+
+    vio, stereo = VioSlam(), StereoSlam()
+    assert vio.global_ba and vio.fuse_loops and not vio.smooth_report and vio.max_depth_m == 8.0
+    assert stereo.smooth_report and stereo.max_depth_m == 6.0 and StereoSlam.map_defaults is MAP_DEFAULTS
+    assert not VioSlam(global_ba=False).global_ba
