@@ -27,6 +27,14 @@ stereo map's tilt drifted 4.5 deg over office s1 and the smoother's accel bias t
 The final trajectory is stereo's: loop-closed keyframes (now visual-inertial) and each frame relative
 to its keyframe.
 
+Version 3 (measured on the seed-1 60 m tours, scenes 0.3.0): a tracked step must land within
+`imu_pred_dev_m` (10 cm) of the IMU's 6-DoF prediction (v2 checked none: on warehouse its map took
+10-22 cm one-frame jumps from 21 s and broke at 24 s); landmarks up to the stereo range's 8 m (warehouse's aisles
+left too few nearer than 6 m); zero-mean accel bias priors in the smoother and the inertial BA (the
+bias took up the map's tilt: 0.48 m/s^2 against a true 0.03); and stereo's map settings (loop fusion,
+the global BA in finish()) but its raw, unsmoothed map pose as the report (map_defaults). Warehouse
+1.544 -> 0.387 m, apartment 0.115 -> 0.035 m, office 0.465 -> 0.352 m final ATE.
+
 IMU samples with a non-finite value or a stamp not after the last accepted one are dropped and
 counted in stats["imu_rejected"] (metrics.json slam.imu_rejected). Frame stamps are taken as the IMU's
 clock plus `camera_imu_time_offset_s` (the offset, when known, is compensated).
@@ -62,7 +70,7 @@ class VioSlam(StereoSlam):
                  visual_rot_sigma_deg: float = 0.3, visual_pos_sigma_m: float = 0.03, max_blind_s: float = 3.0,
                  restart_jump_m: float = 0.2, camera_imu_time_offset_s: float = 0.0,
                  vertical_speed_sigma_mps: float | None = 0.05, inertial_ba: bool = True,
-                 ba_imu_noise_scale: float = 5.0, imu_pred_dev_m: float = 0.03,
+                 ba_imu_noise_scale: float = 5.0, imu_pred_dev_m: float = 0.1,
                  accel_bias_sigma_mps2: float | None = 0.3, ba_accel_bias_sigma_mps2: float | None = 0.1,
                  visual_tilt_sigma_deg: float | None = None, **options):
         super().__init__(**options)
@@ -76,9 +84,11 @@ class VioSlam(StereoSlam):
                             visual_tilt_sigma_deg=visual_tilt_sigma_deg)
         self.visual_tilt_sigma_rad = None if visual_tilt_sigma_deg is None else np.radians(visual_tilt_sigma_deg)
         self.accel_bias_sigma_mps2, self.ba_accel_bias_sigma_mps2 = accel_bias_sigma_mps2, ba_accel_bias_sigma_mps2
-        # a tracked step must land within this of the IMU's 6-DoF prediction (stereo's gate, for a
-        # constant-velocity guess, is max_pred_dev_m = 10 cm a frame): on warehouse s1 vio v2 (which
-        # checked no step at all) took 10-22 cm one-frame jumps from 21 s on and broke at 24 s
+        # a tracked step must land within this of the IMU's 6-DoF prediction (stereo's max_pred_dev_m
+        # about its constant-velocity guess): vio v2 checked no step at all (warehouse s1: 10-22 cm
+        # one-frame jumps from 21 s on, broken at 24 s); 3 cm refused good steps in fast head turns
+        # (apartment s1 --look-around 90: final ATE 5.19 m against 0.072 m at 10 cm; warehouse 0.387
+        # against 0.361 m)
         self.imu_pred_dev_m = imu_pred_dev_m
         # the keyframe-to-keyframe factors integrate every sample exactly (_keyframe_imu), yet nearer
         # the nominal noise did worse on the 12 s office s1 walk (final ATE x5 25.9 mm, x2 29.6, x1
@@ -186,7 +196,7 @@ class VioSlam(StereoSlam):
 
     def _agrees_with_gyro(self, T_new: np.ndarray, T_last: np.ndarray) -> bool:
         """Stereo's check, with the translation held to imu_pred_dev_m when the prediction is the
-        IMU's 6-DoF step (the smoother's velocity: good to a few mm a frame)."""
+        IMU's 6-DoF step (the smoother's velocity and bias carried through the frame's samples)."""
         if not (self._gyro_step and self._imu_step):
             return super()._agrees_with_gyro(T_new, T_last)
         dev = inv_T(self._step_pred) @ inv_T(T_last) @ T_new

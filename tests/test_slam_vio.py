@@ -28,15 +28,15 @@ DURATION_S = 12.0
 BLANK_S = (6.0, 8.0)  # 2 s of black frames
 # Measured with vio version 3 (stereo's map defaults, steps held to the IMU, accel bias priors) on the
 # walk with the blank 2 s: final ATE (m, SE3-aligned) vio 20.7 mm; the IMU rotated 5 deg in the
-# extrinsic 257 mm, IMU data x1.02 25.7 mm, a 20 ms time offset uncompensated 37.1 mm. The global BA
+# extrinsic 369 mm, IMU data x1.02 26.7 mm, a 20 ms time offset uncompensated 37.1 mm. The global BA
 # and the loop-free map hide the x1.02 scale in the final trajectory (within 25 % of vio's), so that
 # fault is judged where it shows: the accel bias estimate and the IMU-carried outage (below).
 ATE_BOUND_M = 0.028  # 35 % above vio, 25 % below the 20 ms offset
 # Largest position error (m, after the same alignment) over the blank 2 s and the 0.5 s after it:
-# vio 56.7 mm (x1.02: 82.1 mm, 20 ms: 145 mm, 5 deg: 879 mm); the status stays "tracking" throughout.
+# vio 57.0 mm (x1.02: 80.5 mm, 20 ms: 145 mm, 5 deg: 1.54 m); the status stays "tracking" throughout.
 BLANK_ERR_BOUND_M = 0.068
 # |accel bias estimate - true bias| (m/s^2) at the walk's last estimate (imu.csv's true bias): vio
-# 0.047, x1.02 0.197 (the 2 % of gravity it cannot hide elsewhere), 5 deg 0.166, 20 ms 0.037
+# 0.046, x1.02 0.198 (the 2 % of gravity it cannot hide elsewhere), 5 deg 0.56, 20 ms 0.031
 ACCEL_BIAS_ERR_BOUND = 0.1
 # what each fault breaks, of: "ate" (final ATE), "blank" (the outage's error), "accel_bias"
 FAULT_BREAKS = {"extrinsic5": ("ate", "blank", "accel_bias"), "scale102": ("blank", "accel_bias"),
@@ -210,9 +210,9 @@ def test_vio_without_the_imu_stream_is_a_one_line_error():
 
 
 def test_a_tracked_step_must_land_near_the_imu_prediction():
-    """Once the smoother predicts the 6-DoF step, a tracked pose more than imu_pred_dev_m (3 cm) from
-    it is refused (warehouse s1: vio v2 checked no step and took 10-22 cm one-frame jumps into its map
-    until it broke); before that, stereo's 10 cm gate for a constant-velocity guess holds."""
+    """Once the smoother predicts the 6-DoF step, a tracked pose more than imu_pred_dev_m (10 cm) from
+    it, or turned more than 2 deg from it, is refused (warehouse s1: vio v2 checked no step and took
+    10-22 cm one-frame jumps into its map until it broke)."""
     from slam.keyframe_slam import so3_exp
 
     system = VioSlam()
@@ -227,11 +227,11 @@ def test_a_tracked_step_must_land_near_the_imu_prediction():
         T[:3, :3] = so3_exp(np.radians([0.0, turn_deg, 0.0]))
         return T
 
-    assert system._agrees_with_gyro(step(0.01), T_last)
-    assert not system._agrees_with_gyro(step(0.05), T_last)
+    assert system._agrees_with_gyro(step(0.05), T_last)
+    assert not system._agrees_with_gyro(step(0.12), T_last)
     assert not system._agrees_with_gyro(step(0.0, turn_deg=3.0), T_last)  # the gyro's 2 deg
-    system._imu_step = False  # the prediction is not the IMU's: stereo's looser gate
-    assert system._agrees_with_gyro(step(0.05), T_last) and not system._agrees_with_gyro(step(0.12), T_last)
+    system._gyro_step = False  # no IMU samples came with this frame: nothing to check against
+    assert system._agrees_with_gyro(step(0.12), T_last)
 
 
 def test_vio_takes_its_own_map_defaults():
