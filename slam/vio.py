@@ -27,6 +27,14 @@ stereo map's tilt drifted 4.5 deg over office s1 and the smoother's accel bias t
 The final trajectory is stereo's: loop-closed keyframes (now visual-inertial) and each frame relative
 to its keyframe.
 
+Version 3 (measured on the seed-1 60 m tours, scenes 0.3.0): a tracked step must land within
+`imu_pred_dev_m` (10 cm) of the IMU's 6-DoF prediction (v2 checked none: on warehouse its map took
+10-22 cm one-frame jumps from 21 s and broke at 24 s); landmarks up to the stereo range's 8 m (warehouse's aisles
+left too few nearer than 6 m); zero-mean accel bias priors in the smoother and the inertial BA (the
+bias took up the map's tilt: 0.48 m/s^2 against a true 0.03); and stereo's map settings (loop fusion,
+the global BA in finish()) but its raw, unsmoothed map pose as the report (map_defaults). Warehouse
+1.544 -> 0.387 m, apartment 0.115 -> 0.035 m, office 0.465 -> 0.352 m final ATE.
+
 IMU samples with a non-finite value or a stamp not after the last accepted one are dropped and
 counted in stats["imu_rejected"] (metrics.json slam.imu_rejected). Frame stamps are taken as the IMU's
 clock plus `camera_imu_time_offset_s` (the offset, when known, is compensated).
@@ -35,6 +43,7 @@ clock plus `camera_imu_time_offset_s` (the offset, when known, is compensated).
 from __future__ import annotations
 
 import dataclasses
+from typing import ClassVar
 
 import gtsam
 import numpy as np
@@ -42,7 +51,7 @@ import numpy as np
 from harness.types import Estimate, Frame, ImuSample, RigInfo, TrackingStatus
 from slam.imu_init import gravity_and_velocity, rotation_to_z_up, static_gyro_bias
 from slam.imu_smoother import ImuSmoother, preintegration_params
-from slam.keyframe_slam import inv_T, rotation_angle_rad
+from slam.keyframe_slam import MAP_DEFAULTS, inv_T, rotation_angle_rad
 from slam.stereo import StereoSlam
 from slam.vio_inertial_ba import InertialTerms
 
@@ -50,20 +59,37 @@ from slam.vio_inertial_ba import InertialTerms
 class VioSlam(StereoSlam):
     name = "vio"
     streams: frozenset[str] = frozenset({"left", "right", "imu"})
-    version = "2"  # 2: the visual-inertial local BA
+    version = "3"  # 2: the visual-inertial local BA; 3: steps held to the IMU, landmarks to 8 m, accel bias priors, MAP_DEFAULTS
+    # stereo's map settings (loop fusion, the global BA in finish()) but not its smoothed report: on
+    # office/apartment/warehouse s1 the raw map pose had fewer bad frames (14.8/6.7/5.8 %) than the
+    # smoothed one (28.8 % on office); landmarks to the stereo range's 8 m, not 6: warehouse s1's aisles
+    # left 40-55 features nearer than 6 m at 24 s (200+ with depth) and vio v2 lost the map there
+    map_defaults: ClassVar[dict] = {**MAP_DEFAULTS, "smooth_report": False, "max_depth_m": 8.0}
 
     def __init__(self, init_window_s: float = 2.0, smoother_lag_s: float = 2.0, imu_noise_scale: float = 5.0,
                  visual_rot_sigma_deg: float = 0.3, visual_pos_sigma_m: float = 0.03, max_blind_s: float = 3.0,
                  restart_jump_m: float = 0.2, camera_imu_time_offset_s: float = 0.0,
                  vertical_speed_sigma_mps: float | None = 0.05, inertial_ba: bool = True,
-                 ba_imu_noise_scale: float = 5.0, **options):
+                 ba_imu_noise_scale: float = 5.0, imu_pred_dev_m: float = 0.1,
+                 accel_bias_sigma_mps2: float | None = 0.3, ba_accel_bias_sigma_mps2: float | None = 0.1,
+                 visual_tilt_sigma_deg: float | None = None, **options):
         super().__init__(**options)
         self.options.update(init_window_s=init_window_s, smoother_lag_s=smoother_lag_s,
                             imu_noise_scale=imu_noise_scale, visual_rot_sigma_deg=visual_rot_sigma_deg,
                             visual_pos_sigma_m=visual_pos_sigma_m, max_blind_s=max_blind_s,
                             restart_jump_m=restart_jump_m, camera_imu_time_offset_s=camera_imu_time_offset_s,
                             vertical_speed_sigma_mps=vertical_speed_sigma_mps, inertial_ba=inertial_ba,
-                            ba_imu_noise_scale=ba_imu_noise_scale)
+                            ba_imu_noise_scale=ba_imu_noise_scale, imu_pred_dev_m=imu_pred_dev_m,
+                            accel_bias_sigma_mps2=accel_bias_sigma_mps2, ba_accel_bias_sigma_mps2=ba_accel_bias_sigma_mps2,
+                            visual_tilt_sigma_deg=visual_tilt_sigma_deg)
+        self.visual_tilt_sigma_rad = None if visual_tilt_sigma_deg is None else np.radians(visual_tilt_sigma_deg)
+        self.accel_bias_sigma_mps2, self.ba_accel_bias_sigma_mps2 = accel_bias_sigma_mps2, ba_accel_bias_sigma_mps2
+        # a tracked step must land within this of the IMU's 6-DoF prediction (stereo's max_pred_dev_m
+        # about its constant-velocity guess): vio v2 checked no step at all (warehouse s1: 10-22 cm
+        # one-frame jumps from 21 s on, broken at 24 s); 3 cm refused good steps in fast head turns
+        # (apartment s1 --look-around 90: final ATE 5.19 m against 0.072 m at 10 cm; warehouse 0.387
+        # against 0.361 m)
+        self.imu_pred_dev_m = imu_pred_dev_m
         # the keyframe-to-keyframe factors integrate every sample exactly (_keyframe_imu), yet nearer
         # the nominal noise did worse on the 12 s office s1 walk (final ATE x5 25.9 mm, x2 29.6, x1
         # 33.5): the map and the IMU disagree by more than the sensor's noise (calibration errors, the
@@ -88,7 +114,9 @@ class VioSlam(StereoSlam):
         self.T_cam_imu = inv_T(self.T_imu_cam)
         self.smoother = ImuSmoother(rig.imu_noise, rig.gravity_mps2, self.smoother_lag_s, self.imu_noise_scale,
                                     self.visual_rot_sigma_rad, self.visual_pos_sigma_m,
-                                    vertical_speed_sigma_mps=self.vertical_speed_sigma_mps)
+                                    vertical_speed_sigma_mps=self.vertical_speed_sigma_mps,
+                                    accel_bias_sigma_mps2=self.accel_bias_sigma_mps2,
+                                    visual_tilt_sigma_rad=self.visual_tilt_sigma_rad)
         self.gravity_mps2 = rig.gravity_mps2
         self.rig_imu_noise = rig.imu_noise
         self.T_nav_world = np.eye(4)  # gravity-aligned nav frame (z up) of the visual world, set at init
@@ -105,6 +133,7 @@ class VioSlam(StereoSlam):
         self._kf_state: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # keyframe -> (v_world, bias (6,))
         self._next_bias_t = 0.0
         self._t_frame = 0.0
+        self._imu_step = False  # the last prediction was the smoother's IMU step
         self.stats.update(imu_rejected=0, imu_only_frames=0, smoother_restarts=0, imu_steps_refused=0, bias_estimates=[],
                           gravity_world=None, R_nav_world=None, vio_initialized_t=None, inertial_ba_runs=0)
 
@@ -133,6 +162,7 @@ class VioSlam(StereoSlam):
         the smoother's state carried through them; before initialization the gyro's rotation alone."""
         t_cut = t_frame - self.camera_imu_time_offset_s  # the frame's time on the IMU's clock
         pim = self.smoother.preintegration()
+        self._imu_step = False
         n = sum(1 for t, _, _ in self._imu_buf if t <= t_cut - self.imu_margin_s)
         if n:
             for t, w, a in self._imu_buf[:n]:
@@ -148,6 +178,7 @@ class VioSlam(StereoSlam):
                 self._t_imu = t_cut
             del self._imu_buf[:n]
         self._pim = pim if pim.deltaTij() > 0 else None
+        self._gyro_step = bool(n)  # the step is checked against this prediction (_agrees_with_gyro)
         step = self._velocity.copy()
         if self._pim is None:
             return step
@@ -156,11 +187,20 @@ class VioSlam(StereoSlam):
             imu_step = inv_T(self._world_cam(self.smoother.T_nav_imu)) @ self._world_cam(T_nav_imu)
             # faster than walking: a diverged velocity, whose prediction tracking would follow
             if np.linalg.norm(imu_step[:3, 3]) <= self.walk_speed_mps * pim.deltaTij():
+                self._imu_step = True
                 return imu_step
             self.stats["imu_steps_refused"] += 1
         R_ci = self.T_cam_imu[:3, :3]
         step[:3, :3] = R_ci @ pim.deltaRij().matrix() @ R_ci.T
         return step
+
+    def _agrees_with_gyro(self, T_new: np.ndarray, T_last: np.ndarray) -> bool:
+        """Stereo's check, with the translation held to imu_pred_dev_m when the prediction is the
+        IMU's 6-DoF step (the smoother's velocity and bias carried through the frame's samples)."""
+        if not (self._gyro_step and self._imu_step):
+            return super()._agrees_with_gyro(T_new, T_last)
+        dev = inv_T(self._step_pred) @ inv_T(T_last) @ T_new
+        return rotation_angle_rad(dev[:3, :3]) <= self.max_gyro_dev_rad and np.linalg.norm(dev[:3, 3]) <= self.imu_pred_dev_m
 
     def _dead_reckon(self) -> None:
         """While blind: the IMU's step (the smoother's prediction) for up to max_blind_s; before
@@ -279,7 +319,8 @@ class VioSlam(StereoSlam):
             return pb
         kfs = {k for i, j, _ in chain for k in (i, j)}
         extra = InertialTerms(chain, {k: pb.poses[k] for k in kfs}, {k: self._kf_state[k][0].copy() for k in kfs},
-                              {k: self._kf_state[k][1].copy() for k in kfs}, self.T_cam_imu)
+                              {k: self._kf_state[k][1].copy() for k in kfs}, self.T_cam_imu,
+                              accel_bias_sigma_mps2=self.ba_accel_bias_sigma_mps2)
         return dataclasses.replace(pb, extra=extra)
 
     def _apply_ba(self, res) -> None:
