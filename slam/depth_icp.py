@@ -36,13 +36,17 @@ class DepthCloud:
 
 @dataclass(frozen=True)
 class IcpResult:
-    """T_ref_cur (4x4), the inlier count, their rms point-to-plane distance (m), and the smallest
-    eigenvalue of the data term's information (1/m^2 units mixed: a degeneracy hint)."""
+    """T_ref_cur (4x4), the inlier count, their rms point-to-plane distance (m), the smallest
+    eigenvalue of the data term's information (1/m^2 units mixed: a degeneracy hint), and the inliers'
+    rms distance in units of their depth noise sigma (coeff x z^2: a far wall's 2 cm is a near one's
+    3 mm), with the fraction of associated points that are inliers."""
 
     T_ref_cur: np.ndarray
     n_inliers: int
     rms_m: float
     min_info: float
+    rms_sigma: float = float("nan")
+    inlier_frac: float = float("nan")
 
 
 def make_cloud(depth_m: np.ndarray, K: np.ndarray, depth_range_m: tuple[float, float], stride: int = 4,
@@ -122,7 +126,9 @@ def align(ref: DepthCloud, cur: DepthCloud, T_ref_cur_guess: np.ndarray, prior_s
             T = np.eye(4)
             T[:3, :3], T[:3, 3] = R, t
             rms = float(np.sqrt(np.mean(dist[inl] ** 2))) if inl.any() else np.inf
-            return IcpResult(T, int(inl.sum()), rms, float(np.linalg.eigvalsh(H_data)[0]))
+            rms_sigma = float(np.sqrt(np.mean((dist[inl] / sigma[idx][inl]) ** 2))) if inl.any() else np.inf
+            return IcpResult(T, int(inl.sum()), rms, float(np.linalg.eigvalsh(H_data)[0]), rms_sigma,
+                             float(inl.mean()))
         r = dist / sigma[idx]
         huber = np.where(np.abs(r) <= 2.0, 1.0, 2.0 / np.maximum(np.abs(r), 1e-12))
         g = (J * huber[:, None]).T @ r

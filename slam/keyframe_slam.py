@@ -21,13 +21,22 @@ Per frame (on_frame, one thread, so all of its CPU time is the process's):
    velocity; each lost frame tries the local map, then the whole map (place recognition + PnP),
    refused when the pose found is further from the last good one than walking could take it; success
    says `relocalized`. After `reinit_after_s` of loss the system starts again from a new keyframe.
+   With reanchor_reinit that restarted map is kept apart (tracking and local BA use its keyframes
+   only) until a relocalization against the old map moves it there rigidly, or a loop joins them.
+   With dense_while_lost (off, see MAP_DEFAULTS) lost frames try the ICP too.
 Loop closure: a new keyframe's best place-recognition candidates outside its covisible neighbourhood
 are picked in on_frame, and verified (PnP RANSAC, `loop_min_inliers`, then the candidate's local map)
 on copies in the worker thread; the answer is applied when the next keyframe is made, so runs are
 deterministic. The correction the loop implies must agree with the odometry (at most
 `loop_max_corr_m` + `loop_drift_frac` x path walked since the candidate, and `loop_max_corr_deg`): the
 scenes repeat posters on purpose, and a poster elsewhere gives a pose metres away; such a candidate
-counts in stats["loop_closures_rejected"]. An accepted loop adds a Cauchy edge to the keyframe pose
+counts in stats["loop_closures_rejected"]. The path since the candidate may cross reinitializations
+(a restarted map is off by the dead reckoning, not by drift per metre): each adds loop_reinit_corr_m to
+the translation gate, but such a loop is held until loop_reinit_confirm keyframes found the same world
+correction (5 cm, 0.5 deg). With loop_old_map_only the loop pose is measured against the candidate's
+neighbourhood without the newest keyframes (the loop keyframe's own, where the drift is). With
+gyro_prior_deg the tracked pose is refined once more with the gyro's step as a rotation prior (a
+wall seen from a few metres trades 0.5 deg of turn for 2 cm of slide). An accepted loop adds a Cauchy edge to the keyframe pose
 graph (slam.pose_graph); the optimized keyframes carry their landmarks with them.
 With fuse_loops the loop keyframe's features matched to old landmarks observe them (their own
 landmarks merged into the old ones: ORB-SLAM's fusion), so tracking, local BA and a global BA see the
@@ -61,7 +70,7 @@ from slam.frontend import Features, OrbFrontend, match_descriptors, match_in_win
 from slam.local_ba import LocalBA
 from slam.map import Keyframe, Map
 from slam.place import PlaceDatabase, Vocabulary
-from slam.pnp import pnp_ransac, refine_from_prior, refine_pose, rotation_angle_rad
+from slam.pnp import pnp_ransac, refine_from_prior, refine_pose, refine_with_rotation_prior, rotation_angle_rad
 
 
 def so3_exp(w: np.ndarray) -> np.ndarray:
@@ -87,8 +96,24 @@ def inv_T(T: np.ndarray) -> np.ndarray:
 # The global BA in finish() with the keyframes' relative poses as factors (global_ba_odom_sigmas): on
 # the same tour's saved map, 0.051 -> 0.026 m (rotation 1.7-2.9 mrad and translation 1-2 cm per
 # keyframe pair all gave 0.025-0.028 m; without them 0.071 m, see the module docstring).
+# Session 7, measured on office s1 (rgbd, scenes 0.3.0), each alone on version 5: a reinitialization
+# after 2 s instead of 1 s (the loss is more often relocalized against the old map first) took the
+# final ATE from 1.171 to 0.258 m; the depth-scaled ICP gate (ICP answers of 1.0-1.3 cm rms at 1.0
+# depth sigmas, 97 % inliers, had been refused by the 1 cm gate) took lost frames from 5.4 to 2.9 %.
+# Keeping a reinitialized map apart until it is re-anchored changed nothing there (1.1711 m; no
+# relocalization of that tour lands on the old map while a reinitialized one is young) nor on apartment
+# (0.0259 m). Holding a loop across reinitializations for 3 agreeing keyframes accepted stereo office's
+# closing loop (0.016 m off the truth; the drift gate had refused it and 8 like it). Off: loops measured
+# against the candidate's own neighbourhood only (loop_old_map_only): with the gyro prior and
+# reloc_local_max_rot_deg it took stereo office from 0.668 to 0.493 m (its three accepted closures had
+# been 0.8-2.4 deg off the truth), but with the defaults below rgbd apartment rose from 0.026 to 0.114 m
+# (23 loops accepted, 78 rejected, against 36/38); the gyro prior (gyro_prior_deg 0.02: 1.17 -> 1.42 m
+# on rgbd office, its losses rose from 5.4 to 7.2 %) and dense_while_lost (two whole-tour runs with it
+# ended in a non-rigid pose out of a local BA, cause not found) are off too.
 MAP_DEFAULTS = {"fuse_loops": True, "smooth_report": True, "global_ba": True, "global_ba_iterations": 10,
-                "global_ba_landmarks": 20000, "global_ba_odom_sigmas": (0.003, 0.003, 0.003, 0.01, 0.01, 0.01)}
+                "global_ba_landmarks": 20000, "global_ba_odom_sigmas": (0.003, 0.003, 0.003, 0.01, 0.01, 0.01),
+                "reanchor_reinit": True, "reinit_after_s": 2.0, "icp_max_rms_sigma": 1.5, "icp_min_inlier_frac": 0.8,
+                "loop_reinit_corr_m": 0.75, "loop_reinit_confirm": 3}
 
 
 class KeyframeSlam:
@@ -114,7 +139,11 @@ class KeyframeSlam:
                  loop_max_depth_rel: float = float("inf"), fuse_loops: bool = False, smooth_report: bool = False,
                  report_catchup_m: float = 0.004, report_catchup_deg: float = 0.15,
                  global_ba_loop_sigma_scale: float = 1.0, global_ba_loop_robust: bool = True,
-                 global_ba_odom_sigmas: tuple[float, ...] | None = None):
+                 global_ba_odom_sigmas: tuple[float, ...] | None = None, reanchor_reinit: bool = False,
+                 icp_max_rms_sigma: float | None = None, icp_min_inlier_frac: float = 0.0,
+                 gyro_prior_deg: float | None = None, dense_while_lost: bool = False,
+                 reloc_local_max_rot_deg: float | None = None, loop_old_map_only: bool = False,
+                 loop_reinit_corr_m: float = 0.0, loop_reinit_confirm: int = 3):
         self.options = {k: v for k, v in locals().items() if k not in ("self", "__class__")}
         self.options["icp_prior_sigmas"] = list(icp_prior_sigmas)
         self.loop_closure = loop_closure
@@ -150,6 +179,7 @@ class KeyframeSlam:
         # a degree a frame, the walking velocity's translation to about a centimetre
         self.icp_prior_sigmas = np.asarray(icp_prior_sigmas, float)
         self.icp_depth_sigma_coeff = icp_depth_sigma_coeff  # depth sigma = coeff * z^2 (m)
+        self.icp_max_rms_sigma, self.icp_min_inlier_frac = icp_max_rms_sigma, icp_min_inlier_frac
         self.global_ba, self.global_ba_iterations = global_ba, global_ba_iterations
         self.global_ba_landmarks = global_ba_landmarks
         self.global_ba_loop_sigma_scale, self.global_ba_loop_robust = global_ba_loop_sigma_scale, global_ba_loop_robust
@@ -158,6 +188,17 @@ class KeyframeSlam:
         self.global_ba_odom_sigmas = None if global_ba_odom_sigmas is None else np.asarray(global_ba_odom_sigmas, float)
         if global_ba_odom_sigmas is not None:
             self.options["global_ba_odom_sigmas"] = list(global_ba_odom_sigmas)
+        # a relocalization against the map from before a reinitialization moves the keyframes made
+        # since (and their landmarks) rigidly into that map (_reanchor_segment)
+        self.reanchor_reinit = reanchor_reinit
+        self.dense_while_lost = dense_while_lost  # lost frames try dense_track too (after map and place)
+        self.loop_old_map_only = loop_old_map_only
+        # the drift gate's allowance per reinitialization on the path since the candidate (a
+        # reinitialized map starts from the dead-reckoned pose), and how many loops must agree on it
+        self.loop_reinit_corr_m, self.loop_reinit_confirm = loop_reinit_corr_m, loop_reinit_confirm
+        self.reloc_local_max_rot_rad = None if reloc_local_max_rot_deg is None else np.radians(reloc_local_max_rot_deg)
+        # sigma (deg) of the gyro's rotation over one frame step, as a prior of the tracked pose
+        self.gyro_prior_rad = None if gyro_prior_deg is None else np.radians(gyro_prior_deg)
         self.frontend = OrbFrontend(n_features)
         self.vocab = Vocabulary.load()
 
@@ -186,6 +227,9 @@ class KeyframeSlam:
         self._velocity = np.eye(4)  # T_prev_cam^-1 T_cam of the last tracked step
         self._v_world = np.zeros(3)  # smoothed camera displacement per frame, world frame (m)
         self._ref_kf = -1
+        self._segment_kf: int | None = None  # first keyframe of the map restarted by the last reinitialization
+        self._reinit_kfs: list[int] = []  # every reinitialization's first keyframe
+        self._held_loops: list[tuple[int, np.ndarray]] = []  # (keyframe's frame, world correction) held
         self._lost_since: float | None = None
         self._frames_dense = 0  # frames in a row tracked by dense_track
         self._gyro_step = False  # the last prediction's rotation came from the gyro
@@ -299,11 +343,12 @@ class KeyframeSlam:
         z = self.dense_depth(frame)
         return None if z is None else make_cloud(z, self.K, self.depth_range, self.icp_stride)
 
-    def dense_track(self, frame: Frame, T_pred: np.ndarray) -> np.ndarray | None:
+    def dense_track(self, frame: Frame, T_pred: np.ndarray, T_prev: np.ndarray | None = None) -> np.ndarray | None:
         """T_world_cam of this frame where the features failed: point-to-plane ICP of its dense depth
-        against the previous frame's (slam.depth_icp), from and held to the prediction T_pred (the
-        gyro's rotation, the walking velocity); accepted with at least icp_min_inliers points within
-        icp_max_rms_m rms of the surface. None without dense depth or when ICP fails too."""
+        against the previous frame's (slam.depth_icp; that frame's pose T_prev, default the last
+        one), from and held to the prediction T_pred (the gyro's rotation, the walking velocity);
+        accepted with at least icp_min_inliers points within icp_max_rms_m rms of the surface (or the
+        depth-scaled gate, _icp_refusal). None without dense depth or when ICP fails too."""
         if not self.dense_fallback or self._prev_frame is None:
             return None
         if self._prev_cloud is None:
@@ -311,16 +356,37 @@ class KeyframeSlam:
         self._cur_cloud = self._cloud_of(frame)
         if self._prev_cloud is None or self._cur_cloud is None:
             return None
-        T_prev = self._T  # the previous frame's pose: its cloud's
+        T_prev = self._T if T_prev is None else T_prev  # the previous frame's pose: its cloud's
         res = align(self._prev_cloud, self._cur_cloud, inv_T(T_prev) @ T_pred, self.icp_prior_sigmas,
                     depth_sigma_coeff=self.icp_depth_sigma_coeff)
-        if res is None or res.n_inliers < self.icp_min_inliers or res.rms_m > self.icp_max_rms_m:
-            return None
-        T = T_prev @ res.T_ref_cur
-        if not (np.isfinite(T).all() and self._plausible_step(T, T_prev, 1) and self._agrees_with_gyro(T, T_prev)):
+        why = self._icp_refusal(res)
+        T = None if res is None else T_prev @ res.T_ref_cur
+        if why is None and not (np.isfinite(T).all() and self._plausible_step(T, T_prev, 1)
+                                and self._agrees_with_gyro(T, T_prev)):
+            why = "step"
+        if why is not None:
+            # (frame, why, inliers, rms m, rms in depth sigmas, inlier fraction): where the fallback fails
+            self.stats.setdefault("dense_refused", []).append(
+                (frame.index, why) + (() if res is None else (res.n_inliers, round(res.rms_m, 4),
+                                                              round(res.rms_sigma, 3), round(res.inlier_frac, 3))))
             return None
         self._n_tracked = res.n_inliers
         return T
+
+    def _icp_refusal(self, res) -> str | None:
+        """Why an ICP answer is refused (None: accepted): no answer, too few inliers, or too far from
+        the surface: rms over icp_max_rms_m, or with icp_max_rms_sigma set, rms over that many depth
+        sigmas (coeff x z^2, so a far wall's noisier depth is judged by its own noise) or fewer than
+        icp_min_inlier_frac of the associated points within 2.5 sigma."""
+        if res is None:
+            return "none"
+        if res.n_inliers < self.icp_min_inliers:
+            return "inliers"
+        if self.icp_max_rms_sigma is None:
+            return "rms" if res.rms_m > self.icp_max_rms_m else None
+        if res.rms_sigma > self.icp_max_rms_sigma or res.inlier_frac < self.icp_min_inlier_frac:
+            return "rms_sigma"
+        return None
 
     def _frame_done(self, frame: Frame) -> None:
         """End of on_frame: this frame is the next one's dense reference (its cloud made only if used)."""
@@ -366,33 +432,42 @@ class KeyframeSlam:
         if res is None or not self._plausible_step(res[0], self._T, 1):
             T_dense = self.dense_track(frame, T_pred)
             if T_dense is not None:
-                # the features failed, the depth did not: track on, and start a keyframe from this
-                # pose as soon as the view has enough features for one (a new part of the room)
-                self._via = "dense"
-                self.stats["dense_frames"] += 1
-                self._accept(T_dense)
-                self._frames_dense += 1
-                if self._frames_dense >= self.dense_kf_after:
-                    if self._new_keyframe(frame, feats, np.full(len(feats), -1), min_new=self.min_tracked + 20) is not None:
-                        self._frames_dense = 0
-                return TrackingStatus.TRACKING
+                return self._track_dense(frame, feats, T_dense)
             self._lost_since = frame.t
             self._t_last_good = self._frame_refs[-1][0] if self._frame_refs else frame.t
             self._dead_reckon()
             return TrackingStatus.LOST
         self._frames_dense = 0
         self._n_tracked, self._via = res[2], "map"
-        self._accept(res[0])
+        self._accept(self._with_gyro_prior(res[0], feats, res[1]))
         self._maybe_keyframe(frame, feats, res[1])
         return TrackingStatus.TRACKING
 
+    def _track_dense(self, frame: Frame, feats: Features, T_dense: np.ndarray) -> TrackingStatus:
+        """The features failed, the depth did not (dense_track found T_dense): track on, and start a
+        keyframe from this pose as soon as the view has enough features for one (a new part of the room)."""
+        self._via = "dense"
+        self.stats["dense_frames"] += 1
+        self._accept(T_dense)
+        self._frames_dense += 1
+        if self._frames_dense >= self.dense_kf_after:
+            if self._new_keyframe(frame, feats, np.full(len(feats), -1), min_new=self.min_tracked + 20) is not None:
+                self._frames_dense = 0
+        return TrackingStatus.TRACKING
+
     def _recover(self, frame: Frame, feats: Features) -> TrackingStatus:
+        T_prev, gyro_step = self._T, self._gyro_step
         self._dead_reckon()
         self._gyro_step = False  # the held pose has taken the gyro's rotation: no step to check
         # the local map at the held pose first (a short loss: a blurred or covered frame), then the
         # whole map by place recognition
         res = self._track_local_map(feats, self._T, self._ref_kf, 3 * self.window_px, T_last=self._T)
         self._via = "local"
+        if (res is not None and self.reloc_local_max_rot_rad is not None
+                and rotation_angle_rad(self._T[:3, :3].T @ res[0][:3, :3]) > self.reloc_local_max_rot_rad):
+            # the map the camera tracked a moment ago, turned away from where the gyro held the pose:
+            # a wrong match (measured on office s1: an 8 deg jump on 35 inliers)
+            res = None
         if res is None:
             res = self._relocalize(frame, feats)
             self._via = "place"
@@ -401,17 +476,64 @@ class KeyframeSlam:
             self.stats["relocalizations"] += 1
             self._lost_since = None
             self._velocity = np.eye(4)
-            self._T = res[0]
+            T_held, self._T = self._T, res[0]
             self._frames_since_kf = 0
+            if self.reanchor_reinit:
+                self._reanchor_segment(T_held)
             return TrackingStatus.RELOCALIZED
+        if self.dense_while_lost:
+            # neither map nor place: the depth against the last frame's, from the dead-reckoned pose
+            # (a plain wall's loss is bridged as tracking, the step checked against the gyro's)
+            self._gyro_step = gyro_step
+            T_dense = self.dense_track(frame, self._T, T_prev=T_prev)
+            self._gyro_step = False
+            if T_dense is not None:
+                self._lost_since = None
+                self._T = T_prev  # the step is taken from the last frame, not from the held pose
+                return self._track_dense(frame, feats, T_dense)
         if frame.t - self._lost_since >= self.reinit_after_s:
             # start again at the held pose: a new keyframe that the pose graph links to the last one
-            if self._new_keyframe(frame, feats, np.full(len(feats), -1), min_new=50) is not None:
+            kf_id = self._new_keyframe(frame, feats, np.full(len(feats), -1), min_new=50)
+            if kf_id is not None:
+                self._segment_kf = kf_id
+                self._reinit_kfs.append(kf_id)
                 self.stats["reinitializations"] += 1
                 self._via = "reinit"
                 self._lost_since = None
                 self._velocity = np.eye(4)
         return TrackingStatus.LOST
+
+    def _local_map_keyframes(self, ref_kf: int) -> list[int]:
+        """The keyframes whose landmarks tracking against ref_kf projects: Map.local_keyframes, and
+        with reanchor_reinit, while a reinitialized map is not yet anchored to the old one, only those
+        of ref_kf's side (the two disagree by the dead reckoning's error: tracking both at once bends
+        the pose between them)."""
+        ids = self.map.local_keyframes(ref_kf)
+        s = self._segment_kf
+        if not self.reanchor_reinit or s is None:
+            return ids
+        return [k for k in ids if (k >= s) == (ref_kf >= s)]
+
+    def _reanchor_segment(self, T_held: np.ndarray) -> None:
+        """A relocalization (now self._T, at self._ref_kf) against the map from before the last
+        reinitialization: the keyframes made since it, and their landmarks, were placed from the
+        dead-reckoned pose T_held and are moved by the same rigid correction (self._T T_held^-1), so
+        that the local map is one map again. Measured on office s1 (scenes 0.3.0): a reinitialization
+        0.15 m / 2.7 deg off, relocalized 3 frames later against the old map; tracking the two maps
+        at once then turned the camera 13 deg off the truth in 65 frames."""
+        s = self._segment_kf
+        if s is None or self._ref_kf >= s:
+            return
+        self._segment_kf = None
+        self._join_ba()  # a local BA of the segment lands before the segment moves
+        C = self._T @ inv_T(T_held)  # world correction: where the old map puts what the segment held
+        m = self.map
+        for k in m.keyframes[s:]:
+            k.T_world_cam = C @ k.T_world_cam
+        n = m.n_landmarks
+        sel = np.flatnonzero(m.first_kf[:n] >= s)
+        m.pos_world[sel] = m.pos_world[sel] @ C[:3, :3].T + C[:3, 3]
+        self.stats["reanchored_segments"] = self.stats.get("reanchored_segments", 0) + 1
 
     def _dead_reckon(self) -> None:
         """While blind: the gyro's rotation (as the motion prior has it) and the smoothed walking
@@ -430,6 +552,27 @@ class KeyframeSlam:
         self._velocity = inv_T(self._T) @ T_world_cam
         self._T = T_world_cam
         self._frames_since_kf += 1
+
+    def _with_gyro_prior(self, T_world_cam: np.ndarray, feats: Features, feat_lm: np.ndarray) -> np.ndarray:
+        """With gyro_prior_deg: the tracked pose refined once more on its matched landmarks, its
+        rotation held to the gyro's step from the last frame within gyro_prior_deg (slam.pnp's
+        refine_with_rotation_prior). Measured on office s1 (scenes 0.3.0): frames tracked on 60-100
+        landmarks of one plane turned 0.3-0.7 deg a frame off the truth, the same way frame after frame
+        (13 deg in 65 frames, a keyframe every second frame), where the gyro's step was good to
+        0.01-0.08 deg."""
+        fi = np.flatnonzero(feat_lm >= 0)
+        if self.gyro_prior_rad is None or not self._gyro_step or len(fi) < 6:
+            return T_world_cam
+        R_world_cam_prior = self._T[:3, :3] @ self._step_pred[:3, :3]
+        T_cw = refine_with_rotation_prior(inv_T(T_world_cam), self.map.pos_world[feat_lm[fi]], feats.uv[fi],
+                                          self.sigma_of_octave[feats.octave[fi]], self.K, R_world_cam_prior.T,
+                                          self.gyro_prior_rad)
+        T = inv_T(T_cw)
+        moved = inv_T(T_world_cam) @ T  # a refinement, not a new answer: a few cm and degrees at most
+        if not (np.isfinite(T).all() and np.linalg.norm(moved[:3, 3]) <= 0.05
+                and rotation_angle_rad(moved[:3, :3]) <= np.radians(2.0)):
+            return T_world_cam
+        return T
 
     def _plausible_step(self, T_new: np.ndarray, T_old: np.ndarray, frames: float) -> bool:
         step = inv_T(T_old) @ T_new
@@ -505,7 +648,7 @@ class KeyframeSlam:
         """Pose and feature -> landmark ids against the local map of ref_kf, or None. With T_last
         (tracking: T_guess is a prediction from it) the pose is refined from the prediction first and
         PnP RANSAC is the fallback; either answer must be a plausible step from T_last."""
-        lms = self.map.landmarks_of(self.map.local_keyframes(ref_kf))
+        lms = self.map.landmarks_of(self._local_map_keyframes(ref_kf))
         first = None
         def plausible(res):
             return T_last is None or (self._plausible_step(res[0], T_last, 1) and self._agrees_with_gyro(res[0], T_last))
@@ -571,6 +714,10 @@ class KeyframeSlam:
         the same points whatever the thread's speed, so the same seed gives the same trajectory."""
         m = self.map
         window = list(range(max(0, len(m.keyframes) - self.ba_window), len(m.keyframes)))
+        if self.reanchor_reinit and self._segment_kf is not None:
+            # a reinitialized map not yet anchored shares no landmark with the old one: alone in the
+            # window (its oldest keyframe fixed), else nothing would hold it in place
+            window = [k for k in window if k >= self._segment_kf] or window
         problem = self._ba_problem(window)
         self._kf_since_ba = 0
         self.stats["local_ba_runs"] += 1
@@ -695,21 +842,25 @@ class KeyframeSlam:
         own = m.keyframes[cand].lm_ids
         own = own[own >= 0]
         own = own[m.alive[own]]
-        local = m.landmarks_of(m.local_keyframes(cand))
+        # with loop_old_map_only the candidate's neighbourhood without the newest keyframes (kf's own,
+        # placed by the drift the loop is to measure: with them the loop pose is a blend of both)
+        local = m.landmarks_of(m.local_keyframes(cand, n_recent=0 if self.loop_old_map_only else 5))
         p = np.array([k.T_world_cam[:3, 3] for k in m.keyframes[cand: kf.id + 1]])
         return {"kf": kf.id, "cand": cand, "feats": kf.feats, "T_kf": kf.T_world_cam.copy(),
                 "T_cand": m.keyframes[cand].T_world_cam.copy(),
                 "own_p": m.pos_world[own].copy(), "own_desc": m.desc[own].copy(),
                 "local_p": m.pos_world[local].copy(), "local_desc": m.desc[local].copy(), "local_ids": local,
                 "u_right": kf.u_right.copy(), "kf_frame": kf.frame_index, "cand_frame": m.keyframes[cand].frame_index,
-                "walked_m": float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum()) if len(p) > 1 else 0.0}
+                "walked_m": float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum()) if len(p) > 1 else 0.0,
+                "reinits": sum(1 for r in self._reinit_kfs if cand < r <= kf.id)}
 
-    def _loop_gate(self, corr: np.ndarray, walked_m: float) -> bool:
+    def _loop_gate(self, corr: np.ndarray, walked_m: float, reinits: int = 0) -> bool:
         """Whether the correction corr (T_kf_now^-1 T_kf_loop) that a loop implies is one the odometry
         could have drifted: translation within loop_max_corr_m + loop_drift_frac x walked, rotation
         within loop_max_corr_deg + loop_drift_deg_per_m x walked (the gyro-held rotation drifts little:
         a repeated poster seen from a wrong place turns the correction by degrees)."""
-        return bool(np.linalg.norm(corr[:3, 3]) <= self.loop_max_corr_m + self.loop_drift_frac * walked_m
+        return bool(np.linalg.norm(corr[:3, 3]) <= (self.loop_max_corr_m + self.loop_drift_frac * walked_m
+                                                    + self.loop_reinit_corr_m * reinits)
                     and rotation_angle_rad(corr[:3, :3]) <= self.loop_max_corr_rad + self.loop_drift_rad_per_m * walked_m)
 
     def _depth_agreement(self, q: dict, T_loop: np.ndarray, feat_pt: np.ndarray) -> float:
@@ -746,10 +897,16 @@ class KeyframeSlam:
                     "corr_deg": float(np.degrees(rotation_angle_rad(corr[:3, :3]))), "walked_m": q["walked_m"],
                     "depth_rel": depth_rel if np.isfinite(depth_rel) else None,
                     "T_cand_kf": (inv_T(q["T_cand"]) @ T_loop).tolist()}
-            if not self._loop_gate(corr, q["walked_m"]) or depth_rel > self.loop_max_depth_rel:
+            if depth_rel > self.loop_max_depth_rel or not self._loop_gate(corr, q["walked_m"], q.get("reinits", 0)):
                 out.append((q["kf"], q["cand"], "rejected", None, info))  # an aliased place (a repeated poster)
                 continue
             info["feat_lm"] = np.where(feat_pt >= 0, q["local_ids"][np.maximum(feat_pt, 0)], -1)
+            if not self._loop_gate(corr, q["walked_m"]):
+                # within the drift gate only thanks to the reinitializations crossed: held until
+                # loop_reinit_confirm keyframes have found the same correction (_apply_loop_outcomes)
+                info["C_world"] = T_loop @ inv_T(q["T_kf"])
+                out.append((q["kf"], q["cand"], "held", inv_T(q["T_cand"]) @ T_loop, info))
+                continue
             out.append((q["kf"], q["cand"], "accepted", inv_T(q["T_cand"]) @ T_loop, info))
             break
         return out
@@ -759,15 +916,30 @@ class KeyframeSlam:
         verdict = None
         for kf_id, cand, verdict, T_cand_kf, *rest in outcomes:
             info = rest[0] if rest else {}
+            if verdict == "held":
+                verdict = self._confirm_held_loop(info)
             if verdict != "unverified":
-                self.stats["loop_checks"].append({"verdict": verdict, **{k: v for k, v in info.items() if k != "feat_lm"}})
+                self.stats["loop_checks"].append({"verdict": verdict, **{k: v for k, v in info.items()
+                                                                          if k not in ("feat_lm", "C_world")}})
             if verdict == "unverified":
                 self.stats["loop_candidates_unverified"] += 1
             elif verdict == "rejected":
                 self.stats["loop_closures_rejected"] += 1
             else:
-                self._close_loop_edge(kf_id, cand, T_cand_kf, info.get("feat_lm"))
+                self._close_loop_edge(kf_id, cand, T_cand_kf, feat_lm=info.get("feat_lm"))
         return verdict
+
+    def _confirm_held_loop(self, info: dict) -> str:
+        """A loop beyond the drift gate but within its reinitialization allowance: "accepted" once
+        loop_reinit_confirm loops held so far (this one included) found the same world correction
+        (within 5 cm and 0.5 deg: a drifted map is off by one rigid move; a repeated poster seen from
+        elsewhere agrees too, so this holds only after a reinitialization, where the dead reckoning's
+        error is not bounded by the drift per metre), else "rejected" (and kept for the next)."""
+        C, kf = info["C_world"], info["kf_frame"]
+        same = {k for k, H in self._held_loops if np.linalg.norm(H[:3, 3] - C[:3, 3]) <= 0.05
+                and rotation_angle_rad(H[:3, :3].T @ C[:3, :3]) <= np.radians(0.5)} | {kf}
+        self._held_loops.append((kf, C))
+        return "accepted" if len(same) >= self.loop_reinit_confirm else "rejected"
 
     def _verify_points(self, feats: Features, own_p: np.ndarray, own_desc: np.ndarray, local_p: np.ndarray,
                        local_desc: np.ndarray, min_inliers: int) -> np.ndarray | None:
@@ -849,6 +1021,8 @@ class KeyframeSlam:
         if feat_lm is not None and self.fuse_loops:
             self.stats["loop_fused_landmarks"] += self._fuse(kf_id, feat_lm)
         self._last_loop_kf = kf_id
+        if self._segment_kf is not None and cand < self._segment_kf <= kf_id:
+            self._segment_kf = None  # the pose graph has placed the reinitialized map in the old one
         self.stats["loop_closures"] += 1
         # (older frame, newer frame, measured T_old_new) so that a benchmark can judge it against truth
         self.stats["loop_closure_pairs"].append((m.keyframes[cand].frame_index, m.keyframes[kf_id].frame_index,

@@ -86,3 +86,49 @@ def pnp_ransac(p_world: np.ndarray, uv: np.ndarray, sigma_px: np.ndarray, K: np.
     if inl.sum() < min_inliers:
         return None
     return T, inl
+
+
+def refine_with_rotation_prior(T_cam_world: np.ndarray, p_world: np.ndarray, uv: np.ndarray, sigma_px: np.ndarray,
+                               K: np.ndarray, R_cam_world_prior: np.ndarray, sigma_rot_rad: float,
+                               iterations: int = 5, huber_px: float = 2.45) -> np.ndarray:
+    """Motion-only Gauss-Newton on matched points (pixels weighted by 1/sigma_px, Huber beyond
+    huber_px sigmas) plus a prior holding the rotation to R_cam_world_prior within sigma_rot_rad (the
+    gyro's: a view of one plane a few metres off trades a turn for a slide, 0.5 deg for 2 cm, which
+    the pixels alone cannot tell apart and the gyro can). Returns T_cam_world."""
+    R, t = T_cam_world[:3, :3].copy(), T_cam_world[:3, 3].copy()
+    fx, fy = K[0, 0], K[1, 1]
+    w_prior = 1.0 / sigma_rot_rad ** 2
+    for _ in range(iterations):
+        pc = p_world @ R.T + t
+        z = pc[:, 2]
+        ok = z > 1e-3
+        if ok.sum() < 6:
+            break
+        pc, zz, obs, s = pc[ok], z[ok], uv[ok], sigma_px[ok]
+        u = fx * pc[:, 0] / zz + K[0, 2]
+        v = fy * pc[:, 1] / zz + K[1, 2]
+        r = np.concatenate([(u - obs[:, 0]) / s, (v - obs[:, 1]) / s])
+        # d(pc)/d(xi) for the left perturbation R <- exp(w) R, t <- exp(w) t + dt: [-[pc]x | I]
+        n = len(zz)
+        du = np.stack([fx / zz, np.zeros(n), -fx * pc[:, 0] / zz ** 2], 1) / s[:, None]
+        dv = np.stack([np.zeros(n), fy / zz, -fy * pc[:, 1] / zz ** 2], 1) / s[:, None]
+        Ju = np.hstack([np.cross(pc, du), du])  # du . (w x pc) = w . (pc x du)
+        Jv = np.hstack([np.cross(pc, dv), dv])
+        J = np.vstack([Ju, Jv])
+        a = np.abs(r)
+        wt = np.where(a <= huber_px, 1.0, huber_px / np.maximum(a, 1e-12))
+        H = (J * wt[:, None]).T @ J
+        g = (J * wt[:, None]).T @ r
+        e_rot = cv2.Rodrigues(R @ R_cam_world_prior.T)[0].ravel()  # the rotation's offset from the prior
+        H[:3, :3] += w_prior * np.eye(3)
+        g[:3] += w_prior * e_rot
+        xi = -np.linalg.solve(H, g)
+        if not np.isfinite(xi).all() or np.linalg.norm(xi) > 0.5:
+            break  # diverging: keep the last pose (the caller checks how far it moved)
+        dR = cv2.Rodrigues(xi[:3].reshape(3, 1))[0]
+        R, t = dR @ R, dR @ t + xi[3:]
+        if np.linalg.norm(xi) < 1e-8:
+            break
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = R, t
+    return T
