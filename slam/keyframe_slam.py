@@ -109,11 +109,11 @@ def inv_T(T: np.ndarray) -> np.ndarray:
 # been 0.8-2.4 deg off the truth), but with the defaults below rgbd apartment rose from 0.026 to 0.114 m
 # (23 loops accepted, 78 rejected, against 36/38); the gyro prior (gyro_prior_deg 0.02: 1.17 -> 1.42 m
 # on rgbd office, its losses rose from 5.4 to 7.2 %) and dense_while_lost (two whole-tour runs with it
-# ended in a non-rigid pose out of a local BA, cause not found) are off too.
+# ended in a non-rigid pose out of a local BA, cause not found) are off too; so is the depth-scaled
+# ICP gate (icp_max_rms_sigma): with it beside the options below, rgbd office rose to 2.387 m (lost 2.6 %).
 MAP_DEFAULTS = {"fuse_loops": True, "smooth_report": True, "global_ba": True, "global_ba_iterations": 10,
                 "global_ba_landmarks": 20000, "global_ba_odom_sigmas": (0.003, 0.003, 0.003, 0.01, 0.01, 0.01),
-                "reanchor_reinit": True, "reinit_after_s": 2.0, "icp_max_rms_sigma": 1.5, "icp_min_inlier_frac": 0.8,
-                "loop_reinit_corr_m": 0.75, "loop_reinit_confirm": 3}
+                "reanchor_reinit": True, "reinit_after_s": 2.0, "loop_reinit_corr_m": 0.75, "loop_reinit_confirm": 3}
 
 
 class KeyframeSlam:

@@ -21,8 +21,8 @@ class RgbdSlam(KeyframeSlam):
     # the gyro is its motion prior between frames and its dead reckoning while blind (slam/keyframe_slam.py)
     streams: frozenset[str] = frozenset({"left", "depth", "imu"})
     # 4: loop fusion, smoothed online pose; 5: global BA with odometry factors; 6: the session-7 MAP_DEFAULTS
-    # (reinitialized maps kept apart and re-anchored, 2 s before a reinit, depth-scaled ICP gate, loops
-    # measured against the old map only, loops across a reinit held for 3 agreeing keyframes)
+    # (reinitialized maps kept apart and re-anchored, 2 s before a reinit, loops
+    # across a reinit held for 3 agreeing keyframes)
     version = "6"
 
     def __init__(self, virtual_baseline_m: float = 0.08, depth_noise_coeff: float = 0.0015,

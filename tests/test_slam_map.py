@@ -221,15 +221,16 @@ def test_plain_wall_frames_track_on_depth_and_a_blank_depth_is_lost(recorded):
     rgbd keeps tracking on its depth ICP fallback (status tracking, frame_log says dense) and the pose
     after them is where ground truth puts it; with the depth blanked too the same frames are lost.
     This view reaches 8 m, where a fixed 1 cm rms gate (set for a plain wall a metre or two away)
-    refused the ICP (rms 1.8 cm measured on such views); the default gate (version 6) judges the rms
-    in units of each point's depth noise (sigma = coeff x z^2), so it passes as it is."""
+    refused the ICP (rms 1.8 cm measured on such views); the depth-scaled gate (icp_max_rms_sigma,
+    off in the defaults) judges the rms in units of each point's depth noise (sigma = coeff x z^2),
+    so it passes as it is."""
     from harness.record import SensorLogReader
 
     log = SensorLogReader(recorded)
     frames = [(f, gt) for f, gt in log.frames(streams=frozenset({"left", "depth"}))]
     wall = range(40, 50)
     for blank_depth in (False, True):
-        system = RgbdSlam()
+        system = RgbdSlam(icp_max_rms_sigma=1.5, icp_min_inlier_frac=0.8)
         system.reset(log.rig_nominal)
         est = {}
         for f, _ in frames:
