@@ -112,8 +112,11 @@ def inv_T(T: np.ndarray) -> np.ndarray:
 # ended in a non-rigid pose out of a local BA, cause not found) are off too; so is the depth-scaled
 # ICP gate (icp_max_rms_sigma): with it beside the options below, rgbd office rose to 2.387 m (lost 2.6 %).
 MAP_DEFAULTS = {"fuse_loops": True, "smooth_report": True, "global_ba": True, "global_ba_iterations": 10,
-                "global_ba_landmarks": 20000, "global_ba_odom_sigmas": (0.003, 0.003, 0.003, 0.01, 0.01, 0.01),
-                "reanchor_reinit": True, "reinit_after_s": 2.0, "loop_reinit_corr_m": 0.75, "loop_reinit_confirm": 3}
+                "global_ba_landmarks": 20000, "global_ba_odom_sigmas": (0.003, 0.003, 0.003, 0.01, 0.01, 0.01)}
+# rgbd's beyond MAP_DEFAULTS (version 6; see above for office). Not stereo's: with them stereo scored
+# worse on all three tours (apartment 0.138 -> 0.226 m, office 0.668 -> 0.827, warehouse 0.856 -> 1.050:
+# without a dense fallback the 2 s before a reinitialization are dead reckoned), so stereo stays version 5.
+REINIT_DEFAULTS = {"reanchor_reinit": True, "reinit_after_s": 2.0, "loop_reinit_corr_m": 0.75, "loop_reinit_confirm": 3}
 
 
 class KeyframeSlam:

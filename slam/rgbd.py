@@ -13,21 +13,21 @@ import numpy as np
 
 from harness.types import Frame, RigInfo
 from slam.frontend import Features
-from slam.keyframe_slam import MAP_DEFAULTS, KeyframeSlam
+from slam.keyframe_slam import MAP_DEFAULTS, REINIT_DEFAULTS, KeyframeSlam
 
 
 class RgbdSlam(KeyframeSlam):
     name = "rgbd"
     # the gyro is its motion prior between frames and its dead reckoning while blind (slam/keyframe_slam.py)
     streams: frozenset[str] = frozenset({"left", "depth", "imu"})
-    # 4: loop fusion, smoothed online pose; 5: global BA with odometry factors; 6: the session-7 MAP_DEFAULTS
-    # (reinitialized maps kept apart and re-anchored, 2 s before a reinit, loops
-    # across a reinit held for 3 agreeing keyframes)
+    # 4: loop fusion, smoothed online pose; 5: global BA with odometry factors; 6: REINIT_DEFAULTS
+    # (reinitialized maps kept apart and re-anchored, 2 s before a reinit, loops across a reinit held
+    # for 3 agreeing keyframes)
     version = "6"
 
     def __init__(self, virtual_baseline_m: float = 0.08, depth_noise_coeff: float = 0.0015,
                  min_disparity_sigma_px: float = 0.05, **options):
-        super().__init__(**{"icp_depth_sigma_coeff": depth_noise_coeff, **MAP_DEFAULTS, **options})
+        super().__init__(**{"icp_depth_sigma_coeff": depth_noise_coeff, **MAP_DEFAULTS, **REINIT_DEFAULTS, **options})
         self.options.update(virtual_baseline_m=virtual_baseline_m, depth_noise_coeff=depth_noise_coeff,
                             min_disparity_sigma_px=min_disparity_sigma_px)
         self.virtual_baseline_m = virtual_baseline_m

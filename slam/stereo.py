@@ -25,7 +25,7 @@ class StereoSlam(KeyframeSlam):
     name = "stereo"
     # the gyro is its motion prior between frames and its dead reckoning while blind (slam/keyframe_slam.py)
     streams: frozenset[str] = frozenset({"left", "right", "imu"})
-    version = "6"  # 4: loop fusion, smoothed online pose; 5: global BA with odometry factors; 6: see rgbd.py
+    version = "5"  # 4: loop fusion, smoothed online pose; 5: global BA with odometry factors
 
     # No dense fallback (KeyframeSlam.dense_depth gives none): block matching (cv2.StereoBM) found
     # disparities on 5-7 % of the pixels of apartment s1's plain-wall frames, too scattered for a
