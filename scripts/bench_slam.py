@@ -219,6 +219,10 @@ def misses(r: dict) -> str:
     return " ".join(out) or "ok"
 
 
+def _pct(frac: float | None) -> float | None:
+    return None if frac is None else 100 * frac
+
+
 def row(m: dict, family: str, seed: int) -> dict:
     s, c, st = m["slam"], m["compute"], m.get("slam_stats", {})
     path = float(m["robot"].get("distance_m") or np.nan)
@@ -229,7 +233,8 @@ def row(m: dict, family: str, seed: int) -> dict:
         "ate_m": ate, "ate_pct": 100 * ate / path if ate is not None else None,
         "online_ate_m": online, "online_ate_pct": 100 * online / path if online is not None else None,
         "rpe_m_per_m": s.get("rpe_trans_rmse_m"), "drift_pct": s.get("drift_pct"),
-        "lost_pct": 100 * s["tracking_lost_frac"], "bad_pct": 100 * s["bad_frames_frac"],
+        # a system lost on (nearly) every frame has no ATE and no bad-frame fraction: its row says so ("-")
+        "lost_pct": _pct(s.get("tracking_lost_frac")), "bad_pct": _pct(s.get("bad_frames_frac")),
         "loops": st.get("loop_closures"), "loops_rejected": st.get("loop_closures_rejected"),
         "loops_wrong": m.get("loops_wrong"),
         "scale": s.get("scale"), "scale_drift_pct": m.get("scale_drift_pct"),

@@ -52,3 +52,15 @@ def test_an_unknown_family_or_system_is_a_one_line_error(capsys):
     assert bench.main(["--systems", "orbslam9", "--out", "/nonexistent"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 2 and "castle" in err[0] and "orbslam9" in err[1]
+
+
+def test_a_replay_lost_on_every_frame_is_a_row_of_misses_not_a_crash():
+    # rgbd_vo on corridor s1 answers 2 frames of 2076: the harness scores no ATE and no bad frames
+    slam = {k: None for k in ("ate_rmse_m", "ate_online_rmse_m", "rpe_trans_rmse_m", "drift_pct", "bad_frames_frac", "scale")}
+    m = {"tag": "rgbd", "slam": {**slam, "tracking_lost_frac": 0.999}, "robot": {"distance_m": 59.1},
+         "compute": {"slam_ms_p50": 4.0, "slam_ms_p95": 12.0, "slam_cpu_s_per_sim_s": 0.07, "peak_rss_mb": 140.0},
+         "episode": {"duration_s": 138.4}}
+    r = bench.row(m, "corridor", 1)
+    assert r["ate_pct"] is None and r["bad_pct"] is None and abs(r["lost_pct"] - 99.9) < 1e-9
+    assert "ate" in bench.misses(r).split() and "bad" in bench.misses(r).split()
+    assert "| - |" in bench.table([r])
