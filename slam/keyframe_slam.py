@@ -60,6 +60,7 @@ from __future__ import annotations
 
 import time
 from concurrent.futures import ThreadPoolExecutor
+from typing import ClassVar
 
 import cv2
 import numpy as np
@@ -125,6 +126,10 @@ class KeyframeSlam:
     oracle = False
     version = "1"
     has_loop_closure = True  # the harness passes loop_closure=False for --no-loop-closure
+
+    # a system's settings beyond the defaults of __init__ below (rgbd, stereo, vio and mono each declare
+    # theirs); its own __init__ passes {**self.map_defaults, **options} up, so an explicit option wins
+    map_defaults: ClassVar[dict] = {}
 
     def __init__(self, loop_closure: bool = True, n_features: int = 1000, min_tracked: int = 30,
                  window_px: float = 15.0, refine_window_px: float = 4.0, max_depth_m: float = 6.0,

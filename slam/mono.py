@@ -64,6 +64,7 @@ class MonoSlam(KeyframeSlam):
     name = "mono"
     streams: frozenset[str] = frozenset({"left"})
     version = "2"
+    map_defaults = _MONO_DEFAULTS
 
     def __init__(self, init_median_depth: float = 2.5, init_window_px: float = 80.0, init_max_age_s: float = 1.0,
                  init_min_points: int = 100, init_min_parallax_deg: float = 1.0, min_parallax_deg: float = 1.0,
@@ -72,7 +73,7 @@ class MonoSlam(KeyframeSlam):
                  merge_min_inliers: int = 100, bridge_lost: bool = True, weak_reloc_links: bool = True,
                  loop_max_scale: float = 3.0, merge_max_scale: float = 10.0, loop_scale_min_pairs: int = 20,
                  **options):
-        super().__init__(**{**_MONO_DEFAULTS, **options})
+        super().__init__(**{**self.map_defaults, **options})
         self.options.update(init_median_depth=init_median_depth, init_window_px=init_window_px,
                             init_max_age_s=init_max_age_s, init_min_points=init_min_points,
                             init_min_parallax_deg=init_min_parallax_deg, min_parallax_deg=min_parallax_deg,

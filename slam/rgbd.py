@@ -24,10 +24,11 @@ class RgbdSlam(KeyframeSlam):
     # (reinitialized maps kept apart and re-anchored, 2 s before a reinit, loops across a reinit held
     # for 3 agreeing keyframes)
     version = "6"
+    map_defaults = {**MAP_DEFAULTS, **REINIT_DEFAULTS}
 
     def __init__(self, virtual_baseline_m: float = 0.08, depth_noise_coeff: float = 0.0015,
                  min_disparity_sigma_px: float = 0.05, **options):
-        super().__init__(**{"icp_depth_sigma_coeff": depth_noise_coeff, **MAP_DEFAULTS, **REINIT_DEFAULTS, **options})
+        super().__init__(**{"icp_depth_sigma_coeff": depth_noise_coeff, **self.map_defaults, **options})
         self.options.update(virtual_baseline_m=virtual_baseline_m, depth_noise_coeff=depth_noise_coeff,
                             min_disparity_sigma_px=min_disparity_sigma_px)
         self.virtual_baseline_m = virtual_baseline_m

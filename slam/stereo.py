@@ -33,8 +33,7 @@ class StereoSlam(KeyframeSlam):
     # disparities on 5-7 % of the pixels of apartment s1's plain-wall frames, too scattered for a
     # single surface normal at ICP's 8 px grid, so where ORB fails stereo dead-reckons on the gyro.
 
-    # the map's settings beyond KeyframeSlam's defaults; a subclass (vio) declares its own
-    map_defaults: ClassVar[dict] = MAP_DEFAULTS
+    map_defaults: ClassVar[dict] = MAP_DEFAULTS  # vio, its subclass, declares its own
 
     def __init__(self, max_hamming: int = 60, disparity_sigma_px: float = 0.3, **options):
         super().__init__(**{**self.map_defaults, **options})
