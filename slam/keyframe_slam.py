@@ -23,7 +23,6 @@ Per frame (on_frame, one thread, so all of its CPU time is the process's):
    says `relocalized`. After `reinit_after_s` of loss the system starts again from a new keyframe.
    With reanchor_reinit that restarted map is kept apart (tracking and local BA use its keyframes
    only) until a relocalization against the old map moves it there rigidly, or a loop joins them.
-   With dense_while_lost (off, see MAP_DEFAULTS) lost frames try the ICP too.
 Loop closure: a new keyframe's best place-recognition candidates outside its covisible neighbourhood
 are picked in on_frame, and verified (PnP RANSAC, `loop_min_inliers`, then the candidate's local map)
 on copies in the worker thread; the answer is applied when the next keyframe is made, so runs are
@@ -33,11 +32,10 @@ scenes repeat posters on purpose, and a poster elsewhere gives a pose metres awa
 counts in stats["loop_closures_rejected"]. The path since the candidate may cross reinitializations
 (a restarted map is off by the dead reckoning, not by drift per metre): each adds loop_reinit_corr_m to
 the translation gate, but such a loop is held until loop_reinit_confirm keyframes found the same world
-correction (5 cm, 0.5 deg). With loop_old_map_only the loop pose is measured against the candidate's
-neighbourhood without the newest keyframes (the loop keyframe's own, where the drift is). With
-gyro_prior_deg the tracked pose is refined once more with the gyro's step as a rotation prior (a
-wall seen from a few metres trades 0.5 deg of turn for 2 cm of slide). An accepted loop adds a Cauchy edge to the keyframe pose
-graph (slam.pose_graph); the optimized keyframes carry their landmarks with them.
+correction (5 cm, 0.5 deg). With loop_exclude_own the loop pose is measured against the candidate's
+local map without the loop keyframe's own neighbourhood (placed by the drift the loop is to measure).
+An accepted loop adds a Cauchy edge to the keyframe pose graph (slam.pose_graph); the optimized
+keyframes carry their landmarks with them.
 With fuse_loops the loop keyframe's features matched to old landmarks observe them (their own
 landmarks merged into the old ones: ORB-SLAM's fusion), so tracking, local BA and a global BA see the
 loop in the map itself; with loop_max_depth_rel a loop whose inliers' measured depths disagree with the
@@ -71,7 +69,7 @@ from slam.frontend import Features, OrbFrontend, match_descriptors, match_in_win
 from slam.local_ba import LocalBA
 from slam.map import Keyframe, Map
 from slam.place import PlaceDatabase, Vocabulary
-from slam.pnp import pnp_ransac, refine_from_prior, refine_pose, refine_with_rotation_prior, rotation_angle_rad
+from slam.pnp import pnp_ransac, refine_from_prior, refine_pose, rotation_angle_rad
 
 
 def so3_exp(w: np.ndarray) -> np.ndarray:
@@ -104,14 +102,9 @@ def inv_T(T: np.ndarray) -> np.ndarray:
 # Keeping a reinitialized map apart until it is re-anchored changed nothing there (1.1711 m; no
 # relocalization of that tour lands on the old map while a reinitialized one is young) nor on apartment
 # (0.0259 m). Holding a loop across reinitializations for 3 agreeing keyframes accepted stereo office's
-# closing loop (0.016 m off the truth; the drift gate had refused it and 8 like it). Off: loops measured
-# against the candidate's own neighbourhood only (loop_old_map_only): with the gyro prior and
-# reloc_local_max_rot_deg it took stereo office from 0.668 to 0.493 m (its three accepted closures had
-# been 0.8-2.4 deg off the truth), but with the defaults below rgbd apartment rose from 0.026 to 0.114 m
-# (23 loops accepted, 78 rejected, against 36/38); the gyro prior (gyro_prior_deg 0.02: 1.17 -> 1.42 m
-# on rgbd office, its losses rose from 5.4 to 7.2 %) and dense_while_lost (two whole-tour runs with it
-# ended in a non-rigid pose out of a local BA, cause not found) are off too; so is the depth-scaled
-# ICP gate (icp_max_rms_sigma): with it beside the options below, rgbd office rose to 2.387 m (lost 2.6 %).
+# closing loop (0.016 m off the truth; the drift gate had refused it and 8 like it). Off: the
+# depth-scaled ICP gate (icp_max_rms_sigma): with it beside the options below, rgbd office rose to
+# 2.387 m (lost 2.6 %).
 MAP_DEFAULTS = {"fuse_loops": True, "smooth_report": True, "global_ba": True, "global_ba_iterations": 10,
                 "global_ba_landmarks": 20000, "global_ba_odom_sigmas": (0.003, 0.003, 0.003, 0.01, 0.01, 0.01)}
 # rgbd's beyond MAP_DEFAULTS (version 6; see above for office). Not stereo's: with them stereo scored
@@ -149,9 +142,7 @@ class KeyframeSlam:
                  global_ba_loop_sigma_scale: float = 1.0, global_ba_loop_robust: bool = True,
                  global_ba_odom_sigmas: tuple[float, ...] | None = None, reanchor_reinit: bool = False,
                  icp_max_rms_sigma: float | None = None, icp_min_inlier_frac: float = 0.0,
-                 gyro_prior_deg: float | None = None, dense_while_lost: bool = False,
-                 reloc_local_max_rot_deg: float | None = None, loop_old_map_only: bool = False,
-                 loop_reinit_corr_m: float = 0.0, loop_reinit_confirm: int = 3):
+                 loop_reinit_corr_m: float = 0.0, loop_reinit_confirm: int = 3, loop_exclude_own: bool = False):
         self.options = {k: v for k, v in locals().items() if k not in ("self", "__class__")}
         self.options["icp_prior_sigmas"] = list(icp_prior_sigmas)
         self.loop_closure = loop_closure
@@ -199,14 +190,10 @@ class KeyframeSlam:
         # a relocalization against the map from before a reinitialization moves the keyframes made
         # since (and their landmarks) rigidly into that map (_reanchor_segment)
         self.reanchor_reinit = reanchor_reinit
-        self.dense_while_lost = dense_while_lost  # lost frames try dense_track too (after map and place)
-        self.loop_old_map_only = loop_old_map_only
+        self.loop_exclude_own = loop_exclude_own
         # the drift gate's allowance per reinitialization on the path since the candidate (a
         # reinitialized map starts from the dead-reckoned pose), and how many loops must agree on it
         self.loop_reinit_corr_m, self.loop_reinit_confirm = loop_reinit_corr_m, loop_reinit_confirm
-        self.reloc_local_max_rot_rad = None if reloc_local_max_rot_deg is None else np.radians(reloc_local_max_rot_deg)
-        # sigma (deg) of the gyro's rotation over one frame step, as a prior of the tracked pose
-        self.gyro_prior_rad = None if gyro_prior_deg is None else np.radians(gyro_prior_deg)
         self.frontend = OrbFrontend(n_features)
         self.vocab = Vocabulary.load()
 
@@ -351,11 +338,10 @@ class KeyframeSlam:
         z = self.dense_depth(frame)
         return None if z is None else make_cloud(z, self.K, self.depth_range, self.icp_stride)
 
-    def dense_track(self, frame: Frame, T_pred: np.ndarray, T_prev: np.ndarray | None = None) -> np.ndarray | None:
+    def dense_track(self, frame: Frame, T_pred: np.ndarray) -> np.ndarray | None:
         """T_world_cam of this frame where the features failed: point-to-plane ICP of its dense depth
-        against the previous frame's (slam.depth_icp; that frame's pose T_prev, default the last
-        one), from and held to the prediction T_pred (the gyro's rotation, the walking velocity);
-        accepted with at least icp_min_inliers points within icp_max_rms_m rms of the surface (or the
+        against the previous frame's (slam.depth_icp), from and held to the prediction T_pred (the
+        gyro's rotation, the walking velocity); accepted with at least icp_min_inliers points within icp_max_rms_m rms of the surface (or the
         depth-scaled gate, _icp_refusal). None without dense depth or when ICP fails too."""
         if not self.dense_fallback or self._prev_frame is None:
             return None
@@ -364,7 +350,7 @@ class KeyframeSlam:
         self._cur_cloud = self._cloud_of(frame)
         if self._prev_cloud is None or self._cur_cloud is None:
             return None
-        T_prev = self._T if T_prev is None else T_prev  # the previous frame's pose: its cloud's
+        T_prev = self._T  # the previous frame's pose: its cloud's
         res = align(self._prev_cloud, self._cur_cloud, inv_T(T_prev) @ T_pred, self.icp_prior_sigmas,
                     depth_sigma_coeff=self.icp_depth_sigma_coeff)
         why = self._icp_refusal(res)
@@ -447,7 +433,7 @@ class KeyframeSlam:
             return TrackingStatus.LOST
         self._frames_dense = 0
         self._n_tracked, self._via = res[2], "map"
-        self._accept(self._with_gyro_prior(res[0], feats, res[1]))
+        self._accept(res[0])
         self._maybe_keyframe(frame, feats, res[1])
         return TrackingStatus.TRACKING
 
@@ -464,18 +450,12 @@ class KeyframeSlam:
         return TrackingStatus.TRACKING
 
     def _recover(self, frame: Frame, feats: Features) -> TrackingStatus:
-        T_prev, gyro_step = self._T, self._gyro_step
         self._dead_reckon()
         self._gyro_step = False  # the held pose has taken the gyro's rotation: no step to check
         # the local map at the held pose first (a short loss: a blurred or covered frame), then the
         # whole map by place recognition
         res = self._track_local_map(feats, self._T, self._ref_kf, 3 * self.window_px, T_last=self._T)
         self._via = "local"
-        if (res is not None and self.reloc_local_max_rot_rad is not None
-                and rotation_angle_rad(self._T[:3, :3].T @ res[0][:3, :3]) > self.reloc_local_max_rot_rad):
-            # the map the camera tracked a moment ago, turned away from where the gyro held the pose:
-            # a wrong match (measured on office s1: an 8 deg jump on 35 inliers)
-            res = None
         if res is None:
             res = self._relocalize(frame, feats)
             self._via = "place"
@@ -489,16 +469,6 @@ class KeyframeSlam:
             if self.reanchor_reinit:
                 self._reanchor_segment(T_held)
             return TrackingStatus.RELOCALIZED
-        if self.dense_while_lost:
-            # neither map nor place: the depth against the last frame's, from the dead-reckoned pose
-            # (a plain wall's loss is bridged as tracking, the step checked against the gyro's)
-            self._gyro_step = gyro_step
-            T_dense = self.dense_track(frame, self._T, T_prev=T_prev)
-            self._gyro_step = False
-            if T_dense is not None:
-                self._lost_since = None
-                self._T = T_prev  # the step is taken from the last frame, not from the held pose
-                return self._track_dense(frame, feats, T_dense)
         if frame.t - self._lost_since >= self.reinit_after_s:
             # start again at the held pose: a new keyframe that the pose graph links to the last one
             kf_id = self._new_keyframe(frame, feats, np.full(len(feats), -1), min_new=50)
@@ -560,27 +530,6 @@ class KeyframeSlam:
         self._velocity = inv_T(self._T) @ T_world_cam
         self._T = T_world_cam
         self._frames_since_kf += 1
-
-    def _with_gyro_prior(self, T_world_cam: np.ndarray, feats: Features, feat_lm: np.ndarray) -> np.ndarray:
-        """With gyro_prior_deg: the tracked pose refined once more on its matched landmarks, its
-        rotation held to the gyro's step from the last frame within gyro_prior_deg (slam.pnp's
-        refine_with_rotation_prior). Measured on office s1 (scenes 0.3.0): frames tracked on 60-100
-        landmarks of one plane turned 0.3-0.7 deg a frame off the truth, the same way frame after frame
-        (13 deg in 65 frames, a keyframe every second frame), where the gyro's step was good to
-        0.01-0.08 deg."""
-        fi = np.flatnonzero(feat_lm >= 0)
-        if self.gyro_prior_rad is None or not self._gyro_step or len(fi) < 6:
-            return T_world_cam
-        R_world_cam_prior = self._T[:3, :3] @ self._step_pred[:3, :3]
-        T_cw = refine_with_rotation_prior(inv_T(T_world_cam), self.map.pos_world[feat_lm[fi]], feats.uv[fi],
-                                          self.sigma_of_octave[feats.octave[fi]], self.K, R_world_cam_prior.T,
-                                          self.gyro_prior_rad)
-        T = inv_T(T_cw)
-        moved = inv_T(T_world_cam) @ T  # a refinement, not a new answer: a few cm and degrees at most
-        if not (np.isfinite(T).all() and np.linalg.norm(moved[:3, 3]) <= 0.05
-                and rotation_angle_rad(moved[:3, :3]) <= np.radians(2.0)):
-            return T_world_cam
-        return T
 
     def _plausible_step(self, T_new: np.ndarray, T_old: np.ndarray, frames: float) -> bool:
         step = inv_T(T_old) @ T_new
@@ -850,9 +799,13 @@ class KeyframeSlam:
         own = m.keyframes[cand].lm_ids
         own = own[own >= 0]
         own = own[m.alive[own]]
-        # with loop_old_map_only the candidate's neighbourhood without the newest keyframes (kf's own,
-        # placed by the drift the loop is to measure: with them the loop pose is a blend of both)
-        local = m.landmarks_of(m.local_keyframes(cand, n_recent=0 if self.loop_old_map_only else 5))
+        local_kfs = m.local_keyframes(cand)
+        if self.loop_exclude_own:
+            # not kf's own neighbourhood (what a loop candidate may not be): placed by the drift the
+            # loop is to measure, its landmarks match kf where kf already is and pull the loop pose there
+            own_kfs = set(m.local_keyframes(kf.id, 30, self.loop_min_gap_kf))
+            local_kfs = [k for k in local_kfs if k not in own_kfs]
+        local = m.landmarks_of(local_kfs)
         p = np.array([k.T_world_cam[:3, 3] for k in m.keyframes[cand: kf.id + 1]])
         return {"kf": kf.id, "cand": cand, "feats": kf.feats, "T_kf": kf.T_world_cam.copy(),
                 "T_cand": m.keyframes[cand].T_world_cam.copy(),
