@@ -77,6 +77,14 @@ def so3_exp(w: np.ndarray) -> np.ndarray:
     return cv2.Rodrigues(w.reshape(3, 1))[0]
 
 
+def rigid(T: np.ndarray) -> np.ndarray:
+    """T with its rotation block replaced by the nearest rotation (SVD)."""
+    U, _, Vt = np.linalg.svd(T[:3, :3])
+    out = T.copy()
+    out[:3, :3] = U @ np.diag([1.0, 1.0, np.linalg.det(U @ Vt)]) @ Vt
+    return out
+
+
 def inv_T(T: np.ndarray) -> np.ndarray:
     """Inverse of a rigid 4x4 transform."""
     out = np.eye(4)
@@ -111,6 +119,15 @@ MAP_DEFAULTS = {"fuse_loops": True, "smooth_report": True, "global_ba": True, "g
 # worse on all three tours (apartment 0.138 -> 0.226 m, office 0.668 -> 0.827, warehouse 0.856 -> 1.050:
 # without a dense fallback the 2 s before a reinitialization are dead reckoned), so stereo stays version 5.
 REINIT_DEFAULTS = {"reanchor_reinit": True, "reinit_after_s": 2.0, "loop_reinit_corr_m": 0.75, "loop_reinit_confirm": 3}
+# rgbd's (version 7) and stereo's (version 6) beyond those, not vio's (session 8; measured on office s1,
+# scenes 0.3.0): a loop verified against the candidate's local map without the loop keyframe's own
+# neighbourhood (with it, verification matched the keyframe to its own landmarks: apartment s1 loops
+# of 300-700 inliers measured corrections of 1 mm, and accepted ones were up to 5.0 deg off the truth);
+# the pose graph started from the loop's correction spread along the path (from the odometry the
+# Cauchy kernel all but ignored corrections of many sigmas); the walking velocity turned with the gyro
+# while lost (office s1's two long losses were on curving walks: a fixed world velocity put the camera
+# 0.44 and 1.22 m off, turned with the true rotation 0.19 and 0.21 m).
+LOOP_DEFAULTS = {"loop_exclude_own": True, "loop_init_spread": True, "dead_reckon_turn": True}
 
 
 class KeyframeSlam:
@@ -142,7 +159,8 @@ class KeyframeSlam:
                  global_ba_loop_sigma_scale: float = 1.0, global_ba_loop_robust: bool = True,
                  global_ba_odom_sigmas: tuple[float, ...] | None = None, reanchor_reinit: bool = False,
                  icp_max_rms_sigma: float | None = None, icp_min_inlier_frac: float = 0.0,
-                 loop_reinit_corr_m: float = 0.0, loop_reinit_confirm: int = 3, loop_exclude_own: bool = False):
+                 loop_reinit_corr_m: float = 0.0, loop_reinit_confirm: int = 3, loop_exclude_own: bool = False,
+                 dead_reckon_turn: bool = False, loop_init_spread: bool = False):
         self.options = {k: v for k, v in locals().items() if k not in ("self", "__class__")}
         self.options["icp_prior_sigmas"] = list(icp_prior_sigmas)
         self.loop_closure = loop_closure
@@ -191,6 +209,8 @@ class KeyframeSlam:
         # since (and their landmarks) rigidly into that map (_reanchor_segment)
         self.reanchor_reinit = reanchor_reinit
         self.loop_exclude_own = loop_exclude_own
+        self.dead_reckon_turn = dead_reckon_turn
+        self.loop_init_spread = loop_init_spread
         # the drift gate's allowance per reinitialization on the path since the candidate (a
         # reinitialized map starts from the dead-reckoned pose), and how many loops must agree on it
         self.loop_reinit_corr_m, self.loop_reinit_confirm = loop_reinit_corr_m, loop_reinit_confirm
@@ -365,7 +385,12 @@ class KeyframeSlam:
                                                               round(res.rms_sigma, 3), round(res.inlier_frac, 3))))
             return None
         self._n_tracked = res.n_inliers
-        return T
+        # kept a rotation: inv_T's transpose is the inverse of a rotation only, and a dense stretch
+        # composes each pose with its own inverse (the ICP's guess is T_prev^-1 T_pred), so a round-off
+        # error in det(R) tripled a frame there, and each local BA's answer squared it again (measured
+        # on office s1: det 1 + 1.7e-6 at frame 1128 in a dense stretch, 14.6 by frame 1464, then,
+        # with the velocity turned by R R^T while lost, non-finite poses at frame 1504)
+        return rigid(T)
 
     def _icp_refusal(self, res) -> str | None:
         """Why an ICP answer is refused (None: accepted): no answer, too few inliers, or too far from
@@ -520,6 +545,9 @@ class KeyframeSlam:
         0.7 m off, the gyro held the rotation within 2.6 deg."""
         T = self._T.copy()
         T[:3, :3] = self._T[:3, :3] @ self._step_pred[:3, :3]
+        if self.dead_reckon_turn:
+            # a walk that curves turns the head with it: the velocity turns with the gyro's rotation
+            self._v_world = T[:3, :3] @ self._T[:3, :3].T @ self._v_world
         T[:3, 3] = self._T[:3, 3] + self._v_world
         self._T = T
 
@@ -951,6 +979,26 @@ class KeyframeSlam:
             n += 1
         return n
 
+    @staticmethod
+    def _spread_loop_correction(T_world_kf: list[np.ndarray], cand: int, kf_id: int, T_cand_kf: np.ndarray) -> list[np.ndarray]:
+        """The pose graph's starting point for a loop cand -> kf_id: the world correction that puts
+        kf_id where the loop measured it, applied in full to kf_id and those after it and in part (the
+        fraction of the path walked since cand, along the SE3 geodesic) to the keyframes between. From
+        the uncorrected poses, the loop's Cauchy kernel sees a residual of many sigmas and all but
+        ignores it (a 1.5 m correction over 400 keyframes was applied as 0.12 m)."""
+        import gtsam
+
+        C = T_world_kf[cand] @ T_cand_kf @ inv_T(T_world_kf[kf_id])
+        xi = gtsam.Pose3.Logmap(gtsam.Pose3(C))
+        p = np.array([T[:3, 3] for T in T_world_kf[cand: kf_id + 1]])
+        walked = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))]
+        frac = walked / walked[-1] if walked[-1] > 0 else np.ones(len(walked))
+        out = [T.copy() for T in T_world_kf]
+        for k in range(cand + 1, len(T_world_kf)):
+            a = frac[k - cand] if k <= kf_id else 1.0
+            out[k] = gtsam.Pose3.Expmap(a * xi).matrix() @ T_world_kf[k]
+        return out
+
     def _close_loop(self, kf: Keyframe, cand: int, T_world_cam_loop: np.ndarray) -> None:
         """Close the loop kf -> cand where the old map puts kf at T_world_cam_loop."""
         self._close_loop_edge(kf.id, cand, inv_T(self.map.keyframes[cand].T_world_cam) @ T_world_cam_loop)
@@ -969,7 +1017,8 @@ class KeyframeSlam:
         self._loop_edges.append((cand, kf_id, T_cand_kf))
         odom = [(i, i + 1) for i in range(len(T_old) - 1)]
         odom += [(i, j) for i, k in enumerate(m.keyframes) for j, w in k.covis.items() if j > i + 1 and w >= 100]
-        T_new = optimize_pose_graph(T_old, odom, self._loop_edges)
+        T_init = self._spread_loop_correction(T_old, cand, kf_id, T_cand_kf) if self.loop_init_spread else T_old
+        T_new = optimize_pose_graph(T_old, odom, self._loop_edges, T_init=T_init)
         n = m.n_landmarks
         first = m.first_kf[:n]
         delta = np.array([T_new[i] @ inv_T(T_old[i]) for i in range(len(T_old))])  # world correction per kf

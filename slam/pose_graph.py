@@ -17,10 +17,12 @@ LOOP_SIGMAS = _LOOP_SIGMAS  # public: a global BA weighs the loop edges the same
 
 
 def optimize_pose_graph(T_world_kf: list[np.ndarray], odom_edges: list[tuple[int, int]],
-                        loop_edges: list[tuple[int, int, np.ndarray]], iterations: int = 20) -> list[np.ndarray]:
-    """New T_world_kf (4x4 each). odom_edges (i, j): keep the current T_i^-1 T_j; loop_edges (i, j, T_i_j)."""
+                        loop_edges: list[tuple[int, int, np.ndarray]], iterations: int = 20,
+                        T_init: list[np.ndarray] | None = None) -> list[np.ndarray]:
+    """New T_world_kf (4x4 each). odom_edges (i, j): keep the current T_i^-1 T_j; loop_edges (i, j, T_i_j);
+    T_init: where the optimization starts (default T_world_kf)."""
     graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
-    for k, T in enumerate(T_world_kf):
+    for k, T in enumerate(T_world_kf if T_init is None else T_init):
         values.insert(k, gtsam.Pose3(T))
     graph.add(gtsam.PriorFactorPose3(0, gtsam.Pose3(T_world_kf[0]), gtsam.noiseModel.Isotropic.Sigma(6, 1e-6)))
     odom = gtsam.noiseModel.Diagonal.Sigmas(_ODOM_SIGMAS)

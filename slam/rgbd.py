@@ -13,7 +13,7 @@ import numpy as np
 
 from harness.types import Frame, RigInfo
 from slam.frontend import Features
-from slam.keyframe_slam import MAP_DEFAULTS, REINIT_DEFAULTS, KeyframeSlam
+from slam.keyframe_slam import LOOP_DEFAULTS, MAP_DEFAULTS, REINIT_DEFAULTS, KeyframeSlam
 
 
 class RgbdSlam(KeyframeSlam):
@@ -22,9 +22,11 @@ class RgbdSlam(KeyframeSlam):
     streams: frozenset[str] = frozenset({"left", "depth", "imu"})
     # 4: loop fusion, smoothed online pose; 5: global BA with odometry factors; 6: REINIT_DEFAULTS
     # (reinitialized maps kept apart and re-anchored, 2 s before a reinit, loops across a reinit held
-    # for 3 agreeing keyframes)
-    version = "6"
-    map_defaults = {**MAP_DEFAULTS, **REINIT_DEFAULTS}
+    # for 3 agreeing keyframes); 7: LOOP_DEFAULTS (loops verified without the keyframe's own
+    # neighbourhood, pose graph started from the spread correction, velocity turned while lost) and
+    # dense poses kept rigid
+    version = "7"
+    map_defaults = {**MAP_DEFAULTS, **REINIT_DEFAULTS, **LOOP_DEFAULTS}
 
     def __init__(self, virtual_baseline_m: float = 0.08, depth_noise_coeff: float = 0.0015,
                  min_disparity_sigma_px: float = 0.05, **options):

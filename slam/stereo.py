@@ -17,7 +17,7 @@ import numpy as np
 
 from harness.types import Frame, RigInfo
 from slam.frontend import Features
-from slam.keyframe_slam import MAP_DEFAULTS, KeyframeSlam
+from slam.keyframe_slam import LOOP_DEFAULTS, MAP_DEFAULTS, KeyframeSlam
 
 _HALF_PATCH = 5  # 11x11 SAD patch
 _SEARCH_PX = 3  # +-3 px around the descriptor match
@@ -27,13 +27,16 @@ class StereoSlam(KeyframeSlam):
     name = "stereo"
     # the gyro is its motion prior between frames and its dead reckoning while blind (slam/keyframe_slam.py)
     streams: frozenset[str] = frozenset({"left", "right", "imu"})
-    version = "5"  # 4: loop fusion, smoothed online pose; 5: global BA with odometry factors
+    # 4: loop fusion, smoothed online pose; 5: global BA with odometry factors; 6: LOOP_DEFAULTS and
+    # loops across a reinitialization held for 3 agreeing keyframes (rgbd's loop_reinit_corr_m)
+    version = "6"
 
     # No dense fallback (KeyframeSlam.dense_depth gives none): block matching (cv2.StereoBM) found
     # disparities on 5-7 % of the pixels of apartment s1's plain-wall frames, too scattered for a
     # single surface normal at ICP's 8 px grid, so where ORB fails stereo dead-reckons on the gyro.
 
-    map_defaults: ClassVar[dict] = MAP_DEFAULTS  # vio, its subclass, declares its own
+    # vio, its subclass, declares its own
+    map_defaults: ClassVar[dict] = {**MAP_DEFAULTS, **LOOP_DEFAULTS, "loop_reinit_corr_m": 0.75}
 
     def __init__(self, max_hamming: int = 60, disparity_sigma_px: float = 0.3, **options):
         super().__init__(**{**self.map_defaults, **options})

@@ -298,3 +298,42 @@ def test_a_loop_fuses_a_landmark_seen_again_into_the_old_one():
     assert kfs[1].lm_ids[0] == old[0] and kfs[2].lm_ids[1] == -1
     assert m.pos_world[old[0]].tolist() == [0.0, 0.0, 0.0]  # the old map's position stays
     assert kfs[0].covis == {1: 1, 2: 1} and kfs[1].covis == {0: 1, 2: 1}
+
+
+def test_a_verified_loop_moves_the_keyframes_by_its_whole_correction():
+    """The pose graph of a loop 1.5 m off the odometry (400 keyframes, 12 m): started from the
+    odometry, the loop's Cauchy kernel sees 75 sigmas and all but ignores it (measured: 0.12 m of
+    the 1.5 m applied); started from the correction spread along the path (loop_init_spread) it
+    closes the loop and moves the middle keyframe by half of it."""
+    from slam.keyframe_slam import KeyframeSlam
+    from slam.pose_graph import optimize_pose_graph
+
+    n = 400
+    T_odom = [np.eye(4) for _ in range(n)]
+    for k, T in enumerate(T_odom):
+        T[0, 3] = 0.03 * k
+    T_loop = np.eye(4)
+    T_loop[0, 3] = 0.03 * (n - 1) - 1.5  # keyframe n-1 seen from keyframe 0: 1.5 m nearer than tracked
+    odom = [(i, i + 1) for i in range(n - 1)]
+    plain = optimize_pose_graph(T_odom, odom, [(0, n - 1, T_loop)])
+    assert abs(plain[-1][0, 3] - T_odom[-1][0, 3]) < 0.3
+    init = KeyframeSlam._spread_loop_correction(T_odom, 0, n - 1, T_loop)
+    spread = optimize_pose_graph(T_odom, odom, [(0, n - 1, T_loop)], T_init=init)
+    assert abs(spread[-1][0, 3] - T_loop[0, 3]) < 0.01
+    assert abs((spread[200][0, 3] - T_odom[200][0, 3]) + 0.75) < 0.02
+
+
+def test_dead_reckoning_turns_the_walking_velocity_with_the_gyro():
+    """While lost on a curving walk the held velocity turns with the gyro's rotation
+    (dead_reckon_turn): after a quarter turn it points where the camera's forward axis now does;
+    without the option it keeps its world direction."""
+    from scipy.spatial.transform import Rotation
+
+    for turn, want in ((True, [-0.02, 0.0, 0.0]), (False, [0.0, 0.0, 0.02])):
+        system = RgbdSlam(dead_reckon_turn=turn)
+        system._T, system._v_world = np.eye(4), np.array([0.0, 0.0, 0.02])  # 2 cm a frame forward (optical z)
+        system._step_pred = np.eye(4)
+        system._step_pred[:3, :3] = Rotation.from_rotvec([0.0, -np.pi / 20, 0.0]).as_matrix()  # a turn to the left
+        for _ in range(10):
+            system._dead_reckon()
+        assert np.allclose(system._v_world, want, atol=1e-9)
