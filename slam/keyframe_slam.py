@@ -69,7 +69,7 @@ from slam.frontend import Features, OrbFrontend, match_descriptors, match_in_win
 from slam.local_ba import LocalBA
 from slam.map import Keyframe, Map
 from slam.place import PlaceDatabase, Vocabulary
-from slam.pnp import pnp_ransac, refine_from_prior, refine_pose, rotation_angle_rad
+from slam.pnp import pnp_ransac, pose_sigmas, refine_from_prior, refine_pose, rotation_angle_rad
 
 
 def so3_exp(w: np.ndarray) -> np.ndarray:
@@ -881,10 +881,14 @@ class KeyframeSlam:
             T_loop, n_inl, feat_pt = found
             corr = inv_T(q["T_kf"]) @ T_loop  # where the old map puts this keyframe, from where it is
             depth_rel = self._depth_agreement(q, T_loop, feat_pt)
+            fi = np.flatnonzero(feat_pt >= 0)
+            sig_rot, sig_m = pose_sigmas(inv_T(T_loop), q["local_p"][feat_pt[fi]],
+                                         self.sigma_of_octave[q["feats"].octave[fi]], self.K)
             info = {"kf_frame": q["kf_frame"], "cand_frame": q["cand_frame"], "inliers": n_inl,
                     "corr_m": float(np.linalg.norm(corr[:3, 3])),
                     "corr_deg": float(np.degrees(rotation_angle_rad(corr[:3, :3]))), "walked_m": q["walked_m"],
                     "depth_rel": depth_rel if np.isfinite(depth_rel) else None,
+                    "sigma_m": sig_m, "sigma_deg": float(np.degrees(sig_rot)),
                     "T_cand_kf": (inv_T(q["T_cand"]) @ T_loop).tolist()}
             if depth_rel > self.loop_max_depth_rel or not self._loop_gate(corr, q["walked_m"], q.get("reinits", 0)):
                 out.append((q["kf"], q["cand"], "rejected", None, info))  # an aliased place (a repeated poster)

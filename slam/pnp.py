@@ -86,3 +86,27 @@ def pnp_ransac(p_world: np.ndarray, uv: np.ndarray, sigma_px: np.ndarray, K: np.
     if inl.sum() < min_inliers:
         return None
     return T, inl
+
+
+def pose_sigmas(T_cam_world: np.ndarray, p_world: np.ndarray, sigma_px: np.ndarray, K: np.ndarray) -> tuple[float, float]:
+    """How well points p_world (N,3) seen at pixel sigmas sigma_px fix the pose T_cam_world: the
+    largest standard deviations of its rotation (rad) and translation (m), camera frame, from the
+    Gauss-Newton information of their reprojections. A view of far points leaves its distance to
+    them loose: a loop pose on such a view can be decimetres off with every point an inlier."""
+    p = p_world @ T_cam_world[:3, :3].T + T_cam_world[:3, 3]
+    z = p[:, 2]
+    ok = z > 1e-3
+    if ok.sum() < 6:
+        return float("inf"), float("inf")
+    p, z, s = p[ok], z[ok], np.asarray(sigma_px, float)[ok]
+    n = len(z)
+    du = np.stack([K[0, 0] / z, np.zeros(n), -K[0, 0] * p[:, 0] / z ** 2], 1) / s[:, None]
+    dv = np.stack([np.zeros(n), K[1, 1] / z, -K[1, 1] * p[:, 1] / z ** 2], 1) / s[:, None]
+    # d(pixel)/d(w, t) for the camera-frame perturbation p <- p + w x p + t: du . (w x p) = w . (p x du)
+    J = np.vstack([np.hstack([np.cross(p, du), du]), np.hstack([np.cross(p, dv), dv])])
+    try:
+        cov = np.linalg.inv(J.T @ J)
+    except np.linalg.LinAlgError:
+        return float("inf"), float("inf")
+    return (float(np.sqrt(max(np.linalg.eigvalsh(cov[:3, :3])[-1], 0.0))),
+            float(np.sqrt(max(np.linalg.eigvalsh(cov[3:, 3:])[-1], 0.0))))
