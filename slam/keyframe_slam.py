@@ -126,8 +126,11 @@ REINIT_DEFAULTS = {"reanchor_reinit": True, "reinit_after_s": 2.0, "loop_reinit_
 # the pose graph started from the loop's correction spread along the path (from the odometry the
 # Cauchy kernel all but ignored corrections of many sigmas); the walking velocity turned with the gyro
 # while lost (office s1's two long losses were on curving walks: a fixed world velocity put the camera
-# 0.44 and 1.22 m off, turned with the true rotation 0.19 and 0.21 m).
-LOOP_DEFAULTS = {"loop_exclude_own": True, "loop_init_spread": True, "dead_reckon_turn": True}
+# 0.44 and 1.22 m off, turned with the true rotation 0.19 and 0.21 m); a loop pose refused when its
+# inliers fix its translation to worse than 6 cm (largest std: apartment s2's one wrong closure, the
+# next room's sofa and poster seen through a door, 0.32 m off the truth, had 0.134 m; the right ones
+# of apartment s1 and s2 0.005-0.047 m, two more of s1 at 0.073 and 0.111 m were 0.10-0.16 m off).
+LOOP_DEFAULTS = {"loop_exclude_own": True, "loop_init_spread": True, "dead_reckon_turn": True, "loop_max_sigma_m": 0.06}
 
 
 class KeyframeSlam:
@@ -160,7 +163,8 @@ class KeyframeSlam:
                  global_ba_odom_sigmas: tuple[float, ...] | None = None, reanchor_reinit: bool = False,
                  icp_max_rms_sigma: float | None = None, icp_min_inlier_frac: float = 0.0,
                  loop_reinit_corr_m: float = 0.0, loop_reinit_confirm: int = 3, loop_exclude_own: bool = False,
-                 dead_reckon_turn: bool = False, loop_init_spread: bool = False):
+                 dead_reckon_turn: bool = False, loop_init_spread: bool = False,
+                 loop_max_sigma_m: float = float("inf")):
         self.options = {k: v for k, v in locals().items() if k not in ("self", "__class__")}
         self.options["icp_prior_sigmas"] = list(icp_prior_sigmas)
         self.loop_closure = loop_closure
@@ -211,6 +215,8 @@ class KeyframeSlam:
         self.loop_exclude_own = loop_exclude_own
         self.dead_reckon_turn = dead_reckon_turn
         self.loop_init_spread = loop_init_spread
+        # a loop pose whose inliers fix its translation less well than this (largest std, m) is refused
+        self.loop_max_sigma_m = loop_max_sigma_m
         # the drift gate's allowance per reinitialization on the path since the candidate (a
         # reinitialized map starts from the dead-reckoned pose), and how many loops must agree on it
         self.loop_reinit_corr_m, self.loop_reinit_confirm = loop_reinit_corr_m, loop_reinit_confirm
@@ -890,7 +896,8 @@ class KeyframeSlam:
                     "depth_rel": depth_rel if np.isfinite(depth_rel) else None,
                     "sigma_m": sig_m, "sigma_deg": float(np.degrees(sig_rot)),
                     "T_cand_kf": (inv_T(q["T_cand"]) @ T_loop).tolist()}
-            if depth_rel > self.loop_max_depth_rel or not self._loop_gate(corr, q["walked_m"], q.get("reinits", 0)):
+            if (depth_rel > self.loop_max_depth_rel or sig_m > self.loop_max_sigma_m
+                    or not self._loop_gate(corr, q["walked_m"], q.get("reinits", 0))):
                 out.append((q["kf"], q["cand"], "rejected", None, info))  # an aliased place (a repeated poster)
                 continue
             info["feat_lm"] = np.where(feat_pt >= 0, q["local_ids"][np.maximum(feat_pt, 0)], -1)
