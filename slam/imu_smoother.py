@@ -103,15 +103,21 @@ class ImuSmoother:
         nav = pim.predict(gtsam.NavState(gtsam.Pose3(self.T_nav_imu), self.v_nav), self.bias)
         return nav.pose().matrix(), np.asarray(nav.velocity())
 
-    def add(self, t: float, pim: gtsam.PreintegratedCombinedMeasurements, T_nav_imu_visual: np.ndarray | None) -> None:
+    def add(self, t: float, pim: gtsam.PreintegratedCombinedMeasurements, T_nav_imu_visual: np.ndarray | None,
+            v_walk_nav: np.ndarray | None = None, v_walk_sigma_mps: float = 0.1) -> None:
         """The next state at time t (s): an IMU factor from the last state over pim, a visual pose
-        factor when the frame was tracked (None: the IMU alone carries it), then one smoother step."""
+        factor when the frame was tracked (None: the IMU alone carries it), then one smoother step.
+        v_walk_nav (m/s, nav frame): a soft prior (+- v_walk_sigma_mps a state) on the horizontal
+        velocity, the walking velocity vision last saw, for frames the IMU carries alone."""
         i, j = self.i, self.i + 1
         T_pred, v_pred = self.predict(pim)
         graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
         graph.add(gtsam.CombinedImuFactor(_X(i), _V(i), _X(j), _V(j), _B(i), _B(j), pim))
         if T_nav_imu_visual is not None:
             graph.add(gtsam.PriorFactorPose3(_X(j), gtsam.Pose3(T_nav_imu_visual), self._visual_noise))
+        if v_walk_nav is not None:  # horizontal: the vertical has its own prior
+            graph.add(gtsam.PriorFactorVector(_V(j), np.r_[np.asarray(v_walk_nav, float)[:2], 0.0],
+                                              gtsam.noiseModel.Diagonal.Sigmas(np.array([v_walk_sigma_mps] * 2 + [1e3]))))
         if self._vertical is not None:
             graph.add(gtsam.PriorFactorVector(_V(j), np.zeros(3), self._vertical))
         if self._accel_bias is not None:

@@ -35,6 +35,19 @@ bias took up the map's tilt: 0.48 m/s^2 against a true 0.03); and stereo's map s
 the global BA in finish()) but its raw, unsmoothed map pose as the report (map_defaults). Warehouse
 1.544 -> 0.387 m, apartment 0.115 -> 0.035 m, office 0.465 -> 0.352 m final ATE.
 
+Version 4 (session 8; what the IMU-only stretches were, measured frame by frame on office s1 with v3:
+206 frames carried by the IMU alone, in outages of which most ended only by the reinitialization
+after stereo's 1 s, the view meanwhile holding 40-140 ORB features the map did not cover, and the IMU
+alone drifting 0.5-1.9 m in 2.5-3 s there, its velocity running off):
+- a lost frame that the local map and place recognition cannot place starts a new keyframe at once
+  at the IMU's pose (`reinit_after_s` 0), so vision aids the next frames again; that frame reports
+  `tracking` (its pose is the IMU's, as in an outage);
+- while the IMU carries the pose alone, the smoother's horizontal velocity is held softly to the
+  walking velocity vision last saw (`blind_walk_sigma_mps`, 0.3 m/s a state; slam.imu_smoother.add);
+- loops across reinitializations: the drift gate widens by `loop_reinit_corr_m` (0.5 m) per
+  reinitialization on the path, such a loop held until 3 keyframes find the same correction (as rgbd);
+- a verified loop's rotation must agree with the gyro's between its keyframes (_verify_loops).
+
 IMU samples with a non-finite value or a stamp not after the last accepted one are dropped and
 counted in stats["imu_rejected"] (metrics.json slam.imu_rejected). Frame stamps are taken as the IMU's
 clock plus `camera_imu_time_offset_s` (the offset, when known, is compensated).
@@ -59,12 +72,17 @@ from slam.vio_inertial_ba import InertialTerms
 class VioSlam(StereoSlam):
     name = "vio"
     streams: frozenset[str] = frozenset({"left", "right", "imu"})
-    version = "3"  # 2: the visual-inertial local BA; 3: steps held to the IMU, landmarks to 8 m, accel bias priors, MAP_DEFAULTS
+    version = "4"  # 2: the visual-inertial local BA; 3: steps held to the IMU, landmarks to 8 m, accel bias priors, MAP_DEFAULTS;
+    # 4: reinitialization at once at the IMU's pose, the walking velocity while blind, loops across reinits, the gyro's loop check
     # stereo's map settings (loop fusion, the global BA in finish()) but not its smoothed report: on
     # office/apartment/warehouse s1 the raw map pose had fewer bad frames (14.8/6.7/5.8 %) than the
     # smoothed one (28.8 % on office); landmarks to the stereo range's 8 m, not 6: warehouse s1's aisles
     # left 40-55 features nearer than 6 m at 24 s (200+ with depth) and vio v2 lost the map there
-    map_defaults: ClassVar[dict] = {**MAP_DEFAULTS, "smooth_report": False, "max_depth_m": 8.0}
+    # (version 4) a new keyframe at the IMU's pose as soon as a lost frame cannot be placed (stereo waits
+    # 1 s, dead-reckoning), and loops across those reinitializations held for 3 agreeing keyframes:
+    # office s1's closing loop (1.66 m of correction after 10 reinitializations, 2-6 cm off the truth)
+    map_defaults: ClassVar[dict] = {**MAP_DEFAULTS, "smooth_report": False, "max_depth_m": 8.0, "reinit_after_s": 0.0,
+                                    "loop_reinit_corr_m": 0.5, "loop_reinit_confirm": 3}
 
     def __init__(self, init_window_s: float = 2.0, smoother_lag_s: float = 2.0, imu_noise_scale: float = 5.0,
                  visual_rot_sigma_deg: float = 0.3, visual_pos_sigma_m: float = 0.03, max_blind_s: float = 3.0,
@@ -72,7 +90,8 @@ class VioSlam(StereoSlam):
                  vertical_speed_sigma_mps: float | None = 0.05, inertial_ba: bool = True,
                  ba_imu_noise_scale: float = 5.0, imu_pred_dev_m: float = 0.1,
                  accel_bias_sigma_mps2: float | None = 0.3, ba_accel_bias_sigma_mps2: float | None = 0.1,
-                 visual_tilt_sigma_deg: float | None = None, **options):
+                 visual_tilt_sigma_deg: float | None = None, blind_walk_sigma_mps: float | None = 0.3,
+                 loop_gyro_max_deg: float | None = 2.0, loop_gyro_deg_per_s: float = 0.03, **options):
         super().__init__(**options)
         self.options.update(init_window_s=init_window_s, smoother_lag_s=smoother_lag_s,
                             imu_noise_scale=imu_noise_scale, visual_rot_sigma_deg=visual_rot_sigma_deg,
@@ -81,7 +100,13 @@ class VioSlam(StereoSlam):
                             vertical_speed_sigma_mps=vertical_speed_sigma_mps, inertial_ba=inertial_ba,
                             ba_imu_noise_scale=ba_imu_noise_scale, imu_pred_dev_m=imu_pred_dev_m,
                             accel_bias_sigma_mps2=accel_bias_sigma_mps2, ba_accel_bias_sigma_mps2=ba_accel_bias_sigma_mps2,
-                            visual_tilt_sigma_deg=visual_tilt_sigma_deg)
+                            visual_tilt_sigma_deg=visual_tilt_sigma_deg, blind_walk_sigma_mps=blind_walk_sigma_mps,
+                            loop_gyro_max_deg=loop_gyro_max_deg, loop_gyro_deg_per_s=loop_gyro_deg_per_s)
+        # a loop's measured rotation against the gyro's between its keyframes (_verify_loops): the
+        # bias estimate's error (0.0002-0.001 rad/s at 30 s on the seed-1 tours) over the time between
+        self.loop_gyro_max_rad = None if loop_gyro_max_deg is None else np.radians(loop_gyro_max_deg)
+        self.loop_gyro_rad_per_s = np.radians(loop_gyro_deg_per_s)
+        self.blind_walk_sigma_mps = blind_walk_sigma_mps
         self.visual_tilt_sigma_rad = None if visual_tilt_sigma_deg is None else np.radians(visual_tilt_sigma_deg)
         self.accel_bias_sigma_mps2, self.ba_accel_bias_sigma_mps2 = accel_bias_sigma_mps2, ba_accel_bias_sigma_mps2
         # a tracked step must land within this of the IMU's 6-DoF prediction (stereo's max_pred_dev_m
@@ -119,6 +144,7 @@ class VioSlam(StereoSlam):
                                     visual_tilt_sigma_rad=self.visual_tilt_sigma_rad)
         self.gravity_mps2 = rig.gravity_mps2
         self.rig_imu_noise = rig.imu_noise
+        self._frame_rate_hz = rig.camera_rate_hz
         self.T_nav_world = np.eye(4)  # gravity-aligned nav frame (z up) of the visual world, set at init
         self._imu_buf = []  # (t, gyro rad/s, accel m/s^2) not integrated yet
         self._last_imu_t = -np.inf
@@ -134,6 +160,8 @@ class VioSlam(StereoSlam):
         self._next_bias_t = 0.0
         self._t_frame = 0.0
         self._imu_step = False  # the last prediction was the smoother's IMU step
+        self._R_gyro_now = np.eye(3)  # the gyro's rotation since the first frame (IMU frame), bias-corrected
+        self._R_gyro: dict[int, tuple[float, np.ndarray]] = {}  # keyframe's frame index -> (t, that rotation)
         self.stats.update(imu_rejected=0, imu_only_frames=0, smoother_restarts=0, imu_steps_refused=0, bias_estimates=[],
                           gravity_world=None, R_nav_world=None, vio_initialized_t=None, inertial_ba_runs=0)
 
@@ -178,6 +206,8 @@ class VioSlam(StereoSlam):
                 self._t_imu = t_cut
             del self._imu_buf[:n]
         self._pim = pim if pim.deltaTij() > 0 else None
+        if self._pim is not None:
+            self._R_gyro_now = self._R_gyro_now @ pim.deltaRij().matrix()
         self._gyro_step = bool(n)  # the step is checked against this prediction (_agrees_with_gyro)
         step = self._velocity.copy()
         if self._pim is None:
@@ -217,6 +247,7 @@ class VioSlam(StereoSlam):
     def _on_frame(self, frame: Frame) -> Estimate:
         self._t_frame = frame.t
         loops_before = self.stats["loop_closures"]
+        lost_since = self._lost_since
         est = super()._on_frame(frame)
         t = frame.t - self.camera_imu_time_offset_s
         seen = est.status != TrackingStatus.LOST
@@ -229,11 +260,17 @@ class VioSlam(StereoSlam):
             if self.stats["loop_closures"] != loops_before or jumped:
                 self._restart(t)  # the visual world moved under the chain
             elif self._pim is not None:
-                self.smoother.add(t, self._pim, T_vis)
+                if T_vis is None and self.blind_walk_sigma_mps is not None:  # blind: the walking velocity too
+                    v_walk = self.T_nav_world[:3, :3] @ self._v_world * self._frame_rate_hz
+                    self.smoother.add(t, self._pim, None, v_walk, self.blind_walk_sigma_mps)
+                else:
+                    self.smoother.add(t, self._pim, T_vis)
                 if np.linalg.norm(self.smoother.v_nav) > self.walk_speed_mps:
                     self._restart(t, self.T_nav_world[:3, :3] @ self._v_world / self._pim.deltaTij())
-            if not seen and self._lost_since is not None and not self._blind_too_long():
-                status = TrackingStatus.TRACKING  # riding the outage on the IMU
+            # riding the outage on the IMU (a reinitialization's keyframe is placed at that pose too)
+            lost_since = self._lost_since if self._lost_since is not None else lost_since
+            if not seen and lost_since is not None and self._t_frame - lost_since <= self.max_blind_s:
+                status = TrackingStatus.TRACKING
                 self.stats["imu_only_frames"] += 1
             if t >= self._next_bias_t:
                 self.stats["bias_estimates"].append((round(t, 6), self.smoother.gyro_bias.tolist(),
@@ -282,6 +319,7 @@ class VioSlam(StereoSlam):
         """A new keyframe (before its local BA): once the IMU is initialized it takes the smoother's
         velocity and bias at this frame, and the IMU since the keyframe before as its factor."""
         super()._landmarks_created(kf, feat_idx, lm_ids)
+        self._R_gyro[kf.frame_index] = (self._t_frame, self._R_gyro_now.copy())
         if self._kf_params is None or not self.smoother.started:
             return
         _, v_nav = self.smoother.predict(self._pim) if self._pim is not None else (None, self.smoother.v_nav)
@@ -328,6 +366,44 @@ class VioSlam(StereoSlam):
         if res.extra:
             self._kf_state.update(res.extra)
             self.stats["inertial_ba_runs"] += 1
+
+    def _loop_query(self, kf, cand: int) -> dict:
+        # the gyro's rotation between the two keyframes' frames (IMU frame) and the time between them,
+        # copied for the worker
+        q = super()._loop_query(kf, cand)
+        i, j = q["cand_frame"], q["kf_frame"]
+        q["gyro"] = None
+        if i in self._R_gyro and j in self._R_gyro:
+            q["gyro"] = (self._R_gyro[i][1].T @ self._R_gyro[j][1], self._R_gyro[j][0] - self._R_gyro[i][0])
+        return q
+
+    def _verify_loops(self, queries: list[dict]) -> list[tuple]:
+        """Stereo's verification, then the gyro's check: the rotation between the loop's two keyframes
+        that the loop measured must agree with the gyro's, integrated sample by sample between their
+        frames with the bias estimate of the time (whatever the map's own rotation drifted to), within
+        loop_gyro_max_deg + loop_gyro_deg_per_s x the time between them (the bias estimate's error).
+        Measured on apartment s1 (vio, scenes 0.3.0): the two accepted loops 6.1 and 5.2 deg off the
+        truth tilted the map by 0.9 and 1.7 deg only (right loops: up to 1.6 deg): gravity alone
+        could not tell them, the gyro (good to about 1 deg over their 28 s) does."""
+        out = super()._verify_loops(queries)
+        if self.loop_gyro_max_rad is None:
+            return out
+        by_pair = {(q["kf"], q["cand"]): q for q in queries}
+        R_ic = self.T_imu_cam[:3, :3]
+        checked = []
+        for kf_id, cand, verdict, T_cand_kf, *rest in out:
+            info = rest[0] if rest else {}
+            gyro = by_pair[(kf_id, cand)].get("gyro")
+            if "T_cand_kf" in info and gyro is not None:  # verified: the loop's relative pose is known
+                R_loop = R_ic @ np.asarray(info["T_cand_kf"])[:3, :3] @ R_ic.T  # IMU frame cand -> kf
+                info["gyro_dev_deg"] = float(np.degrees(rotation_angle_rad(gyro[0].T @ R_loop)))
+                bound = self.loop_gyro_max_rad + self.loop_gyro_rad_per_s * gyro[1]
+                if verdict in ("accepted", "held") and np.radians(info["gyro_dev_deg"]) > bound:
+                    verdict, T_cand_kf = "rejected", None
+                    info.pop("feat_lm", None)
+                    info.pop("C_world", None)
+            checked.append((kf_id, cand, verdict, T_cand_kf, info))
+        return checked
 
     def _close_loop_edge(self, kf_id: int, cand: int, T_cand_kf: np.ndarray, feat_lm: np.ndarray | None = None) -> None:
         """A loop closure turns the keyframes: their velocities turn with them."""

@@ -26,17 +26,19 @@ from slam.vio import VioSlam
 
 DURATION_S = 12.0
 BLANK_S = (6.0, 8.0)  # 2 s of black frames
-# Measured with vio version 3 (stereo's map defaults, steps held to the IMU, accel bias priors) on the
-# walk with the blank 2 s: final ATE (m, SE3-aligned) vio 20.7 mm; the IMU rotated 5 deg in the
-# extrinsic 369 mm, IMU data x1.02 26.7 mm, a 20 ms time offset uncompensated 37.1 mm. The global BA
-# and the loop-free map hide the x1.02 scale in the final trajectory (within 25 % of vio's), so that
-# fault is judged where it shows: the accel bias estimate and the IMU-carried outage (below).
-ATE_BOUND_M = 0.028  # 35 % above vio, 25 % below the 20 ms offset
+# Measured with vio version 4 (version 3's map, reinitialization at once, the walking velocity while
+# blind, the gyro's loop check) on the walk with the blank 2 s: final ATE (m, SE3-aligned) vio 21.6 mm
+# (version 3: 20.7); the IMU rotated 5 deg in the extrinsic 190 mm, IMU data x1.02 25.9 mm, a 20 ms
+# time offset uncompensated 31.7 mm. The global BA and the loop-free map hide the x1.02 scale in the
+# final trajectory (within 20 % of vio's), so that fault is judged where it shows: the accel bias
+# estimate and the IMU-carried outage (below).
+ATE_BOUND_M = 0.028  # 30 % above vio, 12 % below the 20 ms offset
 # Largest position error (m, after the same alignment) over the blank 2 s and the 0.5 s after it:
-# vio 57.0 mm (x1.02: 80.5 mm, 20 ms: 145 mm, 5 deg: 1.54 m); the status stays "tracking" throughout.
+# vio 60.7 mm (x1.02: 73.4 mm, 20 ms: 109 mm, 5 deg: 0.82 m; version 3: 57.0, 80.5, 145 mm, 1.54 m);
+# the status stays "tracking" throughout.
 BLANK_ERR_BOUND_M = 0.068
 # |accel bias estimate - true bias| (m/s^2) at the walk's last estimate (imu.csv's true bias): vio
-# 0.046, x1.02 0.198 (the 2 % of gravity it cannot hide elsewhere), 5 deg 0.56, 20 ms 0.031
+# 0.047, x1.02 0.198 (the 2 % of gravity it cannot hide elsewhere), 5 deg 0.82, 20 ms 0.038
 ACCEL_BIAS_ERR_BOUND = 0.1
 # what each fault breaks, of: "ate" (final ATE), "blank" (the outage's error), "accel_bias"
 FAULT_BREAKS = {"extrinsic5": ("ate", "blank", "accel_bias"), "scale102": ("blank", "accel_bias"),
@@ -244,3 +246,60 @@ def test_vio_takes_its_own_map_defaults():
     assert vio.global_ba and vio.fuse_loops and not vio.smooth_report and vio.max_depth_m == 8.0
     assert stereo.smooth_report and stereo.max_depth_m == 6.0 and StereoSlam.map_defaults is MAP_DEFAULTS
     assert not VioSlam(global_ba=False).global_ba
+    # version 4: a lost frame starts a new keyframe at once at the IMU's pose (stereo waits 1 s)
+    assert vio.reinit_after_s == 0.0 and stereo.reinit_after_s == 1.0 and vio.loop_reinit_corr_m == 0.5
+
+
+def test_the_walking_velocity_holds_the_imu_alone_through_an_outage():
+    """While no frame is tracked, the smoother's horizontal velocity is held softly to the walking
+    velocity vision last saw (ImuSmoother.add's v_walk_nav): an accel error the bias estimate did not catch (here an
+    unknown 0.3 m/s^2, a 1.7 deg tilt's worth) no longer runs the pose away quadratically."""
+    from harness.types import ImuNoise
+    from slam.imu_smoother import ImuSmoother
+
+    def run(v_walk):
+        sm = ImuSmoother(ImuNoise(), 9.81, noise_scale=5.0, vertical_speed_sigma_mps=0.05, accel_bias_sigma_mps2=0.3)
+        v0 = np.array([0.5, 0.0, 0.0])
+        sm.start(0.0, np.eye(4), v0, np.zeros(3), np.zeros(3))
+        t = 0.0
+        for _ in range(30):  # 2 s of frames at 15 Hz, the IMU alone
+            pim = sm.preintegration()
+            for _ in range(13):
+                pim.integrateMeasurement(np.array([0.3, 0.0, 9.81]), np.zeros(3), 1 / 195.0)
+            t += pim.deltaTij()
+            sm.add(t, pim, None, v_walk)
+        return abs(sm.T_nav_imu[0, 3] - 0.5 * t), np.linalg.norm(sm.v_nav - v0)
+
+    err_free, dv_free = run(None)
+    err_held, dv_held = run(np.array([0.5, 0.0, 0.0]))
+    print("position error m: IMU alone", err_free, "held to the walking velocity", err_held)
+    assert err_free > 0.4 and dv_free > 0.4  # 0.3 m/s^2 over 2 s: 0.6 m, 0.6 m/s
+    assert err_held < 0.1 * err_free and dv_held < 0.05
+
+
+def test_a_loop_whose_rotation_disagrees_with_the_gyro_is_rejected(monkeypatch):
+    """A verified loop's rotation between its keyframes is checked against the gyro's, integrated
+    between their frames: off by more than loop_gyro_max_deg + loop_gyro_deg_per_s x the time
+    between them, it is refused (an aliased place), however the map's own rotation drifted."""
+    from slam.keyframe_slam import so3_exp
+    from slam.stereo import StereoSlam
+
+    system = VioSlam()
+    system.T_imu_cam = np.eye(4)
+    system.T_imu_cam[:3, :3] = so3_exp(np.radians([90.0, 0.0, 0.0]))
+    R_gyro = so3_exp(np.radians([0.0, 0.0, 40.0]))  # the IMU turned 40 deg between the keyframes, in 20 s
+
+    def outcome(off_deg):
+        T_cand_kf = np.eye(4)  # the loop's camera rotation: the gyro's, off by off_deg about x
+        R_imu = R_gyro @ so3_exp(np.radians([off_deg, 0.0, 0.0]))
+        T_cand_kf[:3, :3] = system.T_imu_cam[:3, :3].T @ R_imu @ system.T_imu_cam[:3, :3]
+        return [(5, 1, "accepted", T_cand_kf, {"T_cand_kf": T_cand_kf.tolist(), "feat_lm": np.zeros(3)})]
+
+    q = {"kf": 5, "cand": 1, "gyro": (R_gyro, 20.0)}
+    for off_deg, verdict in ((2.4, "accepted"), (2.8, "rejected"), (6.0, "rejected")):  # bound 2 + 0.03 x 20 s
+        monkeypatch.setattr(StereoSlam, "_verify_loops", lambda self, queries, o=off_deg: outcome(o))
+        (_, _, got, T, info), = system._verify_loops([q])
+        assert got == verdict and abs(info["gyro_dev_deg"] - off_deg) < 1e-6, (off_deg, got, info)
+        assert (T is None) == (verdict == "rejected")
+    monkeypatch.setattr(StereoSlam, "_verify_loops", lambda self, queries: outcome(6.0))
+    assert system._verify_loops([{**q, "gyro": None}])[0][2] == "accepted"  # no gyro between them: no check
