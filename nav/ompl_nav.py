@@ -124,6 +124,7 @@ class OmplNavigator:
         self.events: list[dict] = []  # {t, type, ...}: the episode drains them into events.jsonl
         self.commands: list[tuple[float, float, float, float]] = []  # t, vx, vy, yaw_rate sent
         self.map_ms: list[float] = []  # per-frame grid update cost, ms
+        self.poses: list[tuple[float, float, float, float, str]] = []  # t, x, y, yaw, status it was given
 
     # -- protocol -----------------------------------------------------------------------------
     def reset(self, task: NavTask) -> None:
@@ -144,7 +145,7 @@ class OmplNavigator:
         # The default grid (48 m centred on the start) missed a warehouse goal 29 m away: grow it to hold
         # every goal with room to plan round it.
         self.grid = OccupancyGrid(self.grid_cfg.holding(goals, self.cfg.plan_margin_m + 2.0))
-        self.plan_ms.clear(), self.events.clear(), self.commands.clear(), self.map_ms.clear()
+        self.plan_ms.clear(), self.events.clear(), self.commands.clear(), self.map_ms.clear(), self.poses.clear()
         self.goal_index = -1
         self.mode = "idle"
         self._last_plan_t = -np.inf
@@ -177,6 +178,7 @@ class OmplNavigator:
         if self.goal_index < 0:
             raise RuntimeError("begin_goal(0) must be called before step()")
         lost = str(status) in LOST_STATUSES
+        self.poses.append((t, pose.x, pose.y, pose.yaw, str(status)))
         self._here = np.array([pose.x, pose.y])
         jump = self._estimate_jump(t, pose, str(status)) if not lost else None
         self._last_status = str(status)

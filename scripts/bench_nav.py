@@ -57,6 +57,8 @@ def run_one(scene: str, seed: int, goals: int, slam: str, planner: str, dynamic:
         "head_yaw_rate_p95_rad_s": float(np.deg2rad(m["robot"]["head_yaw_rate_p95_dps"])),
         "falls": m["robot"]["falls"], "collisions": m["robot"]["collisions"],
         "people_collisions": _people_collisions(ep), "legs": _legs(ep),
+        "ate_online_m": m["slam"].get("ate_online_rmse_m"), "lost_frac": m["slam"].get("tracking_lost_frac"),
+        "bad_frames_frac": m["slam"].get("bad_frames_frac"),
     }
 
 
@@ -68,23 +70,49 @@ def _people_collisions(ep) -> int:
 
 
 def _legs(ep) -> list[dict]:
-    """Per goal: shortest (geodesic) and walked path (m), their ratio, end distance, stopped, and why a goal
-    failed (the navigator's last nav_goal_failed reason, or out of time), read back from events.jsonl."""
+    """Per goal: shortest (geodesic) and walked path (m), their ratio, end distance, stopped, why a goal
+    failed (the navigator's last nav_goal_failed reason, or out of time), the estimate's error at the
+    leg's end (|estimated - true| base position, m: what the navigator believed against where it stood)
+    and the failure's class (`_failure_class`), read back from events.jsonl and the navigator's poses."""
     task = ep.task
     events = [json.loads(ln) for ln in (ep.dir / "events.jsonl").read_text().splitlines()]
     gave_up = {e["goal"]: e["reason"] for e in events if e["type"] == "nav_goal_failed"}
+    ends = [e["t"] for e in events if e["type"] == "goal"]
     plans = [sum(1 for e in events if e["type"] == "nav_plan" and lo <= e["t"] < hi)
-             for lo, hi in zip([0.0] + [e["t"] for e in events if e["type"] == "goal"],
-                               [e["t"] for e in events if e["type"] == "goal"])]
+             for lo, hi in zip([0.0] + ends, ends)]
+    poses = np.array([p[:4] for p in getattr(ep.nav, "poses", [])]).reshape(-1, 4)
+    fell = any(e["type"] == "fall" for e in events)
     out = []
     for i in range(len(task.goals_world)):
         ok = bool(task.stopped[i] and task.end_dist_m[i] < task.success_radius_m)
         why = "" if ok else gave_up.get(i, "out of time" if not task.stopped[i] else
                                         f"stopped {task.end_dist_m[i]:.2f} m from the goal")
+        est_err = est_goal = float("nan")
+        if len(poses) and np.isfinite(task.end_xy[i, 0]):
+            t_end = ends[i] if i < len(ends) else poses[-1, 0]
+            k = min(int(np.searchsorted(poses[:, 0], t_end, side="right")) - 1, len(poses) - 1)
+            est_err = float(np.linalg.norm(poses[k, 1:3] - task.end_xy[i]))
+            est_goal = float(np.linalg.norm(poses[k, 1:3] - task.nav_task.goals[i]))
         out.append({"shortest_m": float(task.shortest_m[i]), "path_m": float(task.path_m[i]),
                     "ratio": float(task.path_m[i] / task.shortest_m[i]), "end_m": float(task.end_dist_m[i]),
-                    "success": ok, "plans": plans[i] if i < len(plans) else 0, "why": why})
+                    "success": ok, "plans": plans[i] if i < len(plans) else 0, "why": why,
+                    "est_err_m": est_err, "est_goal_m": est_goal,
+                    "class": "" if ok else _failure_class(i, task, gave_up, fell and i == len(ends), est_err,
+                                                          task.success_radius_m)})
     return out
+
+
+def _failure_class(i: int, task, gave_up: dict, fell: bool, est_err_m: float, radius_m: float) -> str:
+    """Why goal i failed, one word: fall; slam (the navigator stopped where its estimate said the goal
+    was, the estimate off by more than the radius); nav (it gave the goal up, or stopped elsewhere);
+    timeout (out of time: slam+timeout when the estimate was off by more than the radius then)."""
+    if fell:
+        return "fall"
+    if i in gave_up:
+        return "nav"
+    if task.stopped[i]:
+        return "slam" if est_err_m > radius_m else "nav"
+    return "timeout+slam" if est_err_m > radius_m else "timeout"
 
 
 def offline(scenes_: list[str], seeds: list[int], goals: int, planners: list[str], out: Path) -> str:
@@ -128,7 +156,7 @@ def offline(scenes_: list[str], seeds: list[int], goals: int, planners: list[str
 def _table(rows: list[dict]) -> str:
     keys = sorted({(r["planner"], r["slam"], r["dynamic"]) for r in rows})
     lines = ["planner         slam    dyn  episodes  goals  success  SPL    plan p50/p95 ms  map p95 ms  "
-             "cmd inside  cmd yaw p95  head yaw p95  falls  collisions  people  errors"]
+             "cmd inside  cmd yaw p95  head yaw p95  falls  collisions  people  errors  failed goals by class"]
     for planner, slam, dyn in keys:
         rs = [r for r in rows if (r["planner"], r["slam"], r["dynamic"]) == (planner, slam, dyn)]
         ok = [r for r in rs if r["status"] != "error"]
@@ -146,8 +174,16 @@ def _table(rows: list[dict]) -> str:
             f"{np.mean([r['cmd_inside_frac'] for r in ok]) if ok else float('nan'):>10.3f}  {pct(yaw, 95):>11.2f}  "
             f"{max([r['head_yaw_rate_p95_rad_s'] for r in ok], default=float('nan')):>12.2f}  "
             f"{sum(r['falls'] for r in ok):>5}  {sum(r['collisions'] for r in ok):>10}  "
-            f"{sum(r.get('people_collisions', 0) for r in ok):>6}  {len(rs) - len(ok):>6}")
+            f"{sum(r.get('people_collisions', 0) for r in ok):>6}  {len(rs) - len(ok):>6}  {_classes(ok)}")
     return "\n".join(lines)
+
+
+def _classes(rows: list[dict]) -> str:
+    """Failed goals counted by class (_failure_class), e.g. "slam 2, timeout 1"; "-" for none."""
+    from collections import Counter
+
+    n = Counter(leg.get("class") or "?" for r in rows for leg in r.get("legs", []) if not leg["success"])
+    return ", ".join(f"{k} {v}" for k, v in sorted(n.items())) or "-"
 
 
 def main() -> None:
@@ -213,8 +249,11 @@ def main() -> None:
               f"wall {row.get('wall_s', 0):.0f} s {row.get('error', '')}", flush=True)
         for k, leg in enumerate(row.get("legs", [])):
             print(f"    goal {k}: shortest {leg['shortest_m']:.1f} m  walked {leg['path_m']:.1f} m  ratio {leg['ratio']:.2f}  "
-                  f"end {leg['end_m']:.2f} m  plans {leg['plans']}  {'ok' if leg['success'] else 'FAILED: ' + leg['why']}",
-                  flush=True)
+                  f"end {leg['end_m']:.2f} m  est err {leg.get('est_err_m', float('nan')):.2f} m  plans {leg['plans']}  "
+                  f"{'ok' if leg['success'] else 'FAILED (' + leg.get('class', '') + '): ' + leg['why']}", flush=True)
+        if row.get("ate_online_m") is not None:
+            print(f"    slam: online ATE {row['ate_online_m']:.3f} m  lost {row['lost_frac']:.1%}  "
+                  f"bad frames {row['bad_frames_frac']:.1%}", flush=True)
     print(_table(rows))
 
 
