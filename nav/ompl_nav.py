@@ -100,6 +100,12 @@ class NavConfig:
     #                          two misses to clear instead of fourteen)
     jump_slow_s: float = 3.0
     jump_speed_scale: float = 0.5
+    # Re-acquiring when lost: turn back to the heading where SLAM last tracked (its map lies that way),
+    # then sweep round it by growing steps of lost_sweep_rad (False: turn on one way at lost_turn_rate)
+    lost_turn_back: bool = False
+    lost_sweep_rad: float = 0.5
+    # walk at jump_speed_scale for this long after any frame not `tracking` (lost, relocalized): 0 = off
+    untracked_slow_s: float = 0.0
 
 
 class OmplNavigator:
@@ -109,16 +115,25 @@ class OmplNavigator:
 
     def __init__(self, planner: str = "rrtconnect", seed: int = 0, config: NavConfig | None = None,
                  grid: GridConfig | None = None, limits: MotionLimits | None = None,
-                 command_limits: CommandLimits | None = None, scan_rad: float | None = None) -> None:
+                 command_limits: CommandLimits | None = None, scan_rad: float | None = None,
+                 tuning: dict | None = None) -> None:
         """scan_rad: the look around before the first plan (rad; 0 none), overriding config's (so that a
-        spec's nav_options can set it)."""
+        spec's nav_options can set it). tuning: NavConfig or MotionLimits fields by name, overriding
+        config's and limits' (a spec's nav_options, for benchmarks); ValueError naming an unknown one."""
         self.cfg = config or NavConfig()
         if scan_rad is not None:
             self.cfg = replace(self.cfg, scan_rad=float(scan_rad))
+        limits = limits or MotionLimits()
+        tuning = dict(tuning or {})
+        nav_keys = {k: tuning.pop(k) for k in list(tuning) if k in NavConfig.__dataclass_fields__}
+        lim_keys = {k: tuning.pop(k) for k in list(tuning) if k in MotionLimits.__dataclass_fields__}
+        if tuning:
+            raise ValueError(f"ompl navigator: unknown tuning {sorted(tuning)}; NavConfig or MotionLimits fields only")
+        self.cfg, limits = replace(self.cfg, **nav_keys), replace(limits, **lim_keys)
         self.planner = GridPlanner(PlannerConfig(name=planner))
         self.seed = int(seed)
         self.grid_cfg = grid or GridConfig()
-        self.limits = limits or MotionLimits()
+        self.limits = limits
         self.command_limits = command_limits or CommandLimits()
         self.plan_ms: list[float] = []  # every planning call, ms
         self.events: list[dict] = []  # {t, type, ...}: the episode drains them into events.jsonl
@@ -153,6 +168,8 @@ class OmplNavigator:
         self._last_pose: tuple[float, Pose2D] | None = None
         self._last_status = "tracking"
         self._slow_until = -np.inf
+        self._tracked_yaw: float | None = None  # the estimate's yaw at the last `tracking` frame
+        self._sweep = 0  # lost: which heading of the sweep round _tracked_yaw is being turned to
 
     def begin_goal(self, index: int) -> None:
         if not 0 <= index < len(self.goals):
@@ -182,8 +199,12 @@ class OmplNavigator:
         self._here = np.array([pose.x, pose.y])
         jump = self._estimate_jump(t, pose, str(status)) if not lost else None
         self._last_status = str(status)
+        if str(status) == "tracking":
+            self._tracked_yaw = pose.yaw
+        elif self.cfg.untracked_slow_s > 0:
+            self._slow_until = max(self._slow_until, t + self.cfg.untracked_slow_s)
         if jump is not None:
-            self._slow_until = t + self.cfg.jump_slow_s
+            self._slow_until = max(self._slow_until, t + self.cfg.jump_slow_s)
         jumped = jump == "big"
         if jumped:
             self.grid.decay(self.cfg.jump_decay)
@@ -237,7 +258,8 @@ class OmplNavigator:
             if self.mode != "lost":
                 self._event(t, "nav_lost", reason="SLAM lost: turning in place to re-acquire")
                 self._set_mode("lost", t)
-            return WalkCommand(0.0, 0.0, self.cfg.lost_turn_rate)
+                self._sweep = 0
+            return WalkCommand(0.0, 0.0, self._lost_yaw_rate(pose.yaw))
         if self.mode == "lost":
             self._event(t, "nav_replan", reason="SLAM tracking again")
             self._set_mode("plan", t)
@@ -280,6 +302,24 @@ class OmplNavigator:
             self.stuck.reset()
             self._set_mode("backoff", t)
         return cmd
+
+    def _lost_yaw_rate(self, yaw: float) -> float:
+        """The yaw rate while lost (rad/s). lost_turn_back: towards the last tracked heading, then round
+        it by +a, -a, +2a, -2a, ... (a = lost_sweep_rad, up to pi): the view goes back to what the map
+        holds instead of on into what it never saw. The estimate's yaw while lost is dead-reckoned on the
+        gyro (slam/keyframe_slam.py), good for these few seconds."""
+        cfg = self.cfg
+        if not cfg.lost_turn_back or self._tracked_yaw is None:
+            return cfg.lost_turn_rate
+        while True:
+            k = self._sweep
+            step = (k + 1) // 2 * cfg.lost_sweep_rad
+            if step >= math.pi:  # swept all round: turn on one way
+                return cfg.lost_turn_rate
+            err = float(wrap_angle(self._tracked_yaw + (1 if k % 2 else -1) * step - yaw))
+            if abs(err) > 0.08:
+                return math.copysign(cfg.lost_turn_rate, err)
+            self._sweep += 1
 
     def _arrived(self, t: float, dist_m: float) -> bool:
         """At the goal's centre, or near it for settle_s (the clock starts when the estimate first comes

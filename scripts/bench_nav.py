@@ -26,14 +26,17 @@ from pathlib import Path
 import numpy as np
 
 
-def run_one(scene: str, seed: int, goals: int, slam: str, planner: str, dynamic: int, out: Path) -> dict:
-    """One episode; its scores as a flat dict (JSON-ready)."""
+def run_one(scene: str, seed: int, goals: int, slam: str, planner: str, dynamic: int, out: Path,
+            nav_options: dict | None = None) -> dict:
+    """One episode; its scores as a flat dict (JSON-ready). nav_options: the spec's (the ompl navigator's
+    `tuning`, e.g. {"tuning": {"turn_rate_max": 0.25}}). The navigator's poses (t, x, y, yaw, status)
+    go to nav_poses.csv in the episode folder."""
     from harness.episode import Episode, EpisodeError
     from harness.spec import EpisodeSpec
     from robots.walker import COMMAND_RANGES
 
     spec = EpisodeSpec(scene=scene, seed=seed, slam=slam, nav="ompl", goals=goals, planner=planner,
-                       dynamic=dynamic, success_radius_m=0.36, duration_s=600.0)
+                       dynamic=dynamic, success_radius_m=0.36, duration_s=600.0, nav_options=nav_options or {})
     ep = Episode(spec, out / f"{scene}-s{seed}-{slam}-{planner}-d{dynamic}")
     accepted = COMMAND_RANGES[spec.gait]  # what the walker's soaks proved for this gait
     VX_RANGE_MPS, VY_RANGE_MPS, YAW_RATE_RANGE_RAD_S = accepted.vx_mps, accepted.vy_mps, accepted.yaw_rate_rad_s
@@ -44,6 +47,9 @@ def run_one(scene: str, seed: int, goals: int, slam: str, planner: str, dynamic:
         return {"scene": scene, "seed": seed, "slam": slam, "planner": planner, "dynamic": dynamic,
                 "status": "error", "error": str(exc)}
     nav = ep.nav
+    with open(ep.dir / "nav_poses.csv", "w") as f:
+        f.write("t,x,y,yaw,status\n")
+        f.writelines(f"{t:.4f},{x:.4f},{y:.4f},{yaw:.4f},{st}\n" for t, x, y, yaw, st in getattr(nav, "poses", []))
     cmd = np.array(nav.commands).reshape(-1, 4)
     inside = ((cmd[:, 1] >= VX_RANGE_MPS[0]) & (cmd[:, 1] <= VX_RANGE_MPS[1]) & (np.abs(cmd[:, 2]) <= VY_RANGE_MPS[1])
               & (np.abs(cmd[:, 3]) <= YAW_RATE_RANGE_RAD_S[1]))
@@ -58,7 +64,7 @@ def run_one(scene: str, seed: int, goals: int, slam: str, planner: str, dynamic:
         "falls": m["robot"]["falls"], "collisions": m["robot"]["collisions"],
         "people_collisions": _people_collisions(ep), "legs": _legs(ep),
         "ate_online_m": m["slam"].get("ate_online_rmse_m"), "lost_frac": m["slam"].get("tracking_lost_frac"),
-        "bad_frames_frac": m["slam"].get("bad_frames_frac"),
+        "bad_frames_frac": m["slam"].get("bad_frames_frac"), "nav_options": nav_options or {},
     }
 
 
@@ -155,6 +161,9 @@ def offline(scenes_: list[str], seeds: list[int], goals: int, planners: list[str
 
 def _table(rows: list[dict]) -> str:
     keys = sorted({(r["planner"], r["slam"], r["dynamic"]) for r in rows})
+    variants = {json.dumps(r.get("nav_options") or {}, sort_keys=True) for r in rows}
+    if len(variants) > 1:
+        sys.exit("bench_nav --table: rows of different --nav-options; print them apart")
     lines = ["planner         slam    dyn  episodes  goals  success  SPL    plan p50/p95 ms  map p95 ms  "
              "cmd inside  cmd yaw p95  head yaw p95  falls  collisions  people  errors  failed goals by class"]
     for planner, slam, dyn in keys:
@@ -194,6 +203,8 @@ def main() -> None:
     ap.add_argument("--slam", nargs="+", default=["oracle"])
     ap.add_argument("--planners", nargs="+", default=["rrtconnect"])
     ap.add_argument("--dynamic", type=int, default=0)
+    ap.add_argument("--nav-options", type=json.loads, default={},
+                    help='the spec\'s nav_options as JSON, e.g. \'{"tuning": {"turn_rate_max": 0.25}}\'')
     ap.add_argument("--out", type=Path, default=Path("results/runs/bench_nav"))
     ap.add_argument("--table", type=Path, nargs="+",
                     help="print the table of bench_nav.json files (finished or running benches), rows pooled")
@@ -224,7 +235,8 @@ def main() -> None:
             sys.exit(f"bench_nav: unknown SLAM system {name!r}; registered: {', '.join(slam.registry.names())}")
     if args.one:
         scene, seed, slam, planner = args.one.split(",")
-        print("RESULT " + json.dumps(run_one(scene, int(seed), args.goals, slam, planner, args.dynamic, args.out)))
+        print("RESULT " + json.dumps(run_one(scene, int(seed), args.goals, slam, planner, args.dynamic, args.out,
+                                             args.nav_options)))
         return
     from harness.atomic import write_json_atomic
 
@@ -233,7 +245,7 @@ def main() -> None:
     jobs = [(s, seed, slam, p) for p in args.planners for slam in args.slam for s in args.scenes for seed in args.seeds]
     for i, (scene, seed, slam, planner) in enumerate(jobs, 1):
         cmd = [sys.executable, __file__, "--one", f"{scene},{seed},{slam},{planner}", "--goals", str(args.goals),
-               "--dynamic", str(args.dynamic), "--out", str(args.out)]
+               "--dynamic", str(args.dynamic), "--out", str(args.out), "--nav-options", json.dumps(args.nav_options)]
         out = subprocess.run(cmd, capture_output=True, text=True)
         line = next((ln for ln in out.stdout.splitlines() if ln.startswith("RESULT ")), None)
         if line is None:

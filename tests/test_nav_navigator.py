@@ -246,3 +246,27 @@ def test_a_person_walking_ahead_in_a_narrow_corridor_is_followed_at_a_gap():
     assert 1.0 < min(gaps) < 2.0
     assert any(e.get("through_people") for e in events if e["type"] == "nav_plan")
     assert all(in_walker_range(c) for c in cmds)
+
+
+def test_lost_turns_back_to_where_it_last_tracked_then_sweeps_round_it():
+    nav = OmplNavigator(seed=5, tuning={"scan_rad": 0.0, "lost_turn_back": True, "lost_sweep_rad": 0.5})
+    nav.reset(NavTask(goals=np.array([[7.5, -0.5]]), success_radius_m=0.36,
+                      extras={"rig": RIG, "camera_height_m": 1.5, "seed": 5}))
+    nav.grid = rooms_grid()
+    nav.begin_goal(0)
+    nav._t = 0.0
+    drive(nav, Pose2D(0.0, -1.0, 0.0), steps=3)  # tracking at yaw ~0
+    yaw0 = nav._tracked_yaw
+    pose, lost = drive(nav, Pose2D(0.0, -1.0, yaw0 + 1.0), status="lost", steps=15 * 12)
+    w = np.array([c.yaw_rate for c in lost])
+    assert np.all(w[:30] < 0) and all(c.vx == 0.0 and c.vy == 0.0 for c in lost)  # back towards yaw0 first
+    yaws = yaw0 + 1.0 + np.cumsum(w) / 15
+    back = int(np.argmax(yaws < yaw0 + 0.08))
+    assert 0 < back and np.abs(yaws[back:] - yaw0).max() < 1.1  # then round it, +-0.5, +-1.0 rad
+    assert (w[back:] > 0).any() and (w[back:] < 0).any()
+
+
+def test_unknown_tuning_is_a_clear_error():
+    with pytest.raises(ValueError, match="unknown tuning"):
+        OmplNavigator(tuning={"no_such_field": 1})
+    assert OmplNavigator(tuning={"turn_rate_max": 0.3}).limits.turn_rate == 0.3
