@@ -106,6 +106,16 @@ class NavConfig:
     lost_sweep_rad: float = 0.5
     # walk at jump_speed_scale for this long after any frame not `tracking` (lost, relocalized): 0 = off
     untracked_slow_s: float = 0.0
+    # While lost, a keyframe SLAM dead-reckons its pose on the gyro and the walking velocity from before
+    # the loss (slam/keyframe_slam.py) while this navigator stands and turns: on apartment s2 (rgbd and vio)
+    # 3.3 s of loss put the estimate 0.5-0.6 m farther off, and the map restarted from there kept it.
+    # lost_hold_position: while lost the position is the last tracked one plus what the commands moved
+    # (the yaw stays the SLAM's: the gyro holds it); when SLAM comes back as `tracking` (a restarted map,
+    # placed where it dead-reckoned) the navigator shifts it onto the held position from then on; on
+    # `relocalized` it takes whichever shift (none, or one kept from an earlier restart) lands nearest
+    # the held position (a restarted map re-anchored to the old one comes back into the old frame).
+    lost_hold_position: bool = False
+    lost_stop_s: float = 0.4  # the walker's way to a stop: last commanded speed x this, m
 
 
 class OmplNavigator:
@@ -169,6 +179,9 @@ class OmplNavigator:
         self._last_status = "tracking"
         self._slow_until = -np.inf
         self._tracked_yaw: float | None = None  # the estimate's yaw at the last `tracking` frame
+        self._shift = np.zeros(2)  # lost_hold_position: added to the SLAM position (m, start frame) ...
+        self._shifts: list[np.ndarray] = [np.zeros(2)]  # ... and every shift it has had (candidates)
+        self._held_xy: np.ndarray | None = None  # while lost: the held position, m
         self._sweep = 0  # lost: which heading of the sweep round _tracked_yaw is being turned to
 
     def begin_goal(self, index: int) -> None:
@@ -195,6 +208,8 @@ class OmplNavigator:
         if self.goal_index < 0:
             raise RuntimeError("begin_goal(0) must be called before step()")
         lost = str(status) in LOST_STATUSES
+        if self.cfg.lost_hold_position:
+            pose = self._held_pose(t, pose, str(status))
         self.poses.append((t, pose.x, pose.y, pose.yaw, str(status)))
         self._here = np.array([pose.x, pose.y])
         jump = self._estimate_jump(t, pose, str(status)) if not lost else None
@@ -224,6 +239,36 @@ class OmplNavigator:
         self._last_cmd = cmd
         self._last_pose = (t, pose)
         return cmd
+
+    def _held_pose(self, t: float, pose: Pose2D, status: str) -> Pose2D:
+        """The SLAM pose with the navigator's shift (lost_hold_position, NavConfig): while lost, the
+        held position; back from a loss, the shift that keeps the position where it was held."""
+        slam_xy = np.array([pose.x, pose.y])
+        if status in LOST_STATUSES:
+            if self._held_xy is None:  # the first lost frame: the last position, plus the way to a stop
+                p = self._last_pose[1] if self._last_pose else pose
+                c = self._last_cmd
+                self._held_xy = np.array([p.x, p.y]) + self.cfg.lost_stop_s * np.array(
+                    [c.vx * math.cos(p.yaw) - c.vy * math.sin(p.yaw), c.vx * math.sin(p.yaw) + c.vy * math.cos(p.yaw)])
+            elif self._last_pose is not None:  # what the commands moved since (nothing while turning in place)
+                dt, c, yaw = t - self._last_pose[0], self._last_cmd, pose.yaw
+                self._held_xy = self._held_xy + dt * np.array([c.vx * math.cos(yaw) - c.vy * math.sin(yaw),
+                                                               c.vx * math.sin(yaw) + c.vy * math.cos(yaw)])
+            return Pose2D(float(self._held_xy[0]), float(self._held_xy[1]), pose.yaw)
+        if self._held_xy is not None:
+            if status == "tracking":  # a restarted map, placed where SLAM dead-reckoned: shift it
+                self._shift = self._held_xy - slam_xy
+                self._shifts.append(self._shift)
+                self._event(t, "nav_shift", shift_m=np.round(self._shift, 3).tolist(),
+                            reason="SLAM restarted its map after a loss: its position shifted onto the held one")
+            else:
+                self._shift = min(self._shifts, key=lambda o: float(np.linalg.norm(slam_xy + o - self._held_xy)))
+            self._held_xy = None
+        elif status == "relocalized" and len(self._shifts) > 1 and self._last_pose is not None:
+            last = np.array([self._last_pose[1].x, self._last_pose[1].y])
+            self._shift = min(self._shifts, key=lambda o: float(np.linalg.norm(slam_xy + o - last)))
+        xy = slam_xy + self._shift
+        return Pose2D(float(xy[0]), float(xy[1]), pose.yaw)
 
     def _estimate_jump(self, t: float, pose: Pose2D, status: str) -> str | None:
         """"small" or "big" (and an event) when the pose moved farther since the last tick than the last

@@ -50,6 +50,9 @@ def run_one(scene: str, seed: int, goals: int, slam: str, planner: str, dynamic:
     with open(ep.dir / "nav_poses.csv", "w") as f:
         f.write("t,x,y,yaw,status\n")
         f.writelines(f"{t:.4f},{x:.4f},{y:.4f},{yaw:.4f},{st}\n" for t, x, y, yaw, st in getattr(nav, "poses", []))
+    log = getattr(ep.slam.system, "frame_log", None)  # keyframe systems: per frame status, features, how tracked
+    if log:
+        (ep.dir / "slam_frames.jsonl").write_text("".join(json.dumps(list(map(_plain, r))) + "\n" for r in log))
     cmd = np.array(nav.commands).reshape(-1, 4)
     inside = ((cmd[:, 1] >= VX_RANGE_MPS[0]) & (cmd[:, 1] <= VX_RANGE_MPS[1]) & (np.abs(cmd[:, 2]) <= VY_RANGE_MPS[1])
               & (np.abs(cmd[:, 3]) <= YAW_RATE_RANGE_RAD_S[1]))
@@ -66,6 +69,10 @@ def run_one(scene: str, seed: int, goals: int, slam: str, planner: str, dynamic:
         "ate_online_m": m["slam"].get("ate_online_rmse_m"), "lost_frac": m["slam"].get("tracking_lost_frac"),
         "bad_frames_frac": m["slam"].get("bad_frames_frac"), "nav_options": nav_options or {},
     }
+
+
+def _plain(v):
+    return v.item() if hasattr(v, "item") else v
 
 
 def _people_collisions(ep) -> int:
@@ -111,14 +118,15 @@ def _legs(ep) -> list[dict]:
 def _failure_class(i: int, task, gave_up: dict, fell: bool, est_err_m: float, radius_m: float) -> str:
     """Why goal i failed, one word: fall; slam (the navigator stopped where its estimate said the goal
     was, the estimate off by more than the radius); nav (it gave the goal up, or stopped elsewhere);
-    timeout (out of time: slam+timeout when the estimate was off by more than the radius then)."""
+    timeout (out of time; the estimate's error then is in the leg's est_err_m, but a late loss of
+    tracking does not make a leg that wandered for its whole budget a SLAM failure)."""
     if fell:
         return "fall"
     if i in gave_up:
         return "nav"
     if task.stopped[i]:
         return "slam" if est_err_m > radius_m else "nav"
-    return "timeout+slam" if est_err_m > radius_m else "timeout"
+    return "timeout"
 
 
 def offline(scenes_: list[str], seeds: list[int], goals: int, planners: list[str], out: Path) -> str:

@@ -270,3 +270,27 @@ def test_unknown_tuning_is_a_clear_error():
     with pytest.raises(ValueError, match="unknown tuning"):
         OmplNavigator(tuning={"no_such_field": 1})
     assert OmplNavigator(tuning={"turn_rate_max": 0.3}).limits.turn_rate == 0.3
+
+
+def test_lost_holds_the_position_and_shifts_a_restarted_slam_map_onto_it():
+    nav = OmplNavigator(seed=5, tuning={"scan_rad": 0.0, "lost_hold_position": True, "lost_stop_s": 0.0})
+    nav.reset(NavTask(goals=np.array([[7.5, -0.5]]), success_radius_m=0.36,
+                      extras={"rig": RIG, "camera_height_m": 1.5, "seed": 5}))
+    nav.grid = rooms_grid()
+    nav.begin_goal(0)
+    t = 0.0
+    for k in range(5):  # tracking, standing at (0, -1)
+        nav.step(t, Pose2D(0.0, -1.0, 0.0), "tracking", None)
+        t += 1 / 15
+    for k in range(30):  # lost: the SLAM's dead reckoning walks on at 0.3 m/s while the navigator turns
+        nav.step(t, Pose2D(0.02 * k, -1.0, 0.01 * k), "lost", None)
+        t += 1 / 15
+    held = nav.poses[-1]
+    assert abs(held[1]) < 1e-9 and abs(held[2] + 1.0) < 1e-9 and abs(held[3] - 0.29) < 1e-9  # yaw: the SLAM's
+    nav.step(t, Pose2D(0.6, -1.0, 0.3), "tracking", None)  # a restarted map, 0.6 m off
+    assert np.allclose(nav.poses[-1][1:3], [0.0, -1.0]) and nav.mode != "lost"
+    assert any(e["type"] == "nav_shift" for e in nav.drain_events())
+    nav.step(t + 1 / 15, Pose2D(0.61, -1.0, 0.3), "tracking", None)
+    assert np.allclose(nav.poses[-1][1:3], [0.01, -1.0])  # the shift is kept
+    nav.step(t + 2 / 15, Pose2D(0.01, -1.0, 0.3), "relocalized", None)  # re-anchored into the old frame
+    assert np.allclose(nav.poses[-1][1:3], [0.01, -1.0])  # the old frame's shift (none) is taken again
