@@ -104,8 +104,6 @@ class NavConfig:
     # then sweep round it by growing steps of lost_sweep_rad (False: turn on one way at lost_turn_rate)
     lost_turn_back: bool = False
     lost_sweep_rad: float = 0.5
-    # walk at jump_speed_scale for this long after any frame not `tracking` (lost, relocalized): 0 = off
-    untracked_slow_s: float = 0.0
     # While lost, a keyframe SLAM dead-reckons its pose on the gyro and the walking velocity from before
     # the loss (slam/keyframe_slam.py) while this navigator stands and turns: on apartment s2 (rgbd and vio)
     # 3.3 s of loss put the estimate 0.5-0.6 m farther off, and the map restarted from there kept it.
@@ -221,10 +219,8 @@ class OmplNavigator:
         self._last_status = str(status)
         if str(status) == "tracking":
             self._tracked_yaw = pose.yaw
-        elif self.cfg.untracked_slow_s > 0:
-            self._slow_until = max(self._slow_until, t + self.cfg.untracked_slow_s)
         if jump is not None:
-            self._slow_until = max(self._slow_until, t + self.cfg.jump_slow_s)
+            self._slow_until = t + self.cfg.jump_slow_s
         jumped = jump == "big"
         if jumped:
             self.grid.decay(self.cfg.jump_decay)
