@@ -119,6 +119,10 @@ class NavConfig:
     # apartment s3 --dynamic 3 (the goal given up, "no path"), twice. 0: off.
     give_way_m: float = 0.0
     lost_stop_s: float = 0.4  # the walker's way to a stop: last commanded speed x this, m
+    # ... only after a loss this long (s): SLAM restarts its map after 1-2 s (slam/keyframe_slam.py);
+    # after a shorter one it tracks on in its own frame (vio on apartment s2: 0.1 s losses, each one
+    # re-shifted by the held position's error, 0.31 m in all over five of them)
+    lost_shift_min_s: float = 0.9
 
 
 class OmplNavigator:
@@ -184,7 +188,8 @@ class OmplNavigator:
         self._tracked_yaw: float | None = None  # the estimate's yaw at the last `tracking` frame
         self._shift = np.zeros(2)  # lost_hold_position: added to the SLAM position (m, start frame) ...
         self._shifts: list[np.ndarray] = [np.zeros(2)]  # ... and every shift it has had (candidates)
-        self._held_xy: np.ndarray | None = None  # while lost: the held position, m
+        self._held_xy: np.ndarray | None = None  # while lost: the held position, m ...
+        self._lost_t0 = 0.0  # ... since this sim time, s
         self._sweep = 0  # lost: which heading of the sweep round _tracked_yaw is being turned to
 
     def begin_goal(self, index: int) -> None:
@@ -247,6 +252,7 @@ class OmplNavigator:
         slam_xy = np.array([pose.x, pose.y])
         if status in LOST_STATUSES:
             if self._held_xy is None:  # the first lost frame: the last position, plus the way to a stop
+                self._lost_t0 = t
                 p = self._last_pose[1] if self._last_pose else pose
                 c = self._last_cmd
                 self._held_xy = np.array([p.x, p.y]) + self.cfg.lost_stop_s * np.array(
@@ -257,12 +263,13 @@ class OmplNavigator:
                                                                c.vx * math.sin(yaw) + c.vy * math.cos(yaw)])
             return Pose2D(float(self._held_xy[0]), float(self._held_xy[1]), pose.yaw)
         if self._held_xy is not None:
-            if status == "tracking":  # a restarted map, placed where SLAM dead-reckoned: shift it
+            if status == "tracking" and t - self._lost_t0 >= self.cfg.lost_shift_min_s:
+                # a restarted map, placed where SLAM dead-reckoned: shift it
                 self._shift = self._held_xy - slam_xy
                 self._shifts.append(self._shift)
                 self._event(t, "nav_shift", shift_m=np.round(self._shift, 3).tolist(),
                             reason="SLAM restarted its map after a loss: its position shifted onto the held one")
-            else:
+            elif status != "tracking":
                 self._shift = min(self._shifts, key=lambda o: float(np.linalg.norm(slam_xy + o - self._held_xy)))
             self._held_xy = None
         elif status == "relocalized" and len(self._shifts) > 1 and self._last_pose is not None:

@@ -316,3 +316,15 @@ def test_a_failed_plan_with_someone_at_the_robot_backs_off_to_give_way():
     backoff = [e for e in events if e["type"] == "nav_backoff"]
     assert backoff and "give way" in backoff[0]["reason"] and nav.mode == "backoff"
     assert cmds[-1].vx < 0 and not any(c.stop for c in cmds)
+
+
+def test_a_short_loss_keeps_the_slam_frame():
+    nav = OmplNavigator(seed=5, tuning={"scan_rad": 0.0, "lost_hold_position": True})
+    nav.reset(NavTask(goals=np.array([[7.5, -0.5]]), success_radius_m=0.36,
+                      extras={"rig": RIG, "camera_height_m": 1.5, "seed": 5}))
+    nav.grid = rooms_grid()
+    nav.begin_goal(0)
+    nav.step(0.0, Pose2D(0.0, -1.0, 0.0), "tracking", None)
+    nav.step(1 / 15, Pose2D(0.05, -1.0, 0.0), "lost", None)  # one frame lost
+    nav.step(2 / 15, Pose2D(0.1, -1.0, 0.0), "tracking", None)
+    assert np.allclose(nav.poses[-1][1:3], [0.1, -1.0]) and not any(e["type"] == "nav_shift" for e in nav.events)
