@@ -107,7 +107,8 @@ def _legs(ep) -> list[dict]:
             est_err = float(np.linalg.norm(poses[k, 1:3] - task.end_xy[i]))
             est_goal = float(np.linalg.norm(poses[k, 1:3] - task.nav_task.goals[i]))
         out.append({"shortest_m": float(task.shortest_m[i]), "path_m": float(task.path_m[i]),
-                    "ratio": float(task.path_m[i] / task.shortest_m[i]), "end_m": float(task.end_dist_m[i]),
+                    "ratio": float(task.path_m[i] / task.shortest_m[i]),
+                    "end_m": float(task.end_dist_m[i]) if np.isfinite(task.end_dist_m[i]) else None,  # never started
                     "success": ok, "plans": plans[i] if i < len(plans) else 0, "why": why,
                     "est_err_m": est_err if np.isfinite(est_err) else None,  # JSON has no NaN
                     "est_goal_m": est_goal if np.isfinite(est_goal) else None,
@@ -270,7 +271,7 @@ def main() -> None:
               f"wall {row.get('wall_s', 0):.0f} s {row.get('error', '')}", flush=True)
         for k, leg in enumerate(row.get("legs", [])):
             print(f"    goal {k}: shortest {leg['shortest_m']:.1f} m  walked {leg['path_m']:.1f} m  ratio {leg['ratio']:.2f}  "
-                  f"end {leg['end_m']:.2f} m  est err {leg.get('est_err_m') or float('nan'):.2f} m  plans {leg['plans']}  "
+                  f"end {leg['end_m'] or float('nan'):.2f} m  est err {leg.get('est_err_m') or float('nan'):.2f} m  plans {leg['plans']}  "
                   f"{'ok' if leg['success'] else 'FAILED (' + leg.get('class', '') + '): ' + leg['why']}", flush=True)
         if row.get("ate_online_m") is not None:
             print(f"    slam: online ATE {row['ate_online_m']:.3f} m  lost {row['lost_frac']:.1%}  "
