@@ -47,13 +47,6 @@ class MotionLimits:
     yaw_jerk_max: float = 1.5
     corner_deviation_m: float = 0.04  # a corner walked through cuts inside its vertex by at most this
     corner_v_min: float = 0.1  # a corner that allows less speed than this: stop and turn in place
-    # yaw rate of a turn in place, rad/s (None: yaw_rate_max); a vision-only SLAM may want it slower than
-    # the curves walked through, where the view also moves forward onto what it saw
-    turn_rate_max: float | None = None
-
-    @property
-    def turn_rate(self) -> float:
-        return self.yaw_rate_max if self.turn_rate_max is None else min(self.turn_rate_max, self.yaw_rate_max)
 
 
 @dataclass
@@ -251,7 +244,7 @@ def turn_in_place(xy: np.ndarray, yaw0: float, angle_rad: float, limits: MotionL
     """A rest-to-rest turn in place at xy (m) from yaw0 by angle_rad (rad, counter-clockwise positive,
     not wrapped: 2 pi is a full look around) under the yaw limits."""
     lim = limits or MotionLimits()
-    prof = _profile(float(yaw0), 0.0, float(yaw0) + float(angle_rad), 0.0, lim.turn_rate, lim.yaw_acc_max,
+    prof = _profile(float(yaw0), 0.0, float(yaw0) + float(angle_rad), 0.0, lim.yaw_rate_max, lim.yaw_acc_max,
                     lim.yaw_jerk_max)
     return PathTrajectory([_Piece("turn", 0.0, prof.duration, np.asarray(xy, dtype=np.float64).copy(), float(yaw0), prof)])
 
@@ -261,8 +254,8 @@ def _add_turn(traj: PathTrajectory, t: float, xy: np.ndarray, yaw: float, headin
     target = yaw + wrap_angle(heading - yaw)  # unwrapped: the shortest way round
     if abs(target - yaw) < 1e-6 and w0 == 0.0:
         return t, target
-    w0 = float(np.clip(w0, -lim.turn_rate, lim.turn_rate))
-    prof = _profile(yaw, w0, target, 0.0, lim.turn_rate, lim.yaw_acc_max, lim.yaw_jerk_max)
+    w0 = float(np.clip(w0, -lim.yaw_rate_max, lim.yaw_rate_max))
+    prof = _profile(yaw, w0, target, 0.0, lim.yaw_rate_max, lim.yaw_acc_max, lim.yaw_jerk_max)
     traj.pieces.append(_Piece("turn", t, prof.duration, xy.copy(), yaw, prof))
     return t + prof.duration, target
 

@@ -29,7 +29,7 @@ import numpy as np
 def run_one(scene: str, seed: int, goals: int, slam: str, planner: str, dynamic: int, out: Path,
             nav_options: dict | None = None) -> dict:
     """One episode; its scores as a flat dict (JSON-ready). nav_options: the spec's (the ompl navigator's
-    `tuning`, e.g. {"tuning": {"turn_rate_max": 0.25}}). The navigator's poses (t, x, y, yaw, status)
+    `tuning`, e.g. {"tuning": {"lost_turn_back": true}}). The navigator's poses (t, x, y, yaw, status)
     go to nav_poses.csv in the episode folder."""
     from harness.episode import Episode, EpisodeError
     from harness.spec import EpisodeSpec
@@ -214,7 +214,7 @@ def main() -> None:
     ap.add_argument("--planners", nargs="+", default=["rrtconnect"])
     ap.add_argument("--dynamic", type=int, default=0)
     ap.add_argument("--nav-options", type=json.loads, default={},
-                    help='the spec\'s nav_options as JSON, e.g. \'{"tuning": {"turn_rate_max": 0.25}}\'')
+                    help='the spec\'s nav_options as JSON, e.g. \'{"tuning": {"give_way_m": 1.2}}\'')
     ap.add_argument("--out", type=Path, default=Path("results/runs/bench_nav"))
     ap.add_argument("--table", type=Path, nargs="+",
                     help="print the table of bench_nav.json files (finished or running benches), rows pooled")

@@ -269,7 +269,7 @@ def test_lost_turns_back_to_where_it_last_tracked_then_sweeps_round_it():
 def test_unknown_tuning_is_a_clear_error():
     with pytest.raises(ValueError, match="unknown tuning"):
         OmplNavigator(tuning={"no_such_field": 1})
-    assert OmplNavigator(tuning={"turn_rate_max": 0.3}).limits.turn_rate == 0.3
+    assert OmplNavigator(tuning={"yaw_rate_max": 0.3}).limits.yaw_rate_max == 0.3
 
 
 def test_lost_holds_the_position_and_shifts_a_restarted_slam_map_onto_it():

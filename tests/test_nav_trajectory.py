@@ -111,15 +111,3 @@ def test_turn_takes_the_short_way_round_across_the_wrap():
     assert traj.pieces[0].duration < 2.0
     assert np.all(np.abs(s[:, 6]) <= MotionLimits().yaw_rate_max + 1e-9)
 
-
-def test_turns_in_place_keep_their_own_rate_limit_and_curves_keep_theirs():
-    lim = MotionLimits(turn_rate_max=0.2)
-    path = np.array([[0.0, 0.0], [3.0, 0.0], [6.0, 0.8], [6.0, 4.0]])  # a shallow corner, then a right angle
-    traj = time_path(path, yaw0=-1.0, limits=lim)  # a turn in place first
-    kinds = [p.kind for p in traj.pieces]
-    assert kinds == ["turn", "move", "curve", "move", "turn", "move"]
-    s = traj.sample_grid(0.01)
-    turning = np.array([traj._piece_at(t).kind == "turn" for t in s[:, 0]])
-    assert np.abs(s[turning, 6]).max() <= 0.2 + 1e-6
-    assert np.abs(s[~turning, 6]).max() > 0.2  # the walked-through corner turns faster than that
-    assert np.abs(s[:, 6]).max() <= lim.yaw_rate_max + 1e-6
