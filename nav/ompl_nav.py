@@ -113,16 +113,16 @@ class NavConfig:
     # `relocalized` it takes whichever shift (none, or one kept from an earlier restart) lands nearest
     # the held position (a restarted map re-anchored to the old one comes back into the old frame).
     lost_hold_position: bool = False
+    lost_stop_s: float = 0.4  # the walker's way to a stop: last commanded speed x this, m
+    # the shift is made only after a loss this long (s): SLAM restarts its map after 1-2 s
+    # (slam/keyframe_slam.py); after a shorter one it tracks on in its own frame (vio on apartment s2:
+    # 0.1 s losses, each re-shifted by the held position's error, 0.31 m in all over five of them)
+    lost_shift_min_s: float = 0.9
     # A failed plan with people on the map this close (m, to their nearest moved-in cell): back off to give
     # way first. People do not walk closer than 0.8 m to the robot's centre (scenes/dynamic.py): one that
     # stood 0.74 m ahead of it, in its way, and the robot waiting for them, stood there for 40 s on
-    # apartment s3 --dynamic 3 (the goal given up, "no path"), twice. 0: off.
+    # apartment s3 --dynamic 3 (the goal given up, "no path"), and another 0.81 m away for 30 s. 0: off.
     give_way_m: float = 0.0
-    lost_stop_s: float = 0.4  # the walker's way to a stop: last commanded speed x this, m
-    # ... only after a loss this long (s): SLAM restarts its map after 1-2 s (slam/keyframe_slam.py);
-    # after a shorter one it tracks on in its own frame (vio on apartment s2: 0.1 s losses, each one
-    # re-shifted by the held position's error, 0.31 m in all over five of them)
-    lost_shift_min_s: float = 0.9
 
 
 class OmplNavigator:

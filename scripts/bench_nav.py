@@ -270,8 +270,9 @@ def main() -> None:
               f"falls {row.get('falls')} collisions {row.get('collisions')} sim {row.get('sim_s', 0):.0f} s "
               f"wall {row.get('wall_s', 0):.0f} s {row.get('error', '')}", flush=True)
         for k, leg in enumerate(row.get("legs", [])):
+            nan = (lambda v: float("nan") if v is None else v)  # noqa: E731 (null in the JSON)
             print(f"    goal {k}: shortest {leg['shortest_m']:.1f} m  walked {leg['path_m']:.1f} m  ratio {leg['ratio']:.2f}  "
-                  f"end {leg['end_m'] or float('nan'):.2f} m  est err {leg.get('est_err_m') or float('nan'):.2f} m  plans {leg['plans']}  "
+                  f"end {nan(leg['end_m']):.2f} m  est err {nan(leg.get('est_err_m')):.2f} m  plans {leg['plans']}  "
                   f"{'ok' if leg['success'] else 'FAILED (' + leg.get('class', '') + '): ' + leg['why']}", flush=True)
         if row.get("ate_online_m") is not None:
             print(f"    slam: online ATE {row['ate_online_m']:.3f} m  lost {row['lost_frac']:.1%}  "
