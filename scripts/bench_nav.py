@@ -45,7 +45,7 @@ def run_one(scene: str, seed: int, goals: int, slam: str, planner: str, dynamic:
         m = ep.run()
     except EpisodeError as exc:
         return {"scene": scene, "seed": seed, "slam": slam, "planner": planner, "dynamic": dynamic,
-                "status": "error", "error": str(exc)}
+                "status": "error", "error": str(exc), "nav_options": nav_options or {}}
     nav = ep.nav
     with open(ep.dir / "nav_poses.csv", "w") as f:
         f.write("t,x,y,yaw,status\n")
@@ -171,7 +171,7 @@ def offline(scenes_: list[str], seeds: list[int], goals: int, planners: list[str
 
 def _table(rows: list[dict]) -> str:
     keys = sorted({(r["planner"], r["slam"], r["dynamic"]) for r in rows})
-    variants = {json.dumps(r.get("nav_options") or {}, sort_keys=True) for r in rows}
+    variants = {json.dumps(r.get("nav_options") or {}, sort_keys=True) for r in rows if r["status"] != "error"}
     if len(variants) > 1:
         sys.exit("bench_nav --table: rows of different --nav-options; print them apart")
     lines = ["planner         slam    dyn  episodes  goals  success  SPL    plan p50/p95 ms  map p95 ms  "
@@ -260,7 +260,8 @@ def main() -> None:
         line = next((ln for ln in out.stdout.splitlines() if ln.startswith("RESULT ")), None)
         if line is None:
             row = {"scene": scene, "seed": seed, "slam": slam, "planner": planner, "dynamic": args.dynamic,
-                   "status": "error", "error": (out.stderr.strip().splitlines() or ["no output"])[-1]}
+                   "status": "error", "error": (out.stderr.strip().splitlines() or ["no output"])[-1],
+                   "nav_options": args.nav_options}
         else:
             row = json.loads(line[len("RESULT "):])
         rows.append(row)
