@@ -26,14 +26,17 @@ from pathlib import Path
 import numpy as np
 
 
-def run_one(scene: str, seed: int, goals: int, slam: str, planner: str, dynamic: int, out: Path) -> dict:
-    """One episode; its scores as a flat dict (JSON-ready)."""
+def run_one(scene: str, seed: int, goals: int, slam: str, planner: str, dynamic: int, out: Path,
+            nav_options: dict | None = None) -> dict:
+    """One episode; its scores as a flat dict (JSON-ready). nav_options: the spec's (the ompl navigator's
+    `tuning`, e.g. {"tuning": {"lost_turn_back": true}}). The navigator's poses (t, x, y, yaw, status)
+    go to nav_poses.csv in the episode folder."""
     from harness.episode import Episode, EpisodeError
     from harness.spec import EpisodeSpec
     from robots.walker import COMMAND_RANGES
 
     spec = EpisodeSpec(scene=scene, seed=seed, slam=slam, nav="ompl", goals=goals, planner=planner,
-                       dynamic=dynamic, success_radius_m=0.36, duration_s=600.0)
+                       dynamic=dynamic, success_radius_m=0.36, duration_s=600.0, nav_options=nav_options or {})
     ep = Episode(spec, out / f"{scene}-s{seed}-{slam}-{planner}-d{dynamic}")
     accepted = COMMAND_RANGES[spec.gait]  # what the walker's soaks proved for this gait
     VX_RANGE_MPS, VY_RANGE_MPS, YAW_RATE_RANGE_RAD_S = accepted.vx_mps, accepted.vy_mps, accepted.yaw_rate_rad_s
@@ -42,8 +45,14 @@ def run_one(scene: str, seed: int, goals: int, slam: str, planner: str, dynamic:
         m = ep.run()
     except EpisodeError as exc:
         return {"scene": scene, "seed": seed, "slam": slam, "planner": planner, "dynamic": dynamic,
-                "status": "error", "error": str(exc)}
+                "status": "error", "error": str(exc), "nav_options": nav_options or {}}
     nav = ep.nav
+    with open(ep.dir / "nav_poses.csv", "w") as f:
+        f.write("t,x,y,yaw,status\n")
+        f.writelines(f"{t:.4f},{x:.4f},{y:.4f},{yaw:.4f},{st}\n" for t, x, y, yaw, st in getattr(nav, "poses", []))
+    log = getattr(ep.slam.system, "frame_log", None)  # keyframe systems: per frame status, features, how tracked
+    if log:
+        (ep.dir / "slam_frames.jsonl").write_text("".join(json.dumps(list(map(_plain, r))) + "\n" for r in log))
     cmd = np.array(nav.commands).reshape(-1, 4)
     inside = ((cmd[:, 1] >= VX_RANGE_MPS[0]) & (cmd[:, 1] <= VX_RANGE_MPS[1]) & (np.abs(cmd[:, 2]) <= VY_RANGE_MPS[1])
               & (np.abs(cmd[:, 3]) <= YAW_RATE_RANGE_RAD_S[1]))
@@ -57,7 +66,13 @@ def run_one(scene: str, seed: int, goals: int, slam: str, planner: str, dynamic:
         "head_yaw_rate_p95_rad_s": float(np.deg2rad(m["robot"]["head_yaw_rate_p95_dps"])),
         "falls": m["robot"]["falls"], "collisions": m["robot"]["collisions"],
         "people_collisions": _people_collisions(ep), "legs": _legs(ep),
+        "ate_online_m": m["slam"].get("ate_online_rmse_m"), "lost_frac": m["slam"].get("tracking_lost_frac"),
+        "bad_frames_frac": m["slam"].get("bad_frames_frac"), "nav_options": nav_options or {},
     }
+
+
+def _plain(v):
+    return v.item() if hasattr(v, "item") else v
 
 
 def _people_collisions(ep) -> int:
@@ -68,23 +83,52 @@ def _people_collisions(ep) -> int:
 
 
 def _legs(ep) -> list[dict]:
-    """Per goal: shortest (geodesic) and walked path (m), their ratio, end distance, stopped, and why a goal
-    failed (the navigator's last nav_goal_failed reason, or out of time), read back from events.jsonl."""
+    """Per goal: shortest (geodesic) and walked path (m), their ratio, end distance, stopped, why a goal
+    failed (the navigator's last nav_goal_failed reason, or out of time), the estimate's error at the
+    leg's end (|estimated - true| base position, m: what the navigator believed against where it stood)
+    and the failure's class (`_failure_class`), read back from events.jsonl and the navigator's poses."""
     task = ep.task
     events = [json.loads(ln) for ln in (ep.dir / "events.jsonl").read_text().splitlines()]
     gave_up = {e["goal"]: e["reason"] for e in events if e["type"] == "nav_goal_failed"}
+    ends = [e["t"] for e in events if e["type"] == "goal"]
     plans = [sum(1 for e in events if e["type"] == "nav_plan" and lo <= e["t"] < hi)
-             for lo, hi in zip([0.0] + [e["t"] for e in events if e["type"] == "goal"],
-                               [e["t"] for e in events if e["type"] == "goal"])]
+             for lo, hi in zip([0.0] + ends, ends)]
+    poses = np.array([p[:4] for p in getattr(ep.nav, "poses", [])]).reshape(-1, 4)
+    fell = any(e["type"] == "fall" for e in events)
     out = []
     for i in range(len(task.goals_world)):
         ok = bool(task.stopped[i] and task.end_dist_m[i] < task.success_radius_m)
         why = "" if ok else gave_up.get(i, "out of time" if not task.stopped[i] else
                                         f"stopped {task.end_dist_m[i]:.2f} m from the goal")
+        est_err = est_goal = float("nan")
+        if len(poses) and np.isfinite(task.end_xy[i, 0]):
+            t_end = ends[i] if i < len(ends) else poses[-1, 0]
+            k = min(int(np.searchsorted(poses[:, 0], t_end, side="right")) - 1, len(poses) - 1)
+            est_err = float(np.linalg.norm(poses[k, 1:3] - task.end_xy[i]))
+            est_goal = float(np.linalg.norm(poses[k, 1:3] - task.nav_task.goals[i]))
         out.append({"shortest_m": float(task.shortest_m[i]), "path_m": float(task.path_m[i]),
-                    "ratio": float(task.path_m[i] / task.shortest_m[i]), "end_m": float(task.end_dist_m[i]),
-                    "success": ok, "plans": plans[i] if i < len(plans) else 0, "why": why})
+                    "ratio": float(task.path_m[i] / task.shortest_m[i]),
+                    "end_m": float(task.end_dist_m[i]) if np.isfinite(task.end_dist_m[i]) else None,  # never started
+                    "success": ok, "plans": plans[i] if i < len(plans) else 0, "why": why,
+                    "est_err_m": est_err if np.isfinite(est_err) else None,  # JSON has no NaN
+                    "est_goal_m": est_goal if np.isfinite(est_goal) else None,
+                    "class": "" if ok else _failure_class(i, task, gave_up, fell and i == len(ends), est_err,
+                                                          task.success_radius_m)})
     return out
+
+
+def _failure_class(i: int, task, gave_up: dict, fell: bool, est_err_m: float, radius_m: float) -> str:
+    """Why goal i failed, one word: fall; slam (the navigator stopped where its estimate said the goal
+    was, the estimate off by more than the radius); nav (it gave the goal up, or stopped elsewhere);
+    timeout (out of time; the estimate's error then is in the leg's est_err_m, but a late loss of
+    tracking does not make a leg that wandered for its whole budget a SLAM failure)."""
+    if fell:
+        return "fall"
+    if i in gave_up:
+        return "nav"
+    if task.stopped[i]:
+        return "slam" if est_err_m > radius_m else "nav"
+    return "timeout"
 
 
 def offline(scenes_: list[str], seeds: list[int], goals: int, planners: list[str], out: Path) -> str:
@@ -127,8 +171,11 @@ def offline(scenes_: list[str], seeds: list[int], goals: int, planners: list[str
 
 def _table(rows: list[dict]) -> str:
     keys = sorted({(r["planner"], r["slam"], r["dynamic"]) for r in rows})
+    variants = {json.dumps(r.get("nav_options") or {}, sort_keys=True) for r in rows if r["status"] != "error"}
+    if len(variants) > 1:
+        sys.exit("bench_nav --table: rows of different --nav-options; print them apart")
     lines = ["planner         slam    dyn  episodes  goals  success  SPL    plan p50/p95 ms  map p95 ms  "
-             "cmd inside  cmd yaw p95  head yaw p95  falls  collisions  people  errors"]
+             "cmd inside  cmd yaw p95  head yaw p95  falls  collisions  people  errors  failed goals by class"]
     for planner, slam, dyn in keys:
         rs = [r for r in rows if (r["planner"], r["slam"], r["dynamic"]) == (planner, slam, dyn)]
         ok = [r for r in rs if r["status"] != "error"]
@@ -146,8 +193,16 @@ def _table(rows: list[dict]) -> str:
             f"{np.mean([r['cmd_inside_frac'] for r in ok]) if ok else float('nan'):>10.3f}  {pct(yaw, 95):>11.2f}  "
             f"{max([r['head_yaw_rate_p95_rad_s'] for r in ok], default=float('nan')):>12.2f}  "
             f"{sum(r['falls'] for r in ok):>5}  {sum(r['collisions'] for r in ok):>10}  "
-            f"{sum(r.get('people_collisions', 0) for r in ok):>6}  {len(rs) - len(ok):>6}")
+            f"{sum(r.get('people_collisions', 0) for r in ok):>6}  {len(rs) - len(ok):>6}  {_classes(ok)}")
     return "\n".join(lines)
+
+
+def _classes(rows: list[dict]) -> str:
+    """Failed goals counted by class (_failure_class), e.g. "slam 2, timeout 1"; "-" for none."""
+    from collections import Counter
+
+    n = Counter(leg.get("class") or "?" for r in rows for leg in r.get("legs", []) if not leg["success"])
+    return ", ".join(f"{k} {v}" for k, v in sorted(n.items())) or "-"
 
 
 def main() -> None:
@@ -158,6 +213,8 @@ def main() -> None:
     ap.add_argument("--slam", nargs="+", default=["oracle"])
     ap.add_argument("--planners", nargs="+", default=["rrtconnect"])
     ap.add_argument("--dynamic", type=int, default=0)
+    ap.add_argument("--nav-options", type=json.loads, default={},
+                    help='the spec\'s nav_options as JSON, e.g. \'{"tuning": {"give_way_m": 1.2}}\'')
     ap.add_argument("--out", type=Path, default=Path("results/runs/bench_nav"))
     ap.add_argument("--table", type=Path, nargs="+",
                     help="print the table of bench_nav.json files (finished or running benches), rows pooled")
@@ -188,7 +245,8 @@ def main() -> None:
             sys.exit(f"bench_nav: unknown SLAM system {name!r}; registered: {', '.join(slam.registry.names())}")
     if args.one:
         scene, seed, slam, planner = args.one.split(",")
-        print("RESULT " + json.dumps(run_one(scene, int(seed), args.goals, slam, planner, args.dynamic, args.out)))
+        print("RESULT " + json.dumps(run_one(scene, int(seed), args.goals, slam, planner, args.dynamic, args.out,
+                                             args.nav_options)))
         return
     from harness.atomic import write_json_atomic
 
@@ -197,12 +255,13 @@ def main() -> None:
     jobs = [(s, seed, slam, p) for p in args.planners for slam in args.slam for s in args.scenes for seed in args.seeds]
     for i, (scene, seed, slam, planner) in enumerate(jobs, 1):
         cmd = [sys.executable, __file__, "--one", f"{scene},{seed},{slam},{planner}", "--goals", str(args.goals),
-               "--dynamic", str(args.dynamic), "--out", str(args.out)]
+               "--dynamic", str(args.dynamic), "--out", str(args.out), "--nav-options", json.dumps(args.nav_options)]
         out = subprocess.run(cmd, capture_output=True, text=True)
         line = next((ln for ln in out.stdout.splitlines() if ln.startswith("RESULT ")), None)
         if line is None:
             row = {"scene": scene, "seed": seed, "slam": slam, "planner": planner, "dynamic": args.dynamic,
-                   "status": "error", "error": (out.stderr.strip().splitlines() or ["no output"])[-1]}
+                   "status": "error", "error": (out.stderr.strip().splitlines() or ["no output"])[-1],
+                   "nav_options": args.nav_options}
         else:
             row = json.loads(line[len("RESULT "):])
         rows.append(row)
@@ -212,9 +271,13 @@ def main() -> None:
               f"falls {row.get('falls')} collisions {row.get('collisions')} sim {row.get('sim_s', 0):.0f} s "
               f"wall {row.get('wall_s', 0):.0f} s {row.get('error', '')}", flush=True)
         for k, leg in enumerate(row.get("legs", [])):
+            nan = (lambda v: float("nan") if v is None else v)  # noqa: E731 (null in the JSON)
             print(f"    goal {k}: shortest {leg['shortest_m']:.1f} m  walked {leg['path_m']:.1f} m  ratio {leg['ratio']:.2f}  "
-                  f"end {leg['end_m']:.2f} m  plans {leg['plans']}  {'ok' if leg['success'] else 'FAILED: ' + leg['why']}",
-                  flush=True)
+                  f"end {nan(leg['end_m']):.2f} m  est err {nan(leg.get('est_err_m')):.2f} m  plans {leg['plans']}  "
+                  f"{'ok' if leg['success'] else 'FAILED (' + leg.get('class', '') + '): ' + leg['why']}", flush=True)
+        if row.get("ate_online_m") is not None:
+            print(f"    slam: online ATE {row['ate_online_m']:.3f} m  lost {row['lost_frac']:.1%}  "
+                  f"bad frames {row['bad_frames_frac']:.1%}", flush=True)
     print(_table(rows))
 
 

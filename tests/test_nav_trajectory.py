@@ -110,3 +110,4 @@ def test_turn_takes_the_short_way_round_across_the_wrap():
     assert traj.pieces[0].kind == "turn"
     assert traj.pieces[0].duration < 2.0
     assert np.all(np.abs(s[:, 6]) <= MotionLimits().yaw_rate_max + 1e-9)
+
