@@ -162,7 +162,8 @@ class VioSlam(StereoSlam):
         self._imu_step = False  # the last prediction was the smoother's IMU step
         self._R_gyro_now = np.eye(3)  # the gyro's rotation since the first frame (IMU frame), bias-corrected
         self._R_gyro: dict[int, tuple[float, np.ndarray]] = {}  # keyframe's frame index -> (t, that rotation)
-        self.stats.update(imu_rejected=0, imu_only_frames=0, smoother_restarts=0, imu_steps_refused=0, bias_estimates=[],
+        self.stats.update(imu_rejected=0, imu_only_frames=0, smoother_restarts=0, smoother_failures=0,
+                          imu_steps_refused=0, bias_estimates=[],
                           gravity_world=None, R_nav_world=None, vio_initialized_t=None, inertial_ba_runs=0)
 
     def on_imu(self, sample: ImuSample) -> None:
@@ -260,11 +261,20 @@ class VioSlam(StereoSlam):
             if self.stats["loop_closures"] != loops_before or jumped:
                 self._restart(t)  # the visual world moved under the chain
             elif self._pim is not None:
-                if T_vis is None and self.blind_walk_sigma_mps is not None:  # blind: the walking velocity too
-                    v_walk = self.T_nav_world[:3, :3] @ self._v_world * self._frame_rate_hz
-                    self.smoother.add(t, self._pim, None, v_walk, self.blind_walk_sigma_mps)
-                else:
-                    self.smoother.add(t, self._pim, T_vis)
+                try:
+                    if T_vis is None and self.blind_walk_sigma_mps is not None:  # blind: the walking velocity too
+                        v_walk = self.T_nav_world[:3, :3] @ self._v_world * self._frame_rate_hz
+                        self.smoother.add(t, self._pim, None, v_walk, self.blind_walk_sigma_mps)
+                    else:
+                        self.smoother.add(t, self._pim, T_vis)
+                except RuntimeError as e:
+                    # iSAM2 throws gtsam's IndeterminateLinearSystemException (a RuntimeError here) on an
+                    # ill-conditioned step instead of damping it (office s3 in the loop, t = 106 s, state
+                    # x1358): start the smoother again at the visual pose, as after a jump, and count it
+                    if "Indeterminate" not in str(e):
+                        raise
+                    self.stats["smoother_failures"] += 1
+                    self._restart(t)
                 if np.linalg.norm(self.smoother.v_nav) > self.walk_speed_mps:
                     self._restart(t, self.T_nav_world[:3, :3] @ self._v_world / self._pim.deltaTij())
             # riding the outage on the IMU (a reinitialization's keyframe is placed at that pose too)

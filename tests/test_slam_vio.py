@@ -303,3 +303,26 @@ def test_a_loop_whose_rotation_disagrees_with_the_gyro_is_rejected(monkeypatch):
         assert (T is None) == (verdict == "rejected")
     monkeypatch.setattr(StereoSlam, "_verify_loops", lambda self, queries: outcome(6.0))
     assert system._verify_loops([{**q, "gyro": None}])[0][2] == "accepted"  # no gyro between them: no check
+
+
+def test_a_smoother_step_gtsam_cannot_solve_restarts_the_smoother(recorded, monkeypatch):
+    """iSAM2 raises gtsam's IndeterminateLinearSystemException (a RuntimeError in Python) on an
+    ill-conditioned step; vio starts its smoother again at the visual pose and goes on answering
+    every frame, counted in stats.smoother_failures (an episode in the loop crashed on it)."""
+    from slam.imu_smoother import ImuSmoother
+
+    real_add, calls = ImuSmoother.add, {"n": 0}
+
+    def add(self, *a, **kw):
+        calls["n"] += 1
+        if calls["n"] == 60:  # one step, well after initialization (4 s into the walk)
+            raise RuntimeError("\nIndeterminate linear system detected while working near variable\n"
+                               "8646911284551353678 (Symbol: x60).")
+        return real_add(self, *a, **kw)
+
+    monkeypatch.setattr(ImuSmoother, "add", add)
+    out = _run(recorded, blank=None)
+    assert calls["n"] > 60
+    assert out["stats"]["smoother_failures"] == 1
+    assert len(out["statuses"]) == len(out["t"]) and out["statuses"][-1] == "tracking"
+    assert out["ate_m"] < ATE_BOUND_M  # and the walk stays within vio's accuracy bound
