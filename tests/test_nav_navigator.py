@@ -18,9 +18,13 @@ RIG = RigInfo(cameras={"left": CameraCalib("left", CameraIntrinsics.from_fovy(64
               has_imu=False)
 
 
-def navigator(goals, grid=None, scan=False) -> OmplNavigator:
-    """The navigator on a known map: no look around before the first plan unless `scan`."""
-    nav = OmplNavigator(seed=5, config=None if scan else NavConfig(scan_rad=0.0))
+def navigator(goals, grid=None, scan=False, tuning=None) -> OmplNavigator:
+    """The navigator on a known map: no look around before the first plan unless `scan`; `tuning`
+    sets NavConfig / MotionLimits fields by name (OmplNavigator's tuning)."""
+    if tuning is None:
+        nav = OmplNavigator(seed=5, config=None if scan else NavConfig(scan_rad=0.0))
+    else:
+        nav = OmplNavigator(seed=5, tuning={**({} if scan else {"scan_rad": 0.0}), **tuning})
     nav.reset(NavTask(goals=np.asarray(goals, float), success_radius_m=0.36,
                       extras={"rig": RIG, "camera_height_m": 1.5, "seed": 5}))
     if grid is not None:
@@ -249,11 +253,7 @@ def test_a_person_walking_ahead_in_a_narrow_corridor_is_followed_at_a_gap():
 
 
 def test_lost_turns_back_to_where_it_last_tracked_then_sweeps_round_it():
-    nav = OmplNavigator(seed=5, tuning={"scan_rad": 0.0, "lost_turn_back": True, "lost_sweep_rad": 0.5})
-    nav.reset(NavTask(goals=np.array([[7.5, -0.5]]), success_radius_m=0.36,
-                      extras={"rig": RIG, "camera_height_m": 1.5, "seed": 5}))
-    nav.grid = rooms_grid()
-    nav.begin_goal(0)
+    nav = navigator([[7.5, -0.5]], rooms_grid(), tuning={"lost_turn_back": True, "lost_sweep_rad": 0.5})
     nav._t = 0.0
     drive(nav, Pose2D(0.0, -1.0, 0.0), steps=3)  # tracking at yaw ~0
     yaw0 = nav._tracked_yaw
@@ -273,11 +273,7 @@ def test_unknown_tuning_is_a_clear_error():
 
 
 def test_lost_holds_the_position_and_shifts_a_restarted_slam_map_onto_it():
-    nav = OmplNavigator(seed=5, tuning={"scan_rad": 0.0, "lost_hold_position": True, "lost_stop_s": 0.0})
-    nav.reset(NavTask(goals=np.array([[7.5, -0.5]]), success_radius_m=0.36,
-                      extras={"rig": RIG, "camera_height_m": 1.5, "seed": 5}))
-    nav.grid = rooms_grid()
-    nav.begin_goal(0)
+    nav = navigator([[7.5, -0.5]], rooms_grid(), tuning={"lost_hold_position": True, "lost_stop_s": 0.0})
     t = 0.0
     for k in range(5):  # tracking, standing at (0, -1)
         nav.step(t, Pose2D(0.0, -1.0, 0.0), "tracking", None)
@@ -305,11 +301,7 @@ def test_a_failed_plan_with_someone_at_the_robot_backs_off_to_give_way():
     g._transient_hit_t = np.zeros(len(g._transient))
     g.logodds[r, c] = g.cfg.clamp_max
     g.last_transient_t = 0.0
-    nav = OmplNavigator(seed=5, tuning={"scan_rad": 0.0, "give_way_m": 1.2})
-    nav.reset(NavTask(goals=np.array([[7.5, -0.5]]), success_radius_m=0.36,
-                      extras={"rig": RIG, "camera_height_m": 1.5, "seed": 5}))
-    nav.grid = g
-    nav.begin_goal(0)
+    nav = navigator([[7.5, -0.5]], g, tuning={"give_way_m": 1.2})
     nav._t = 0.0
     _, cmds = drive(nav, Pose2D(2.2, 2.0, 0.0), steps=6)  # 0.7 m from them
     events = nav.drain_events()
@@ -319,11 +311,7 @@ def test_a_failed_plan_with_someone_at_the_robot_backs_off_to_give_way():
 
 
 def test_a_short_loss_keeps_the_slam_frame():
-    nav = OmplNavigator(seed=5, tuning={"scan_rad": 0.0, "lost_hold_position": True})
-    nav.reset(NavTask(goals=np.array([[7.5, -0.5]]), success_radius_m=0.36,
-                      extras={"rig": RIG, "camera_height_m": 1.5, "seed": 5}))
-    nav.grid = rooms_grid()
-    nav.begin_goal(0)
+    nav = navigator([[7.5, -0.5]], rooms_grid(), tuning={"lost_hold_position": True})
     nav.step(0.0, Pose2D(0.0, -1.0, 0.0), "tracking", None)
     nav.step(1 / 15, Pose2D(0.05, -1.0, 0.0), "lost", None)  # one frame lost
     nav.step(2 / 15, Pose2D(0.1, -1.0, 0.0), "tracking", None)
