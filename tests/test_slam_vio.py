@@ -244,7 +244,10 @@ def test_vio_takes_its_own_map_defaults():
 
     vio, stereo = VioSlam(), StereoSlam()
     assert vio.global_ba and vio.fuse_loops and not vio.smooth_report and vio.max_depth_m == 8.0
-    assert stereo.smooth_report and stereo.max_depth_m == 6.0 and StereoSlam.map_defaults is MAP_DEFAULTS
+    assert stereo.smooth_report and stereo.max_depth_m == 6.0
+    assert StereoSlam.map_defaults.items() >= MAP_DEFAULTS.items()  # stereo: MAP_DEFAULTS and its own on top
+    # stereo's version-6 loop settings (LOOP_DEFAULTS) are not vio's: vio 4 was measured without them
+    assert stereo.loop_exclude_own and not vio.loop_exclude_own and not vio.loop_init_spread
     assert not VioSlam(global_ba=False).global_ba
     # version 4: a lost frame starts a new keyframe at once at the IMU's pose (stereo waits 1 s)
     assert vio.reinit_after_s == 0.0 and stereo.reinit_after_s == 1.0 and vio.loop_reinit_corr_m == 0.5
