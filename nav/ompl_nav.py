@@ -255,12 +255,10 @@ class OmplNavigator:
                 self._lost_t0 = t
                 p = self._last_pose[1] if self._last_pose else pose
                 c = self._last_cmd
-                self._held_xy = np.array([p.x, p.y]) + self.cfg.lost_stop_s * np.array(
-                    [c.vx * math.cos(p.yaw) - c.vy * math.sin(p.yaw), c.vx * math.sin(p.yaw) + c.vy * math.cos(p.yaw)])
+                self._held_xy = np.array([p.x, p.y]) + self.cfg.lost_stop_s * _command_velocity_xy(c, p.yaw)
             elif self._last_pose is not None:  # what the commands moved since (nothing while turning in place)
                 dt, c, yaw = t - self._last_pose[0], self._last_cmd, pose.yaw
-                self._held_xy = self._held_xy + dt * np.array([c.vx * math.cos(yaw) - c.vy * math.sin(yaw),
-                                                               c.vx * math.sin(yaw) + c.vy * math.cos(yaw)])
+                self._held_xy = self._held_xy + dt * _command_velocity_xy(c, yaw)
             return Pose2D(float(self._held_xy[0]), float(self._held_xy[1]), pose.yaw)
         if self._held_xy is not None:
             if status == "tracking" and t - self._lost_t0 >= self.cfg.lost_shift_min_s:
@@ -606,6 +604,11 @@ class OmplNavigator:
             occ = np.where(g.logodds == 0, -1, np.where(g.occupied, 100, 0)).astype(np.int8)
         return NavDisplay(path_xy=getattr(self, "path", None), occupancy=occ, origin_xy=g.origin_xy.copy(),
                           resolution_m=g.cfg.resolution_m)
+
+
+def _command_velocity_xy(c: WalkCommand, yaw: float) -> np.ndarray:
+    """A walk command's (vx, vy) body velocity in the start frame, for a base heading yaw (m/s)."""
+    return np.array([c.vx * math.cos(yaw) - c.vy * math.sin(yaw), c.vx * math.sin(yaw) + c.vy * math.cos(yaw)])
 
 
 def _is_blocked(grid: OccupancyGrid, blocked: np.ndarray, xy: np.ndarray) -> bool:

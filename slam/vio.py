@@ -242,8 +242,10 @@ class VioSlam(StereoSlam):
         else:
             super()._dead_reckon()
 
-    def _blind_too_long(self) -> bool:
-        return self._lost_since is not None and self._t_frame - self._lost_since > self.max_blind_s
+    def _blind_too_long(self, lost_since: float | None = None) -> bool:
+        """Blind (since lost_since, default the current loss) for longer than max_blind_s."""
+        since = self._lost_since if lost_since is None else lost_since
+        return since is not None and self._t_frame - since > self.max_blind_s
 
     def _on_frame(self, frame: Frame) -> Estimate:
         self._t_frame = frame.t
@@ -279,7 +281,7 @@ class VioSlam(StereoSlam):
                     self._restart(t, self.T_nav_world[:3, :3] @ self._v_world / self._pim.deltaTij())
             # riding the outage on the IMU (a reinitialization's keyframe is placed at that pose too)
             lost_since = self._lost_since if self._lost_since is not None else lost_since
-            if not seen and lost_since is not None and self._t_frame - lost_since <= self.max_blind_s:
+            if not seen and lost_since is not None and not self._blind_too_long(lost_since):
                 status = TrackingStatus.TRACKING
                 self.stats["imu_only_frames"] += 1
             if t >= self._next_bias_t:
