@@ -63,6 +63,7 @@ from typing import ClassVar
 import cv2
 import numpy as np
 
+from harness.metrics.so3 import nearest_rotation
 from harness.types import Estimate, Frame, ImuSample, RigInfo, TrackingStatus, Trajectory
 from slam.depth_icp import DepthCloud, align, make_cloud
 from slam.frontend import Features, OrbFrontend, match_descriptors, match_in_window
@@ -78,10 +79,9 @@ def so3_exp(w: np.ndarray) -> np.ndarray:
 
 
 def rigid(T: np.ndarray) -> np.ndarray:
-    """T with its rotation block replaced by the nearest rotation (SVD)."""
-    U, _, Vt = np.linalg.svd(T[:3, :3])
+    """T with its rotation block replaced by the nearest rotation (harness.metrics.so3's polar factor)."""
     out = T.copy()
-    out[:3, :3] = U @ np.diag([1.0, 1.0, np.linalg.det(U @ Vt)]) @ Vt
+    out[:3, :3] = nearest_rotation(T[:3, :3])
     return out
 
 
