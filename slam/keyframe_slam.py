@@ -164,7 +164,7 @@ class KeyframeSlam:
                  icp_max_rms_sigma: float | None = None, icp_min_inlier_frac: float = 0.0,
                  loop_reinit_corr_m: float = 0.0, loop_reinit_confirm: int = 3, loop_exclude_own: bool = False,
                  dead_reckon_turn: bool = False, loop_init_spread: bool = False,
-                 loop_max_sigma_m: float = float("inf")):
+                 loop_max_sigma_m: float = float("inf"), loop_max_sigma_deg: float = float("inf")):
         self.options = {k: v for k, v in locals().items() if k not in ("self", "__class__")}
         self.options["icp_prior_sigmas"] = list(icp_prior_sigmas)
         self.loop_closure = loop_closure
@@ -215,8 +215,9 @@ class KeyframeSlam:
         self.loop_exclude_own = loop_exclude_own
         self.dead_reckon_turn = dead_reckon_turn
         self.loop_init_spread = loop_init_spread
-        # a loop pose whose inliers fix its translation less well than this (largest std, m) is refused
-        self.loop_max_sigma_m = loop_max_sigma_m
+        # a loop pose whose inliers fix its translation (largest std, m) or rotation (deg) less well
+        # than these is refused
+        self.loop_max_sigma_m, self.loop_max_sigma_deg = loop_max_sigma_m, loop_max_sigma_deg
         # the drift gate's allowance per reinitialization on the path since the candidate (a
         # reinitialized map starts from the dead-reckoned pose), and how many loops must agree on it
         self.loop_reinit_corr_m, self.loop_reinit_confirm = loop_reinit_corr_m, loop_reinit_confirm
@@ -897,7 +898,7 @@ class KeyframeSlam:
                     "sigma_m": sig_m, "sigma_deg": float(np.degrees(sig_rot)),
                     "T_cand_kf": (inv_T(q["T_cand"]) @ T_loop).tolist()}
             if (depth_rel > self.loop_max_depth_rel or sig_m > self.loop_max_sigma_m
-                    or not self._loop_gate(corr, q["walked_m"], q.get("reinits", 0))):
+                    or info["sigma_deg"] > self.loop_max_sigma_deg or not self._loop_gate(corr, q["walked_m"], q.get("reinits", 0))):
                 out.append((q["kf"], q["cand"], "rejected", None, info))  # an aliased place (a repeated poster)
                 continue
             info["feat_lm"] = np.where(feat_pt >= 0, q["local_ids"][np.maximum(feat_pt, 0)], -1)

@@ -163,6 +163,41 @@ def test_a_repeated_place_far_from_the_odometry_is_rejected_and_the_true_one_acc
         assert system.stats["loop_closures"] - before["loop_closures"] == (want == "accepted")
 
 
+def test_a_loop_whose_inliers_fix_its_rotation_loosely_is_rejected(recorded):
+    """rgbd's rotation-std gate (loop_max_sigma_deg, 1 deg): a true revisit of this walk's best
+    keyframe is accepted, its inliers' rotation std (stats loop_checks' sigma_deg) under the gate;
+    the same loop with the gate set below that std is refused, and counted."""
+    from harness.record import SensorLogReader
+
+    log = SensorLogReader(recorded)
+    system = RgbdSlam(loop_min_gap_kf=1)
+    assert system.loop_max_sigma_deg == 1.0
+    system.reset(log.rig_nominal)
+    frames = {}
+    for f, _ in log.frames(streams=frozenset({"left", "depth"})):
+        system.on_frame(f)
+        frames[f.index] = f
+    m = system.map
+    cand = max(range(len(m.keyframes)), key=lambda i: int(np.sum(m.keyframes[i].lm_ids >= 0)))
+    seen = frames[m.keyframes[cand].frame_index]
+    feats = system.frontend.extract(seen.left)
+    _, ur = system.feature_depths(seen, feats)
+    before = dict(system.stats, loop_checks=list(system.stats["loop_checks"]))
+    verdicts = []
+    for gate in ("default", "below"):
+        if gate == "below":
+            system.loop_max_sigma_deg = 0.5 * system.stats["loop_checks"][-1]["sigma_deg"]
+        kf = Keyframe(len(m.keyframes), seen.index, m.keyframes[cand].T_world_cam.copy(), feats, ur,
+                      np.full(len(feats), -1))
+        m.add_keyframe(kf)
+        verdicts.append(system.try_loop(kf, cand))
+    assert verdicts == ["accepted", "rejected"]
+    checks = system.stats["loop_checks"][len(before["loop_checks"]):]
+    assert [c["verdict"] for c in checks] == verdicts and checks[0]["sigma_deg"] < 1.0
+    assert system.stats["loop_closures"] - before["loop_closures"] == 1
+    assert system.stats["loop_closures_rejected"] - before["loop_closures_rejected"] == 1
+
+
 def _rig(has_depth, has_right):
     intr = CameraIntrinsics.from_fovy(320, 240, 60.0)
     cams = {"left": CameraCalib("left", intr, np.eye(4))}
