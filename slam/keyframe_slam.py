@@ -898,7 +898,8 @@ class KeyframeSlam:
                     "sigma_m": sig_m, "sigma_deg": float(np.degrees(sig_rot)),
                     "T_cand_kf": (inv_T(q["T_cand"]) @ T_loop).tolist()}
             if (depth_rel > self.loop_max_depth_rel or sig_m > self.loop_max_sigma_m
-                    or info["sigma_deg"] > self.loop_max_sigma_deg or not self._loop_gate(corr, q["walked_m"], q.get("reinits", 0))):
+                    or info["sigma_deg"] > self.loop_max_sigma_deg
+                    or not self._loop_gate(corr, q["walked_m"], q.get("reinits", 0))):
                 out.append((q["kf"], q["cand"], "rejected", None, info))  # an aliased place (a repeated poster)
                 continue
             info["feat_lm"] = np.where(feat_pt >= 0, q["local_ids"][np.maximum(feat_pt, 0)], -1)
