@@ -48,6 +48,16 @@ alone drifting 0.5-1.9 m in 2.5-3 s there, its velocity running off):
   reinitialization on the path, such a loop held until 3 keyframes find the same correction (as rgbd);
 - a verified loop's rotation must agree with the gyro's between its keyframes (_verify_loops).
 
+Version 5 (session 9; office s3, measured frame by frame with v4): a 4.8 s outage at 41.6-46.4 s (0-90
+ORB features, too few for a reinitialization) was carried by the IMU for max_blind_s, then dead
+reckoned; its reinitialization keyframe (0.67 m off the truth) had no landmark in common with the map
+before, and the local BA's one IMU factor over the whole 4.8 s moved it to the IMU's own answer, 2.8 m
+off, which the final map kept (1.318 m final ATE). Now:
+- the IMU between keyframes joins them only when no outage beyond max_blind_s lies between them;
+- while blind, the walking velocity prior turns with the camera's heading (the smoother's, so the
+  gyro's): on that outage the walk turned 20-40 deg/s and the smoother's velocity, held to the one
+  seen before, ran 0.3 m/s off.
+
 IMU samples with a non-finite value or a stamp not after the last accepted one are dropped and
 counted in stats["imu_rejected"] (metrics.json slam.imu_rejected). Frame stamps are taken as the IMU's
 clock plus `camera_imu_time_offset_s` (the offset, when known, is compensated).
@@ -72,8 +82,9 @@ from slam.vio_inertial_ba import InertialTerms
 class VioSlam(StereoSlam):
     name = "vio"
     streams: frozenset[str] = frozenset({"left", "right", "imu"})
-    version = "4"  # 2: the visual-inertial local BA; 3: steps held to the IMU, landmarks to 8 m, accel bias priors, MAP_DEFAULTS;
-    # 4: reinitialization at once at the IMU's pose, the walking velocity while blind, loops across reinits, the gyro's loop check
+    version = "5"  # 2: the visual-inertial local BA; 3: steps held to the IMU, landmarks to 8 m, accel bias priors, MAP_DEFAULTS;
+    # 4: reinitialization at once at the IMU's pose, the walking velocity while blind, loops across reinits, the gyro's loop check;
+    # 5: no IMU factor between keyframes across an outage beyond max_blind_s, the blind walking velocity turned with the heading
     # stereo's map settings (loop fusion, the global BA in finish()) but not its smoothed report: on
     # office/apartment/warehouse s1 the raw map pose had fewer bad frames (14.8/6.7/5.8 %) than the
     # smoothed one (28.8 % on office); landmarks to the stereo range's 8 m, not 6: warehouse s1's aisles
@@ -91,7 +102,8 @@ class VioSlam(StereoSlam):
                  ba_imu_noise_scale: float = 5.0, imu_pred_dev_m: float = 0.1,
                  accel_bias_sigma_mps2: float | None = 0.3, ba_accel_bias_sigma_mps2: float | None = 0.1,
                  visual_tilt_sigma_deg: float | None = None, blind_walk_sigma_mps: float | None = 0.3,
-                 loop_gyro_max_deg: float | None = 2.0, loop_gyro_deg_per_s: float = 0.03, **options):
+                 loop_gyro_max_deg: float | None = 2.0, loop_gyro_deg_per_s: float = 0.03,
+                 blind_walk_turn: bool = True, **options):
         super().__init__(**options)
         self.options.update(init_window_s=init_window_s, smoother_lag_s=smoother_lag_s,
                             imu_noise_scale=imu_noise_scale, visual_rot_sigma_deg=visual_rot_sigma_deg,
@@ -101,12 +113,17 @@ class VioSlam(StereoSlam):
                             ba_imu_noise_scale=ba_imu_noise_scale, imu_pred_dev_m=imu_pred_dev_m,
                             accel_bias_sigma_mps2=accel_bias_sigma_mps2, ba_accel_bias_sigma_mps2=ba_accel_bias_sigma_mps2,
                             visual_tilt_sigma_deg=visual_tilt_sigma_deg, blind_walk_sigma_mps=blind_walk_sigma_mps,
-                            loop_gyro_max_deg=loop_gyro_max_deg, loop_gyro_deg_per_s=loop_gyro_deg_per_s)
+                            loop_gyro_max_deg=loop_gyro_max_deg, loop_gyro_deg_per_s=loop_gyro_deg_per_s,
+                            blind_walk_turn=blind_walk_turn)
         # a loop's measured rotation against the gyro's between its keyframes (_verify_loops): the
         # bias estimate's error (0.0002-0.001 rad/s at 30 s on the seed-1 tours) over the time between
         self.loop_gyro_max_rad = None if loop_gyro_max_deg is None else np.radians(loop_gyro_max_deg)
         self.loop_gyro_rad_per_s = np.radians(loop_gyro_deg_per_s)
         self.blind_walk_sigma_mps = blind_walk_sigma_mps
+        # while blind the walking velocity turns with the camera's heading (the gyro's, through the
+        # smoother): a walk that curves turns the head with it (office s3, vio 4: a 4.8 s outage on a
+        # walk turning 20-40 deg/s, the velocity held to the one seen at its start ran 0.3 m/s off)
+        self.blind_walk_turn = blind_walk_turn
         self.visual_tilt_sigma_rad = None if visual_tilt_sigma_deg is None else np.radians(visual_tilt_sigma_deg)
         self.accel_bias_sigma_mps2, self.ba_accel_bias_sigma_mps2 = accel_bias_sigma_mps2, ba_accel_bias_sigma_mps2
         # a tracked step must land within this of the IMU's 6-DoF prediction (stereo's max_pred_dev_m
@@ -153,8 +170,14 @@ class VioSlam(StereoSlam):
         self._pim = None
         self._kf_pim = None  # the IMU since the last keyframe (once initialized), world-gravity params
         self._kf_t: float | None = None  # the time of the last sample in it
-        self._kf_cut = None  # (keyframe, its time on the IMU clock, bias) waiting for the sample over it
+        self._kf_cut = None  # (keyframe, its time on the IMU clock, bias, linked) waiting for the sample over it
+        # an outage beyond max_blind_s since the last keyframe: the next one gets no IMU factor to it.
+        # Office s3 (vio 4): a 4.8 s outage (0-90 features, no reinit possible) ended in a reinit keyframe
+        # at the dead-reckoned pose (0.67 m off); the local BA's 4.8 s IMU factor, the only tie of that
+        # landmark-free keyframe to the old map, moved it to the IMU's own drifted answer, 2.8 m off
+        self._kf_unlinked = False
         self._kf_params = None
+        self._seen_heading: float | None = None  # the camera's heading (nav) at the last tracked frame
         self._kf_imu: dict[int, tuple[int, object]] = {}  # keyframe -> (keyframe before, pim between)
         self._kf_state: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # keyframe -> (v_world, bias (6,))
         self._next_bias_t = 0.0
@@ -265,8 +288,7 @@ class VioSlam(StereoSlam):
             elif self._pim is not None:
                 try:
                     if T_vis is None and self.blind_walk_sigma_mps is not None:  # blind: the walking velocity too
-                        v_walk = self.T_nav_world[:3, :3] @ self._v_world * self._frame_rate_hz
-                        self.smoother.add(t, self._pim, None, v_walk, self.blind_walk_sigma_mps)
+                        self.smoother.add(t, self._pim, None, self._blind_walk_velocity(), self.blind_walk_sigma_mps)
                     else:
                         self.smoother.add(t, self._pim, T_vis)
                 except RuntimeError as e:
@@ -279,16 +301,35 @@ class VioSlam(StereoSlam):
                     self._restart(t)
                 if np.linalg.norm(self.smoother.v_nav) > self.walk_speed_mps:
                     self._restart(t, self.T_nav_world[:3, :3] @ self._v_world / self._pim.deltaTij())
+            if seen:  # the smoother's own heading: a turn measured by the gyro alone, whatever vision says
+                self._seen_heading = self._heading(self.smoother.T_nav_imu)
             # riding the outage on the IMU (a reinitialization's keyframe is placed at that pose too)
             lost_since = self._lost_since if self._lost_since is not None else lost_since
             if not seen and lost_since is not None and not self._blind_too_long(lost_since):
                 status = TrackingStatus.TRACKING
                 self.stats["imu_only_frames"] += 1
+            elif not seen and lost_since is not None:
+                self._kf_unlinked = True
             if t >= self._next_bias_t:
                 self.stats["bias_estimates"].append((round(t, 6), self.smoother.gyro_bias.tolist(),
                                                      self.smoother.accel_bias.tolist()))
                 self._next_bias_t = t + 1.0
         return Estimate(est.T_world_cam, status)
+
+    def _blind_walk_velocity(self) -> np.ndarray:
+        """The walking velocity (m/s, nav frame) vision last saw, turned (about gravity) by the
+        camera's change of heading since then with blind_walk_turn."""
+        v = self.T_nav_world[:3, :3] @ self._v_world * self._frame_rate_hz
+        if not self.blind_walk_turn or self._seen_heading is None:
+            return v
+        dh = self._heading(self.smoother.T_nav_imu) - self._seen_heading
+        c, s = np.cos(dh), np.sin(dh)
+        return np.array([c * v[0] - s * v[1], s * v[0] + c * v[1], v[2]])
+
+    def _heading(self, T_nav_imu: np.ndarray) -> float:
+        """The camera's heading in the nav frame (rad): its optical axis about gravity."""
+        z = (T_nav_imu @ self.T_imu_cam)[:3, 2]
+        return float(np.arctan2(z[1], z[0]))
 
     def _far_from_prediction(self, T_nav_imu_visual: np.ndarray) -> bool:
         T_pred, _ = self.smoother.predict(self._pim)
@@ -337,8 +378,11 @@ class VioSlam(StereoSlam):
         _, v_nav = self.smoother.predict(self._pim) if self._pim is not None else (None, self.smoother.v_nav)
         b = self.smoother.bias
         self._kf_state[kf.id] = (self.T_nav_world[:3, :3].T @ v_nav, np.r_[b.accelerometer(), b.gyroscope()])
-        # the IMU between the keyframes is finished when the sample that covers this frame's time comes
-        self._kf_cut = (kf.id, self._t_frame - self.camera_imu_time_offset_s, b)
+        # the IMU between the keyframes is finished when the sample that covers this frame's time comes;
+        # across an outage longer than max_blind_s it joins no keyframes (_kf_unlinked)
+        linked = not (self._kf_unlinked or self._blind_too_long())
+        self._kf_cut = (kf.id, self._t_frame - self.camera_imu_time_offset_s, b, linked)
+        self._kf_unlinked = False
 
     def _keyframe_imu(self, t: float, gyro: np.ndarray, accel: np.ndarray) -> None:
         """One IMU sample (it holds over the interval since the sample before it) into the
@@ -349,12 +393,12 @@ class VioSlam(StereoSlam):
         if t0 is None or t <= t0:
             return
         if self._kf_cut is not None and self._kf_cut[1] <= t:
-            j, t_cut, b = self._kf_cut
+            j, t_cut, b, linked = self._kf_cut
             self._kf_cut = None
             if self._kf_pim is not None and t_cut > t0:
                 self._kf_pim.integrateMeasurement(accel, gyro, t_cut - t0)
             prev = j - 1
-            if self._kf_pim is not None and prev in self._kf_state and self._kf_pim.deltaTij() > 0:
+            if linked and self._kf_pim is not None and prev in self._kf_state and self._kf_pim.deltaTij() > 0:
                 self._kf_imu[j] = (prev, self._kf_pim)
             self._kf_pim = gtsam.PreintegratedCombinedMeasurements(self._kf_params, b)
             t0 = max(t0, t_cut)

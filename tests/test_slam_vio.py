@@ -29,12 +29,14 @@ BLANK_S = (6.0, 8.0)  # 2 s of black frames
 # Measured with vio version 4 (version 3's map, reinitialization at once, the walking velocity while
 # blind, the gyro's loop check) on the walk with the blank 2 s: final ATE (m, SE3-aligned) vio 21.6 mm
 # (version 3: 20.7); the IMU rotated 5 deg in the extrinsic 190 mm, IMU data x1.02 25.9 mm, a 20 ms
-# time offset uncompensated 31.7 mm. The global BA and the loop-free map hide the x1.02 scale in the
+# time offset uncompensated 31.7 mm. Version 5 (the walking velocity turned with the heading while
+# blind): vio 21.0 mm, 5 deg 191 mm, x1.02 25.4 mm, 20 ms 31.5 mm. The global BA and the loop-free map hide the x1.02 scale in the
 # final trajectory (within 20 % of vio's), so that fault is judged where it shows: the accel bias
 # estimate and the IMU-carried outage (below).
 ATE_BOUND_M = 0.028  # 30 % above vio, 12 % below the 20 ms offset
 # Largest position error (m, after the same alignment) over the blank 2 s and the 0.5 s after it:
-# vio 60.7 mm (x1.02: 73.4 mm, 20 ms: 109 mm, 5 deg: 0.82 m; version 3: 57.0, 80.5, 145 mm, 1.54 m);
+# vio 60.7 mm (x1.02: 73.4 mm, 20 ms: 109 mm, 5 deg: 0.82 m; version 3: 57.0, 80.5, 145 mm, 1.54 m;
+# version 5: 59.1, 72.5, 108 mm, 0.83 m);
 # the status stays "tracking" throughout.
 BLANK_ERR_BOUND_M = 0.068
 # |accel bias estimate - true bias| (m/s^2) at the walk's last estimate (imu.csv's true bias): vio
@@ -151,10 +153,10 @@ def test_the_imu_between_keyframes_is_split_exactly_at_the_keyframe():
     system._kf_state = {0: (np.zeros(3), np.zeros(6)), 1: (np.zeros(3), np.zeros(6))}
     bias = gtsam.imuBias.ConstantBias()
     samples = [(0.005 * k, np.array([0.0, 0.0, 0.2 * k]), np.array([0.0, -9.81, 0.0])) for k in range(1, 101)]
-    system._kf_cut = (0, 0.0123, bias)  # keyframe 0 at 12.3 ms: starts the chain
+    system._kf_cut = (0, 0.0123, bias, True)  # keyframe 0 at 12.3 ms: starts the chain
     for t, w, a in samples[:40]:
         system._keyframe_imu(t, w, a)
-    system._kf_cut = (1, 0.2977, bias)  # keyframe 1 between the samples at 295 and 300 ms
+    system._kf_cut = (1, 0.2977, bias, True)  # keyframe 1 between the samples at 295 and 300 ms
     for t, w, a in samples[40:]:
         system._keyframe_imu(t, w, a)
     pim = system._kf_imu[1][1]
@@ -165,6 +167,74 @@ def test_the_imu_between_keyframes_is_split_exactly_at_the_keyframe():
     expected = (0.015 - 0.0123) * rates[0.015] + sum(0.005 * rates[round(0.005 * k, 6)] for k in range(4, 60)) \
         + (0.2977 - 0.295) * rates[0.3]
     assert abs(gtsam.Rot3.Logmap(pim.deltaRij())[2] - expected) < 1e-9
+
+
+def _toy_rig():
+    """A stereo + IMU rig (320x240, 8 cm baseline, IMU at the left camera) for tests that need no images."""
+    from harness.types import CameraIntrinsics, ImuNoise, RigInfo
+
+    intr = CameraIntrinsics.from_fovy(320, 240, 60.0)
+    T = np.eye(4)
+    T[0, 3] = 0.08
+    return RigInfo({"left": CameraCalib("left", intr, np.eye(4)), "right": CameraCalib("right", intr, T)},
+                   15.0, 200.0, ImuNoise(), False, True, True)
+
+
+def test_no_imu_factor_joins_keyframes_across_an_outage_beyond_max_blind_s():
+    """A keyframe made after an outage longer than max_blind_s (a reinitialization at the dead-reckoned
+    pose) is not joined to the keyframe before by the IMU between them: over seconds the IMU alone
+    drifts by metres (office s3, vio 4: that one factor moved such a keyframe 2.1 m off). Its own
+    chain starts at its time."""
+    import gtsam
+
+    from harness.types import ImuNoise
+    from slam.imu_smoother import preintegration_params
+
+    system = VioSlam()
+    system.reset(rig_for_streams(_toy_rig(), system.streams))
+    system._kf_params = preintegration_params(ImuNoise(), 9.81, 5.0, n_gravity=np.array([0.0, 9.81, 0.0]))
+    system.smoother.start(0.0, np.eye(4), np.zeros(3), np.zeros(3), np.zeros(3))
+    kf = lambda i, n: dataclasses.make_dataclass("Kf", ["id", "frame_index"])(i, n)  # noqa: E731
+    t_imu = iter(0.005 * k for k in range(1, 2000))
+
+    def keyframe(i: int, t_frame: float, lost_since: float | None):
+        system._t_frame, system._lost_since = t_frame, lost_since
+        system._landmarks_created(kf(i, i), np.zeros(0, int), np.zeros(0, int))
+        while system._kf_cut is not None:
+            system._keyframe_imu(next(t_imu), np.zeros(3), np.array([0.0, -9.81, 0.0]))
+
+    keyframe(0, 0.1, None)
+    keyframe(1, 0.6, None)  # tracked between: joined
+    keyframe(2, 4.9, 0.7)  # blind since 0.7 s, 4.2 s > max_blind_s: not joined
+    keyframe(3, 5.4, None)
+    assert set(system._kf_imu) == {1, 3} and system._kf_imu[3][0] == 2
+    assert abs(system._kf_imu[3][1].deltaTij() - 0.5) < 1e-9  # keyframe 3's factor starts at keyframe 2
+    system._kf_unlinked = True  # an outage beyond max_blind_s that relocalized (no reinitialization)
+    keyframe(4, 9.0, None)
+    assert 4 not in system._kf_imu and not system._kf_unlinked
+    assert isinstance(system._kf_pim, gtsam.PreintegratedCombinedMeasurements)
+
+
+def test_the_blind_walking_velocity_turns_with_the_heading():
+    """While blind, the walking velocity the smoother is held to is the one vision last saw, turned
+    about gravity by the camera's change of heading since (the walk curves with the head)."""
+    from slam.keyframe_slam import so3_exp
+
+    system = VioSlam()
+    system.reset(rig_for_streams(_toy_rig(), system.streams))
+    system.T_nav_world = np.eye(4)
+    system.T_nav_world[:3, :3] = so3_exp(np.radians([0.0, 90.0, 0.0]))  # optical z forward -> nav x
+    system._v_world = np.array([0.0, 0.0, 0.02])  # 2 cm a frame along the optical axis: 0.3 m/s ahead
+    T0 = system._nav_imu(np.eye(4))
+    system._seen_heading = system._heading(T0)
+    system.smoother.T_nav_imu = T0
+    assert np.allclose(system._blind_walk_velocity(), [0.3, 0.0, 0.0], atol=1e-9)
+    yaw = np.eye(4)
+    yaw[:3, :3] = so3_exp(np.radians([0.0, 0.0, 90.0]))  # turned 90 deg left about gravity (nav z)
+    system.smoother.T_nav_imu = yaw @ T0
+    assert np.allclose(system._blind_walk_velocity(), [0.0, 0.3, 0.0], atol=1e-9)
+    system.blind_walk_turn = False
+    assert np.allclose(system._blind_walk_velocity(), [0.3, 0.0, 0.0], atol=1e-9)
 
 
 class _BadImuLog:
