@@ -69,11 +69,14 @@ class TrajectoryFollower:
     def reference(self) -> tuple[float, float, float, float, float, float]:
         return self.traj.sample(self.tau)
 
-    def command(self, t: float, pose: Pose2D) -> WalkCommand:
+    def command(self, t: float, pose: Pose2D, rate: float = 1.0) -> WalkCommand:
+        """The command at sim time t (s) for the estimated pose. rate in [0, 1]: the reference runs at this
+        share of the trajectory's speed (0: it stands where it is, and the base holds on it)."""
         g = self.gains
         dt = max(0.0, t - self._t_last)
         self._t_last = t
         x, y, yaw, vx_ref, _vy_ref, w_ref = self.traj.sample(self.tau)
+        vx_ref, w_ref = rate * vx_ref, rate * w_ref
         c, s = math.cos(pose.yaw), math.sin(pose.yaw)
         dx, dy = x - pose.x, y - pose.y
         e_x, e_y = c * dx + s * dy, -s * dx + c * dy
@@ -83,7 +86,7 @@ class TrajectoryFollower:
         scale = float(np.clip((g.hold_error_m - err) / (g.hold_error_m - g.slow_error_m), 0.0, 1.0))
         if abs(e_yaw) > g.hold_yaw_rad:
             scale = 0.0
-        self.tau = min(self.tau + scale * dt, self.traj.duration)
+        self.tau = min(self.tau + rate * scale * dt, self.traj.duration)
         moving = vx_ref > 0.05
         vx = vx_ref * max(0.0, math.cos(e_yaw)) + g.k_x * e_x
         if not moving:  # turning in place: hold position, do not creep

@@ -350,9 +350,10 @@ class OmplNavigator:
             out = self._plan(t, pose)
             if out is not None:
                 return out
-        cmd = self.follower.command(t, pose)
         if self._through_people and self.mode == "follow":
-            cmd = self._keep_behind_people(t, here, cmd)
+            cmd = self._keep_behind_people(t, here, pose)
+        else:
+            cmd = self.follower.command(t, pose)
         if self.follower.finished and np.linalg.norm(self.goal - here) >= self.cfg.arrive_radius_m:
             self._set_mode("plan", t)  # trajectory done but not there (tracking error): plan the rest
         if self.stuck.update(t, pose, cmd):
@@ -414,18 +415,24 @@ class OmplNavigator:
             return WalkCommand(0.0, 0.0, 0.0)
         return WalkCommand(0.0, 0.0, self.cfg.lost_turn_rate)
 
-    def _keep_behind_people(self, t: float, here: np.ndarray, cmd: WalkCommand) -> WalkCommand:
-        """On a path planned through people: cmd with its forward speed scaled down as their inflated
-        cells come nearer along the path (follow_gap_slow_m .. follow_gap_stop_m), so the walker follows
-        them at a gap or waits for them; held still follow_hold_s: back off, then replan."""
+    def _keep_behind_people(self, t: float, here: np.ndarray, pose: Pose2D) -> WalkCommand:
+        """On a path planned through people: the follower's command with the reference slowed as their
+        inflated cells come nearer along the path (follow_gap_slow_m .. follow_gap_stop_m), so the walker
+        follows them at a gap or waits for them; held still follow_hold_s: back off, then replan. The
+        reference clock slows with the walk (TrajectoryFollower's rate): a reference that ran on while the
+        base stood behind people on apartment s2 --dynamic 3 turned it 0.75 rad on the spot towards a
+        curve through a door, and released, the base cut inside the curve at 0.37 m/s and its left arm
+        struck the door jamb (t = 216 s)."""
         cfg = self.cfg
         gap = self._people_gap_m(here)
         scale = float(np.clip((gap - cfg.follow_gap_stop_m) / (cfg.follow_gap_slow_m - cfg.follow_gap_stop_m), 0, 1))
-        if scale * cmd.vx < 0.05:  # a creep would only trip the stuck detector: stand
+        _x, _y, _yaw, vx_ref, _vy, _w = self.follower.reference()
+        if scale * vx_ref < 0.05 and vx_ref > 0.05:  # a creep would only trip the stuck detector: stand
             scale = 0.0
-        if scale > 0.0 or cmd.vx <= 0.0:
+        cmd = self.follower.command(t, pose, rate=scale if vx_ref > 0.05 else 1.0)
+        if scale > 0.0 or vx_ref <= 0.05:
             self._held_since = None
-            return cmd if scale >= 1.0 or cmd.vx <= 0.0 else WalkCommand(cmd.vx * scale, cmd.vy * scale, cmd.yaw_rate)
+            return cmd
         if self._held_since is None:
             self._held_since = t
             self._event(t, "nav_wait_people", gap_m=round(gap, 2), reason="people ahead on the path: standing behind them")
@@ -433,7 +440,7 @@ class OmplNavigator:
             self._held_since = None
             self._event(t, "nav_backoff", reason=f"held behind people for {cfg.follow_hold_s:g} s: backing off to give way")
             self._set_mode("backoff", t)
-        return WalkCommand(0.0, 0.0, cmd.yaw_rate)
+        return cmd
 
     def _people_gap_m(self, here: np.ndarray) -> float:
         """Metres along the rest of the path to its first point within the inflation radius of a moved-in

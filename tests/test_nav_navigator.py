@@ -335,3 +335,20 @@ def test_a_goal_behind_is_reached_on_a_curve_instead_of_a_turn_in_place_where_th
         done[walk] = turned_in_place_rad(cmds)
     assert done[False] > 2.5  # turned round on the spot (the goal is 2.8 rad away)
     assert done[True] < 0.5 * done[False]
+
+
+def test_a_held_reference_stands_still_so_the_base_does_not_turn_on_the_spot_towards_a_curve():
+    # Standing behind people (rate 0), the follower's reference must not run on into a curve ahead: on
+    # apartment s2 --dynamic 3 it did, turned the standing base 0.75 rad and, released, cut inside the curve.
+    from nav.follower import TrajectoryFollower
+    from nav.trajectory import time_path
+
+    path = np.array([[0.0, 0.0], [0.3, 0.0], [0.3, 2.0]])  # a right angle 0.3 m ahead
+    traj = time_path(path, 0.0, v0=0.3, keep_going_rad=0.1, free=lambda xy: np.ones(len(xy), bool))
+    f = TrajectoryFollower(traj, 0.0)
+    pose = Pose2D(0.0, 0.0, 0.0)
+    cmds = [f.command(k / 15, pose, rate=0.0) for k in range(1, 15 * 10)]
+    assert f.tau == 0.0
+    assert max(abs(c.yaw_rate) for c in cmds) < 1e-9 and max(abs(c.vx) for c in cmds) < 1e-9
+    moving = [f.command(10 + k / 15, pose) for k in range(1, 15)]  # released: the reference runs again
+    assert f.tau > 0.5 and moving[-1].vx > 0.1
