@@ -49,8 +49,8 @@ from harness.types import Frame, NavTask, Pose2D, WalkCommand, wrap_angle
 from nav.follower import CommandLimits, StuckDetector, TrajectoryFollower
 from nav.grid import GridConfig, OccupancyGrid
 from nav.interface import NavDisplay
-from nav.planner import GridPlanner, PlannerConfig, PlanningError, densify, path_is_free, seed_ompl
-from nav.trajectory import MotionLimits, PathTrajectory, TrajectoryError, time_path, turn_in_place
+from nav.planner import GridPlanner, PlannerConfig, PlanningError, densify, seed_ompl
+from nav.trajectory import MotionLimits, time_path, turn_in_place
 
 LOST_STATUSES = frozenset({"lost"})
 
@@ -123,13 +123,6 @@ class NavConfig:
     # stood 0.74 m ahead of it, in its way, and the robot waiting for them, stood there for 40 s on
     # apartment s3 --dynamic 3 (the goal given up, "no path"), and another 0.81 m away for 30 s. 0: off.
     give_way_m: float = 0.0
-    # Turn while walking where the map allows (nav/trajectory.py's `free`): sharp corners on a wider curve,
-    # and a leg whose first heading is far from the robot's starts by walking ahead lead_in_m and curving
-    # onto the path instead of turning in place (session 8: turning in place is where rgbd and vio go
-    # wrong, 7-46 % of its 1 s windows bad; walking through a turn 0-5 %). False: turns in place as before.
-    walk_turns: bool = False
-    lead_in_m: tuple[float, ...] = (0.7, 1.1)  # lead-ins tried (m): a 90 deg curve at 0.1 m/s needs 0.67 m
-    lead_in_min_saved_rad: float = 0.3  # a lead-in is taken when it saves at least this much turning in place
 
 
 class OmplNavigator:
@@ -495,8 +488,11 @@ class OmplNavigator:
             return res.reason, True
         path = res.path_xy if start is here else np.vstack([here, res.path_xy])
         self._last_plan_t = t
-        traj, path = self._time_leg(path, pose, blocked)
-        if not self._reference_free(traj, here, blocked):  # the sampled reference, re-checked
+        traj = time_path(path, pose.yaw, self.limits, v0=max(self._last_cmd.vx, 0.0), keep_going_rad=self.cfg.keep_going_rad,
+                         yaw_rate0=self._last_cmd.yaw_rate if abs(self._last_cmd.vx) < 0.05 else 0.0)
+        ref_xy = traj.sample_grid(0.1)[:, 1:3]
+        on_free = ~self.grid.blocked_at(ref_xy, blocked)
+        if not on_free[np.linalg.norm(ref_xy - here, axis=1) > 0.3].all():  # the sampled reference, re-checked
             return "sampled trajectory crosses a blocked cell", True
         self.path = path
         self.follower = TrajectoryFollower(traj, t, limits=self.command_limits)
@@ -507,48 +503,6 @@ class OmplNavigator:
                     length_m=round(float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1))), 3),
                     **({"through_people": True} if through_people else {}))
         return None
-
-    def _time_leg(self, path: np.ndarray, pose: Pose2D, blocked: np.ndarray) -> tuple[PathTrajectory, np.ndarray]:
-        """The path timed from the pose, and the path it follows: with walk_turns, corners are walked
-        through where the map leaves room, and a first heading far from the robot's is reached on a
-        lead-in (straight ahead, or after part of the turn in place, then a curve onto the path) when that
-        turns less in place on free cells; else the plain timing (turns in place)."""
-        cfg = self.cfg
-        kw = dict(v0=max(self._last_cmd.vx, 0.0), keep_going_rad=cfg.keep_going_rad,
-                  yaw_rate0=self._last_cmd.yaw_rate if abs(self._last_cmd.vx) < 0.05 else 0.0)
-        if not cfg.walk_turns:
-            return time_path(path, pose.yaw, self.limits, **kw), path
-        free = lambda xy: ~self.grid.blocked_at(xy, blocked)  # noqa: E731
-        best = (time_path(path, pose.yaw, self.limits, free=free, **kw), path)
-        turn = float(wrap_angle(math.atan2(path[1, 1] - path[0, 1], path[1, 0] - path[0, 0]) - pose.yaw))
-        if abs(turn) <= cfg.keep_going_rad:
-            return best
-        best_turned = _turned_in_place(best[0])
-        here, res = path[0], self.grid_cfg.resolution_m
-        # the widest curve first (the least turning in place), then the shorter lead-in first (the least detour)
-        for part in sorted({min(abs(turn), a) for a in (self.limits.corner_turn_free_rad, 0.5 * math.pi, 0.25 * math.pi)},
-                           reverse=True):
-            yaw1 = pose.yaw + turn - math.copysign(part, turn)  # turn in place by what the curve does not
-            for lead in cfg.lead_in_m:
-                v = here + lead * np.array([math.cos(yaw1), math.sin(yaw1)])
-                cand = np.vstack([here, v, path[1:]])
-                if not path_is_free(blocked, self.grid.origin_xy, res, cand[:3]):
-                    continue
-                try:
-                    traj = time_path(cand, pose.yaw, self.limits, free=free, **kw)
-                except TrajectoryError:
-                    continue
-                turned = _turned_in_place(traj)
-                if turned <= best_turned - cfg.lead_in_min_saved_rad and self._reference_free(traj, here, blocked):
-                    return traj, cand
-        return best
-
-    def _reference_free(self, traj: PathTrajectory, here: np.ndarray, blocked: np.ndarray) -> bool:
-        """The reference sampled every 0.1 s lies on free cells (beyond 0.3 m of the start, which may be
-        a blocked cell the plan started next to)."""
-        ref_xy = traj.sample_grid(0.1)[:, 1:3]
-        on_free = ~self.grid.blocked_at(ref_xy, blocked)
-        return bool(on_free[np.linalg.norm(ref_xy - here, axis=1) > 0.3].all())
 
     def _free_ends(self, here: np.ndarray, blocked: np.ndarray):
         """(start, goal, None) to plan between on `blocked`: the pose and the goal, each moved to the
@@ -657,11 +611,6 @@ class OmplNavigator:
             occ = np.where(g.logodds == 0, -1, np.where(g.occupied, 100, 0)).astype(np.int8)
         return NavDisplay(path_xy=getattr(self, "path", None), occupancy=occ, origin_xy=g.origin_xy.copy(),
                           resolution_m=g.cfg.resolution_m)
-
-
-def _turned_in_place(traj: PathTrajectory) -> float:
-    """rad turned in place (at rest) along a timed path."""
-    return float(sum(abs(p.profile.at_time(p.duration)[0][0] - p.heading) for p in traj.pieces if p.kind == "turn"))
 
 
 def _command_velocity_xy(c: WalkCommand, yaw: float) -> np.ndarray:

@@ -28,7 +28,6 @@ base yaw rate p95 under 0.6 rad/s.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -48,12 +47,6 @@ class MotionLimits:
     yaw_jerk_max: float = 1.5
     corner_deviation_m: float = 0.04  # a corner walked through cuts inside its vertex by at most this
     corner_v_min: float = 0.1  # a corner that allows less speed than this: stop and turn in place
-    # Where the caller's map says the curve is free (time_path's `free`), a corner may cut inside its
-    # vertex by up to this (m) and turn by up to corner_turn_free_rad: turning in place is where the SLAM
-    # systems go wrong (README, session 8), walking through a turn much less. A 90 deg corner at
-    # corner_v_min cuts 0.105 m, a 120 deg one 0.25 m (rest-to-rest yaw profile at 0.40 rad/s).
-    corner_deviation_free_m: float = 0.30
-    corner_turn_free_rad: float = 2.1
 
 
 @dataclass
@@ -123,8 +116,7 @@ class TrajectoryError(RuntimeError):
 
 def time_path(path_xy: np.ndarray, yaw0: float, limits: MotionLimits | None = None,
               collinear_rad: float = 0.03, final_yaw: float | None = None, v0: float = 0.0,
-              keep_going_rad: float = 0.0, yaw_rate0: float = 0.0,
-              free: Callable[[np.ndarray], np.ndarray] | None = None) -> PathTrajectory:
+              keep_going_rad: float = 0.0, yaw_rate0: float = 0.0) -> PathTrajectory:
     """Ruckig timing of the polyline path_xy (N, 2) m starting at heading yaw0 (rad), ending at rest.
 
     final_yaw: turn to this heading at the end (None: keep the last segment's heading).
@@ -132,14 +124,11 @@ def time_path(path_xy: np.ndarray, yaw0: float, limits: MotionLimits | None = No
     heading starts moving at v0 m/s without a turn in place (the follower's heading feedback takes up the
     small difference), so a replan while walking does not stop the walker; otherwise it starts at rest.
     yaw_rate0: the yaw rate (rad/s) the first turn in place starts from (a replan during a turn).
-    Corners are walked through at the speed their angle allows, or turned in place (module docstring).
-    free: (K, 2) points m -> (K,) bool, True where the map leaves the base room: a corner too sharp or too
-    slow for `corner_deviation_m` is walked through on a wider curve (up to `corner_deviation_free_m`
-    inside the vertex, turns up to `corner_turn_free_rad`) when every point of that curve is free."""
+    Corners are walked through at the speed their angle allows, or turned in place (module docstring)."""
     lim = limits or MotionLimits()
     path = _drop_repeats(np.asarray(path_xy, dtype=np.float64).reshape(-1, 2))
     runs = _collinear_runs(path, collinear_rad)
-    corners = [_corner_plan(runs[k], runs[k + 1], lim, free) for k in range(len(runs) - 1)]
+    corners = [_corner_plan(runs[k], runs[k + 1], lim) for k in range(len(runs) - 1)]
     while True:
         try:
             traj = _build(runs, corners, path, yaw0, lim, final_yaw, v0, keep_going_rad, yaw_rate0)
@@ -172,13 +161,11 @@ class _Corner:
     xy_unit: np.ndarray
 
 
-def _corner_plan(run_in: np.ndarray, run_out: np.ndarray, lim: MotionLimits,
-                 free: Callable[[np.ndarray], np.ndarray] | None = None) -> _Corner | None:
+def _corner_plan(run_in: np.ndarray, run_out: np.ndarray, lim: MotionLimits) -> _Corner | None:
     """How the corner between two runs is walked through, or None (stop and turn in place there)."""
     h_in, h_out = _heading(run_in[-2], run_in[-1]), _heading(run_out[0], run_out[1])
     turn = float(wrap_angle(h_out - h_in))
-    max_turn = lim.corner_turn_free_rad if free is not None else 0.5 * math.pi
-    if abs(turn) < 1e-6 or abs(turn) > max_turn:
+    if abs(turn) < 1e-6 or abs(turn) > 0.5 * math.pi:
         return None
     prof = _profile(0.0, 0.0, turn, 0.0, lim.yaw_rate_max, lim.yaw_acc_max, lim.yaw_jerk_max)
     t = np.linspace(0.0, prof.duration, max(int(prof.duration / 0.01), 2) + 1)
@@ -193,23 +180,10 @@ def _corner_plan(run_in: np.ndarray, run_out: np.ndarray, lim: MotionLimits,
     d_in = dx - d_out * math.cos(turn)
     cut = float(np.min(np.linalg.norm(xy - [d_in, 0.0], axis=1)))  # inside the vertex, per unit speed
     room = 0.45 * min(_length(run_in), _length(run_out))
-    v_room = min(lim.v_max, room / max(d_in, d_out, 1e-9))
-    v = min(v_room, lim.corner_deviation_m / max(cut, 1e-9))
-    if v >= lim.corner_v_min and abs(turn) <= 0.5 * math.pi:
-        return _Corner(v, v * d_in, v * d_out, prof, t, xy)
-    if free is None:
+    v = min(lim.v_max, lim.corner_deviation_m / max(cut, 1e-9), room / max(d_in, d_out, 1e-9))
+    if v < lim.corner_v_min:
         return None
-    # a wider curve where the map is free: the fastest of a few deviations whose curve lies on free cells
-    cs, sn = math.cos(h_in), math.sin(h_in)
-    R = np.array([[cs, -sn], [sn, cs]])
-    for dev in np.linspace(lim.corner_deviation_free_m, lim.corner_deviation_m, 4):
-        v = min(v_room, dev / max(cut, 1e-9))
-        if v < lim.corner_v_min:
-            continue
-        pts = run_in[-1] + (v * (xy - [d_in, 0.0])) @ R.T  # the curve in the path's frame, vertex at run_in[-1]
-        if np.all(free(pts[::5])):
-            return _Corner(v, v * d_in, v * d_out, prof, t, xy)
-    return None
+    return _Corner(v, v * d_in, v * d_out, prof, t, xy)
 
 
 def _build(runs, corners, path, yaw0, lim, final_yaw, v0, keep_going_rad, yaw_rate0) -> PathTrajectory:

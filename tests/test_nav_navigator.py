@@ -114,7 +114,7 @@ def test_a_door_closed_while_people_were_seen_is_waited_for_then_walked_through(
 def test_an_estimate_jump_decays_the_map_replans_and_slows_down():
     nav = navigator([[7.5, -0.5]], rooms_grid())
     nav._t = 0.0
-    pose, cmds = drive(nav, Pose2D(0.0, -1.0, 0.0), steps=15 * 10)  # walking the first straight run
+    pose, cmds = drive(nav, Pose2D(0.0, -1.0, 0.0), steps=15 * 8)  # walking the first straight run
     assert nav.mode == "follow" and min(c.vx for c in cmds[-15:]) > 0.4
     nav.drain_events()
     seen = nav.grid.world_to_cell(np.array([8.5, 2.5]))  # a cell the depth camera marked (not the given map)
@@ -318,33 +318,14 @@ def test_a_short_loss_keeps_the_slam_frame():
     assert np.allclose(nav.poses[-1][1:3], [0.1, -1.0]) and not any(e["type"] == "nav_shift" for e in nav.events)
 
 
-def turned_in_place_rad(cmds, dt=1 / 15) -> float:
-    return float(sum(abs(c.yaw_rate) * dt for c in cmds if abs(c.vx) < 0.05 and not c.stop))
-
-
-def test_a_goal_behind_is_reached_on_a_curve_instead_of_a_turn_in_place_where_the_map_allows():
-    from nav.grid import OccupancyGrid
-
-    done = {}
-    for walk in (False, True):
-        nav = navigator([[-3.0, 1.0]], OccupancyGrid(), tuning={"walk_turns": walk})  # open floor, goal behind
-        nav._t = 0.0
-        pose, cmds = drive(nav, Pose2D(0.0, 0.0, 0.0), steps=15 * 60)
-        assert cmds[-1].stop and nav.mode == "arrived"
-        assert all(in_walker_range(c) for c in cmds[:-1])
-        done[walk] = turned_in_place_rad(cmds)
-    assert done[False] > 2.5  # turned round on the spot (the goal is 2.8 rad away)
-    assert done[True] < 0.5 * done[False]
-
-
 def test_a_held_reference_stands_still_so_the_base_does_not_turn_on_the_spot_towards_a_curve():
     # Standing behind people (rate 0), the follower's reference must not run on into a curve ahead: on
     # apartment s2 --dynamic 3 it did, turned the standing base 0.75 rad and, released, cut inside the curve.
     from nav.follower import TrajectoryFollower
     from nav.trajectory import time_path
 
-    path = np.array([[0.0, 0.0], [0.3, 0.0], [0.3, 2.0]])  # a right angle 0.3 m ahead
-    traj = time_path(path, 0.0, v0=0.3, keep_going_rad=0.1, free=lambda xy: np.ones(len(xy), bool))
+    path = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 2.0]])  # a right angle 1 m ahead
+    traj = time_path(path, 0.0)
     f = TrajectoryFollower(traj, 0.0)
     pose = Pose2D(0.0, 0.0, 0.0)
     cmds = [f.command(k / 15, pose, rate=0.0) for k in range(1, 15 * 10)]

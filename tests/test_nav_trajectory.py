@@ -111,27 +111,3 @@ def test_turn_takes_the_short_way_round_across_the_wrap():
     assert traj.pieces[0].duration < 2.0
     assert np.all(np.abs(s[:, 6]) <= MotionLimits().yaw_rate_max + 1e-9)
 
-
-
-def test_a_right_angle_is_walked_through_on_a_wider_curve_where_the_map_is_free():
-    lim = MotionLimits()
-    path = np.array([[0.0, 0.0], [3.0, 0.0], [3.0, 3.0]])
-    traj = time_path(path, yaw0=0.0, limits=lim, free=lambda xy: np.ones(len(xy), bool))
-    assert [p.kind for p in traj.pieces] == ["move", "curve", "move"]  # no stop at the corner
-    s = traj.sample_grid(DT)
-    t, x, y, yaw = s[:, 0], s[:, 1], s[:, 2], s[:, 3]
-    dt = np.diff(t)
-    speed = np.hypot(np.diff(x), np.diff(y)) / dt
-    w = np.array([wrap_angle(a) for a in np.diff(yaw)]) / dt
-    tm = 0.5 * (t[:-1] + t[1:])
-    assert speed.min(initial=1.0, where=(tm > 3.0) & (tm < t[-1] - 3.0)) >= lim.corner_v_min - 1e-3
-    assert np.abs(w).max() <= lim.yaw_rate_max + 1e-3 and speed.max() <= lim.v_max + 1e-3
-    assert np.abs(np.diff(speed) / np.diff(tm)).max() <= lim.a_max + 0.02
-    assert np.abs(np.diff(w) / np.diff(tm)).max() <= lim.yaw_acc_max + 0.02
-    # inside the corner by no more than the wider limit, and ends on the path's end
-    inside = np.hypot(x - 3.0, y - 0.0)
-    assert inside.min() >= 0.0 and np.linalg.norm(np.stack([x, y], 1) - [3.0, 0.0], axis=1).min() <= lim.corner_deviation_free_m + 1e-3
-    assert np.allclose([x[-1], y[-1]], path[-1], atol=1e-6)
-    # where the map has no room for the curve, the corner is turned in place as before
-    tight = time_path(path, yaw0=0.0, limits=lim, free=lambda xy: np.zeros(len(xy), bool))
-    assert [p.kind for p in tight.pieces] == ["move", "turn", "move"]
