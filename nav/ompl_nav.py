@@ -118,11 +118,6 @@ class NavConfig:
     # (slam/keyframe_slam.py); after a shorter one it tracks on in its own frame (vio on apartment s2:
     # 0.1 s losses, each re-shifted by the held position's error, 0.31 m in all over five of them)
     lost_shift_min_s: float = 0.9
-    # A failed plan with people on the map this close (m, to their nearest moved-in cell): back off to give
-    # way first. People do not walk closer than 0.8 m to the robot's centre (scenes/dynamic.py): one that
-    # stood 0.74 m ahead of it, in its way, and the robot waiting for them, stood there for 40 s on
-    # apartment s3 --dynamic 3 (the goal given up, "no path"), and another 0.81 m away for 30 s. 0: off.
-    give_way_m: float = 0.0
 
 
 class OmplNavigator:
@@ -393,14 +388,6 @@ class OmplNavigator:
         """People on the map now, or seen moving in lately (nav/grid.py's moved-in cells)."""
         return self.grid.people_on_map or t - self.grid.last_transient_t <= self.cfg.people_recent_s
 
-    def _people_within(self, radius_m: float) -> float | None:
-        """The distance (m) from the robot to the nearest moved-in (people) cell when people are on the
-        map and it is within radius_m, else None."""
-        if radius_m <= 0 or not self.grid.people_on_map:
-            return None
-        d = float(np.min(np.linalg.norm(self.grid.transient_xy() - self._here, axis=1)))
-        return d if d <= radius_m else None
-
     def _waiting_command(self) -> WalkCommand:
         """Between plan tries: stand and watch while people are on the map (they walk on or step aside:
         scenes/dynamic.py), else turn slowly to bring more of the map into view."""
@@ -527,12 +514,6 @@ class OmplNavigator:
             self._retry_at = t
             return self._waiting_command()
         if people_may_clear and self._people_about(t) and self._waited_s < cfg.people_wait_s:
-            near = self._people_within(cfg.give_way_m)
-            if near is not None:  # someone stands at the robot and waits for it: step back, then replan
-                self._event(t, "nav_backoff", gap_m=round(near, 2),
-                            reason=f"plan failed with someone {near:.2f} m away: backing off to give way")
-                self._set_mode("backoff", t)
-                return WalkCommand(-cfg.backoff_speed_mps, 0.0, 0.0)
             # People may be what closes the way (mapped where they stood): wait for them, longer each time.
             wait = self._wait_step_s
             self._waited_s += wait
