@@ -118,14 +118,6 @@ class NavConfig:
     # (slam/keyframe_slam.py); after a shorter one it tracks on in its own frame (vio on apartment s2:
     # 0.1 s losses, each re-shifted by the held position's error, 0.31 m in all over five of them)
     lost_shift_min_s: float = 0.9
-    # A failed plan with someone this close (m, the base to their nearest moved-in cell): walk away from
-    # them (step_away) until their cells are step_away_clear_m away, for at most step_away_s, then replan.
-    # People do not step closer than 0.8 m to the robot's centre (scenes/dynamic.py): one whose way
-    # passes that close stands until the robot moves, and on apartment s3 --dynamic 3 such a person stood
-    # 0.72-0.81 m from it for 30-40 s while it stood and waited for them (both goals given up). 0: off.
-    step_away_m: float = 0.0
-    step_away_clear_m: float = 1.5
-    step_away_s: float = 5.0
 
 
 class OmplNavigator:
@@ -222,7 +214,7 @@ class OmplNavigator:
         if self.cfg.lost_hold_position:
             pose = self._held_pose(t, pose, str(status))
         self.poses.append((t, pose.x, pose.y, pose.yaw, str(status)))
-        self._here, self._pose = np.array([pose.x, pose.y]), pose
+        self._here = np.array([pose.x, pose.y])
         jump = self._estimate_jump(t, pose, str(status)) if not lost else None
         self._last_status = str(status)
         if str(status) == "tracking":
@@ -322,12 +314,6 @@ class OmplNavigator:
             self._set_mode("arrived", t)
             self._event(t, "nav_arrived", goal=self.goal_index)
             return WalkCommand(stop=True)
-        if self.mode == "step_away":
-            cmd = self._step_away_command(pose)
-            if cmd is not None and t - self._mode_since < self.cfg.step_away_s:
-                return cmd
-            self._set_mode("plan", t)
-            self._retry_at = t
         if self.mode == "backoff":
             if t - self._mode_since < self.cfg.backoff_s:
                 return WalkCommand(-self.cfg.backoff_speed_mps, 0.0, 0.0)
@@ -401,26 +387,6 @@ class OmplNavigator:
     def _people_about(self, t: float) -> bool:
         """People on the map now, or seen moving in lately (nav/grid.py's moved-in cells)."""
         return self.grid.people_on_map or t - self.grid.last_transient_t <= self.cfg.people_recent_s
-
-    def _step_away_command(self, pose: Pose2D, within_m: float | None = None) -> WalkCommand | None:
-        """A walk away from the nearest moved-in (people) cell, or None: no one nearer than within_m
-        (default step_away_clear_m), step_away off, or no free room 0.4 m that way on the inflated map."""
-        cfg = self.cfg
-        within_m = cfg.step_away_clear_m if within_m is None else within_m
-        if cfg.step_away_m <= 0 or not self.grid.people_on_map:
-            return None
-        here = np.array([pose.x, pose.y])
-        people = self.grid.transient_xy()
-        d = np.linalg.norm(people - here, axis=1)
-        k = int(np.argmin(d))
-        if d[k] >= within_m or d[k] < 1e-6:
-            return None
-        away = (here - people[k]) / d[k]
-        if self.grid.blocked_at(here + 0.4 * away).item():
-            return None
-        c, s = math.cos(pose.yaw), math.sin(pose.yaw)
-        bx, by = c * away[0] + s * away[1], -s * away[0] + c * away[1]  # the way away, body frame
-        return self.command_limits.clip(0.15 * bx, 0.08 * by, 0.0)
 
     def _waiting_command(self) -> WalkCommand:
         """Between plan tries: stand and watch while people are on the map (they walk on or step aside:
@@ -548,13 +514,6 @@ class OmplNavigator:
             self._retry_at = t
             return self._waiting_command()
         if people_may_clear and self._people_about(t) and self._waited_s < cfg.people_wait_s:
-            away = self._step_away_command(self._pose, cfg.step_away_m)
-            if away is not None:  # someone stands at the robot and waits for it to move: walk away from them
-                self._waited_s += cfg.step_away_s
-                self._event(t, "nav_step_away", reason=f"{reason}: someone stands within {cfg.step_away_m:g} m, "
-                            "walking away from them")
-                self._set_mode("step_away", t)
-                return away
             # People may be what closes the way (mapped where they stood): wait for them, longer each time.
             wait = self._wait_step_s
             self._waited_s += wait

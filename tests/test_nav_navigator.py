@@ -292,25 +292,6 @@ def test_lost_holds_the_position_and_shifts_a_restarted_slam_map_onto_it():
     assert np.allclose(nav.poses[-1][1:3], [0.01, -1.0])  # the old frame's shift (none) is taken again
 
 
-def test_a_failed_plan_with_someone_at_the_robot_walks_away_from_them_then_replans():
-    g = rooms_grid()
-    g.mark_occupied(np.array([[3.0, y] for y in np.arange(1.4, 2.6, 0.025)]))  # someone in the door ...
-    person = np.array([[2.9, y] for y in np.arange(1.8, 2.2, 0.05)])  # ... their near side seen moving in
-    r, c = g.world_to_cell(person)
-    g._transient = np.unique(r * g.shape[1] + c)
-    g._transient_hit_t = np.zeros(len(g._transient))
-    g.logodds[r, c] = g.cfg.clamp_max
-    g.last_transient_t = 0.0
-    nav = navigator([[7.5, -0.5]], g, tuning={"step_away_m": 1.0})
-    nav._t = 0.0
-    pose, cmds = drive(nav, Pose2D(2.2, 2.0, 0.3), steps=15 * 8)  # 0.7 m from them, turned a little
-    kinds = [e["type"] for e in nav.drain_events()]
-    assert "nav_step_away" in kinds
-    away = [c for c in cmds if c.vx < -0.05]
-    assert away and all(in_walker_range(c) for c in cmds) and not any(c.stop for c in cmds)
-    assert min(np.linalg.norm(person - [pose.x, pose.y], axis=1)) > 1.0  # it walked away from them
-
-
 def test_a_short_loss_keeps_the_slam_frame():
     nav = navigator([[7.5, -0.5]], rooms_grid(), tuning={"lost_hold_position": True})
     nav.step(0.0, Pose2D(0.0, -1.0, 0.0), "tracking", None)
