@@ -100,24 +100,6 @@ class NavConfig:
     #                          two misses to clear instead of fourteen)
     jump_slow_s: float = 3.0
     jump_speed_scale: float = 0.5
-    # Re-acquiring when lost: turn back to the heading where SLAM last tracked (its map lies that way),
-    # then sweep round it by growing steps of lost_sweep_rad (False: turn on one way at lost_turn_rate)
-    lost_turn_back: bool = False
-    lost_sweep_rad: float = 0.5
-    # While lost, a keyframe SLAM dead-reckons its pose on the gyro and the walking velocity from before
-    # the loss (slam/keyframe_slam.py) while this navigator stands and turns: on apartment s2 (rgbd and vio)
-    # 3.3 s of loss put the estimate 0.5-0.6 m farther off, and the map restarted from there kept it.
-    # lost_hold_position: while lost the position is the last tracked one plus what the commands moved
-    # (the yaw stays the SLAM's: the gyro holds it); when SLAM comes back as `tracking` (a restarted map,
-    # placed where it dead-reckoned) the navigator shifts it onto the held position from then on; on
-    # `relocalized` it takes whichever shift (none, or one kept from an earlier restart) lands nearest
-    # the held position (a restarted map re-anchored to the old one comes back into the old frame).
-    lost_hold_position: bool = False
-    lost_stop_s: float = 0.4  # the walker's way to a stop: last commanded speed x this, m
-    # the shift is made only after a loss this long (s): SLAM restarts its map after 1-2 s
-    # (slam/keyframe_slam.py); after a shorter one it tracks on in its own frame (vio on apartment s2:
-    # 0.1 s losses, each re-shifted by the held position's error, 0.31 m in all over five of them)
-    lost_shift_min_s: float = 0.9
 
 
 class OmplNavigator:
@@ -180,12 +162,6 @@ class OmplNavigator:
         self._last_pose: tuple[float, Pose2D] | None = None
         self._last_status = "tracking"
         self._slow_until = -np.inf
-        self._tracked_yaw: float | None = None  # the estimate's yaw at the last `tracking` frame
-        self._shift = np.zeros(2)  # lost_hold_position: added to the SLAM position (m, start frame) ...
-        self._shifts: list[np.ndarray] = [np.zeros(2)]  # ... and every shift it has had (candidates)
-        self._held_xy: np.ndarray | None = None  # while lost: the held position, m ...
-        self._lost_t0 = 0.0  # ... since this sim time, s
-        self._sweep = 0  # lost: which heading of the sweep round _tracked_yaw is being turned to
 
     def begin_goal(self, index: int) -> None:
         if not 0 <= index < len(self.goals):
@@ -211,14 +187,10 @@ class OmplNavigator:
         if self.goal_index < 0:
             raise RuntimeError("begin_goal(0) must be called before step()")
         lost = str(status) in LOST_STATUSES
-        if self.cfg.lost_hold_position:
-            pose = self._held_pose(t, pose, str(status))
         self.poses.append((t, pose.x, pose.y, pose.yaw, str(status)))
         self._here = np.array([pose.x, pose.y])
         jump = self._estimate_jump(t, pose, str(status)) if not lost else None
         self._last_status = str(status)
-        if str(status) == "tracking":
-            self._tracked_yaw = pose.yaw
         if jump is not None:
             self._slow_until = t + self.cfg.jump_slow_s
         jumped = jump == "big"
@@ -240,36 +212,6 @@ class OmplNavigator:
         self._last_cmd = cmd
         self._last_pose = (t, pose)
         return cmd
-
-    def _held_pose(self, t: float, pose: Pose2D, status: str) -> Pose2D:
-        """The SLAM pose with the navigator's shift (lost_hold_position, NavConfig): while lost, the
-        held position; back from a loss, the shift that keeps the position where it was held."""
-        slam_xy = np.array([pose.x, pose.y])
-        if status in LOST_STATUSES:
-            if self._held_xy is None:  # the first lost frame: the last position, plus the way to a stop
-                self._lost_t0 = t
-                p = self._last_pose[1] if self._last_pose else pose
-                c = self._last_cmd
-                self._held_xy = np.array([p.x, p.y]) + self.cfg.lost_stop_s * _command_velocity_xy(c, p.yaw)
-            elif self._last_pose is not None:  # what the commands moved since (nothing while turning in place)
-                dt, c, yaw = t - self._last_pose[0], self._last_cmd, pose.yaw
-                self._held_xy = self._held_xy + dt * _command_velocity_xy(c, yaw)
-            return Pose2D(float(self._held_xy[0]), float(self._held_xy[1]), pose.yaw)
-        if self._held_xy is not None:
-            if status == "tracking" and t - self._lost_t0 >= self.cfg.lost_shift_min_s:
-                # a restarted map, placed where SLAM dead-reckoned: shift it
-                self._shift = self._held_xy - slam_xy
-                self._shifts.append(self._shift)
-                self._event(t, "nav_shift", shift_m=np.round(self._shift, 3).tolist(),
-                            reason="SLAM restarted its map after a loss: its position shifted onto the held one")
-            elif status != "tracking":
-                self._shift = min(self._shifts, key=lambda o: float(np.linalg.norm(slam_xy + o - self._held_xy)))
-            self._held_xy = None
-        elif status == "relocalized" and len(self._shifts) > 1 and self._last_pose is not None:
-            last = np.array([self._last_pose[1].x, self._last_pose[1].y])
-            self._shift = min(self._shifts, key=lambda o: float(np.linalg.norm(slam_xy + o - last)))
-        xy = slam_xy + self._shift
-        return Pose2D(float(xy[0]), float(xy[1]), pose.yaw)
 
     def _estimate_jump(self, t: float, pose: Pose2D, status: str) -> str | None:
         """"small" or "big" (and an event) when the pose moved farther since the last tick than the last
@@ -304,8 +246,7 @@ class OmplNavigator:
             if self.mode != "lost":
                 self._event(t, "nav_lost", reason="SLAM lost: turning in place to re-acquire")
                 self._set_mode("lost", t)
-                self._sweep = 0
-            return WalkCommand(0.0, 0.0, self._lost_yaw_rate(pose.yaw))
+            return WalkCommand(0.0, 0.0, self.cfg.lost_turn_rate)
         if self.mode == "lost":
             self._event(t, "nav_replan", reason="SLAM tracking again")
             self._set_mode("plan", t)
@@ -349,24 +290,6 @@ class OmplNavigator:
             self.stuck.reset()
             self._set_mode("backoff", t)
         return cmd
-
-    def _lost_yaw_rate(self, yaw: float) -> float:
-        """The yaw rate while lost (rad/s). lost_turn_back: towards the last tracked heading, then round
-        it by +a, -a, +2a, -2a, ... (a = lost_sweep_rad, up to pi): the view goes back to what the map
-        holds instead of on into what it never saw. The estimate's yaw while lost is dead-reckoned on the
-        gyro (slam/keyframe_slam.py), good for these few seconds."""
-        cfg = self.cfg
-        if not cfg.lost_turn_back or self._tracked_yaw is None:
-            return cfg.lost_turn_rate
-        while True:
-            k = self._sweep
-            step = (k + 1) // 2 * cfg.lost_sweep_rad
-            if step >= math.pi:  # swept all round: turn on one way
-                return cfg.lost_turn_rate
-            err = float(wrap_angle(self._tracked_yaw + (1 if k % 2 else -1) * step - yaw))
-            if abs(err) > 0.08:
-                return math.copysign(cfg.lost_turn_rate, err)
-            self._sweep += 1
 
     def _arrived(self, t: float, dist_m: float) -> bool:
         """At the goal's centre, or near it for settle_s (the clock starts when the estimate first comes
@@ -592,11 +515,6 @@ class OmplNavigator:
             occ = np.where(g.logodds == 0, -1, np.where(g.occupied, 100, 0)).astype(np.int8)
         return NavDisplay(path_xy=getattr(self, "path", None), occupancy=occ, origin_xy=g.origin_xy.copy(),
                           resolution_m=g.cfg.resolution_m)
-
-
-def _command_velocity_xy(c: WalkCommand, yaw: float) -> np.ndarray:
-    """A walk command's (vx, vy) body velocity in the start frame, for a base heading yaw (m/s)."""
-    return np.array([c.vx * math.cos(yaw) - c.vy * math.sin(yaw), c.vx * math.sin(yaw) + c.vy * math.cos(yaw)])
 
 
 def _is_blocked(grid: OccupancyGrid, blocked: np.ndarray, xy: np.ndarray) -> bool:

@@ -29,7 +29,7 @@ import numpy as np
 def run_one(scene: str, seed: int, goals: int, slam: str, planner: str, dynamic: int, out: Path,
             nav_options: dict | None = None) -> dict:
     """One episode; its scores as a flat dict (JSON-ready). nav_options: the spec's (the ompl navigator's
-    `tuning`, e.g. {"tuning": {"lost_turn_back": true}}). The navigator's poses (t, x, y, yaw, status)
+    `tuning`, e.g. {"tuning": {"scan_rad": 0.0}}). The navigator's poses (t, x, y, yaw, status)
     go to nav_poses.csv in the episode folder."""
     from harness.episode import Episode, EpisodeError
     from harness.spec import EpisodeSpec

@@ -252,52 +252,10 @@ def test_a_person_walking_ahead_in_a_narrow_corridor_is_followed_at_a_gap():
     assert all(in_walker_range(c) for c in cmds)
 
 
-def test_lost_turns_back_to_where_it_last_tracked_then_sweeps_round_it():
-    nav = navigator([[7.5, -0.5]], rooms_grid(), tuning={"lost_turn_back": True, "lost_sweep_rad": 0.5})
-    nav._t = 0.0
-    drive(nav, Pose2D(0.0, -1.0, 0.0), steps=3)  # tracking at yaw ~0
-    yaw0 = nav._tracked_yaw
-    pose, lost = drive(nav, Pose2D(0.0, -1.0, yaw0 + 1.0), status="lost", steps=15 * 12)
-    w = np.array([c.yaw_rate for c in lost])
-    assert np.all(w[:30] < 0) and all(c.vx == 0.0 and c.vy == 0.0 for c in lost)  # back towards yaw0 first
-    yaws = yaw0 + 1.0 + np.cumsum(w) / 15
-    back = int(np.argmax(yaws < yaw0 + 0.08))
-    assert 0 < back and np.abs(yaws[back:] - yaw0).max() < 1.1  # then round it, +-0.5, +-1.0 rad
-    assert (w[back:] > 0).any() and (w[back:] < 0).any()
-
-
 def test_unknown_tuning_is_a_clear_error():
     with pytest.raises(ValueError, match="unknown tuning"):
         OmplNavigator(tuning={"no_such_field": 1})
     assert OmplNavigator(tuning={"yaw_rate_max": 0.3}).limits.yaw_rate_max == 0.3
-
-
-def test_lost_holds_the_position_and_shifts_a_restarted_slam_map_onto_it():
-    nav = navigator([[7.5, -0.5]], rooms_grid(), tuning={"lost_hold_position": True, "lost_stop_s": 0.0})
-    t = 0.0
-    for k in range(5):  # tracking, standing at (0, -1)
-        nav.step(t, Pose2D(0.0, -1.0, 0.0), "tracking", None)
-        t += 1 / 15
-    for k in range(30):  # lost: the SLAM's dead reckoning walks on at 0.3 m/s while the navigator turns
-        nav.step(t, Pose2D(0.02 * k, -1.0, 0.01 * k), "lost", None)
-        t += 1 / 15
-    held = nav.poses[-1]
-    assert abs(held[1]) < 1e-9 and abs(held[2] + 1.0) < 1e-9 and abs(held[3] - 0.29) < 1e-9  # yaw: the SLAM's
-    nav.step(t, Pose2D(0.6, -1.0, 0.3), "tracking", None)  # a restarted map, 0.6 m off
-    assert np.allclose(nav.poses[-1][1:3], [0.0, -1.0]) and nav.mode != "lost"
-    assert any(e["type"] == "nav_shift" for e in nav.drain_events())
-    nav.step(t + 1 / 15, Pose2D(0.61, -1.0, 0.3), "tracking", None)
-    assert np.allclose(nav.poses[-1][1:3], [0.01, -1.0])  # the shift is kept
-    nav.step(t + 2 / 15, Pose2D(0.01, -1.0, 0.3), "relocalized", None)  # re-anchored into the old frame
-    assert np.allclose(nav.poses[-1][1:3], [0.01, -1.0])  # the old frame's shift (none) is taken again
-
-
-def test_a_short_loss_keeps_the_slam_frame():
-    nav = navigator([[7.5, -0.5]], rooms_grid(), tuning={"lost_hold_position": True})
-    nav.step(0.0, Pose2D(0.0, -1.0, 0.0), "tracking", None)
-    nav.step(1 / 15, Pose2D(0.05, -1.0, 0.0), "lost", None)  # one frame lost
-    nav.step(2 / 15, Pose2D(0.1, -1.0, 0.0), "tracking", None)
-    assert np.allclose(nav.poses[-1][1:3], [0.1, -1.0]) and not any(e["type"] == "nav_shift" for e in nav.events)
 
 
 def test_a_held_reference_stands_still_so_the_base_does_not_turn_on_the_spot_towards_a_curve():
