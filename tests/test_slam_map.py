@@ -132,22 +132,30 @@ def test_blank_frames_say_lost_and_the_next_good_frames_relocalized(recorded):
         assert err < 0.02, err
 
 
-def test_a_repeated_place_far_from_the_odometry_is_rejected_and_the_true_one_accepted(recorded):
+def _replay_to_best_view(recorded, system):
+    """Replay the recorded walk into system; return its keyframe with the most landmarks (the first
+    view of this walk faces a plain wall), that keyframe's frame, and the frame's features with their
+    depths and right-image columns."""
     from harness.record import SensorLogReader
 
     log = SensorLogReader(recorded)
-    system = RgbdSlam(loop_min_gap_kf=1, loop_max_depth_rel=0.04)  # the depth check on
     system.reset(log.rig_nominal)
     frames = {}
     for f, _ in log.frames(streams=frozenset({"left", "depth"})):
         system.on_frame(f)
         frames[f.index] = f
     m = system.map
-    # the keyframe with the most landmarks (the first view of this walk faces a plain wall)
     cand = max(range(len(m.keyframes)), key=lambda i: int(np.sum(m.keyframes[i].lm_ids >= 0)))
     seen = frames[m.keyframes[cand].frame_index]
     feats = system.frontend.extract(seen.left)
     z, ur = system.feature_depths(seen, feats)
+    return cand, seen, feats, z, ur
+
+
+def test_a_repeated_place_far_from_the_odometry_is_rejected_and_the_true_one_accepted(recorded):
+    system = RgbdSlam(loop_min_gap_kf=1, loop_max_depth_rel=0.04)  # the depth check on
+    cand, seen, feats, z, ur = _replay_to_best_view(recorded, system)
+    m = system.map
     # that view again, as a repeated poster would show it: once where the odometry says the camera
     # is (a true revisit), once 2 m away (the same appearance at another place), and once in place but
     # with depths 10 % off what the loop pose puts there (the depth check: a poster at another distance)
@@ -167,21 +175,10 @@ def test_a_loop_whose_inliers_fix_its_rotation_loosely_is_rejected(recorded):
     """rgbd's rotation-std gate (loop_max_sigma_deg, 1 deg): a true revisit of this walk's best
     keyframe is accepted, its inliers' rotation std (stats loop_checks' sigma_deg) under the gate;
     the same loop with the gate set below that std is refused, and counted."""
-    from harness.record import SensorLogReader
-
-    log = SensorLogReader(recorded)
     system = RgbdSlam(loop_min_gap_kf=1)
     assert system.loop_max_sigma_deg == 1.0
-    system.reset(log.rig_nominal)
-    frames = {}
-    for f, _ in log.frames(streams=frozenset({"left", "depth"})):
-        system.on_frame(f)
-        frames[f.index] = f
+    cand, seen, feats, _, ur = _replay_to_best_view(recorded, system)
     m = system.map
-    cand = max(range(len(m.keyframes)), key=lambda i: int(np.sum(m.keyframes[i].lm_ids >= 0)))
-    seen = frames[m.keyframes[cand].frame_index]
-    feats = system.frontend.extract(seen.left)
-    _, ur = system.feature_depths(seen, feats)
     before = dict(system.stats, loop_checks=list(system.stats["loop_checks"]))
     verdicts = []
     for gate in ("default", "below"):
