@@ -74,7 +74,7 @@ import numpy as np
 from harness.types import Estimate, Frame, ImuSample, RigInfo, TrackingStatus
 from slam.imu_init import gravity_and_velocity, rotation_to_z_up, static_gyro_bias
 from slam.imu_smoother import ImuSmoother, preintegration_params
-from slam.keyframe_slam import MAP_DEFAULTS, inv_T, rigid, rotation_angle_rad
+from slam.keyframe_slam import MAP_DEFAULTS, inv_T, rotation_angle_rad
 from slam.stereo import StereoSlam
 from slam.vio_inertial_ba import InertialTerms
 
@@ -82,10 +82,9 @@ from slam.vio_inertial_ba import InertialTerms
 class VioSlam(StereoSlam):
     name = "vio"
     streams: frozenset[str] = frozenset({"left", "right", "imu"})
-    version = "6"  # 2: the visual-inertial local BA; 3: steps held to the IMU, landmarks to 8 m, accel bias priors, MAP_DEFAULTS;
+    version = "5"  # 2: the visual-inertial local BA; 3: steps held to the IMU, landmarks to 8 m, accel bias priors, MAP_DEFAULTS;
     # 4: reinitialization at once at the IMU's pose, the walking velocity while blind, loops across reinits, the gyro's loop check;
-    # 5: no IMU factor between keyframes across an outage beyond max_blind_s, the blind walking velocity turned with the heading;
-    # 6: a smoother restart that cannot start from the failed state starts at rest (5 crashed there; the same otherwise)
+    # 5: no IMU factor between keyframes across an outage beyond max_blind_s, the blind walking velocity turned with the heading
     # stereo's map settings (loop fusion, the global BA in finish()) but not its smoothed report: on
     # office/apartment/warehouse s1 the raw map pose had fewer bad frames (14.8/6.7/5.8 %) than the
     # smoothed one (28.8 % on office); landmarks to the stereo range's 8 m, not 6: warehouse s1's aisles
@@ -104,7 +103,7 @@ class VioSlam(StereoSlam):
                  accel_bias_sigma_mps2: float | None = 0.3, ba_accel_bias_sigma_mps2: float | None = 0.1,
                  visual_tilt_sigma_deg: float | None = None, blind_walk_sigma_mps: float | None = 0.3,
                  loop_gyro_max_deg: float | None = 2.0, loop_gyro_deg_per_s: float = 0.03,
-                 blind_walk_turn: bool = True, fix_cut_keyframes: bool = False, **options):
+                 blind_walk_turn: bool = True, **options):
         super().__init__(**options)
         self.options.update(init_window_s=init_window_s, smoother_lag_s=smoother_lag_s,
                             imu_noise_scale=imu_noise_scale, visual_rot_sigma_deg=visual_rot_sigma_deg,
@@ -115,7 +114,7 @@ class VioSlam(StereoSlam):
                             accel_bias_sigma_mps2=accel_bias_sigma_mps2, ba_accel_bias_sigma_mps2=ba_accel_bias_sigma_mps2,
                             visual_tilt_sigma_deg=visual_tilt_sigma_deg, blind_walk_sigma_mps=blind_walk_sigma_mps,
                             loop_gyro_max_deg=loop_gyro_max_deg, loop_gyro_deg_per_s=loop_gyro_deg_per_s,
-                            blind_walk_turn=blind_walk_turn, fix_cut_keyframes=fix_cut_keyframes)
+                            blind_walk_turn=blind_walk_turn)
         # a loop's measured rotation against the gyro's between its keyframes (_verify_loops): the
         # bias estimate's error (0.0002-0.001 rad/s at 30 s on the seed-1 tours) over the time between
         self.loop_gyro_max_rad = None if loop_gyro_max_deg is None else np.radians(loop_gyro_max_deg)
@@ -125,14 +124,6 @@ class VioSlam(StereoSlam):
         # smoother): a walk that curves turns the head with it (office s3, vio 4: a 4.8 s outage on a
         # walk turning 20-40 deg/s, the velocity held to the one seen at its start ran 0.3 m/s off)
         self.blind_walk_turn = blind_walk_turn
-        # fix_cut_keyframes: a keyframe with no IMU factor to the one before (an outage cut the chain) is
-        # held fixed in the local BA: a restarted segment that shares no landmark with the window's fixed
-        # keyframes has nothing else holding it (nav apartment s2, vio 5: after a 3.5 s loss the estimate
-        # ran 8 cm/s off for 15 s while tracking 150-300 inliers). Off: mixed in session 9 (single runs;
-        # on/off): office s3 0.1550/0.1725 m, apartment s1 --dynamic 3 0.0714 both, corridor s1
-        # 0.3156/0.2271 m; in the loop apartment s2 2/3 goals (online ATE 0.250 m) / 1/3 (0.997 m),
-        # office s5 0/3 (0.679 m) / crashed
-        self.fix_cut_keyframes = fix_cut_keyframes
         self.visual_tilt_sigma_rad = None if visual_tilt_sigma_deg is None else np.radians(visual_tilt_sigma_deg)
         self.accel_bias_sigma_mps2, self.ba_accel_bias_sigma_mps2 = accel_bias_sigma_mps2, ba_accel_bias_sigma_mps2
         # a tracked step must land within this of the IMU's 6-DoF prediction (stereo's max_pred_dev_m
@@ -185,7 +176,6 @@ class VioSlam(StereoSlam):
         # at the dead-reckoned pose (0.67 m off); the local BA's 4.8 s IMU factor, the only tie of that
         # landmark-free keyframe to the old map, moved it to the IMU's own drifted answer, 2.8 m off
         self._kf_unlinked = False
-        self._cut_kfs: set[int] = set()  # keyframes the IMU chain does not join to the one before
         self._kf_params = None
         self._seen_heading: float | None = None  # the camera's heading (nav) at the last tracked frame
         self._kf_imu: dict[int, tuple[int, object]] = {}  # keyframe -> (keyframe before, pim between)
@@ -410,8 +400,6 @@ class VioSlam(StereoSlam):
             prev = j - 1
             if linked and self._kf_pim is not None and prev in self._kf_state and self._kf_pim.deltaTij() > 0:
                 self._kf_imu[j] = (prev, self._kf_pim)
-            elif not linked:
-                self._cut_kfs.add(j)
             self._kf_pim = gtsam.PreintegratedCombinedMeasurements(self._kf_params, b)
             t0 = max(t0, t_cut)
         if self._kf_pim is not None and t > t0:
@@ -419,9 +407,6 @@ class VioSlam(StereoSlam):
 
     def _ba_problem(self, window: list[int]):
         pb = super()._ba_problem(window)
-        cut = self._cut_kfs & pb.free if self.fix_cut_keyframes else set()
-        if cut:
-            pb = dataclasses.replace(pb, fixed=pb.fixed | cut, free=pb.free - cut)
         chain = [(self._kf_imu[j][0], j, self._kf_imu[j][1]) for j in sorted(pb.poses)
                  if j in self._kf_imu and self._kf_imu[j][0] in pb.poses]
         if not chain:
@@ -488,17 +473,7 @@ class VioSlam(StereoSlam):
         v_nav m/s: the visual walking velocity, when the smoother's ran faster than walking): a loop
         closure, a relocalization that jumped, or a diverged velocity."""
         v, bias = (self.smoother.v_nav.copy() if v_nav is None else v_nav), self.smoother.bias
-        T_nav_imu = self._nav_imu(self._T)
-        try:
-            self.smoother.start(t, T_nav_imu, v, np.asarray(bias.gyroscope()),
-                                np.asarray(bias.accelerometer()), v_sigma_mps=0.1, bg_sigma=1e-3, ba_sigma=0.05)
-        except RuntimeError as e:
-            # the failed smoother's velocity or bias would not start a new one either (office s5 in the
-            # loop, vio 5, t = 58 s, after an indeterminate step while blind): start at rest with a first
-            # start's priors, the pose made rigid, and count it
-            if "Indeterminate" not in str(e):
-                raise
-            self.stats["smoother_failures"] += 1
-            self.smoother.start(t, rigid(T_nav_imu), np.zeros(3), np.zeros(3), np.zeros(3))
+        self.smoother.start(t, self._nav_imu(self._T), v, np.asarray(bias.gyroscope()),
+                            np.asarray(bias.accelerometer()), v_sigma_mps=0.1, bg_sigma=1e-3, ba_sigma=0.05)
         self.stats["smoother_restarts"] += 1
 

@@ -399,35 +399,3 @@ def test_a_smoother_step_gtsam_cannot_solve_restarts_the_smoother(recorded, monk
     assert out["stats"]["smoother_failures"] == 1
     assert len(out["statuses"]) == len(out["t"]) and out["statuses"][-1] == "tracking"
     assert out["ate_m"] < ATE_BOUND_M  # and the walk stays within vio's accuracy bound
-
-
-def test_a_restart_gtsam_cannot_start_either_starts_at_rest(recorded, monkeypatch):
-    """After a failed step, the restart from the failed smoother's velocity and bias can raise the same
-    exception (office s5 in the loop, vio 5: the episode crashed there); vio then starts the smoother
-    at rest with a first start's priors, counts both failures, and answers every frame."""
-    from slam.imu_smoother import ImuSmoother
-
-    real_add, real_start, calls = ImuSmoother.add, ImuSmoother.start, {"add": 0, "start": 0, "failed_at": None}
-    indeterminate = RuntimeError("\nIndeterminate linear system detected while working near variable\n"
-                                 "8646911284551352320 (Symbol: x0).")
-
-    def add(self, *a, **kw):
-        calls["add"] += 1
-        if calls["add"] == 60:
-            calls["failed_at"] = calls["start"]
-            raise indeterminate
-        return real_add(self, *a, **kw)
-
-    def start(self, *a, **kw):
-        calls["start"] += 1
-        if calls["failed_at"] is not None and calls["start"] == calls["failed_at"] + 1:  # the restart after it
-            raise indeterminate
-        return real_start(self, *a, **kw)
-
-    monkeypatch.setattr(ImuSmoother, "add", add)
-    monkeypatch.setattr(ImuSmoother, "start", start)
-    out = _run(recorded, blank=None)
-    assert calls["start"] >= calls["failed_at"] + 2 and calls["add"] > 60
-    assert out["stats"]["smoother_failures"] == 2
-    assert len(out["statuses"]) == len(out["t"]) and out["statuses"][-1] == "tracking"
-    assert out["ate_m"] < ATE_BOUND_M
