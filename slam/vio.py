@@ -74,7 +74,7 @@ import numpy as np
 from harness.types import Estimate, Frame, ImuSample, RigInfo, TrackingStatus
 from slam.imu_init import gravity_and_velocity, rotation_to_z_up, static_gyro_bias
 from slam.imu_smoother import ImuSmoother, preintegration_params
-from slam.keyframe_slam import MAP_DEFAULTS, inv_T, rotation_angle_rad
+from slam.keyframe_slam import MAP_DEFAULTS, inv_T, rigid, rotation_angle_rad
 from slam.stereo import StereoSlam
 from slam.vio_inertial_ba import InertialTerms
 
@@ -82,9 +82,10 @@ from slam.vio_inertial_ba import InertialTerms
 class VioSlam(StereoSlam):
     name = "vio"
     streams: frozenset[str] = frozenset({"left", "right", "imu"})
-    version = "5"  # 2: the visual-inertial local BA; 3: steps held to the IMU, landmarks to 8 m, accel bias priors, MAP_DEFAULTS;
+    version = "6"  # 2: the visual-inertial local BA; 3: steps held to the IMU, landmarks to 8 m, accel bias priors, MAP_DEFAULTS;
     # 4: reinitialization at once at the IMU's pose, the walking velocity while blind, loops across reinits, the gyro's loop check;
-    # 5: no IMU factor between keyframes across an outage beyond max_blind_s, the blind walking velocity turned with the heading
+    # 5: no IMU factor between keyframes across an outage beyond max_blind_s, the blind walking velocity turned with the heading;
+    # 6: a restart's pose snapped to a rotation once measurably non-rigid (5 wherever no snap happens)
     # stereo's map settings (loop fusion, the global BA in finish()) but not its smoothed report: on
     # office/apartment/warehouse s1 the raw map pose had fewer bad frames (14.8/6.7/5.8 %) than the
     # smoothed one (28.8 % on office); landmarks to the stereo range's 8 m, not 6: warehouse s1's aisles
@@ -473,6 +474,13 @@ class VioSlam(StereoSlam):
         v_nav m/s: the visual walking velocity, when the smoother's ran faster than walking): a loop
         closure, a relocalization that jumped, or a diverged velocity."""
         v, bias = (self.smoother.v_nav.copy() if v_nav is None else v_nav), self.smoother.bias
+        # a restart stores the pose as given and the next blind step is taken relative to it (inv_T
+        # assumes a rotation), so round-off in a non-rigid pose grows restart by restart: office s5 in the
+        # loop, det(R) 1 + 2e-11 at t = 53 s, 1.15 at 57.1 s, 36.5 at 57.5 s, then the smoother could not
+        # start (the episode ended). Snapped to a rotation once it is measurably off (normal runs: 1e-12)
+        if abs(np.linalg.det(self._T[:3, :3]) - 1.0) > 1e-9:
+            self._T = rigid(self._T)
+            self.stats["rigid_snaps"] = self.stats.get("rigid_snaps", 0) + 1
         self.smoother.start(t, self._nav_imu(self._T), v, np.asarray(bias.gyroscope()),
                             np.asarray(bias.accelerometer()), v_sigma_mps=0.1, bg_sigma=1e-3, ba_sigma=0.05)
         self.stats["smoother_restarts"] += 1

@@ -399,3 +399,27 @@ def test_a_smoother_step_gtsam_cannot_solve_restarts_the_smoother(recorded, monk
     assert out["stats"]["smoother_failures"] == 1
     assert len(out["statuses"]) == len(out["t"]) and out["statuses"][-1] == "tracking"
     assert out["ate_m"] < ATE_BOUND_M  # and the walk stays within vio's accuracy bound
+
+
+def test_a_restart_from_a_measurably_non_rigid_pose_snaps_it_to_a_rotation(recorded):
+    """A restart's pose is stored by the smoother and the next blind step is taken relative to it, so
+    a non-rigid pose grew restart by restart (office s5 in the loop: det(R) 1 + 2e-11 to 36.5 in 4.5 s,
+    then the smoother could not start). Once measurably off it is snapped to a rotation, and counted;
+    a pose off by round-off only is left as it is (the replays stay byte for byte)."""
+    system = VioSlam()
+    system.reset(rig_for_streams(SensorLogReader(recorded).rig_nominal, system.streams))
+    R = Rotation.from_rotvec([0.1, 0.2, 0.3]).as_matrix()
+    for scale, snapped in ((1 + 1e-13, False), (1 + 1e-6, True)):
+        system._T = np.eye(4)
+        system._T[:3, :3] = scale * R
+        system._T[:3, 3] = [1.0, 2.0, 0.5]
+        before = system._T.copy()
+        system._restart(1.0)
+        assert system.smoother.started
+        if snapped:
+            assert abs(np.linalg.det(system._T[:3, :3]) - 1.0) < 1e-12
+            np.testing.assert_allclose(system._T[:3, :3], R, atol=1e-9)
+            np.testing.assert_array_equal(system._T[:3, 3], before[:3, 3])
+        else:
+            np.testing.assert_array_equal(system._T, before)
+    assert system.stats["rigid_snaps"] == 1
