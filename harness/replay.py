@@ -37,9 +37,11 @@ def _samples(log, streams: frozenset[str]) -> Iterator[tuple[str, object, dict |
     return time_ordered(log.imu(), log.frames(load_images=bool(cams), streams=cams))
 
 
-def prepare(episode_dir: Path, slam_name: str, fmt: str = "hsb", loop_closure: bool = True):
-    """Open the input and make the system: (reader, system, source metrics). Raises ReplayError (a
-    one-line reason) on input it cannot use, before anything is written."""
+def prepare(episode_dir: Path, slam_name: str, fmt: str = "hsb", loop_closure: bool = True,
+            slam_options: dict | None = None):
+    """Open the input and make the system (with constructor options slam_options): (reader, system,
+    source metrics). Raises ReplayError (a one-line reason) on input it cannot use, before anything is
+    written."""
     import slam.registry
     from harness.record import SensorLogReader, has_sensor_log
 
@@ -67,7 +69,7 @@ def prepare(episode_dir: Path, slam_name: str, fmt: str = "hsb", loop_closure: b
             raise ReplayError(str(exc)) from None
         recorded = set(log.streams)
         source = {"episode": {"id": episode_dir.resolve().name, "dataset": fmt}}
-    system = slam.registry.create(slam_name, **({} if loop_closure else {"loop_closure": False}))
+    system = slam.registry.create(slam_name, **(slam_options or {}), **({} if loop_closure else {"loop_closure": False}))
     missing = set(system.streams) - recorded
     if missing:
         raise ReplayError(f"SLAM system {slam_name!r} needs streams {sorted(missing)} that the log of "

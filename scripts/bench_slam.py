@@ -2,7 +2,7 @@
 
     python scripts/bench_slam.py [--families apartment office] [--seeds 1 2 3] [--duration S]
                                  [--systems seed-vo rgbd_vo rgbd stereo vio] [--recordings DIR] [--out DIR]
-                                 [--dynamic N] [--look-around DEG_PER_S] [--jobs N] [--fresh]
+                                 [--dynamic N] [--look-around DEG_PER_S] [--jobs N] [--fresh] [--draws K]
 
 Finished work is kept, so a rerun (or the next session) computes only what is missing: recordings
 (default rig and realism, `--nav tour`, left + depth + right) are cached under --recordings
@@ -14,6 +14,11 @@ recomputes the replays asked for (the recordings stay); `--jobs N` runs recordin
 parallel processes. Each replay runs in its own process so that its peak RSS and CPU time are its own;
 `rgbd`, `stereo` and `mono` run with loop closure on and off. A loop closure is counted wrong
 when its relative pose disagrees with ground truth by more than 0.3 m or 5 deg (the issue's rule).
+`--draws K` replays each (recording, system) K more times, draw k with the map systems' option
+ransac_draw = 1000 x episode seed + k (slam.pnp.draw_seed: every PnP RANSAC draws its own samples; draw 0,
+the default, is today's), and prints mean, std, min and max of their final ATE beside the default
+draw's (OUT/bench_slam_draws.json): the replay noise floor a difference between two versions must
+clear. A 1e-17 change can move a tour's ATE as far as another draw does.
 `vio` adds bg_err / ba_err (|bias estimate - true bias of imu.csv| near t = 30 s; bg_true the true
 gyro bias's size) and rot_ate_posyaw_deg (final rotation ATE after a 4-DoF yaw + translation fit of
 its trajectory in its gravity-aligned frame).
@@ -76,11 +81,13 @@ def record(family: str, seed: int, duration_s: float | None, recordings: Path, d
     return d
 
 
-def replay_one(episode_dir: Path, name: str, loop_closure: bool, out_dir: Path) -> dict:
-    """Replay in this process (the child of run_replay); returns metrics plus the system's stats."""
+def replay_one(episode_dir: Path, name: str, loop_closure: bool, out_dir: Path, draw: int = 0) -> dict:
+    """Replay in this process (the child of run_replay); returns metrics plus the system's stats.
+    draw: the map systems' ransac_draw (0: the default draw)."""
     from harness.replay import prepare, replay
 
-    log, system, source = prepare(episode_dir, name, loop_closure=loop_closure or name not in MAP_SYSTEMS)
+    log, system, source = prepare(episode_dir, name, loop_closure=loop_closure or name not in MAP_SYSTEMS,
+                                  slam_options=_draw_options(name, draw))
     metrics = replay(episode_dir, name, out_dir, prepared=(log, system, source))
     stats = dict(getattr(system, "stats", {}))
     metrics["slam_stats"] = stats
@@ -156,15 +163,28 @@ def vio_figures(episode_dir: Path, out_dir: Path, stats: dict, at_s: float = 30.
     return out
 
 
-def system_key(name: str, loop_closure: bool) -> str:
+def draw_of(seed: int, k: int) -> int:
+    """ransac_draw of the k-th extra draw (k >= 1) of an episode with this seed."""
+    return 1000 * seed + k
+
+
+def _draw_options(name: str, draw: int) -> dict:
+    if draw and name not in MAP_SYSTEMS:
+        raise ValueError(f"--draws: {name} has no ransac_draw option (only {', '.join(MAP_SYSTEMS)})")
+    return {"ransac_draw": draw} if draw else {}
+
+
+def system_key(name: str, loop_closure: bool, draw: int = 0) -> str:
     """8 hex digits naming what a replay's result depends on besides the recording: the system's
-    version, its options (as it reports them in `options`, else none) and the loop-closure switch."""
+    version, its options (as it reports them in `options`, else none; ransac_draw among them for a
+    draw other than 0) and the loop-closure switch."""
     import hashlib
 
     import slam.registry
     from harness.versions import system_version
 
-    system = slam.registry.create(name, **({} if loop_closure or name not in MAP_SYSTEMS else {"loop_closure": False}))
+    system = slam.registry.create(name, **_draw_options(name, draw),
+                                  **({} if loop_closure or name not in MAP_SYSTEMS else {"loop_closure": False}))
     what = {"system": name, "version": system_version(system), "options": getattr(system, "options", {}),
             "loop_closure": loop_closure}
     return hashlib.sha1(json.dumps(what, sort_keys=True, default=str).encode()).hexdigest()[:8]
@@ -174,21 +194,22 @@ def tag_of(name: str, loop_closure: bool) -> str:
     return f"{name}{'' if loop_closure or name not in MAP_SYSTEMS else '-nolc'}"
 
 
-def replay_dir(episode_dir: Path, name: str, loop_closure: bool, out: Path) -> Path:
-    return out / episode_dir.name / f"{tag_of(name, loop_closure)}-{system_key(name, loop_closure)}"
+def replay_dir(episode_dir: Path, name: str, loop_closure: bool, out: Path, draw: int = 0) -> Path:
+    drawn = f"-draw{draw}" if draw else ""
+    return out / episode_dir.name / f"{tag_of(name, loop_closure)}{drawn}-{system_key(name, loop_closure, draw)}"
 
 
-def run_replay(episode_dir: Path, name: str, loop_closure: bool, out: Path, fresh: bool = False) -> dict:
+def run_replay(episode_dir: Path, name: str, loop_closure: bool, out: Path, fresh: bool = False, draw: int = 0) -> dict:
     """The replay's metrics: from its cached bench.json (unless fresh), else computed in a child process."""
     import shutil
 
-    out_dir = replay_dir(episode_dir, name, loop_closure, out)
+    out_dir = replay_dir(episode_dir, name, loop_closure, out, draw)
     if fresh and out_dir.exists():
         shutil.rmtree(out_dir)
     if not (out_dir / "bench.json").exists():
         if out_dir.exists():  # a replay stopped half-way: start it again
             shutil.rmtree(out_dir)
-        cmd = [sys.executable, __file__, "--one", str(episode_dir), name, str(int(loop_closure)), str(out_dir)]
+        cmd = [sys.executable, __file__, "--one", str(episode_dir), name, str(int(loop_closure)), str(out_dir), str(draw)]
         subprocess.run(cmd, check=True)
     m = json.loads((out_dir / "bench.json").read_text())
     m["tag"] = tag_of(name, loop_closure)
@@ -279,6 +300,42 @@ def table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def draw_summary(rows: list[dict]) -> list[dict]:
+    """Per (family, seed, system): the default draw's final ATE (m) beside the mean, std (ddof 1), min
+    and max over the extra draws' (rows with "draw" k >= 1; a draw with no ATE counts in n_failed)."""
+    groups: dict[tuple, dict] = {}
+    for r in rows:
+        g = groups.setdefault((r["family"], r["seed"], r["system"]), {"default": None, "draws": [], "failed": 0})
+        if not r.get("draw"):
+            g["default"] = r["ate_m"]
+        elif r["ate_m"] is None:
+            g["failed"] += 1
+        else:
+            g["draws"].append(r["ate_m"])
+    out = []
+    for (family, seed, system), g in groups.items():
+        a = np.array(g["draws"], float)
+        out.append({"family": family, "seed": seed, "system": system, "ate_default_m": g["default"],
+                    "draws": len(a) + g["failed"], "n_failed": g["failed"],
+                    "ate_mean_m": float(a.mean()) if len(a) else None,
+                    "ate_std_m": float(a.std(ddof=1)) if len(a) > 1 else None,
+                    "ate_min_m": float(a.min()) if len(a) else None, "ate_max_m": float(a.max()) if len(a) else None})
+    return out
+
+
+DRAW_COLUMNS = [("family", "{}"), ("seed", "{}"), ("system", "{}"), ("ate_default_m", "{:.4f}"), ("draws", "{}"),
+                ("ate_mean_m", "{:.4f}"), ("ate_std_m", "{:.4f}"), ("ate_min_m", "{:.4f}"), ("ate_max_m", "{:.4f}"),
+                ("n_failed", "{}")]
+
+
+def draw_table(summary: list[dict]) -> str:
+    def fmt(v, f):
+        return "-" if v is None else f.format(v)
+
+    lines = ["| " + " | ".join(c for c, _ in DRAW_COLUMNS) + " |", "|" + "---|" * len(DRAW_COLUMNS)]
+    return "\n".join(lines + ["| " + " | ".join(fmt(r.get(c), f) for c, f in DRAW_COLUMNS) + " |" for r in summary])
+
+
 def _parallel(fn, tasks: list[tuple], jobs: int) -> list:
     """fn(*task) for every task, in up to `jobs` threads (each runs a child process); the results in
     task order, an exception in place of a task that failed."""
@@ -316,13 +373,15 @@ def check_args(a) -> None:
             raise ValueError(f"unknown SLAM system {n!r}; valid: {', '.join(slam.registry.names())}")
     if a.jobs < 1:
         raise ValueError(f"--jobs must be at least 1 (got {a.jobs})")
+    if a.draws < 0:
+        raise ValueError(f"--draws must be 0 or more (got {a.draws})")
 
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     if argv[:1] == ["--one"]:
         episode_dir, name, lc, out_dir = argv[1:5]
-        replay_one(Path(episode_dir), name, bool(int(lc)), Path(out_dir))
+        replay_one(Path(episode_dir), name, bool(int(lc)), Path(out_dir), int(argv[5]) if len(argv) > 5 else 0)
         return 0
     if argv[:1] == ["--record-one"]:
         family, seed, duration_s, recordings, dynamic, look = argv[1:7]
@@ -340,6 +399,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=ROOT / "results" / "bench_slam")
     ap.add_argument("--jobs", type=int, default=1, help="recordings and replays run in N parallel processes")
     ap.add_argument("--fresh", action="store_true", help="recompute the replays even where a finished one is kept")
+    ap.add_argument("--draws", type=int, default=0,
+                    help="replay each (recording, map system) K more times with other RANSAC draws: the noise floor")
     ap.add_argument("--resume", action="store_true", default=True,
                     help="reuse kept recordings and replays (the default; --fresh turns it off for replays)")
     a = ap.parse_args(argv)
@@ -352,15 +413,17 @@ def main(argv: list[str] | None = None) -> int:
     tours = [(f, s) for f in a.families for s in a.seeds]
     eps = _parallel(_record_in_child if a.jobs > 1 else record,
                     [(f, s, a.duration, a.recordings, a.dynamic, a.look_around) for f, s in tours], a.jobs)
-    tasks = [(ep, name, lc, f, s) for (f, s), ep in zip(tours, eps) if not isinstance(ep, Exception)
+    tasks = [(ep, name, lc, f, s, draw) for (f, s), ep in zip(tours, eps) if not isinstance(ep, Exception)
              for name in a.systems
-             for lc in ((True, False) if name in MAP_SYSTEMS and not a.no_lc_runs else (True,))]
+             for lc in ((True, False) if name in MAP_SYSTEMS and not a.no_lc_runs else (True,))
+             for draw in [0] + ([draw_of(s, k) for k in range(1, a.draws + 1)] if name in MAP_SYSTEMS else [])]
     failed = [f"recording {f} s{s}: {ep}" for (f, s), ep in zip(tours, eps) if isinstance(ep, Exception)]
     done: dict[int, dict] = {}
     lock = threading.Lock()
 
-    def one(i, ep, name, lc, family, seed):
-        r = row(run_replay(ep, name, lc, a.out, fresh=a.fresh), family + label, seed)
+    def one(i, ep, name, lc, family, seed, draw):
+        r = row(run_replay(ep, name, lc, a.out, fresh=a.fresh, draw=draw), family + label, seed)
+        r["draw"] = draw
         with lock:
             done[i] = r
             print(table([r]).splitlines()[-1], flush=True)
@@ -368,11 +431,15 @@ def main(argv: list[str] | None = None) -> int:
         return r
 
     results = _parallel(one, [(i, *t) for i, t in enumerate(tasks)], a.jobs)
-    failed += [f"{t[1]}{'' if t[2] else ' (no loop closure)'} on {t[0].name}: {r}"
+    failed += [f"{t[1]}{'' if t[2] else ' (no loop closure)'}{f' draw {t[5]}' if t[5] else ''} on {t[0].name}: {r}"
                for t, r in zip(tasks, results) if isinstance(r, Exception)]
     rows = [done[k] for k in sorted(done)]
-    print(table(rows))
+    print(table([r for r in rows if not r["draw"]]))
     write_json_atomic(a.out / "bench_slam.json", rows)
+    if a.draws:
+        summary = draw_summary(rows)
+        print(draw_table(summary))
+        write_json_atomic(a.out / "bench_slam_draws.json", summary)
     for f in failed:
         print(f"bench_slam: failed: {f}", file=sys.stderr)
     return 1 if failed else 0

@@ -70,7 +70,7 @@ from slam.frontend import Features, OrbFrontend, match_descriptors, match_in_win
 from slam.local_ba import LocalBA
 from slam.map import Keyframe, Map
 from slam.place import PlaceDatabase, Vocabulary
-from slam.pnp import pnp_ransac, pose_sigmas, refine_from_prior, refine_pose, rotation_angle_rad
+from slam.pnp import draw_seed, pnp_ransac, pose_sigmas, refine_from_prior, refine_pose, rotation_angle_rad
 
 
 def so3_exp(w: np.ndarray) -> np.ndarray:
@@ -164,8 +164,11 @@ class KeyframeSlam:
                  icp_max_rms_sigma: float | None = None, icp_min_inlier_frac: float = 0.0,
                  loop_reinit_corr_m: float = 0.0, loop_reinit_confirm: int = 3, loop_exclude_own: bool = False,
                  dead_reckon_turn: bool = False, loop_init_spread: bool = False,
-                 loop_max_sigma_m: float = float("inf"), loop_max_sigma_deg: float = float("inf")):
+                 loop_max_sigma_m: float = float("inf"), loop_max_sigma_deg: float = float("inf"),
+                 ransac_draw: int = 0):
         self.options = {k: v for k, v in locals().items() if k not in ("self", "__class__")}
+        if ransac_draw == 0:
+            del self.options["ransac_draw"]  # the default draw keeps the options, so the bench's cache keys, as before
         self.options["icp_prior_sigmas"] = list(icp_prior_sigmas)
         self.loop_closure = loop_closure
         self.min_tracked, self.window_px, self.refine_window_px = min_tracked, window_px, refine_window_px
@@ -221,6 +224,9 @@ class KeyframeSlam:
         # the drift gate's allowance per reinitialization on the path since the candidate (a
         # reinitialized map starts from the dead-reckoned pose), and how many loops must agree on it
         self.loop_reinit_corr_m, self.loop_reinit_confirm = loop_reinit_corr_m, loop_reinit_confirm
+        # which random draw the PnP RANSACs take (slam.pnp.draw_seed): 0 the default; another draw
+        # measures how far a result moves with the RANSAC's luck alone (scripts/bench_slam.py --draws)
+        self.ransac_draw = ransac_draw
         self.frontend = OrbFrontend(n_features)
         self.vocab = Vocabulary.load()
 
@@ -621,7 +627,7 @@ class KeyframeSlam:
         p, uv = p_world[cand[pi]], feats.uv[fi]
         sigma = self.sigma_of_octave[feats.octave[fi]]
         if ransac:
-            res = pnp_ransac(p, uv, sigma, self.K, self.min_tracked)
+            res = pnp_ransac(p, uv, sigma, self.K, self.min_tracked, seed=draw_seed(self.ransac_draw, uv))
             if res is None:
                 return None
             T_cw, inl = res
@@ -774,7 +780,7 @@ class KeyframeSlam:
         if len(fi) < min_inliers // 2:
             return None
         res = pnp_ransac(self.map.pos_world[lms[li]], feats.uv[fi], self.sigma_of_octave[feats.octave[fi]],
-                         self.K, min_inliers // 2, iterations=300)
+                         self.K, min_inliers // 2, iterations=300, seed=draw_seed(self.ransac_draw, feats.uv[fi]))
         if res is None:
             return None
         tracked = self._track_local_map(feats, inv_T(res[0]), cand_kf, self.refine_window_px)
@@ -958,7 +964,7 @@ class KeyframeSlam:
         if len(fi) < min_inliers // 2:
             return None
         res = pnp_ransac(own_p[li], feats.uv[fi], self.sigma_of_octave[feats.octave[fi]], self.K,
-                         min_inliers // 2, iterations=300)
+                         min_inliers // 2, iterations=300, seed=draw_seed(self.ransac_draw, feats.uv[fi]))
         if res is None:
             return None
         first = self._match_and_refine_points(feats, local_p, local_desc, inv_T(res[0]), self.refine_window_px,

@@ -3,6 +3,8 @@ with an outlier pass (the refinement ORB-SLAM calls pose optimization, here with
 
 from __future__ import annotations
 
+import zlib
+
 import cv2
 import numpy as np
 
@@ -67,6 +69,16 @@ def refine_from_prior(T_cam_world: np.ndarray, p_world: np.ndarray, uv: np.ndarr
         rvec, tvec = cv2.solvePnPRefineLM(p_world[inl], uv[inl], K, None, rvec, tvec)
         T = T_from_rvec(rvec, tvec)
     return refine_pose(T, p_world, uv, sigma_px, K)
+
+
+def draw_seed(draw: int, uv: np.ndarray) -> int:
+    """The RANSAC seed of one PnP call in replay draw `draw`: 0 for draw 0 (every call seeded alike, the
+    systems' default), else a hash of the draw and the call's pixels, so each call of each draw gets
+    its own random stream and the same draw of the same episode repeats byte for byte (a counter would
+    depend on the order in which the tracking and loop-worker threads call)."""
+    if draw == 0:
+        return 0
+    return zlib.crc32(np.ascontiguousarray(uv, np.float64).tobytes(), draw & 0xFFFFFFFF) & 0x7FFFFFFF
 
 
 def pnp_ransac(p_world: np.ndarray, uv: np.ndarray, sigma_px: np.ndarray, K: np.ndarray,

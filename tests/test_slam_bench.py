@@ -64,3 +64,34 @@ def test_a_replay_lost_on_every_frame_is_a_row_of_misses_not_a_crash():
     assert r["ate_pct"] is None and r["bad_pct"] is None and abs(r["lost_pct"] - 99.9) < 1e-9
     assert "ate" in bench.misses(r).split() and "bad" in bench.misses(r).split()
     assert "| - |" in bench.table([r])
+
+
+def test_a_ransac_draw_is_its_own_deterministic_stream_and_draw_0_is_the_default():
+    import numpy as np
+
+    import slam.registry
+    from slam.pnp import draw_seed
+
+    uv = np.array([[10.5, 20.25], [300.0, 41.0]])
+    assert draw_seed(0, uv) == 0  # the systems' default: every RANSAC seeded alike, as before the option
+    assert draw_seed(7, uv) == draw_seed(7, uv.copy())
+    assert len({draw_seed(k, uv) for k in (1, 2, 3)} | {draw_seed(1, uv + 1.0)}) == 4
+    # the default draw leaves the options (and so every kept replay's key) as they were
+    assert "ransac_draw" not in slam.registry.create("rgbd").options
+    assert slam.registry.create("rgbd", ransac_draw=1001).options["ransac_draw"] == 1001
+    keys = {bench.system_key("rgbd", True, d) for d in (0, bench.draw_of(1, 1), bench.draw_of(1, 2), bench.draw_of(2, 1))}
+    assert len(keys) == 4
+    assert "-draw1001-" in bench.replay_dir(Path("ep"), "rgbd", True, Path("out"), 1001).name
+
+
+def test_the_draw_summary_sets_the_default_beside_the_other_draws_spread():
+    rows = [{"family": "office", "seed": 1, "system": "rgbd", "draw": d, "ate_m": a}
+            for d, a in ((0, 0.25), (1001, 0.2), (1002, 0.4), (1003, None))]
+    rows.append({"family": "office", "seed": 1, "system": "rgbd-nolc", "draw": 0, "ate_m": 0.38})
+    s = {r["system"]: r for r in bench.draw_summary(rows)}
+    r = s["rgbd"]
+    assert r["ate_default_m"] == 0.25 and r["draws"] == 3 and r["n_failed"] == 1
+    assert abs(r["ate_mean_m"] - 0.3) < 1e-12 and abs(r["ate_std_m"] - 0.1414213562) < 1e-9
+    assert (r["ate_min_m"], r["ate_max_m"]) == (0.2, 0.4)
+    assert s["rgbd-nolc"]["draws"] == 0 and s["rgbd-nolc"]["ate_mean_m"] is None
+    assert "| office | 1 | rgbd | 0.2500 | 3 | 0.3000 | 0.1414 | 0.2000 | 0.4000 | 1 |" in bench.draw_table([r])
