@@ -15,8 +15,8 @@ parallel processes. Each replay runs in its own process so that its peak RSS and
 `rgbd`, `stereo` and `mono` run with loop closure on and off. A loop closure is counted wrong
 when its relative pose disagrees with ground truth by more than 0.3 m or 5 deg (the issue's rule).
 `--draws K` replays each (recording, system) K more times, draw k with the map systems' option
-ransac_draw = 1000 x episode seed + k (slam.pnp.draw_seed: every PnP RANSAC draws its own samples; draw 0,
-the default, is today's), and prints mean, std, min and max of their final ATE beside the default
+replay_draw = 1000 x episode seed + k (every PnP RANSAC reseeded and each frame's motion prior nudged by
+1e-9 rad / m, a round-off-sized change: slam/keyframe_slam.py; draw 0, the default, is today's), and prints mean, std, min and max of their final ATE beside the default
 draw's (OUT/bench_slam_draws.json): the replay noise floor a difference between two versions must
 clear. A 1e-17 change can move a tour's ATE as far as another draw does.
 `vio` adds bg_err / ba_err (|bias estimate - true bias of imu.csv| near t = 30 s; bg_true the true
@@ -83,7 +83,7 @@ def record(family: str, seed: int, duration_s: float | None, recordings: Path, d
 
 def replay_one(episode_dir: Path, name: str, loop_closure: bool, out_dir: Path, draw: int = 0) -> dict:
     """Replay in this process (the child of run_replay); returns metrics plus the system's stats.
-    draw: the map systems' ransac_draw (0: the default draw)."""
+    draw: the map systems' replay_draw (0: the default draw)."""
     from harness.replay import prepare, replay
 
     log, system, source = prepare(episode_dir, name, loop_closure=loop_closure or name not in MAP_SYSTEMS,
@@ -164,19 +164,19 @@ def vio_figures(episode_dir: Path, out_dir: Path, stats: dict, at_s: float = 30.
 
 
 def draw_of(seed: int, k: int) -> int:
-    """ransac_draw of the k-th extra draw (k >= 1) of an episode with this seed."""
+    """replay_draw of the k-th extra draw (k >= 1) of an episode with this seed."""
     return 1000 * seed + k
 
 
 def _draw_options(name: str, draw: int) -> dict:
     if draw and name not in MAP_SYSTEMS:
-        raise ValueError(f"--draws: {name} has no ransac_draw option (only {', '.join(MAP_SYSTEMS)})")
-    return {"ransac_draw": draw} if draw else {}
+        raise ValueError(f"--draws: {name} has no replay_draw option (only {', '.join(MAP_SYSTEMS)})")
+    return {"replay_draw": draw} if draw else {}
 
 
 def system_key(name: str, loop_closure: bool, draw: int = 0) -> str:
     """8 hex digits naming what a replay's result depends on besides the recording: the system's
-    version, its options (as it reports them in `options`, else none; ransac_draw among them for a
+    version, its options (as it reports them in `options`, else none; replay_draw among them for a
     draw other than 0) and the loop-closure switch."""
     import hashlib
 
@@ -400,7 +400,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--jobs", type=int, default=1, help="recordings and replays run in N parallel processes")
     ap.add_argument("--fresh", action="store_true", help="recompute the replays even where a finished one is kept")
     ap.add_argument("--draws", type=int, default=0,
-                    help="replay each (recording, map system) K more times with other RANSAC draws: the noise floor")
+                    help="replay each (recording, map system) K more times, each draw another RANSAC seed and "
+                         "round-off: the noise floor")
     ap.add_argument("--resume", action="store_true", default=True,
                     help="reuse kept recordings and replays (the default; --fresh turns it off for replays)")
     a = ap.parse_args(argv)

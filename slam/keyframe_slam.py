@@ -93,6 +93,17 @@ def inv_T(T: np.ndarray) -> np.ndarray:
     return out
 
 
+def _roundoff_nudge(draw: int, frame_index: int, size: float = 1e-9) -> np.ndarray:
+    """A rigid transform of rotation and translation components ~ size (rad, m), drawn from (draw,
+    frame_index): a change of the size of floating-point round-off, to see where a replay goes when
+    its arithmetic differs in the last bits."""
+    xi = np.random.default_rng([draw, frame_index]).normal(0.0, size, 6)
+    T = np.eye(4)
+    T[:3, :3] = so3_exp(xi[:3])
+    T[:3, 3] = xi[3:]
+    return T
+
+
 # rgbd's and stereo's settings (not vio's, though it subclasses stereo) beyond KeyframeSlam's own
 # defaults, which keep what mono and vio were measured with. Measured on apartment s1 (scenes 0.3.0) rgbd: fusing the loops'
 # landmarks took the final ATE from 0.079 to 0.051 m and removed both wrong closures; the smoothed online
@@ -165,10 +176,10 @@ class KeyframeSlam:
                  loop_reinit_corr_m: float = 0.0, loop_reinit_confirm: int = 3, loop_exclude_own: bool = False,
                  dead_reckon_turn: bool = False, loop_init_spread: bool = False,
                  loop_max_sigma_m: float = float("inf"), loop_max_sigma_deg: float = float("inf"),
-                 ransac_draw: int = 0):
+                 replay_draw: int = 0):
         self.options = {k: v for k, v in locals().items() if k not in ("self", "__class__")}
-        if ransac_draw == 0:
-            del self.options["ransac_draw"]  # the default draw keeps the options, so the bench's cache keys, as before
+        if replay_draw == 0:
+            del self.options["replay_draw"]  # the default draw keeps the options, so the bench's cache keys, as before
         self.options["icp_prior_sigmas"] = list(icp_prior_sigmas)
         self.loop_closure = loop_closure
         self.min_tracked, self.window_px, self.refine_window_px = min_tracked, window_px, refine_window_px
@@ -224,9 +235,12 @@ class KeyframeSlam:
         # the drift gate's allowance per reinitialization on the path since the candidate (a
         # reinitialized map starts from the dead-reckoned pose), and how many loops must agree on it
         self.loop_reinit_corr_m, self.loop_reinit_confirm = loop_reinit_corr_m, loop_reinit_confirm
-        # which random draw the PnP RANSACs take (slam.pnp.draw_seed): 0 the default; another draw
-        # measures how far a result moves with the RANSAC's luck alone (scripts/bench_slam.py --draws)
-        self.ransac_draw = ransac_draw
+        # another draw of the same replay (scripts/bench_slam.py --draws measures the spread): 0 the
+        # default; k reseeds every PnP RANSAC (slam.pnp.draw_seed) and nudges each frame's motion prior
+        # by a round-off-sized 1e-9 rad / 1e-9 m (_roundoff_nudge). The RANSAC seed alone moved nothing:
+        # OpenCV refits the pose on the consensus set, so a draw that finds the same inliers gives the
+        # same pose to the bit (office s1 rgbd, draw 1001: est_final.tum identical to draw 0's)
+        self.replay_draw = replay_draw
         self.frontend = OrbFrontend(n_features)
         self.vocab = Vocabulary.load()
 
@@ -299,6 +313,8 @@ class KeyframeSlam:
     def _on_frame(self, frame: Frame) -> Estimate:
         feats = self.frontend.extract(frame.left)
         self._step_pred = self._predicted_step(frame.t)
+        if self.replay_draw:
+            self._step_pred = self._step_pred @ _roundoff_nudge(self.replay_draw, frame.index)
         self._n_tracked, self._via = 0, "lost"
         if self._ref_kf < 0:
             status = self._initialize(frame, feats)
@@ -627,7 +643,7 @@ class KeyframeSlam:
         p, uv = p_world[cand[pi]], feats.uv[fi]
         sigma = self.sigma_of_octave[feats.octave[fi]]
         if ransac:
-            res = pnp_ransac(p, uv, sigma, self.K, self.min_tracked, seed=draw_seed(self.ransac_draw, uv))
+            res = pnp_ransac(p, uv, sigma, self.K, self.min_tracked, seed=draw_seed(self.replay_draw, uv))
             if res is None:
                 return None
             T_cw, inl = res
@@ -780,7 +796,7 @@ class KeyframeSlam:
         if len(fi) < min_inliers // 2:
             return None
         res = pnp_ransac(self.map.pos_world[lms[li]], feats.uv[fi], self.sigma_of_octave[feats.octave[fi]],
-                         self.K, min_inliers // 2, iterations=300, seed=draw_seed(self.ransac_draw, feats.uv[fi]))
+                         self.K, min_inliers // 2, iterations=300, seed=draw_seed(self.replay_draw, feats.uv[fi]))
         if res is None:
             return None
         tracked = self._track_local_map(feats, inv_T(res[0]), cand_kf, self.refine_window_px)
@@ -964,7 +980,7 @@ class KeyframeSlam:
         if len(fi) < min_inliers // 2:
             return None
         res = pnp_ransac(own_p[li], feats.uv[fi], self.sigma_of_octave[feats.octave[fi]], self.K,
-                         min_inliers // 2, iterations=300, seed=draw_seed(self.ransac_draw, feats.uv[fi]))
+                         min_inliers // 2, iterations=300, seed=draw_seed(self.replay_draw, feats.uv[fi]))
         if res is None:
             return None
         first = self._match_and_refine_points(feats, local_p, local_desc, inv_T(res[0]), self.refine_window_px,

@@ -66,7 +66,7 @@ def test_a_replay_lost_on_every_frame_is_a_row_of_misses_not_a_crash():
     assert "| - |" in bench.table([r])
 
 
-def test_a_ransac_draw_is_its_own_deterministic_stream_and_draw_0_is_the_default():
+def test_a_replay_draw_is_its_own_deterministic_stream_and_draw_0_is_the_default():
     import numpy as np
 
     import slam.registry
@@ -76,9 +76,14 @@ def test_a_ransac_draw_is_its_own_deterministic_stream_and_draw_0_is_the_default
     assert draw_seed(0, uv) == 0  # the systems' default: every RANSAC seeded alike, as before the option
     assert draw_seed(7, uv) == draw_seed(7, uv.copy())
     assert len({draw_seed(k, uv) for k in (1, 2, 3)} | {draw_seed(1, uv + 1.0)}) == 4
+    from slam.keyframe_slam import _roundoff_nudge
+
+    N = _roundoff_nudge(1001, 5)
+    assert np.array_equal(N, _roundoff_nudge(1001, 5)) and not np.array_equal(N, _roundoff_nudge(1001, 6))
+    assert 0 < np.abs(N - np.eye(4)).max() < 1e-8 and abs(np.linalg.det(N[:3, :3]) - 1) < 1e-12
     # the default draw leaves the options (and so every kept replay's key) as they were
-    assert "ransac_draw" not in slam.registry.create("rgbd").options
-    assert slam.registry.create("rgbd", ransac_draw=1001).options["ransac_draw"] == 1001
+    assert "replay_draw" not in slam.registry.create("rgbd").options
+    assert slam.registry.create("rgbd", replay_draw=1001).options["replay_draw"] == 1001
     keys = {bench.system_key("rgbd", True, d) for d in (0, bench.draw_of(1, 1), bench.draw_of(1, 2), bench.draw_of(2, 1))}
     assert len(keys) == 4
     assert "-draw1001-" in bench.replay_dir(Path("ep"), "rgbd", True, Path("out"), 1001).name
