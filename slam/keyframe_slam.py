@@ -176,10 +176,14 @@ class KeyframeSlam:
                  loop_reinit_corr_m: float = 0.0, loop_reinit_confirm: int = 3, loop_exclude_own: bool = False,
                  dead_reckon_turn: bool = False, loop_init_spread: bool = False,
                  loop_max_sigma_m: float = float("inf"), loop_max_sigma_deg: float = float("inf"),
-                 replay_draw: int = 0):
+                 replay_draw: int = 0, loop_two_view_deg: float = float("inf"), loop_two_view_min_inliers: int = 25):
         self.options = {k: v for k, v in locals().items() if k not in ("self", "__class__")}
+        # options added since the bench's kept replays, listed only where they change something, so that
+        # those replays' keys (scripts/bench_slam.py: version + options) stay valid for every system
         if replay_draw == 0:
-            del self.options["replay_draw"]  # the default draw keeps the options, so the bench's cache keys, as before
+            del self.options["replay_draw"]
+        if not np.isfinite(loop_two_view_deg):
+            del self.options["loop_two_view_deg"], self.options["loop_two_view_min_inliers"]
         self.options["icp_prior_sigmas"] = list(icp_prior_sigmas)
         self.loop_closure = loop_closure
         self.min_tracked, self.window_px, self.refine_window_px = min_tracked, window_px, refine_window_px
@@ -232,6 +236,10 @@ class KeyframeSlam:
         # a loop pose whose inliers fix its translation (largest std, m) or rotation (deg) less well
         # than these is refused
         self.loop_max_sigma_m, self.loop_max_sigma_deg = loop_max_sigma_m, loop_max_sigma_deg
+        # a loop pose refused when the two-view pose (the candidate keyframe's own features at their own
+        # depths, PnP to the loop keyframe's pixels; with at least loop_two_view_min_inliers) turns away
+        # from it by more than loop_two_view_deg (_two_view_pose)
+        self.loop_two_view_deg, self.loop_two_view_min_inliers = loop_two_view_deg, loop_two_view_min_inliers
         # the drift gate's allowance per reinitialization on the path since the candidate (a
         # reinitialized map starts from the dead-reckoned pose), and how many loops must agree on it
         self.loop_reinit_corr_m, self.loop_reinit_confirm = loop_reinit_corr_m, loop_reinit_confirm
@@ -869,6 +877,7 @@ class KeyframeSlam:
                 "own_p": m.pos_world[own].copy(), "own_desc": m.desc[own].copy(),
                 "local_p": m.pos_world[local].copy(), "local_desc": m.desc[local].copy(), "local_ids": local,
                 "u_right": kf.u_right.copy(), "kf_frame": kf.frame_index, "cand_frame": m.keyframes[cand].frame_index,
+                "cand_feats": m.keyframes[cand].feats, "cand_u_right": m.keyframes[cand].u_right.copy(),
                 "walked_m": float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum()) if len(p) > 1 else 0.0,
                 "reinits": sum(1 for r in self._reinit_kfs if cand < r <= kf.id)}
 
@@ -895,6 +904,27 @@ class KeyframeSlam:
         z_loop = q["local_p"][feat_pt[fi[ok]]] @ T_cw[2, :3] + T_cw[2, 3]
         return float(np.median(np.abs(z_meas - z_loop) / z_meas))
 
+    def _two_view_pose(self, q: dict) -> tuple[np.ndarray | None, int]:
+        """T_cand_kf from the two keyframes alone: the candidate's features with a depth of their own
+        (its depth image or stereo pair, in its camera frame) matched by descriptor to the loop
+        keyframe's, PnP RANSAC; (None, 0) with fewer than loop_two_view_min_inliers. Free of the map,
+        so a check on the map's loop pose: on stereo office s3 (session 10) the accepted loops 2-5 deg
+        off the truth, with rotation stds of 0.4-0.6 deg, were 2.8-4.7 deg from this pose, which was
+        0.4-1.5 deg off; right loops 0.1-1.3 deg from it."""
+        cf = q["cand_feats"]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            z = self.fxb / (cf.uv[:, 0] - q["cand_u_right"])
+        has_z = np.flatnonzero(np.isfinite(z) & (z > 0))
+        fi, ci = match_descriptors(q["feats"].desc, cf.desc[has_z], ratio=0.9, max_hamming=80)
+        need = self.loop_two_view_min_inliers
+        if len(fi) < need:
+            return None, 0
+        ci = has_z[ci]
+        p_cand = (np.c_[cf.uv[ci], np.ones(len(ci))] @ np.linalg.inv(self.K).T) * z[ci, None]
+        res = pnp_ransac(p_cand, q["feats"].uv[fi], self.sigma_of_octave[q["feats"].octave[fi]], self.K, need,
+                         iterations=300, seed=draw_seed(self.replay_draw, q["feats"].uv[fi]))
+        return (None, 0) if res is None else (inv_T(res[0]), int(res[1].sum()))
+
     def _verify_loops(self, queries: list[dict]) -> list[tuple]:
         """Verify candidates in order until one is accepted (touches no shared state: safe in the
         worker). Each outcome: (kf, cand, "accepted" | "rejected" | "unverified", T_cand_kf or None,
@@ -919,8 +949,14 @@ class KeyframeSlam:
                     "depth_rel": depth_rel if np.isfinite(depth_rel) else None,
                     "sigma_m": sig_m, "sigma_deg": float(np.degrees(sig_rot)),
                     "T_cand_kf": (inv_T(q["T_cand"]) @ T_loop).tolist()}
+            two_view_deg = 0.0
+            if np.isfinite(self.loop_two_view_deg):
+                T2, n2 = self._two_view_pose(q)
+                if T2 is not None:
+                    two_view_deg = float(np.degrees(rotation_angle_rad(T2[:3, :3].T @ (inv_T(q["T_cand"]) @ T_loop)[:3, :3])))
+                    info.update(two_view_inliers=n2, two_view_deg=two_view_deg)
             if (depth_rel > self.loop_max_depth_rel or sig_m > self.loop_max_sigma_m
-                    or info["sigma_deg"] > self.loop_max_sigma_deg
+                    or info["sigma_deg"] > self.loop_max_sigma_deg or two_view_deg > self.loop_two_view_deg
                     or not self._loop_gate(corr, q["walked_m"], q.get("reinits", 0))):
                 out.append((q["kf"], q["cand"], "rejected", None, info))  # an aliased place (a repeated poster)
                 continue

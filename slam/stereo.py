@@ -29,14 +29,15 @@ class StereoSlam(KeyframeSlam):
     streams: frozenset[str] = frozenset({"left", "right", "imu"})
     # 4: loop fusion, smoothed online pose; 5: global BA with odometry factors; 6: LOOP_DEFAULTS and
     # loops across a reinitialization held for 3 agreeing keyframes (rgbd's loop_reinit_corr_m)
-    version = "6"
+    version = "7"
 
     # No dense fallback (KeyframeSlam.dense_depth gives none): block matching (cv2.StereoBM) found
     # disparities on 5-7 % of the pixels of apartment s1's plain-wall frames, too scattered for a
     # single surface normal at ICP's 8 px grid, so where ORB fails stereo dead-reckons on the gyro.
 
     # vio, its subclass, declares its own
-    map_defaults: ClassVar[dict] = {**MAP_DEFAULTS, **LOOP_DEFAULTS, "loop_reinit_corr_m": 0.75}
+    # 7: a loop refused when the two-view pose turns from it by more than 2.5 deg (KeyframeSlam._two_view_pose)
+    map_defaults: ClassVar[dict] = {**MAP_DEFAULTS, **LOOP_DEFAULTS, "loop_reinit_corr_m": 0.75, "loop_two_view_deg": 2.5}
 
     def __init__(self, max_hamming: int = 60, disparity_sigma_px: float = 0.3, **options):
         super().__init__(**{**self.map_defaults, **options})

@@ -369,3 +369,56 @@ def test_dead_reckoning_turns_the_walking_velocity_with_the_gyro():
         for _ in range(10):
             system._dead_reckon()
         assert np.allclose(system._v_world, want, atol=1e-9)
+
+
+def test_the_two_view_pose_measures_a_loop_from_the_two_keyframes_alone():
+    """KeyframeSlam._two_view_pose: the candidate's features at their own depths (u_right) matched to
+    the loop keyframe's pixels give their relative pose; too few matches give none."""
+    from slam.frontend import Features
+
+    system = StereoSlam()
+    system.reset(_rig(False, True))
+    rng = np.random.default_rng(3)
+    n = 150
+    p_cand = np.c_[rng.uniform(-1.5, 1.5, (n, 2)), rng.uniform(1.5, 4.0, n)]
+    T_cand_kf = np.eye(4)
+    T_cand_kf[:3, :3] = cv2_rodrigues([0.0, np.radians(3.0), 0.0])
+    T_cand_kf[:3, 3] = [0.2, 0.0, 0.05]
+    p_kf = p_cand @ inv_T(T_cand_kf)[:3, :3].T + inv_T(T_cand_kf)[:3, 3]
+    K = system.K
+    uv = lambda p: (p[:, :2] / p[:, 2:]) * [K[0, 0], K[1, 1]] + K[:2, 2]
+    desc = rng.integers(0, 256, (n, 32), dtype=np.uint8)  # random words: any two differ by ~128 bits
+    cand = Features(uv(p_cand), np.zeros(n, int), desc)
+    q = {"feats": Features(uv(p_kf), np.zeros(n, int), desc), "cand_feats": cand,
+         "cand_u_right": cand.uv[:, 0] - system.fxb / p_cand[:, 2]}
+    T, inliers = system._two_view_pose(q)
+    assert inliers == n and np.abs(T - T_cand_kf).max() < 1e-6
+    few = {**q, "cand_u_right": np.where(np.arange(n) < 10, q["cand_u_right"], np.nan)}  # 10 with depth
+    assert system._two_view_pose(few) == (None, 0)
+
+
+def cv2_rodrigues(w):
+    import cv2
+
+    return cv2.Rodrigues(np.asarray(w, float).reshape(3, 1))[0]
+
+
+def test_a_loop_whose_two_view_pose_turns_away_from_it_is_rejected(recorded):
+    """The two-view gate (stereo's loop_two_view_deg, 2.5 deg; here on rgbd): a true revisit of this
+    walk's best keyframe is accepted, its two-view pose within a fraction of a degree of the map's
+    loop pose (stats loop_checks' two_view_deg); with the gate set below that angle it is refused."""
+    assert StereoSlam().loop_two_view_deg == 2.5 and not np.isfinite(RgbdSlam().loop_two_view_deg)
+    system = RgbdSlam(loop_min_gap_kf=1, loop_two_view_deg=2.5)
+    cand, seen, feats, _, ur = _replay_to_best_view(recorded, system)
+    m = system.map
+    verdicts = []
+    for gate in ("default", "below"):
+        if gate == "below":
+            system.loop_two_view_deg = 0.5 * system.stats["loop_checks"][-1]["two_view_deg"]
+        kf = Keyframe(len(m.keyframes), seen.index, m.keyframes[cand].T_world_cam.copy(), feats, ur,
+                      np.full(len(feats), -1))
+        m.add_keyframe(kf)
+        verdicts.append(system.try_loop(kf, cand))
+    assert verdicts == ["accepted", "rejected"]
+    check = system.stats["loop_checks"][-2]
+    assert check["two_view_inliers"] >= 25 and 0.0 < check["two_view_deg"] < 0.5
