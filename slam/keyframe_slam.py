@@ -176,7 +176,8 @@ class KeyframeSlam:
                  loop_reinit_corr_m: float = 0.0, loop_reinit_confirm: int = 3, loop_exclude_own: bool = False,
                  dead_reckon_turn: bool = False, loop_init_spread: bool = False,
                  loop_max_sigma_m: float = float("inf"), loop_max_sigma_deg: float = float("inf"),
-                 replay_draw: int = 0, loop_two_view_deg: float = float("inf"), loop_two_view_min_inliers: int = 25):
+                 replay_draw: int = 0, loop_two_view_deg: float = float("inf"), loop_two_view_min_inliers: int = 25,
+                 loop_guided_px: float = 0.0, loop_guided_min_inliers: int = 25):
         self.options = {k: v for k, v in locals().items() if k not in ("self", "__class__")}
         # options added since the bench's kept replays, listed only where they change something, so that
         # those replays' keys (scripts/bench_slam.py: version + options) stay valid for every system
@@ -184,6 +185,8 @@ class KeyframeSlam:
             del self.options["replay_draw"]
         if not np.isfinite(loop_two_view_deg):
             del self.options["loop_two_view_deg"], self.options["loop_two_view_min_inliers"]
+        if loop_guided_px <= 0:
+            del self.options["loop_guided_px"], self.options["loop_guided_min_inliers"]
         self.options["icp_prior_sigmas"] = list(icp_prior_sigmas)
         self.loop_closure = loop_closure
         self.min_tracked, self.window_px, self.refine_window_px = min_tracked, window_px, refine_window_px
@@ -240,6 +243,10 @@ class KeyframeSlam:
         # depths, PnP to the loop keyframe's pixels; with at least loop_two_view_min_inliers) turns away
         # from it by more than loop_two_view_deg (_two_view_pose)
         self.loop_two_view_deg, self.loop_two_view_min_inliers = loop_two_view_deg, loop_two_view_min_inliers
+        # where the verification against the candidate's own landmarks fails, the candidate's local map
+        # projected at the loop keyframe's own (drifted) pose and matched within loop_guided_px
+        # (_verify_guided); 0: off
+        self.loop_guided_px, self.loop_guided_min_inliers = loop_guided_px, loop_guided_min_inliers
         # the drift gate's allowance per reinitialization on the path since the candidate (a
         # reinitialized map starts from the dead-reckoned pose), and how many loops must agree on it
         self.loop_reinit_corr_m, self.loop_reinit_confirm = loop_reinit_corr_m, loop_reinit_confirm
@@ -925,6 +932,30 @@ class KeyframeSlam:
                          iterations=300, seed=draw_seed(self.replay_draw, q["feats"].uv[fi]))
         return (None, 0) if res is None else (inv_T(res[0]), int(res[1].sum()))
 
+    def _verify_guided(self, q: dict):
+        """The loop pose from the candidate's local map projected at the loop keyframe's odometry pose,
+        matched within loop_guided_px (the 80 nearest features, Hamming <= 80, ratio 0.9), PnP RANSAC
+        and refinement: (T_world_cam, inliers, feature -> local point index or -1), or None under
+        loop_guided_min_inliers. For a return at another scale (rgbd office s1, frames 2101-2248: the
+        own-landmark step found at most 21 consistent matches of 45-61; this one 22-35, every pose
+        0.01-0.08 m / 0.1-1.0 deg off the truth). A place metres from the odometry's pose, such as a
+        repeated poster, projects outside the window."""
+        feats = q["feats"]
+        uv_pred, vis = self._project_points(q["T_kf"], q["local_p"])
+        cand = np.flatnonzero(vis)
+        pi, fi = match_in_window(feats, uv_pred[vis], q["local_desc"][cand], self.loop_guided_px, max_hamming=80,
+                                 ratio=0.9, k_nearest=80)
+        need = self.loop_guided_min_inliers
+        if len(pi) < need:
+            return None
+        res = pnp_ransac(q["local_p"][cand[pi]], feats.uv[fi], self.sigma_of_octave[feats.octave[fi]], self.K, need,
+                         iterations=500, seed=draw_seed(self.replay_draw, feats.uv[fi]))
+        if res is None:
+            return None
+        feat_pt = np.full(len(feats), -1)
+        feat_pt[fi[res[1]]] = cand[pi[res[1]]]
+        return inv_T(res[0]), int(res[1].sum()), feat_pt
+
     def _verify_loops(self, queries: list[dict]) -> list[tuple]:
         """Verify candidates in order until one is accepted (touches no shared state: safe in the
         worker). Each outcome: (kf, cand, "accepted" | "rejected" | "unverified", T_cand_kf or None,
@@ -934,6 +965,9 @@ class KeyframeSlam:
         for q in queries:
             found = self._verify_points_detail(q["feats"], q["own_p"], q["own_desc"], q["local_p"], q["local_desc"],
                                                self.loop_min_inliers)
+            guided = found is None and self.loop_guided_px > 0
+            if guided:
+                found = self._verify_guided(q)
             if found is None:
                 out.append((q["kf"], q["cand"], "unverified", None, {}))
                 continue
@@ -943,7 +977,7 @@ class KeyframeSlam:
             fi = np.flatnonzero(feat_pt >= 0)
             sig_rot, sig_m = pose_sigmas(inv_T(T_loop), q["local_p"][feat_pt[fi]],
                                          self.sigma_of_octave[q["feats"].octave[fi]], self.K)
-            info = {"kf_frame": q["kf_frame"], "cand_frame": q["cand_frame"], "inliers": n_inl,
+            info = {"kf_frame": q["kf_frame"], "cand_frame": q["cand_frame"], "inliers": n_inl, "guided": guided,
                     "corr_m": float(np.linalg.norm(corr[:3, 3])),
                     "corr_deg": float(np.degrees(rotation_angle_rad(corr[:3, :3]))), "walked_m": q["walked_m"],
                     "depth_rel": depth_rel if np.isfinite(depth_rel) else None,

@@ -422,3 +422,27 @@ def test_a_loop_whose_two_view_pose_turns_away_from_it_is_rejected(recorded):
     assert verdicts == ["accepted", "rejected"]
     check = system.stats["loop_checks"][-2]
     assert check["two_view_inliers"] >= 25 and 0.0 < check["two_view_deg"] < 0.5
+
+
+def test_a_guided_loop_search_finds_a_drifted_revisit_and_not_a_place_metres_away(recorded):
+    """KeyframeSlam._verify_guided (rgbd's loop_guided_px): the candidate's local map projected at the
+    loop keyframe's own pose finds that view again when the odometry has drifted 0.3 m / 2 deg (the
+    pose it returns is the candidate's, not the drifted one), and finds nothing 3 m away (a repeated
+    poster elsewhere projects outside the window)."""
+    system = RgbdSlam(loop_min_gap_kf=1)
+    assert system.loop_guided_px == 100.0
+    cand, seen, feats, _, ur = _replay_to_best_view(recorded, system)
+    m = system.map
+    T_true = m.keyframes[cand].T_world_cam
+    for offset_m, want in ((0.3, True), (3.0, False)):
+        T = T_true.copy()
+        T[:3, :3] = T[:3, :3] @ cv2_rodrigues([0.0, np.radians(2.0), 0.0])
+        T[:3, 3] += [offset_m, 0.0, 0.0]
+        kf = Keyframe(len(m.keyframes), seen.index, T, feats, ur, np.full(len(feats), -1))
+        m.add_keyframe(kf)
+        found = system._verify_guided(system._loop_query(kf, cand))
+        assert (found is not None) == want
+        if want:
+            T_loop, n, feat_pt = found
+            assert n >= system.loop_guided_min_inliers and int(np.sum(feat_pt >= 0)) == n
+            assert np.linalg.norm(T_loop[:3, 3] - T_true[:3, 3]) < 0.02
