@@ -245,7 +245,11 @@ class KeyframeSlam:
         self.loop_two_view_deg, self.loop_two_view_min_inliers = loop_two_view_deg, loop_two_view_min_inliers
         # where the verification against the candidate's own landmarks fails, the candidate's local map
         # projected at the loop keyframe's own (drifted) pose and matched within loop_guided_px
-        # (_verify_guided); 0: off
+        # (_verify_guided); 0: off. Off in every system (session 10, rgbd replays with 100 px): office
+        # s1 0.2504 -> 0.1490 m (its closing loop found, 8 loops, 0 wrong) but apartment s1 --dynamic 3
+        # 0.0610 -> 0.0480 m with 2 wrong loops accepted (5.2 and 5.7 deg off; guided loops there
+        # 0.2-5.7 deg off, the own-landmark ones at most 2.2); with stereo's two-view gate beside it, 0
+        # wrong but 0.1954 m. A guided loop needs a check of its own before it can be on.
         self.loop_guided_px, self.loop_guided_min_inliers = loop_guided_px, loop_guided_min_inliers
         # the drift gate's allowance per reinitialization on the path since the candidate (a
         # reinitialized map starts from the dead-reckoned pose), and how many loops must agree on it

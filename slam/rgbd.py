@@ -25,14 +25,14 @@ class RgbdSlam(KeyframeSlam):
     # for 3 agreeing keyframes); 7: LOOP_DEFAULTS (loops verified without the keyframe's own
     # neighbourhood, pose graph started from the spread correction, velocity turned while lost) and
     # dense poses kept rigid; 8: a loop refused when its inliers fix its rotation worse than 1 deg (std)
-    version = "9"
+    version = "8"
     # session 9, on apartment s1 --dynamic 3 (scenes 0.3.0): version 7's one wrong closure (frames 212 ->
     # 3129, 0.18 m / 5.5 deg off the truth) had a rotation std of 1.49 deg, the right ones of apartment
     # s1-s3 at most 0.87; the gate alone on version 7: 0.1177 -> 0.0528 m and 0 wrong. Version 8 on office
     # s3: 0.5815 -> 0.6364 m (it refused four right loops, 1.15-1.57 deg). Set on those test seeds. Not
     # stereo's: on office s3 it refused two right loops (1.20, 1.38 deg), 0.1893 -> 0.2067 m, and a
     # wrong one stayed
-    map_defaults = {**MAP_DEFAULTS, **REINIT_DEFAULTS, **LOOP_DEFAULTS, "loop_max_sigma_deg": 1.0, "loop_guided_px": 100.0}
+    map_defaults = {**MAP_DEFAULTS, **REINIT_DEFAULTS, **LOOP_DEFAULTS, "loop_max_sigma_deg": 1.0}
 
     def __init__(self, virtual_baseline_m: float = 0.08, depth_noise_coeff: float = 0.0015,
                  min_disparity_sigma_px: float = 0.05, **options):

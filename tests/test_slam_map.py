@@ -425,12 +425,12 @@ def test_a_loop_whose_two_view_pose_turns_away_from_it_is_rejected(recorded):
 
 
 def test_a_guided_loop_search_finds_a_drifted_revisit_and_not_a_place_metres_away(recorded):
-    """KeyframeSlam._verify_guided (rgbd's loop_guided_px): the candidate's local map projected at the
+    """KeyframeSlam._verify_guided (option loop_guided_px, off by default): the candidate's local map projected at the
     loop keyframe's own pose finds that view again when the odometry has drifted 0.3 m / 2 deg (the
     pose it returns is the candidate's, not the drifted one), and finds nothing 3 m away (a repeated
     poster elsewhere projects outside the window)."""
-    system = RgbdSlam(loop_min_gap_kf=1)
-    assert system.loop_guided_px == 100.0
+    assert RgbdSlam().loop_guided_px == 0.0
+    system = RgbdSlam(loop_min_gap_kf=1, loop_guided_px=100.0)
     cand, seen, feats, _, ur = _replay_to_best_view(recorded, system)
     m = system.map
     T_true = m.keyframes[cand].T_world_cam
