@@ -34,6 +34,10 @@ counts in stats["loop_closures_rejected"]. The path since the candidate may cros
 the translation gate, but such a loop is held until loop_reinit_confirm keyframes found the same world
 correction (5 cm, 0.5 deg). With loop_exclude_own the loop pose is measured against the candidate's
 local map without the loop keyframe's own neighbourhood (placed by the drift the loop is to measure).
+With loop_two_view_deg (stereo's) a loop is refused when the pose of the two keyframes alone (the
+candidate's own features at their own depths, PnP to the loop keyframe's pixels) turns from it by more
+than that. With loop_guided_px (off everywhere) a candidate that fails the own-landmark PnP is searched
+again in its local map projected at the loop keyframe's own pose.
 An accepted loop adds a Cauchy edge to the keyframe pose graph (slam.pose_graph); the optimized
 keyframes carry their landmarks with them.
 With fuse_loops the loop keyframe's features matched to old landmarks observe them (their own
