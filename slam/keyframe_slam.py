@@ -924,7 +924,7 @@ class KeyframeSlam:
         (its depth image or stereo pair, in its camera frame) matched by descriptor to the loop
         keyframe's, PnP RANSAC; (None, 0) with fewer than loop_two_view_min_inliers. Free of the map,
         so a check on the map's loop pose: on stereo office s3 (session 10) the accepted loops 2-5 deg
-        off the truth, with rotation stds of 0.4-0.6 deg, were 2.8-4.7 deg from this pose, which was
+        off the truth, with rotation stds of 0.4-0.6 deg, were 2.2-4.7 deg from this pose, which was
         0.4-1.5 deg off; right loops 0.1-1.3 deg from it."""
         cf = q["cand_feats"]
         with np.errstate(divide="ignore", invalid="ignore"):
