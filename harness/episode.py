@@ -27,6 +27,7 @@ import numpy as np
 
 from harness.atomic import write_json_atomic, write_text_atomic
 from harness.driver import frame_for_streams
+from harness.metrics.so3 import yaw_of
 from harness.metrics.walk import walked_distance
 from harness.spec import PHYSICS_RATE_HZ, EpisodeSpec
 from harness.tasks import Decision, to_start_frame
@@ -87,11 +88,6 @@ class _Trace:
     sim_time_s: float = 0.0
     loop_wall_s: float = 0.0
     loop_cpu_s: float = 0.0  # CPU seconds of this process (all threads, the renderer's included)
-
-
-def yaw_of(R: np.ndarray) -> float:
-    """Heading of a body whose +x points forward: atan2 of its x axis in the world's xy plane."""
-    return math.atan2(R[1, 0], R[0, 0])
 
 
 def planar_pose(x: float, y: float, yaw: float) -> np.ndarray:

@@ -14,6 +14,7 @@ from __future__ import annotations
 import gtsam
 import numpy as np
 
+from harness.metrics.so3 import nearest_rotation
 from harness.types import ImuNoise
 
 _X = lambda i: gtsam.symbol("x", i)  # noqa: E731  pose T_nav_imu of frame i
@@ -75,8 +76,14 @@ class ImuSmoother:
 
     def start(self, t: float, T_nav_imu: np.ndarray, v_nav: np.ndarray, bg: np.ndarray, ba: np.ndarray,
               v_sigma_mps: float = 0.2, bg_sigma: float = 5e-3, ba_sigma: float = 0.1) -> None:
-        """The first state at time t (s), with priors: the pose as given (its visual factor comes with
-        add), velocity +- v_sigma_mps, biases (rad/s, m/s^2, IMU frame) +- bg_sigma, ba_sigma."""
+        """The first state at time t (s), with priors: the pose as given, its rotation block taken to the
+        nearest rotation (its visual factor comes with add), velocity +- v_sigma_mps, biases (rad/s,
+        m/s^2, IMU frame) +- bg_sigma, ba_sigma."""
+        # each blind step is taken relative to the stored pose (inv_T assumes a rotation), so a
+        # non-rigid pose grew restart by restart: office s5 in the loop (vio 5), det(R) 1 + 2e-11 at
+        # t = 53 s, 36.5 at 57.5 s, then the smoother could not start
+        T_nav_imu = np.asarray(T_nav_imu, float).copy()
+        T_nav_imu[:3, :3] = nearest_rotation(T_nav_imu[:3, :3])
         isam = gtsam.ISAM2Params()
         isam.setRelinearizeThreshold(0.01)
         self._smoother = gtsam.IncrementalFixedLagSmoother(self.lag_s, isam)

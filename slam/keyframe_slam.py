@@ -272,7 +272,8 @@ class KeyframeSlam:
         self.stats = {"loop_closures": 0, "loop_closures_rejected": 0, "loop_candidates_unverified": 0,
                       "relocalizations": 0, "reinitializations": 0, "keyframes": 0, "landmarks": 0, "dense_frames": 0,
                       "local_ba_runs": 0, "loop_closure_pairs": [], "ba_thread_cpu_s": 0.0,
-                      "on_frame_cpu_s": 0.0, "on_frame_cpu_ms": [], "loop_checks": [], "loop_fused_landmarks": 0}
+                      "on_frame_cpu_s": 0.0, "on_frame_cpu_ms": [], "loop_checks": [], "loop_fused_landmarks": 0,
+                      "reanchored_segments": 0}
 
     def on_imu(self, sample: ImuSample) -> None:
         # kept until a frame comes at least imu_margin_s after it: a live run delivers a frame (stamped
@@ -543,7 +544,7 @@ class KeyframeSlam:
         n = m.n_landmarks
         sel = np.flatnonzero(m.first_kf[:n] >= s)
         m.pos_world[sel] = m.pos_world[sel] @ C[:3, :3].T + C[:3, 3]
-        self.stats["reanchored_segments"] = self.stats.get("reanchored_segments", 0) + 1
+        self.stats["reanchored_segments"] += 1
 
     def _dead_reckon(self) -> None:
         """While blind: the gyro's rotation (as the motion prior has it) and the smoothed walking
@@ -891,14 +892,15 @@ class KeyframeSlam:
             fi = np.flatnonzero(feat_pt >= 0)
             sig_rot, sig_m = pose_sigmas(inv_T(T_loop), q["local_p"][feat_pt[fi]],
                                          self.sigma_of_octave[q["feats"].octave[fi]], self.K)
+            sig_deg = float(np.degrees(sig_rot))
             info = {"kf_frame": q["kf_frame"], "cand_frame": q["cand_frame"], "inliers": n_inl,
                     "corr_m": float(np.linalg.norm(corr[:3, 3])),
                     "corr_deg": float(np.degrees(rotation_angle_rad(corr[:3, :3]))), "walked_m": q["walked_m"],
                     "depth_rel": depth_rel if np.isfinite(depth_rel) else None,
-                    "sigma_m": sig_m, "sigma_deg": float(np.degrees(sig_rot)),
+                    "sigma_m": sig_m, "sigma_deg": sig_deg,
                     "T_cand_kf": (inv_T(q["T_cand"]) @ T_loop).tolist()}
             if (depth_rel > self.loop_max_depth_rel or sig_m > self.loop_max_sigma_m
-                    or info["sigma_deg"] > self.loop_max_sigma_deg
+                    or sig_deg > self.loop_max_sigma_deg
                     or not self._loop_gate(corr, q["walked_m"], q.get("reinits", 0))):
                 out.append((q["kf"], q["cand"], "rejected", None, info))  # an aliased place (a repeated poster)
                 continue

@@ -74,18 +74,24 @@ import numpy as np
 from harness.types import Estimate, Frame, ImuSample, RigInfo, TrackingStatus
 from slam.imu_init import gravity_and_velocity, rotation_to_z_up, static_gyro_bias
 from slam.imu_smoother import ImuSmoother, preintegration_params
-from slam.keyframe_slam import MAP_DEFAULTS, inv_T, rigid, rotation_angle_rad
+from harness.metrics.so3 import rot_z, yaw_of
+from slam.keyframe_slam import MAP_DEFAULTS, inv_T, rotation_angle_rad
 from slam.stereo import StereoSlam
 from slam.vio_inertial_ba import InertialTerms
+
+
+# a body frame (x forward, y left, z up) in the optical frame (x right, y down, z forward)
+_R_CAM_FORWARD = np.array([[0.0, -1.0, 0.0], [0.0, 0.0, -1.0], [1.0, 0.0, 0.0]])
 
 
 class VioSlam(StereoSlam):
     name = "vio"
     streams: frozenset[str] = frozenset({"left", "right", "imu"})
-    version = "6"  # 2: the visual-inertial local BA; 3: steps held to the IMU, landmarks to 8 m, accel bias priors, MAP_DEFAULTS;
+    version = "7"  # 2: the visual-inertial local BA; 3: steps held to the IMU, landmarks to 8 m, accel bias priors, MAP_DEFAULTS;
     # 4: reinitialization at once at the IMU's pose, the walking velocity while blind, loops across reinits, the gyro's loop check;
     # 5: no IMU factor between keyframes across an outage beyond max_blind_s, the blind walking velocity turned with the heading;
-    # 6: a restart's pose snapped to a rotation once measurably non-rigid (5 wherever no snap happens)
+    # 6: a restart's pose snapped to a rotation once measurably non-rigid (5 wherever no snap happens);
+    # 7: the smoother keeps the nearest rotation of every start pose itself (no snap gate), round-off
     # stereo's map settings (loop fusion, the global BA in finish()) but not its smoothed report: on
     # office/apartment/warehouse s1 the raw map pose had fewer bad frames (14.8/6.7/5.8 %) than the
     # smoothed one (28.8 % on office); landmarks to the stereo range's 8 m, not 6: warehouse s1's aisles
@@ -323,14 +329,12 @@ class VioSlam(StereoSlam):
         v = self.T_nav_world[:3, :3] @ self._v_world * self._frame_rate_hz
         if not self.blind_walk_turn or self._seen_heading is None:
             return v
-        dh = self._heading(self.smoother.T_nav_imu) - self._seen_heading
-        c, s = np.cos(dh), np.sin(dh)
-        return np.array([c * v[0] - s * v[1], s * v[0] + c * v[1], v[2]])
+        return rot_z(self._heading(self.smoother.T_nav_imu) - self._seen_heading) @ v
 
     def _heading(self, T_nav_imu: np.ndarray) -> float:
-        """The camera's heading in the nav frame (rad): its optical axis about gravity."""
-        z = (T_nav_imu @ self.T_imu_cam)[:3, 2]
-        return float(np.arctan2(z[1], z[0]))
+        """The camera's heading in the nav frame (rad): its optical axis (z) about gravity, as the
+        forward axis of yaw_of."""
+        return yaw_of(T_nav_imu[:3, :3] @ self.T_imu_cam[:3, :3] @ _R_CAM_FORWARD)
 
     def _far_from_prediction(self, T_nav_imu_visual: np.ndarray) -> bool:
         T_pred, _ = self.smoother.predict(self._pim)
@@ -474,13 +478,6 @@ class VioSlam(StereoSlam):
         v_nav m/s: the visual walking velocity, when the smoother's ran faster than walking): a loop
         closure, a relocalization that jumped, or a diverged velocity."""
         v, bias = (self.smoother.v_nav.copy() if v_nav is None else v_nav), self.smoother.bias
-        # a restart stores the pose as given and the next blind step is taken relative to it (inv_T
-        # assumes a rotation), so round-off in a non-rigid pose grows restart by restart: office s5 in the
-        # loop, det(R) 1 + 2e-11 at t = 53 s, 1.15 at 57.1 s, 36.5 at 57.5 s, then the smoother could not
-        # start (the episode ended). Snapped to a rotation once it is measurably off (normal runs: 1e-12)
-        if abs(np.linalg.det(self._T[:3, :3]) - 1.0) > 1e-9:
-            self._T = rigid(self._T)
-            self.stats["rigid_snaps"] = self.stats.get("rigid_snaps", 0) + 1
         self.smoother.start(t, self._nav_imu(self._T), v, np.asarray(bias.gyroscope()),
                             np.asarray(bias.accelerometer()), v_sigma_mps=0.1, bg_sigma=1e-3, ba_sigma=0.05)
         self.stats["smoother_restarts"] += 1

@@ -401,25 +401,22 @@ def test_a_smoother_step_gtsam_cannot_solve_restarts_the_smoother(recorded, monk
     assert out["ate_m"] < ATE_BOUND_M  # and the walk stays within vio's accuracy bound
 
 
-def test_a_restart_from_a_measurably_non_rigid_pose_snaps_it_to_a_rotation(recorded):
+def test_a_restart_from_a_non_rigid_pose_starts_the_smoother_at_a_rotation(recorded):
     """A restart's pose is stored by the smoother and the next blind step is taken relative to it, so
     a non-rigid pose grew restart by restart (office s5 in the loop: det(R) 1 + 2e-11 to 36.5 in 4.5 s,
-    then the smoother could not start). Once measurably off it is snapped to a rotation, and counted;
-    a pose off by round-off only is left as it is (the replays stay byte for byte)."""
+    then the smoother could not start). The smoother keeps the nearest rotation, so the step it
+    predicts is rigid whatever the pose it was given."""
     system = VioSlam()
     system.reset(rig_for_streams(SensorLogReader(recorded).rig_nominal, system.streams))
     R = Rotation.from_rotvec([0.1, 0.2, 0.3]).as_matrix()
-    for scale, snapped in ((1 + 1e-13, False), (1 + 1e-6, True)):
-        system._T = np.eye(4)
-        system._T[:3, :3] = scale * R
-        system._T[:3, 3] = [1.0, 2.0, 0.5]
-        before = system._T.copy()
-        system._restart(1.0)
-        assert system.smoother.started
-        if snapped:
-            assert abs(np.linalg.det(system._T[:3, :3]) - 1.0) < 1e-12
-            np.testing.assert_allclose(system._T[:3, :3], R, atol=1e-9)
-            np.testing.assert_array_equal(system._T[:3, 3], before[:3, 3])
-        else:
-            np.testing.assert_array_equal(system._T, before)
-    assert system.stats["rigid_snaps"] == 1
+    system._T = np.eye(4)
+    system._T[:3, :3] = (1 + 1e-6) * R
+    system._T[:3, 3] = [1.0, 2.0, 0.5]
+    system._restart(1.0)
+    T0 = system.smoother.T_nav_imu
+    np.testing.assert_allclose(T0, system._nav_imu(system._T), atol=1e-5)
+    pim = system.smoother.preintegration()
+    pim.integrateMeasurement(np.array([0.0, 0.0, 9.81]), np.array([0.3, -0.2, 0.1]), 0.1)
+    T1, _ = system.smoother.predict(pim)
+    for T in (T0, T1, np.linalg.inv(T0) @ T1):
+        assert abs(np.linalg.det(T[:3, :3]) - 1.0) < 1e-12

@@ -6,6 +6,8 @@ KITTI-size file. Quaternions are x, y, z, w (TUM order), as in harness.types.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -144,6 +146,11 @@ def rotation_angle(R: np.ndarray) -> np.ndarray:
     sin = 0.5 * np.sqrt(sx * sx + sy * sy + sz * sz)
     cos = 0.5 * (r00 + r11 + r22 - 1.0)
     return np.arctan2(sin, cos).reshape(R.shape[:-2])
+
+
+def yaw_of(R: np.ndarray) -> float:
+    """Heading (rad) of a body whose +x points forward, in a z-up frame: atan2 of its x axis in the xy plane."""
+    return math.atan2(R[1, 0], R[0, 0])
 
 
 def rot_z(yaw: np.ndarray | float) -> np.ndarray:
