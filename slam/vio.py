@@ -58,6 +58,13 @@ off, which the final map kept (1.318 m final ATE). Now:
   gyro's): on that outage the walk turned 20-40 deg/s and the smoother's velocity, held to the one
   seen before, ran 0.3 m/s off.
 
+Version 8 (session 10; corridor s3, frame by frame with v7): behind reinitializations, keyframes
+made every frame or two (70-150 landmarks tracked down the corridor, far points) formed local BA
+windows 0.5 s long tied to the keyframes before them by 2-195 observations; ten solves slid such a
+window 0.6-1.8 m as a block, and the map pose with it (online error 1.0 -> 7.2 m at 96-101 s). A
+local BA answer that moves a keyframe more than `ba_max_move_m` (0.5 m) is not applied
+(stats["ba_refused"]); on corridor s3 the first such refusal kept the cascade from starting.
+
 IMU samples with a non-finite value or a stamp not after the last accepted one are dropped and
 counted in stats["imu_rejected"] (metrics.json slam.imu_rejected). Frame stamps are taken as the IMU's
 clock plus `camera_imu_time_offset_s` (the offset, when known, is compensated).
@@ -87,11 +94,12 @@ _R_CAM_FORWARD = np.array([[0.0, -1.0, 0.0], [0.0, 0.0, -1.0], [1.0, 0.0, 0.0]])
 class VioSlam(StereoSlam):
     name = "vio"
     streams: frozenset[str] = frozenset({"left", "right", "imu"})
-    version = "7"  # 2: the visual-inertial local BA; 3: steps held to the IMU, landmarks to 8 m, accel bias priors, MAP_DEFAULTS;
+    version = "8"  # 2: the visual-inertial local BA; 3: steps held to the IMU, landmarks to 8 m, accel bias priors, MAP_DEFAULTS;
     # 4: reinitialization at once at the IMU's pose, the walking velocity while blind, loops across reinits, the gyro's loop check;
     # 5: no IMU factor between keyframes across an outage beyond max_blind_s, the blind walking velocity turned with the heading;
     # 6: a restart's pose snapped to a rotation once measurably non-rigid (5 wherever no snap happens);
-    # 7: the smoother keeps the nearest rotation of every start pose itself (no snap gate), round-off
+    # 7: the smoother keeps the nearest rotation of every start pose itself (no snap gate), round-off;
+    # 8: a local BA answer that moves a keyframe more than ba_max_move_m is not applied
     # stereo's map settings (loop fusion, the global BA in finish()) but not its smoothed report: on
     # office/apartment/warehouse s1 the raw map pose had fewer bad frames (14.8/6.7/5.8 %) than the
     # smoothed one (28.8 % on office); landmarks to the stereo range's 8 m, not 6: warehouse s1's aisles
@@ -110,7 +118,7 @@ class VioSlam(StereoSlam):
                  accel_bias_sigma_mps2: float | None = 0.3, ba_accel_bias_sigma_mps2: float | None = 0.1,
                  visual_tilt_sigma_deg: float | None = None, blind_walk_sigma_mps: float | None = 0.3,
                  loop_gyro_max_deg: float | None = 2.0, loop_gyro_deg_per_s: float = 0.03,
-                 blind_walk_turn: bool = True, **options):
+                 blind_walk_turn: bool = True, ba_max_move_m: float | None = 0.5, **options):
         super().__init__(**options)
         self.options.update(init_window_s=init_window_s, smoother_lag_s=smoother_lag_s,
                             imu_noise_scale=imu_noise_scale, visual_rot_sigma_deg=visual_rot_sigma_deg,
@@ -121,7 +129,9 @@ class VioSlam(StereoSlam):
                             accel_bias_sigma_mps2=accel_bias_sigma_mps2, ba_accel_bias_sigma_mps2=ba_accel_bias_sigma_mps2,
                             visual_tilt_sigma_deg=visual_tilt_sigma_deg, blind_walk_sigma_mps=blind_walk_sigma_mps,
                             loop_gyro_max_deg=loop_gyro_max_deg, loop_gyro_deg_per_s=loop_gyro_deg_per_s,
-                            blind_walk_turn=blind_walk_turn)
+                            blind_walk_turn=blind_walk_turn, ba_max_move_m=ba_max_move_m)
+        # a local BA answer that moves a keyframe further than this (m) is not applied (_apply_ba)
+        self.ba_max_move_m = ba_max_move_m
         # a loop's measured rotation against the gyro's between its keyframes (_verify_loops): the
         # bias estimate's error (0.0002-0.001 rad/s at 30 s on the seed-1 tours) over the time between
         self.loop_gyro_max_rad = None if loop_gyro_max_deg is None else np.radians(loop_gyro_max_deg)
@@ -193,7 +203,7 @@ class VioSlam(StereoSlam):
         self._R_gyro_now = np.eye(3)  # the gyro's rotation since the first frame (IMU frame), bias-corrected
         self._R_gyro: dict[int, tuple[float, np.ndarray]] = {}  # keyframe's frame index -> (t, that rotation)
         self.stats.update(imu_rejected=0, imu_only_frames=0, smoother_restarts=0, smoother_failures=0,
-                          imu_steps_refused=0, bias_estimates=[],
+                          imu_steps_refused=0, ba_refused=0, bias_estimates=[],
                           gravity_world=None, R_nav_world=None, vio_initialized_t=None, inertial_ba_runs=0)
 
     def on_imu(self, sample: ImuSample) -> None:
@@ -423,6 +433,16 @@ class VioSlam(StereoSlam):
         return dataclasses.replace(pb, extra=extra)
 
     def _apply_ba(self, res) -> None:
+        kfs = self.map.keyframes
+        move = max((np.linalg.norm(T[:3, 3] - kfs[k].T_world_cam[:3, 3]) for k, T in res.poses.items()), default=0.0)
+        if self.ba_max_move_m is not None and move > self.ba_max_move_m:
+            # corridor s3 (vio 7): behind reinitializations a window of keyframes 0.5 s long, seen down
+            # the corridor (far points) and tied to the keyframes before by a few landmarks, slid 1-1.8 m
+            # as a block in one solve (ten solves moved the current pose 0.59-1.78 m, the online error
+            # 1.0 -> 7.2 m in 5 s); tracking had placed them consistently against the map a frame before
+            self.stats["ba_refused"] += 1
+            self.stats["ba_thread_cpu_s"] += res.cpu_s
+            return
         super()._apply_ba(res)
         if res.extra:
             self._kf_state.update(res.extra)

@@ -420,3 +420,25 @@ def test_a_restart_from_a_non_rigid_pose_starts_the_smoother_at_a_rotation(recor
     T1, _ = system.smoother.predict(pim)
     for T in (T0, T1, np.linalg.inv(T0) @ T1):
         assert abs(np.linalg.det(T[:3, :3]) - 1.0) < 1e-12
+
+
+def test_a_local_ba_answer_that_slides_a_keyframe_too_far_is_not_applied(monkeypatch):
+    """A local BA answer that moves a keyframe more than ba_max_move_m is dropped and counted
+    (corridor s3: windows of keyframes seen down the corridor slid 1-1.8 m as a block in one solve);
+    a smaller move is applied as stereo applies it."""
+    from types import SimpleNamespace
+
+    from slam.stereo import StereoSlam
+
+    applied = []
+    monkeypatch.setattr(StereoSlam, "_apply_ba", lambda self, res: applied.append(res))
+    system = VioSlam()
+    system.stats = {"ba_refused": 0, "ba_thread_cpu_s": 0.0}
+    system.map = SimpleNamespace(keyframes=[SimpleNamespace(T_world_cam=np.eye(4)) for _ in range(2)])
+    for dx, refused in ((0.2, False), (0.8, True)):
+        T = np.eye(4)
+        T[:3, 3] = [dx, 0.0, 0.0]
+        res = SimpleNamespace(poses={0: np.eye(4), 1: T}, extra=None, cpu_s=0.01)
+        system._apply_ba(res)
+        assert (applied[-1] is res) != refused
+    assert system.stats["ba_refused"] == 1 and len(applied) == 1
