@@ -16,6 +16,15 @@ recognition and relocalization are theirs, unchanged):
   local BA (GTSAM projection factors: no depth) can use it at once. A pair whose baseline barely
   clears the parallax gate keeps the points whose noise made them pass, which are too near: with
   keyframes 1-2 frames apart on apartment s1 (frames 160-180) the map shrank 4x in 15 frames.
+  A landmark that fewer than `cull_min_obs` keyframes observe once 3 newer keyframes exist is erased
+  (ORB-SLAM's culling of monocular points): a pair that no later keyframe tracks again was most
+  likely a wrong match along the epipolar line, and such matches are biased near by the parallax gate.
+  Measured on warehouse s1 (scenes 0.3.0), the Sim3 scale (m per map unit) of 90-frame windows of the
+  online trajectory against the truth, first window -> last: version 2 (baseline >= 0.02 x depth,
+  no such culling) 2.86 -> 10.9 with a step at every turn (new points' depth 40 % short of the pose
+  chain's unit at frame 59, where pairs of B/D 0.025 were used); baseline >= 0.05 x depth 2.52 ->
+  7.1; with the culling too 2.59 -> 4.31 (final ATE 1.859 -> 1.606 m); culling alone 2.52 -> 6.91;
+  baseline 0.08 + culling 5.3 (first window) -> 8.0.
 - Loop closure with scale: keyframe_slam verifies a loop (PnP, then the candidate's local map) and
   checks it against the odometry; here the closure (_close_loop_edge) measures the scale between the
   keyframe's map units and the old map's (the median ratio of the depths of the features that see a
@@ -63,16 +72,16 @@ _MONO_DEFAULTS = {
 class MonoSlam(KeyframeSlam):
     name = "mono"
     streams: frozenset[str] = frozenset({"left"})
-    version = "2"
+    version = "3"
     map_defaults = _MONO_DEFAULTS
 
     def __init__(self, init_median_depth: float = 2.5, init_window_px: float = 80.0, init_max_age_s: float = 1.0,
                  init_min_points: int = 100, init_min_parallax_deg: float = 1.0, min_parallax_deg: float = 1.0,
                  triangulate_kfs: int = 20, triangulate_max_hamming: int = 50,
-                 triangulate_min_baseline: float = 0.02, init_min_frames: int = 4,
+                 triangulate_min_baseline: float = 0.05, init_min_frames: int = 4,
                  merge_min_inliers: int = 100, bridge_lost: bool = True, weak_reloc_links: bool = True,
                  loop_max_scale: float = 3.0, merge_max_scale: float = 10.0, loop_scale_min_pairs: int = 20,
-                 **options):
+                 cull_min_obs: int = 3, **options):
         super().__init__(**{**self.map_defaults, **options})
         self.options.update(init_median_depth=init_median_depth, init_window_px=init_window_px,
                             init_max_age_s=init_max_age_s, init_min_points=init_min_points,
@@ -82,7 +91,8 @@ class MonoSlam(KeyframeSlam):
                             merge_min_inliers=merge_min_inliers,
                             bridge_lost=bridge_lost, weak_reloc_links=weak_reloc_links,
                             loop_max_scale=loop_max_scale, merge_max_scale=merge_max_scale,
-                            loop_scale_min_pairs=loop_scale_min_pairs)
+                            loop_scale_min_pairs=loop_scale_min_pairs, cull_min_obs=cull_min_obs)
+        self.cull_min_obs = cull_min_obs
         self.init_median_depth, self.init_window_px, self.init_max_age_s = init_median_depth, init_window_px, init_max_age_s
         self.init_min_points, self.init_min_parallax_deg = init_min_points, init_min_parallax_deg
         self.min_parallax_deg, self.triangulate_kfs = min_parallax_deg, triangulate_kfs
@@ -159,7 +169,7 @@ class MonoSlam(KeyframeSlam):
         # the widest baselines first, and none under triangulate_min_baseline x the keyframe's median
         # depth: a point kept for passing a parallax gate that its baseline barely clears is kept for
         # its noise, which shortens it (apartment s1 frames 160-180, keyframes 1-2 frames apart: the
-        # map shrank 4x in 15 frames)
+        # map shrank 4x in 15 frames; warehouse s1 frame 59: pairs of 0.025 gave points 40 % short)
         pairs = []
         for c in near[: self.triangulate_kfs]:
             T_cur_c = T_cw @ m.keyframes[c].T_world_cam
@@ -198,6 +208,22 @@ class MonoSlam(KeyframeSlam):
             self._weak_links.add(kf_id)
             self._link_weak = False
         return kf_id
+
+    def _apply_ba(self, res) -> None:
+        super()._apply_ba(res)
+        if self.cull_min_obs > 2:
+            self._cull_unconfirmed()
+
+    def _cull_unconfirmed(self, young_kfs: int = 3) -> None:
+        """Erase the landmarks that fewer than cull_min_obs keyframes observe once young_kfs newer
+        keyframes exist: a triangulated pair that no later keyframe tracks again was, most likely, a
+        wrong match along the epipolar line."""
+        m = self.map
+        n = m.n_landmarks
+        old = np.flatnonzero(m.alive[:n] & (len(m.keyframes) - 1 - m.first_kf[:n] >= young_kfs))
+        for lm in old:
+            if len(m.obs[lm]) < self.cull_min_obs:
+                m.erase_landmark(int(lm))
 
     def _landmarks_created(self, kf: Keyframe, feat_idx: np.ndarray, lm_ids: np.ndarray) -> None:
         for f, lm in zip(feat_idx, lm_ids):

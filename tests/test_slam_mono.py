@@ -29,8 +29,8 @@ from slam.pose_graph import optimize_pose_graph
 from slam_faults import FaultySystem
 
 # Sim3 final ATE bound on the 12 s walk (3.85 m of path), metres. Measured with scenes 0.3.0, sensors as
-# committed (lossless log): mono 2 29.1 mm (0.75 % of the path; mono 1 44.0 mm); frames out of order
-# 123 mm, the answer inverted 352 mm.
+# committed (lossless log): mono 3 36.2 mm (mono 2 29.1 mm, 0.75 % of the path; mono 1 44.0 mm); frames
+# out of order 146 mm, the answer inverted 373 mm (mono 2: 123 and 352 mm).
 ATE_BOUND_M = 0.07
 
 
