@@ -20,6 +20,7 @@ import argparse
 import json
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -215,6 +216,7 @@ def main() -> None:
     ap.add_argument("--dynamic", type=int, default=0)
     ap.add_argument("--nav-options", type=json.loads, default={},
                     help='the spec\'s nav_options as JSON, e.g. \'{"tuning": {"give_way_m": 1.2}}\'')
+    ap.add_argument("--jobs", type=int, default=1, help="episodes run at once, one process each (rows keep the job order)")
     ap.add_argument("--out", type=Path, default=Path("results/runs/bench_nav"))
     ap.add_argument("--table", type=Path, nargs="+",
                     help="print the table of bench_nav.json files (finished or running benches), rows pooled")
@@ -251,34 +253,60 @@ def main() -> None:
     from harness.atomic import write_json_atomic
 
     args.out.mkdir(parents=True, exist_ok=True)
-    rows = []
     jobs = [(s, seed, slam, p) for p in args.planners for slam in args.slam for s in args.scenes for seed in args.seeds]
-    for i, (scene, seed, slam, planner) in enumerate(jobs, 1):
-        cmd = [sys.executable, __file__, "--one", f"{scene},{seed},{slam},{planner}", "--goals", str(args.goals),
-               "--dynamic", str(args.dynamic), "--out", str(args.out), "--nav-options", json.dumps(args.nav_options)]
-        out = subprocess.run(cmd, capture_output=True, text=True)
-        line = next((ln for ln in out.stdout.splitlines() if ln.startswith("RESULT ")), None)
-        if line is None:
-            row = {"scene": scene, "seed": seed, "slam": slam, "planner": planner, "dynamic": args.dynamic,
-                   "status": "error", "error": (out.stderr.strip().splitlines() or ["no output"])[-1],
-                   "nav_options": args.nav_options}
-        else:
-            row = json.loads(line[len("RESULT "):])
-        rows.append(row)
-        write_json_atomic(args.out / "bench_nav.json", rows)  # after every episode: a stopped bench keeps its rows
-        print(f"[{i}/{len(jobs)}] {scene} s{seed} {slam} {planner}: {row['status']} "
-              f"goals {row.get('goals_reached', 0)}/{row.get('goals_total', args.goals)} spl {row.get('spl', float('nan')):.2f} "
-              f"falls {row.get('falls')} collisions {row.get('collisions')} sim {row.get('sim_s', 0):.0f} s "
-              f"wall {row.get('wall_s', 0):.0f} s {row.get('error', '')}", flush=True)
-        for k, leg in enumerate(row.get("legs", [])):
-            nan = (lambda v: float("nan") if v is None else v)  # noqa: E731 (null in the JSON)
-            print(f"    goal {k}: shortest {leg['shortest_m']:.1f} m  walked {leg['path_m']:.1f} m  ratio {leg['ratio']:.2f}  "
-                  f"end {nan(leg['end_m']):.2f} m  est err {nan(leg.get('est_err_m')):.2f} m  plans {leg['plans']}  "
-                  f"{'ok' if leg['success'] else 'FAILED (' + leg.get('class', '') + '): ' + leg['why']}", flush=True)
-        if row.get("ate_online_m") is not None:
-            print(f"    slam: online ATE {row['ate_online_m']:.3f} m  lost {row['lost_frac']:.1%}  "
-                  f"bad frames {row['bad_frames_frac']:.1%}", flush=True)
+    rows: list[dict | None] = [None] * len(jobs)
+    running: dict[int, tuple] = {}  # job index -> (process, (stdout file, stderr file))
+    todo = list(range(len(jobs)))
+    while todo or running:
+        while todo and len(running) < max(args.jobs, 1):
+            i = todo.pop(0)
+            scene, seed, slam, planner = jobs[i]
+            cmd = [sys.executable, __file__, "--one", f"{scene},{seed},{slam},{planner}", "--goals", str(args.goals),
+                   "--dynamic", str(args.dynamic), "--out", str(args.out), "--nav-options", json.dumps(args.nav_options)]
+            # output to files, not pipes: a child's progress on stderr would fill a pipe nobody reads yet
+            outs = tempfile.TemporaryFile("w+"), tempfile.TemporaryFile("w+")
+            running[i] = (subprocess.Popen(cmd, stdout=outs[0], stderr=outs[1], text=True), outs)
+        done = next((i for i, (p, _) in running.items() if p.poll() is not None), None)
+        if done is None:
+            time.sleep(1.0)
+            continue
+        _, outs = running.pop(done)
+        for f in outs:
+            f.seek(0)
+        stdout, stderr = (f.read() for f in outs)
+        for f in outs:
+            f.close()
+        rows[done] = _row(jobs[done], stdout, stderr, args)
+        write_json_atomic(args.out / "bench_nav.json", [r for r in rows if r is not None])  # a stopped bench keeps its rows
+        _print_row(sum(r is not None for r in rows), len(jobs), rows[done])
+    rows = [r for r in rows if r is not None]
     print(_table(rows))
+
+
+def _row(job: tuple, stdout: str, stderr: str, args) -> dict:
+    """The episode's JSON line (RESULT ...), or an error row with its last line of stderr."""
+    scene, seed, slam, planner = job
+    line = next((ln for ln in stdout.splitlines() if ln.startswith("RESULT ")), None)
+    if line is None:
+        return {"scene": scene, "seed": seed, "slam": slam, "planner": planner, "dynamic": args.dynamic,
+                "status": "error", "error": (stderr.strip().splitlines() or ["no output"])[-1],
+                "nav_options": args.nav_options}
+    return json.loads(line[len("RESULT "):])
+
+
+def _print_row(i: int, n: int, row: dict) -> None:
+    print(f"[{i}/{n}] {row['scene']} s{row['seed']} {row['slam']} {row['planner']}: {row['status']} "
+          f"goals {row.get('goals_reached', 0)}/{row.get('goals_total', '?')} spl {row.get('spl', float('nan')):.2f} "
+          f"falls {row.get('falls')} collisions {row.get('collisions')} sim {row.get('sim_s', 0):.0f} s "
+          f"wall {row.get('wall_s', 0):.0f} s {row.get('error', '')}", flush=True)
+    for k, leg in enumerate(row.get("legs", [])):
+        nan = (lambda v: float("nan") if v is None else v)  # noqa: E731 (null in the JSON)
+        print(f"    goal {k}: shortest {leg['shortest_m']:.1f} m  walked {leg['path_m']:.1f} m  ratio {leg['ratio']:.2f}  "
+              f"end {nan(leg['end_m']):.2f} m  est err {nan(leg.get('est_err_m')):.2f} m  plans {leg['plans']}  "
+              f"{'ok' if leg['success'] else 'FAILED (' + leg.get('class', '') + '): ' + leg['why']}", flush=True)
+    if row.get("ate_online_m") is not None:
+        print(f"    slam: online ATE {row['ate_online_m']:.3f} m  lost {row['lost_frac']:.1%}  "
+              f"bad frames {row['bad_frames_frac']:.1%}", flush=True)
 
 
 if __name__ == "__main__":
