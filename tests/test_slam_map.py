@@ -171,23 +171,31 @@ def test_a_repeated_place_far_from_the_odometry_is_rejected_and_the_true_one_acc
         assert system.stats["loop_closures"] - before["loop_closures"] == (want == "accepted")
 
 
+def _revisit_at_and_below_gate(recorded, system, gate, measured):
+    """A true revisit of this walk's best keyframe tried twice: with the system's gate, then with the
+    gate set to half the angle the first try measured (stats loop_checks' `measured`); the verdicts and
+    the stats as they stood before the two tries."""
+    cand, seen, feats, _, ur = _replay_to_best_view(recorded, system)
+    before = dict(system.stats, loop_checks=list(system.stats["loop_checks"]))
+    m = system.map
+    verdicts = []
+    for attempt in ("default", "below"):
+        if attempt == "below":
+            setattr(system, gate, 0.5 * system.stats["loop_checks"][-1][measured])
+        kf = Keyframe(len(m.keyframes), seen.index, m.keyframes[cand].T_world_cam.copy(), feats, ur,
+                      np.full(len(feats), -1))
+        m.add_keyframe(kf)
+        verdicts.append(system.try_loop(kf, cand))
+    return verdicts, before
+
+
 def test_a_loop_whose_inliers_fix_its_rotation_loosely_is_rejected(recorded):
     """rgbd's rotation-std gate (loop_max_sigma_deg, 1 deg): a true revisit of this walk's best
     keyframe is accepted, its inliers' rotation std (stats loop_checks' sigma_deg) under the gate;
     the same loop with the gate set below that std is refused, and counted."""
     system = RgbdSlam(loop_min_gap_kf=1)
     assert system.loop_max_sigma_deg == 1.0
-    cand, seen, feats, _, ur = _replay_to_best_view(recorded, system)
-    m = system.map
-    before = dict(system.stats, loop_checks=list(system.stats["loop_checks"]))
-    verdicts = []
-    for gate in ("default", "below"):
-        if gate == "below":
-            system.loop_max_sigma_deg = 0.5 * system.stats["loop_checks"][-1]["sigma_deg"]
-        kf = Keyframe(len(m.keyframes), seen.index, m.keyframes[cand].T_world_cam.copy(), feats, ur,
-                      np.full(len(feats), -1))
-        m.add_keyframe(kf)
-        verdicts.append(system.try_loop(kf, cand))
+    verdicts, before = _revisit_at_and_below_gate(recorded, system, "loop_max_sigma_deg", "sigma_deg")
     assert verdicts == ["accepted", "rejected"]
     checks = system.stats["loop_checks"][len(before["loop_checks"]):]
     assert [c["verdict"] for c in checks] == verdicts and checks[0]["sigma_deg"] < 1.0
@@ -409,16 +417,7 @@ def test_a_loop_whose_two_view_pose_turns_away_from_it_is_rejected(recorded):
     loop pose (stats loop_checks' two_view_deg); with the gate set below that angle it is refused."""
     assert StereoSlam().loop_two_view_deg == 2.5 and not np.isfinite(RgbdSlam().loop_two_view_deg)
     system = RgbdSlam(loop_min_gap_kf=1, loop_two_view_deg=2.5)
-    cand, seen, feats, _, ur = _replay_to_best_view(recorded, system)
-    m = system.map
-    verdicts = []
-    for gate in ("default", "below"):
-        if gate == "below":
-            system.loop_two_view_deg = 0.5 * system.stats["loop_checks"][-1]["two_view_deg"]
-        kf = Keyframe(len(m.keyframes), seen.index, m.keyframes[cand].T_world_cam.copy(), feats, ur,
-                      np.full(len(feats), -1))
-        m.add_keyframe(kf)
-        verdicts.append(system.try_loop(kf, cand))
+    verdicts, _ = _revisit_at_and_below_gate(recorded, system, "loop_two_view_deg", "two_view_deg")
     assert verdicts == ["accepted", "rejected"]
     check = system.stats["loop_checks"][-2]
     assert check["two_view_inliers"] >= 25 and 0.0 < check["two_view_deg"] < 0.5
