@@ -49,6 +49,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from harness.metrics.navigation import path_length_m
 from harness.types import Frame, NavTask, Pose2D, WalkCommand, wrap_angle
 from nav.follower import CommandLimits, StuckDetector, TrajectoryFollower
 from nav.grid import GridConfig, OccupancyGrid
@@ -434,7 +435,7 @@ class OmplNavigator:
         self._through_people, self._held_since = through_people, None
         self._set_mode("follow", t)
         self._event(t, "nav_plan", plan_ms=round(res.plan_ms, 2), waypoints=len(path),
-                    length_m=round(_length(path), 3),
+                    length_m=round(path_length_m(path), 3),
                     **({"through_people": True} if through_people else {}))
         return None
 
@@ -444,7 +445,7 @@ class OmplNavigator:
         if self.cfg.commit_shorter <= 0 or self.path is None or self._through_people:
             return new_path
         old = np.vstack([here, _rest_of_path(self.path, here)])
-        old_m, new_m = _length(old), _length(new_path)
+        old_m, new_m = path_length_m(old), path_length_m(new_path)
         if new_m < self.cfg.commit_shorter * old_m or not path_is_free(blocked, self.grid.origin_xy,
                                                                      self.grid_cfg.resolution_m, old):
             return new_path
@@ -569,10 +570,6 @@ def _rest_of_path(path: np.ndarray, ref_xy: np.ndarray) -> np.ndarray:
         if d < best_d:
             best, best_d, best_p = i, d, p
     return np.vstack([best_p, path[best + 1:]])
-
-
-def _length(path: np.ndarray) -> float:
-    return float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1)))
 
 
 def _closest_on_segment(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -987,17 +987,18 @@ class KeyframeSlam:
             sig_rot, sig_m = pose_sigmas(inv_T(T_loop), q["local_p"][feat_pt[fi]],
                                          self.sigma_of_octave[q["feats"].octave[fi]], self.K)
             sig_deg = float(np.degrees(sig_rot))
+            T_cand_kf = inv_T(q["T_cand"]) @ T_loop
             info = {"kf_frame": q["kf_frame"], "cand_frame": q["cand_frame"], "inliers": n_inl, "guided": guided,
                     "corr_m": float(np.linalg.norm(corr[:3, 3])),
                     "corr_deg": float(np.degrees(rotation_angle_rad(corr[:3, :3]))), "walked_m": q["walked_m"],
                     "depth_rel": depth_rel if np.isfinite(depth_rel) else None,
                     "sigma_m": sig_m, "sigma_deg": sig_deg,
-                    "T_cand_kf": (inv_T(q["T_cand"]) @ T_loop).tolist()}
+                    "T_cand_kf": T_cand_kf.tolist()}
             two_view_deg = 0.0
             if np.isfinite(self.loop_two_view_deg):
                 T2, n2 = self._two_view_pose(q)
                 if T2 is not None:
-                    two_view_deg = float(np.degrees(rotation_angle_rad(T2[:3, :3].T @ (inv_T(q["T_cand"]) @ T_loop)[:3, :3])))
+                    two_view_deg = float(np.degrees(rotation_angle_rad(T2[:3, :3].T @ T_cand_kf[:3, :3])))
                     info.update(two_view_inliers=n2, two_view_deg=two_view_deg)
             if (depth_rel > self.loop_max_depth_rel or sig_m > self.loop_max_sigma_m
                     or sig_deg > self.loop_max_sigma_deg or two_view_deg > self.loop_two_view_deg
@@ -1009,9 +1010,9 @@ class KeyframeSlam:
                 # within the drift gate only thanks to the reinitializations crossed: held until
                 # loop_reinit_confirm keyframes have found the same correction (_apply_loop_outcomes)
                 info["C_world"] = T_loop @ inv_T(q["T_kf"])
-                out.append((q["kf"], q["cand"], "held", inv_T(q["T_cand"]) @ T_loop, info))
+                out.append((q["kf"], q["cand"], "held", T_cand_kf, info))
                 continue
-            out.append((q["kf"], q["cand"], "accepted", inv_T(q["T_cand"]) @ T_loop, info))
+            out.append((q["kf"], q["cand"], "accepted", T_cand_kf, info))
             break
         return out
 
