@@ -36,8 +36,7 @@ correction (5 cm, 0.5 deg). With loop_exclude_own the loop pose is measured agai
 local map without the loop keyframe's own neighbourhood (placed by the drift the loop is to measure).
 With loop_two_view_deg (stereo's) a loop is refused when the pose of the two keyframes alone (the
 candidate's own features at their own depths, PnP to the loop keyframe's pixels) turns from it by more
-than that. With loop_guided_px (off everywhere) a candidate that fails the own-landmark PnP is searched
-again in its local map projected at the loop keyframe's own pose.
+than that.
 An accepted loop adds a Cauchy edge to the keyframe pose graph (slam.pose_graph); the optimized
 keyframes carry their landmarks with them.
 With fuse_loops the loop keyframe's features matched to old landmarks observe them (their own
@@ -181,7 +180,7 @@ class KeyframeSlam:
                  dead_reckon_turn: bool = False, loop_init_spread: bool = False,
                  loop_max_sigma_m: float = float("inf"), loop_max_sigma_deg: float = float("inf"),
                  replay_draw: int = 0, loop_two_view_deg: float = float("inf"), loop_two_view_min_inliers: int = 25,
-                 loop_guided_px: float = 0.0, loop_guided_min_inliers: int = 25):
+                 dense_walk_prior: bool = False, loop_two_view_required: bool = False):
         self.options = {k: v for k, v in locals().items() if k not in ("self", "__class__")}
         # options added since the bench's kept replays, listed only where they change something, so that
         # those replays' keys (scripts/bench_slam.py: version + options) stay valid for every system
@@ -189,8 +188,10 @@ class KeyframeSlam:
             del self.options["replay_draw"]
         if not np.isfinite(loop_two_view_deg):
             del self.options["loop_two_view_deg"], self.options["loop_two_view_min_inliers"]
-        if loop_guided_px <= 0:
-            del self.options["loop_guided_px"], self.options["loop_guided_min_inliers"]
+        if not dense_walk_prior:
+            del self.options["dense_walk_prior"]
+        if not loop_two_view_required:
+            del self.options["loop_two_view_required"]
         self.options["icp_prior_sigmas"] = list(icp_prior_sigmas)
         self.loop_closure = loop_closure
         self.min_tracked, self.window_px, self.refine_window_px = min_tracked, window_px, refine_window_px
@@ -220,6 +221,10 @@ class KeyframeSlam:
         self.max_gyro_dev_rad = np.radians(max_gyro_dev_deg)
         self.max_pred_dev_m = max_pred_dev_m  # a walking head's step departs from constant velocity by ~1 cm
         self.dense_fallback, self.icp_stride = dense_fallback, icp_stride
+        # the dense fallback's translation predicted by the walking velocity the features last measured
+        # (held, turned with the gyro), not by the last step: a plain wall leaves ICP a direction it
+        # cannot see, where the last-step prediction fed each answer's error into the next
+        self.dense_walk_prior = dense_walk_prior
         self.icp_min_inliers, self.icp_max_rms_m = icp_min_inliers, icp_max_rms_m
         # per frame, rotation (rad) then translation (m): the gyro's rotation is good to a fraction of
         # a degree a frame, the walking velocity's translation to about a centimetre
@@ -247,14 +252,8 @@ class KeyframeSlam:
         # depths, PnP to the loop keyframe's pixels; with at least loop_two_view_min_inliers) turns away
         # from it by more than loop_two_view_deg (_two_view_pose)
         self.loop_two_view_deg, self.loop_two_view_min_inliers = loop_two_view_deg, loop_two_view_min_inliers
-        # where the verification against the candidate's own landmarks fails, the candidate's local map
-        # projected at the loop keyframe's own (drifted) pose and matched within loop_guided_px
-        # (_verify_guided); 0: off. Off in every system (session 10, rgbd replays with 100 px): office
-        # s1 0.2504 -> 0.1490 m (its closing loop found, 8 loops, 0 wrong) but apartment s1 --dynamic 3
-        # 0.0610 -> 0.0480 m with 2 wrong loops accepted (5.2 and 5.7 deg off; guided loops there
-        # 0.2-5.7 deg off, the own-landmark ones at most 2.2); with stereo's two-view gate beside it, 0
-        # wrong but 0.1954 m. A guided loop needs a check of its own before it can be on.
-        self.loop_guided_px, self.loop_guided_min_inliers = loop_guided_px, loop_guided_min_inliers
+        # and with loop_two_view_required, refused when the two views share too few inliers to check it
+        self.loop_two_view_required = loop_two_view_required
         # the drift gate's allowance per reinitialization on the path since the candidate (a
         # reinitialized map starts from the dead-reckoned pose), and how many loops must agree on it
         self.loop_reinit_corr_m, self.loop_reinit_confirm = loop_reinit_corr_m, loop_reinit_confirm
@@ -502,7 +501,7 @@ class KeyframeSlam:
         if res is None:
             res = self._track_local_map(feats, self._T, self._ref_kf, 3 * self.window_px, T_last=self._T)
         if res is None or not self._plausible_step(res[0], self._T, 1):
-            T_dense = self.dense_track(frame, T_pred)
+            T_dense = self.dense_track(frame, self._walk_prediction(T_pred) if self.dense_walk_prior else T_pred)
             if T_dense is not None:
                 return self._track_dense(frame, feats, T_dense)
             self._lost_since = frame.t
@@ -520,7 +519,7 @@ class KeyframeSlam:
         keyframe from this pose as soon as the view has enough features for one (a new part of the room)."""
         self._via = "dense"
         self.stats["dense_frames"] += 1
-        self._accept(T_dense)
+        self._accept(T_dense, walk=not self.dense_walk_prior)
         self._frames_dense += 1
         if self._frames_dense >= self.dense_kf_after:
             if self._new_keyframe(frame, feats, np.full(len(feats), -1), min_new=self.min_tracked + 20) is not None:
@@ -604,10 +603,19 @@ class KeyframeSlam:
         T[:3, 3] = self._T[:3, 3] + self._v_world
         self._T = T
 
-    def _accept(self, T_world_cam: np.ndarray) -> None:
+    def _walk_prediction(self, T_pred: np.ndarray) -> np.ndarray:
+        """T_pred (the gyro's rotation) moved by the smoothed walking velocity instead of the last step."""
+        T = T_pred.copy()
+        T[:3, 3] = self._T[:3, 3] + self._v_world
+        return T
+
+    def _accept(self, T_world_cam: np.ndarray, walk: bool = True) -> None:
         # world-frame displacement per frame, averaged over about 10 frames (a walking pace, not
-        # one step's jitter)
-        self._v_world += 0.1 * ((T_world_cam[:3, 3] - self._T[:3, 3]) - self._v_world)
+        # one step's jitter); not walk (dense_walk_prior's dense frames): held, turned as the head turns
+        if walk:
+            self._v_world += 0.1 * ((T_world_cam[:3, 3] - self._T[:3, 3]) - self._v_world)
+        elif self.dead_reckon_turn:
+            self._v_world = T_world_cam[:3, :3] @ self._T[:3, :3].T @ self._v_world
         self._velocity = inv_T(self._T) @ T_world_cam
         self._T = T_world_cam
         self._frames_since_kf += 1
@@ -941,30 +949,6 @@ class KeyframeSlam:
                          iterations=300, seed=draw_seed(self.replay_draw, q["feats"].uv[fi]))
         return (None, 0) if res is None else (inv_T(res[0]), int(res[1].sum()))
 
-    def _verify_guided(self, q: dict):
-        """The loop pose from the candidate's local map projected at the loop keyframe's odometry pose,
-        matched within loop_guided_px (the 80 nearest features, Hamming <= 80, ratio 0.9), PnP RANSAC
-        and refinement: (T_world_cam, inliers, feature -> local point index or -1), or None under
-        loop_guided_min_inliers. For a return at another scale (rgbd office s1, frames 2101-2248: the
-        own-landmark step found at most 21 consistent matches of 45-61; this one 22-35, every pose
-        0.01-0.08 m / 0.1-1.0 deg off the truth). A place metres from the odometry's pose, such as a
-        repeated poster, projects outside the window."""
-        feats = q["feats"]
-        uv_pred, vis = self._project_points(q["T_kf"], q["local_p"])
-        cand = np.flatnonzero(vis)
-        pi, fi = match_in_window(feats, uv_pred[vis], q["local_desc"][cand], self.loop_guided_px, max_hamming=80,
-                                 ratio=0.9, k_nearest=80)
-        need = self.loop_guided_min_inliers
-        if len(pi) < need:
-            return None
-        res = pnp_ransac(q["local_p"][cand[pi]], feats.uv[fi], self.sigma_of_octave[feats.octave[fi]], self.K, need,
-                         iterations=500, seed=draw_seed(self.replay_draw, feats.uv[fi]))
-        if res is None:
-            return None
-        feat_pt = np.full(len(feats), -1)
-        feat_pt[fi[res[1]]] = cand[pi[res[1]]]
-        return inv_T(res[0]), int(res[1].sum()), feat_pt
-
     def _verify_loops(self, queries: list[dict]) -> list[tuple]:
         """Verify candidates in order until one is accepted (touches no shared state: safe in the
         worker). Each outcome: (kf, cand, "accepted" | "rejected" | "unverified", T_cand_kf or None,
@@ -974,9 +958,6 @@ class KeyframeSlam:
         for q in queries:
             found = self._verify_points_detail(q["feats"], q["own_p"], q["own_desc"], q["local_p"], q["local_desc"],
                                                self.loop_min_inliers)
-            guided = found is None and self.loop_guided_px > 0
-            if guided:
-                found = self._verify_guided(q)
             if found is None:
                 out.append((q["kf"], q["cand"], "unverified", None, {}))
                 continue
@@ -988,7 +969,7 @@ class KeyframeSlam:
                                          self.sigma_of_octave[q["feats"].octave[fi]], self.K)
             sig_deg = float(np.degrees(sig_rot))
             T_cand_kf = inv_T(q["T_cand"]) @ T_loop
-            info = {"kf_frame": q["kf_frame"], "cand_frame": q["cand_frame"], "inliers": n_inl, "guided": guided,
+            info = {"kf_frame": q["kf_frame"], "cand_frame": q["cand_frame"], "inliers": n_inl,
                     "corr_m": float(np.linalg.norm(corr[:3, 3])),
                     "corr_deg": float(np.degrees(rotation_angle_rad(corr[:3, :3]))), "walked_m": q["walked_m"],
                     "depth_rel": depth_rel if np.isfinite(depth_rel) else None,
@@ -1000,6 +981,8 @@ class KeyframeSlam:
                 if T2 is not None:
                     two_view_deg = float(np.degrees(rotation_angle_rad(T2[:3, :3].T @ T_cand_kf[:3, :3])))
                     info.update(two_view_inliers=n2, two_view_deg=two_view_deg)
+                elif self.loop_two_view_required:
+                    two_view_deg = float("inf")
             if (depth_rel > self.loop_max_depth_rel or sig_m > self.loop_max_sigma_m
                     or sig_deg > self.loop_max_sigma_deg or two_view_deg > self.loop_two_view_deg
                     or not self._loop_gate(corr, q["walked_m"], q.get("reinits", 0))):

@@ -24,15 +24,29 @@ class RgbdSlam(KeyframeSlam):
     # (reinitialized maps kept apart and re-anchored, 2 s before a reinit, loops across a reinit held
     # for 3 agreeing keyframes); 7: LOOP_DEFAULTS (loops verified without the keyframe's own
     # neighbourhood, pose graph started from the spread correction, velocity turned while lost) and
-    # dense poses kept rigid; 8: a loop refused when its inliers fix its rotation worse than 1 deg (std)
-    version = "8"
+    # dense poses kept rigid; 8: a loop refused when its inliers fix its rotation worse than 1 deg (std);
+    # 9: landmarks to 8 m (the depth sensor's range), not 6, and the depth ICP's translation predicted
+    # by the walking velocity (dense_walk_prior)
+    version = "9"
     # session 9, on apartment s1 --dynamic 3 (scenes 0.3.0): version 7's one wrong closure (frames 212 ->
     # 3129, 0.18 m / 5.5 deg off the truth) had a rotation std of 1.49 deg, the right ones of apartment
     # s1-s3 at most 0.87; the gate alone on version 7: 0.1177 -> 0.0528 m and 0 wrong. Version 8 on office
     # s3: 0.5815 -> 0.6364 m (it refused four right loops, 1.15-1.57 deg). Set on those test seeds. Not
     # stereo's: on office s3 it refused two right loops (1.20, 1.38 deg), 0.1893 -> 0.2067 m, and a
     # wrong one stayed
-    map_defaults = {**MAP_DEFAULTS, **REINIT_DEFAULTS, **LOOP_DEFAULTS, "loop_max_sigma_deg": 1.0}
+    # Version 9 (session 11): warehouse s1's lost frames (8.3 %) came where the view is far: 600-850
+    # of 720-930 ORB features at 6-8 m (frames 360, 1858), or 330-380 with no depth (beyond 8 m) and
+    # 70-150 at 6-8 m (frames 1100-1270), so 30-45 landmarks tracked (min_tracked 30) before each loss.
+    # Landmarks to 8 m (median 91-371 tracked there): warehouse s1 lost 8.3 -> 0.05 %, final ATE 0.325 ->
+    # 0.219 m; s2 lost 4.6 -> 0.0 %, 0.403 -> 0.211 m. Their depth (sigma 0.0015 z^2: 7 cm at 7 m)
+    # enters BA with its own noise. Office s3's error (rgbd 8: 0.636 m, bad 19 %) entered in the depth
+    # ICP's stretches on plain walls: the ICP cannot see a direction along the wall, the prediction
+    # there was the last step, so each answer's error went into the next; 2187-2226 slid 2.0 m down
+    # (camera y), 2635-2670 1.75 m, 5.1 m in all over its six stretches of 25-45 frames. Predicted by
+    # the walking velocity the features last saw (held through the stretch, turned with the gyro):
+    # 0.67 m in all, and office s3 (with the 8 m landmarks) 0.636 -> 0.154 m, bad 19.1 -> 9.7 %.
+    map_defaults = {**MAP_DEFAULTS, **REINIT_DEFAULTS, **LOOP_DEFAULTS, "loop_max_sigma_deg": 1.0, "max_depth_m": 8.0,
+                    "dense_walk_prior": True}
 
     def __init__(self, virtual_baseline_m: float = 0.08, depth_noise_coeff: float = 0.0015,
                  min_disparity_sigma_px: float = 0.05, **options):

@@ -289,6 +289,34 @@ def test_plain_wall_frames_track_on_depth_and_a_blank_depth_is_lost(recorded):
         assert err < 0.04, err  # ten frames bridged on depth alone (no IMU fed here: measured 2.6 cm)
 
 
+def test_a_long_plain_wall_stretch_is_held_to_the_walking_velocity(recorded):
+    """Frames 40-69 with their RGB blanked (a plain wall: no ORB features) and their depth intact: rgbd
+    tracks them on the depth ICP, which cannot see a slide along this view's dominant plane. Predicted
+    by the last step (dense_walk_prior off, rgbd 8), each answer's slide goes into the next prediction;
+    predicted by the walking velocity the features measured before the stretch (rgbd's default) it
+    does not, and the pose after the stretch is nearer the truth (measured: 0.105 m off with the last
+    step, 0.019 m with the walking velocity)."""
+    from harness.record import SensorLogReader
+
+    log = SensorLogReader(recorded)
+    frames = [(f, gt) for f, gt in log.frames(streams=frozenset({"left", "depth"}))]
+    wall = range(40, 70)
+    errs = {}
+    for walk_prior in (False, True):
+        system = RgbdSlam(dense_walk_prior=walk_prior, icp_max_rms_sigma=1.5, icp_min_inlier_frac=0.8)
+        system.reset(log.rig_nominal)
+        est = {}
+        for f, _ in frames:
+            if f.index in wall:
+                f = Frame(f.index, f.t, np.zeros_like(f.left), None, f.depth)
+            est[f.index] = system.on_frame(f)
+        assert [v for i, _, _, _, v in system.frame_log if i in wall] == ["dense"] * len(wall)
+        G0, G1 = (np.asarray(frames[k][1]["T_world_left_optical"]) for k in (39, 69))
+        E0, E1 = est[39].T_world_cam, est[69].T_world_cam
+        errs[walk_prior] = float(np.linalg.norm((inv_T(G0) @ G1)[:3, 3] - (inv_T(E0) @ E1)[:3, 3]))
+    assert errs[True] < 0.04 and errs[False] > 2 * errs[True], errs
+
+
 def test_depth_icp_finds_the_step_between_two_recorded_frames(recorded):
     """slam.depth_icp on two real depth frames 3 apart: from a guess 3 cm and 1 deg off, with a loose
     prior, it takes the rotation to within 0.3 deg of ground truth's step and the translation closer
@@ -421,27 +449,3 @@ def test_a_loop_whose_two_view_pose_turns_away_from_it_is_rejected(recorded):
     assert verdicts == ["accepted", "rejected"]
     check = system.stats["loop_checks"][-2]
     assert check["two_view_inliers"] >= 25 and 0.0 < check["two_view_deg"] < 0.5
-
-
-def test_a_guided_loop_search_finds_a_drifted_revisit_and_not_a_place_metres_away(recorded):
-    """KeyframeSlam._verify_guided (option loop_guided_px, off by default): the candidate's local map projected at the
-    loop keyframe's own pose finds that view again when the odometry has drifted 0.3 m / 2 deg (the
-    pose it returns is the candidate's, not the drifted one), and finds nothing 3 m away (a repeated
-    poster elsewhere projects outside the window)."""
-    assert RgbdSlam().loop_guided_px == 0.0
-    system = RgbdSlam(loop_min_gap_kf=1, loop_guided_px=100.0)
-    cand, seen, feats, _, ur = _replay_to_best_view(recorded, system)
-    m = system.map
-    T_true = m.keyframes[cand].T_world_cam
-    for offset_m, want in ((0.3, True), (3.0, False)):
-        T = T_true.copy()
-        T[:3, :3] = T[:3, :3] @ cv2_rodrigues([0.0, np.radians(2.0), 0.0])
-        T[:3, 3] += [offset_m, 0.0, 0.0]
-        kf = Keyframe(len(m.keyframes), seen.index, T, feats, ur, np.full(len(feats), -1))
-        m.add_keyframe(kf)
-        found = system._verify_guided(system._loop_query(kf, cand))
-        assert (found is not None) == want
-        if want:
-            T_loop, n, feat_pt = found
-            assert n >= system.loop_guided_min_inliers and int(np.sum(feat_pt >= 0)) == n
-            assert np.linalg.norm(T_loop[:3, 3] - T_true[:3, 3]) < 0.02
