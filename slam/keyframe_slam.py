@@ -253,6 +253,8 @@ class KeyframeSlam:
         # from it by more than loop_two_view_deg (_two_view_pose)
         self.loop_two_view_deg, self.loop_two_view_min_inliers = loop_two_view_deg, loop_two_view_min_inliers
         # and with loop_two_view_required, refused when the two views share too few inliers to check it
+        # (off everywhere: on stereo 7, session 11, --look-around 60 0.0682 -> 0.0603 m with its one wrong
+        # loop refused, apartment s1 0.1015 -> 0.0594 m; not measured on the other tours yet)
         self.loop_two_view_required = loop_two_view_required
         # the drift gate's allowance per reinitialization on the path since the candidate (a
         # reinitialized map starts from the dead-reckoned pose), and how many loops must agree on it

@@ -449,3 +449,18 @@ def test_a_loop_whose_two_view_pose_turns_away_from_it_is_rejected(recorded):
     assert verdicts == ["accepted", "rejected"]
     check = system.stats["loop_checks"][-2]
     assert check["two_view_inliers"] >= 25 and 0.0 < check["two_view_deg"] < 0.5
+
+
+def test_a_loop_whose_two_views_cannot_be_checked_is_refused_when_the_check_is_required(recorded):
+    """loop_two_view_required (off everywhere): a true revisit whose two views share too few inliers
+    for the two-view check (here: a minimum no view can meet) is accepted without the option and
+    refused with it."""
+    for required, want in ((False, "accepted"), (True, "rejected")):
+        system = RgbdSlam(loop_min_gap_kf=1, loop_two_view_deg=2.5, loop_two_view_min_inliers=10**6,
+                          loop_two_view_required=required)
+        cand, seen, feats, _, ur = _replay_to_best_view(recorded, system)
+        m = system.map
+        kf = Keyframe(len(m.keyframes), seen.index, m.keyframes[cand].T_world_cam.copy(), feats, ur,
+                      np.full(len(feats), -1))
+        m.add_keyframe(kf)
+        assert system.try_loop(kf, cand) == want
