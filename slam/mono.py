@@ -121,6 +121,7 @@ class MonoSlam(KeyframeSlam):
         self._weak_links: set[int] = set()
         self._link_weak = False  # the next keyframe follows a relocalization
         self._init_localized: set[int] = set()  # frames (lost online) that _localize_init_frames posed
+        self._cull_from = 0  # landmarks below this id have had _cull_unconfirmed's check
         self.stats.update(initializations=[], loop_scale=[], map_merges=0, loop_sim3_failed=0,
                           loop_scale_rejected=0)
 
@@ -212,18 +213,24 @@ class MonoSlam(KeyframeSlam):
     def _apply_ba(self, res) -> None:
         super()._apply_ba(res)
         if self.cull_min_obs > 2:
-            self._cull_unconfirmed()
+            self._cull_unconfirmed(np.asarray(res.bad_obs, int).reshape(-1, 3)[:, 0])
 
-    def _cull_unconfirmed(self, young_kfs: int = 3) -> None:
+    def _cull_unconfirmed(self, lost_obs: np.ndarray, young_kfs: int = 3) -> None:
         """Erase the landmarks that fewer than cull_min_obs keyframes observe once young_kfs newer
         keyframes exist: a triangulated pair that no later keyframe tracks again was, most likely, a
-        wrong match along the epipolar line."""
+        wrong match along the epipolar line. Incremental (it walked every old landmark after each BA):
+        landmark ids follow their first keyframe, so those come of age since the last call are one id
+        range; an older one, kept then, can fall short only by losing an observation to a BA's outlier
+        gate (lost_obs: the landmarks of this BA's outlier observations)."""
         m = self.map
         n = m.n_landmarks
-        old = np.flatnonzero(m.alive[:n] & (len(m.keyframes) - 1 - m.first_kf[:n] >= young_kfs))
-        for lm in old:
+        end = int(np.searchsorted(m.first_kf[:n], len(m.keyframes) - 1 - young_kfs, side="right"))
+        start = self._cull_from
+        cand = np.union1d(np.arange(start, end), lost_obs[lost_obs < start])
+        for lm in cand[m.alive[cand]]:
             if len(m.obs[lm]) < self.cull_min_obs:
                 m.erase_landmark(int(lm))
+        self._cull_from = max(start, end)
 
     def _landmarks_created(self, kf: Keyframe, feat_idx: np.ndarray, lm_ids: np.ndarray) -> None:
         for f, lm in zip(feat_idx, lm_ids):
