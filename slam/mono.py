@@ -37,10 +37,16 @@ recognition and relocalization are theirs, unchanged):
   `merge_min_inliers` and closed the same way (ORB-SLAM Atlas's place recognition + Sim3 merge). The
   link of a restart's first keyframe, and of the first keyframe after a relocalization by place
   recognition, to the keyframe before is weak in the Sim3 graph.
-- While lost it holds its last pose (no gyro to dead-reckon on); after `reinit_after_s` without a
-  relocalization it initializes again from two views at least `init_min_frames` apart, at the held
-  pose, with the unit of the old map (the median depth of its last keyframe's landmarks), joined to it
-  by a weak chain edge. finish() places the frames lost between two posed ones on the straight line
+- While lost (version 4) it turns with the rotation that the features matched to the previous frame
+  give (rotation only: a turn on the spot or onto a new view leaves nothing to triangulate; no gyro)
+  and moves with its last tracked frames' translation per frame, decaying by `lost_decay` a frame;
+  each lost frame searches the local map at that pose and at the last tracked one in a
+  `lost_window_px` window, then the whole map by place recognition. Measured on office s1 (frames
+  34-82 lost in a turn of 79 deg): the rotation since frame 22 is 2.1 deg off the truth at frame 82,
+  where version 3's held pose is off by the whole turn. After `reinit_after_s` without a relocalization it initializes
+  again from two views at least `init_min_frames` apart, at the pose carried to the reference frame,
+  with the unit of the old map (the median depth of its last keyframe's landmarks), joined to it by a
+  weak chain edge. finish() places the frames lost between two posed ones on the straight line
   between those (`bridge_lost`).
 """
 
@@ -56,7 +62,9 @@ from harness.types import Frame, RigInfo, TrackingStatus, Trajectory
 from slam.frontend import Features, closest_per_train, match_in_window
 from slam.keyframe_slam import KeyframeSlam, inv_T
 from slam.map import Keyframe
-from slam.mono_init import _CHI2_1DOF, _CHI2_2DOF, check_points, epipolar_mask, initialize_two_view, triangulate
+from slam.pnp import draw_seed
+from slam.mono_init import (_CHI2_1DOF, _CHI2_2DOF, check_points, epipolar_mask, initialize_two_view,
+                            rotation_between, triangulate)
 from slam.mono_sim3 import optimize_sim3_graph, sim3_inv, sim3_scale
 
 # keyframe_slam's defaults that mean something else without metric depth (see each comment)
@@ -66,13 +74,19 @@ _MONO_DEFAULTS = {
     # triangulated landmarks are fewer than depth gives (about 110 tracked of 1000 features): on
     # apartment s1 frames 380-560 (a turn past plain walls) 20 held 8 frames longer than 30 (0.35 vs 0.44 m)
     "min_tracked": 20,
+    # a loop pose whose inliers fix its rotation to worse than this (std, deg) is refused: measured on
+    # session 10's rows (apartment and office s1-s3, 106 accepted loops, 15 of them > 5 deg or
+    # > 0.3 m off the truth at the local scale) 0.2 refuses 10 wrong and 9 right ones, 0.3 5 and 1; on
+    # apartment s1 (version 4 otherwise) 0.2 took the wrong ones from 6 to 2 of 35 and 33 accepted
+    # (the bench's global-scale count 12 -> 6), final ATE 2.166 -> 2.173 m; 0.3 refused none there
+    "loop_max_sigma_deg": 0.2,
 }
 
 
 class MonoSlam(KeyframeSlam):
     name = "mono"
     streams: frozenset[str] = frozenset({"left"})
-    version = "3"
+    version = "4"
     map_defaults = _MONO_DEFAULTS
 
     def __init__(self, init_median_depth: float = 2.5, init_window_px: float = 80.0, init_max_age_s: float = 1.0,
@@ -81,7 +95,8 @@ class MonoSlam(KeyframeSlam):
                  triangulate_min_baseline: float = 0.05, init_min_frames: int = 4,
                  merge_min_inliers: int = 100, bridge_lost: bool = True, weak_reloc_links: bool = True,
                  loop_max_scale: float = 3.0, merge_max_scale: float = 10.0, loop_scale_min_pairs: int = 20,
-                 cull_min_obs: int = 3, **options):
+                 cull_min_obs: int = 3, lost_decay: float = 0.9, lost_window_px: float = 60.0,
+                 ba_fixed_kfs: int = 4, **options):
         super().__init__(**{**self.map_defaults, **options})
         self.options.update(init_median_depth=init_median_depth, init_window_px=init_window_px,
                             init_max_age_s=init_max_age_s, init_min_points=init_min_points,
@@ -92,6 +107,12 @@ class MonoSlam(KeyframeSlam):
                             bridge_lost=bridge_lost, weak_reloc_links=weak_reloc_links,
                             loop_max_scale=loop_max_scale, merge_max_scale=merge_max_scale,
                             loop_scale_min_pairs=loop_scale_min_pairs, cull_min_obs=cull_min_obs)
+        if lost_decay > 0 or lost_window_px > 0:  # listed only where on: the kept replays' keys stay valid
+            self.options.update(lost_decay=lost_decay, lost_window_px=lost_window_px)
+        self.lost_decay, self.lost_window_px = lost_decay, lost_window_px
+        if ba_fixed_kfs != 4:
+            self.options["ba_fixed_kfs"] = ba_fixed_kfs
+        self.ba_fixed_kfs = ba_fixed_kfs  # covisible keyframes held fixed around the local BA's window
         self.cull_min_obs = cull_min_obs
         self.init_median_depth, self.init_window_px, self.init_max_age_s = init_median_depth, init_window_px, init_max_age_s
         self.init_min_points, self.init_min_parallax_deg = init_min_points, init_min_parallax_deg
@@ -122,8 +143,15 @@ class MonoSlam(KeyframeSlam):
         self._link_weak = False  # the next keyframe follows a relocalization
         self._init_localized: set[int] = set()  # frames (lost online) that _localize_init_frames posed
         self._cull_from = 0  # landmarks below this id have had _cull_unconfirmed's check
+        self._cv_rotvec, self._cv_trans = np.zeros(3), np.zeros(3)  # smoothed motion per frame (camera frame)
+        self._dr_since: float | None = None  # the loss _dead_reckon is carrying the pose through
+        self._dr_gain = 1.0
+        self._T_good = np.eye(4)  # the last tracked pose before the loss
+        self._prev_feats: Features | None = None  # the previous frame's and this frame's, for _frame_rotation
+        self._cur_feats: Features | None = None
         self.stats.update(initializations=[], loop_scale=[], map_merges=0, loop_sim3_failed=0,
-                          loop_scale_rejected=0)
+                          loop_scale_rejected=0, wide_relocalizations=0,
+                          lost_rotation_frames=0)
 
     def finish(self) -> Trajectory:
         """keyframe_slam's final trajectory, with the frames lost between two posed ones (held at the
@@ -210,6 +238,9 @@ class MonoSlam(KeyframeSlam):
             self._link_weak = False
         return kf_id
 
+    def _ba_problem(self, window: list[int]):
+        return self.ba.snapshot(self.map, window, n_fixed=self.ba_fixed_kfs)
+
     def _apply_ba(self, res) -> None:
         super()._apply_ba(res)
         if self.cull_min_obs > 2:
@@ -238,8 +269,62 @@ class MonoSlam(KeyframeSlam):
             if self.map.keyframes[c].lm_ids[cf] < 0:
                 self.map.add_observation(int(lm), c, cf)
 
+    def _accept(self, T_world_cam: np.ndarray) -> None:
+        super()._accept(T_world_cam)
+        # the camera's motion per frame, averaged over about 3 frames (the head's step jitter), for
+        # the constant-velocity prediction while lost
+        a = 0.3
+        self._cv_rotvec += a * (Rotation.from_matrix(self._velocity[:3, :3]).as_rotvec() - self._cv_rotvec)
+        self._cv_trans += a * (self._velocity[:3, 3] - self._cv_trans)
+
     def _dead_reckon(self) -> None:
-        pass  # no gyro: hold the last pose (the smoothed-velocity dead reckoning measured no better: apartment s1 frames 380-560, 0.45 vs 0.44 m)
+        """No gyro: while lost the camera turns as the features matched to the previous frame say
+        (rotation only, slam.mono_init.rotation_between: a turn on the spot or onto a far view, where
+        nothing can be triangulated) or, without such matches, with the rotation of its last tracked
+        frames; it moves with their translation per frame, decaying by lost_decay a frame."""
+        if self.lost_decay <= 0:
+            return
+        if self._dr_since != self._lost_since:  # a new loss: self._T is the last tracked pose
+            self._dr_since, self._dr_gain, self._T_good = self._lost_since, 1.0, self._T.copy()
+        self._dr_gain *= self.lost_decay
+        step = np.eye(4)
+        R = self._frame_rotation()
+        if R is not None:
+            self._cv_rotvec = Rotation.from_matrix(R).as_rotvec()
+            self.stats["lost_rotation_frames"] += 1
+        step[:3, :3] = R if R is not None else Rotation.from_rotvec(self._dr_gain * self._cv_rotvec).as_matrix()
+        step[:3, 3] = self._dr_gain * self._cv_trans
+        self._T = self._T @ step
+
+    def _frame_rotation(self) -> np.ndarray | None:
+        """R_prev_cur of the camera from this frame's features matched to the previous frame's (in a
+        window around where the last rotation puts them), or None."""
+        prev, cur = self._prev_feats, self._cur_feats
+        if prev is None or cur is None or len(prev) < 30 or len(cur) < 30:
+            return None
+        R_pc = Rotation.from_rotvec(self._cv_rotvec).as_matrix()
+        ray = np.hstack([prev.uv, np.ones((len(prev), 1))]) @ np.linalg.inv(self.K).T @ R_pc  # R_pc^T ray
+        uv_pred = (ray @ self.K.T)[:, :2] / np.maximum(ray @ self.K.T, 1e-9)[:, 2:]
+        pi, fi = match_in_window(cur, uv_pred, prev.desc, self.lost_window_px)
+        res = rotation_between(prev.uv[pi], cur.uv[fi], self.K, seed=draw_seed(self.replay_draw, cur.uv[fi]))
+        return None if res is None else res[0].T  # bearing_cur = R_cur_prev bearing_prev
+
+    def _track_and_map(self, frame: Frame, feats: Features) -> TrackingStatus:
+        self._cur_feats = feats
+        status = super()._track_and_map(frame, feats)
+        self._prev_feats = feats
+        return status
+
+    def _search_wide(self, feats: Features) -> tuple | None:
+        """The local map searched in a wider window (lost_window_px) around the prediction, then
+        around the pose tracked last (the head may have turned back): the tracking answer, or None."""
+        if self.lost_window_px <= 0:
+            return None
+        for T_guess in (self._T, self._T_good):
+            res = self._track_local_map(feats, T_guess, self._ref_kf, self.lost_window_px, T_last=T_guess)
+            if res is not None:
+                return res
+        return None
 
     # ------------------------------------------------------------------------- initialization
     def _initialize(self, frame: Frame, feats: Features) -> TrackingStatus:
@@ -266,10 +351,6 @@ class MonoSlam(KeyframeSlam):
         self._make_initial_map(ref, frame, feats, pi[tv.good], fi[tv.good], tv)
         self._localize_init_frames()
         return TrackingStatus.RELOCALIZED if restart else TrackingStatus.TRACKING
-
-    def _start_init(self, frame: Frame, feats: Features) -> None:
-        self._init_ref = (frame, feats)
-        self._init_frames = []  # (entry in _frame_refs, features) of the frames since the reference
 
     def _localize_init_frames(self) -> None:
         """finish() poses for the frames between the two initial keyframes (answered `lost` online):
@@ -375,14 +456,28 @@ class MonoSlam(KeyframeSlam):
         return self.init_median_depth
 
     def _recover(self, frame: Frame, feats: Features) -> TrackingStatus:
+        self._cur_feats = feats
+        status = self._recover_mono(frame, feats)
+        self._prev_feats = feats
+        return status
+
+    def _start_init(self, frame: Frame, feats: Features) -> None:
+        self._init_ref = (frame, feats)
+        self._init_frames = []  # (entry in _frame_refs, features) of the frames since the reference
+        if self._reinit_from is not None:  # a restart's first keyframe is this frame, at the pose carried to it
+            self._reinit_from = (self._T.copy(), self._reinit_from[1])
+
+    def _recover_mono(self, frame: Frame, feats: Features) -> TrackingStatus:
         if self._reinit_from is not None:  # restarting: a relocalization into the old map still wins
-            res = self._relocalize(frame, feats)
+            self._dead_reckon()
+            res, via = self._search_wide(feats), "wide"
+            if res is None:
+                res, via = self._relocalize(frame, feats), "place"
             if res is None:
                 return self._initialize(frame, feats)
             self._reinit_from, self._init_ref = None, None
-            self.stats["relocalizations"] += 1
-            self._lost_since, self._velocity, self._T, self._frames_since_kf = None, np.eye(4), res[0], 0
-            self._link_weak = self.weak_reloc_links
+            self._relocalized(res, via)
+            self._link_weak = self.weak_reloc_links and via == "place"
             return TrackingStatus.RELOCALIZED
         lost_for = frame.t - self._lost_since
         reinit, self.reinit_after_s = self.reinit_after_s, np.inf  # keyframe_slam's restart needs depth
@@ -392,10 +487,22 @@ class MonoSlam(KeyframeSlam):
             self.reinit_after_s = reinit
         if status == TrackingStatus.RELOCALIZED and self._via == "place" and self.weak_reloc_links:
             self._link_weak = True
+        if status == TrackingStatus.LOST:
+            res = self._search_wide(feats)
+            if res is not None:
+                self._relocalized(res, "wide")
+                return TrackingStatus.RELOCALIZED
         if status == TrackingStatus.LOST and lost_for >= self.reinit_after_s:
             self._reinit_from = (self._T.copy(), self._map_unit())
             self._start_init(frame, feats)
         return status
+
+    def _relocalized(self, res: tuple, via: str) -> None:
+        """Tracking again at res's pose (found by `via`), as keyframe_slam's _recover ends a loss."""
+        self._n_tracked, self._via = res[2], via
+        self.stats["relocalizations"] += 1
+        self.stats["wide_relocalizations"] += via == "wide"
+        self._lost_since, self._velocity, self._T, self._frames_since_kf = None, np.eye(4), res[0], 0
 
     # ------------------------------------------------------------------------------ loops
     def _match_masked(self, desc_a: np.ndarray, desc_b: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -150,3 +150,36 @@ def epipolar_mask(T_c1_c0: np.ndarray, uv0: np.ndarray, uv1: np.ndarray, K: np.n
     norm = np.maximum(np.hypot(lines[:, 0], lines[:, 1]), 1e-12)
     d = np.abs(lines @ _homog(uv1).T) / norm[:, None]
     return (d < max_px[None, :]).astype(np.uint8)
+
+
+def rotation_between(uv0: np.ndarray, uv1: np.ndarray, K: np.ndarray, gate_px: float = 2.0,
+                     iterations: int = 100, min_inliers: int = 30, seed: int = 0) -> tuple[np.ndarray, np.ndarray] | None:
+    """The rotation R_c1_c0 (bearing_c1 = R bearing_c0) that best maps matched pixels uv0 -> uv1 (N,2)
+    of a camera that turned without moving (far points, or a turn on the spot: no parallax to
+    triangulate with), and its inlier mask; None with fewer than min_inliers within gate_px. RANSAC on
+    pairs of bearings (Kabsch), refitted on the consensus set."""
+    if len(uv0) < max(min_inliers, 2):
+        return None
+    Kinv = np.linalg.inv(K)
+    b0, b1 = _homog(uv0) @ Kinv.T, _homog(uv1) @ Kinv.T
+    b0 /= np.linalg.norm(b0, axis=1, keepdims=True)
+    b1 /= np.linalg.norm(b1, axis=1, keepdims=True)
+    cos_gate = np.cos(gate_px / K[0, 0])
+
+    def fit(sel):
+        U, _, Vt = np.linalg.svd(b1[sel].T @ b0[sel])
+        return U @ np.diag([1.0, 1.0, np.linalg.det(U @ Vt)]) @ Vt
+
+    rng = np.random.default_rng(seed)
+    best = np.zeros(len(uv0), bool)
+    for _ in range(iterations):
+        R = fit(rng.choice(len(uv0), 2, replace=False))
+        inl = np.einsum("ij,nj,ni->n", R, b0, b1) > cos_gate
+        if inl.sum() > best.sum():
+            best = inl
+    if best.sum() < min_inliers:
+        return None
+    for _ in range(2):  # refit on the consensus set
+        R = fit(best)
+        best = np.einsum("ij,nj,ni->n", R, b0, b1) > cos_gate
+    return (R, best) if best.sum() >= min_inliers else None

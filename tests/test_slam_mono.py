@@ -32,6 +32,8 @@ from slam_faults import FaultySystem
 # committed (lossless log): mono 3 36.2 mm (mono 2 29.1 mm, 0.75 % of the path; mono 1 44.0 mm); frames
 # out of order 146 mm, the answer inverted 373 mm (mono 2: 123 and 352 mm).
 ATE_BOUND_M = 0.07
+# rotation_between on the walk's frames 3 apart (frames 30-90): measured median 0.333, max 0.874 deg
+ROT_ERR_DEG = 1.2
 
 
 @pytest.fixture(scope="module")
@@ -287,3 +289,31 @@ def test_a_restart_from_a_keyframe_without_landmarks_keeps_a_finite_unit(recorde
         m.erase_landmark(int(lm))
     assert not np.isfinite(system._median_depth(5))
     assert system._map_unit() == pytest.approx(expected) and np.isfinite(expected)
+
+
+def test_rotation_between_frames_follows_the_head_where_nothing_triangulates(recorded):
+    """While lost, mono turns with the rotation of the features matched to the previous frame
+    (slam.mono_init.rotation_between): on the walk's frames, each frame against the one 3 frames
+    before (the walk's translation of those 0.2 s left in as the error it makes), within ROT_ERR_DEG
+    of the true rotation and closer to it than holding the pose; random second-view pixels give no
+    answer."""
+    from slam.mono_init import rotation_between
+
+    log = SensorLogReader(recorded)
+    frames = [(f, gt) for f, gt in log.frames(streams=frozenset({"left"}))][30:90:3]
+    K = log.rig_nominal.cameras["left"].intrinsics.K
+    fe = OrbFrontend(1000)
+    errs, turns = [], []
+    for (f0, g0), (f1, g1) in zip(frames[:-1], frames[1:]):
+        a, b = fe.extract(f0.left), fe.extract(f1.left)
+        pi, fi = match_in_window(b, a.uv, a.desc, 60.0)
+        R, inl = rotation_between(a.uv[pi], b.uv[fi], K)
+        G = inv_T(np.asarray(g1["T_world_left_optical"])) @ np.asarray(g0["T_world_left_optical"])  # true T_c1_c0
+        dR = G[:3, :3].T @ R
+        errs.append(np.degrees(np.arccos(np.clip((np.trace(dR) - 1) / 2, -1, 1))))
+        turns.append(np.degrees(np.arccos(np.clip((np.trace(G[:3, :3]) - 1) / 2, -1, 1))))
+    print("rotation error deg: median %.3f max %.3f; true rotation median %.3f" % (np.median(errs), np.max(errs), np.median(turns)))
+    assert np.max(errs) < ROT_ERR_DEG
+    assert np.median(errs) < 0.5 * np.median(turns)  # better than holding the pose (version 3's answer)
+    rng = np.random.default_rng(0)
+    assert rotation_between(a.uv[pi], rng.uniform(0, 300, (len(pi), 2)), K) is None
