@@ -39,9 +39,11 @@ recognition and relocalization are theirs, unchanged):
   recognition, to the keyframe before is weak in the Sim3 graph.
 - While lost (version 4) it turns with the rotation that the features matched to the previous frame
   give (rotation only: a turn on the spot or onto a new view leaves nothing to triangulate; no gyro)
-  and moves with its last tracked frames' translation per frame, decaying by `lost_decay` a frame;
-  each lost frame searches the local map at that pose and at the last tracked one in a
-  `lost_window_px` window, then the whole map by place recognition. Measured on office s1 (frames
+  and moves with its last tracked frames' translation per frame, decaying by `lost_decay` a frame
+  (matches searched within `lost_window_px` of where the last rotation puts the previous frame's
+  features); each lost frame tries the local map at that pose, then the whole map by place
+  recognition. (A search of the local map in that 60 px window, at the carried pose and at the last
+  tracked one, relocalized no frame on office s1, apartment s1 and warehouse s3: deleted.) Measured on office s1 (frames
   34-82 lost in a turn of 79 deg): the rotation since frame 22 is 2.1 deg off the truth at frame 82,
   where version 3's held pose is off by the whole turn. After `reinit_after_s` without a relocalization it initializes
   again from two views at least `init_min_frames` apart, at the pose carried to the reference frame,
@@ -95,8 +97,7 @@ class MonoSlam(KeyframeSlam):
                  triangulate_min_baseline: float = 0.05, init_min_frames: int = 4,
                  merge_min_inliers: int = 100, bridge_lost: bool = True, weak_reloc_links: bool = True,
                  loop_max_scale: float = 3.0, merge_max_scale: float = 10.0, loop_scale_min_pairs: int = 20,
-                 cull_min_obs: int = 3, lost_decay: float = 0.9, lost_window_px: float = 60.0,
-                 ba_fixed_kfs: int = 4, **options):
+                 cull_min_obs: int = 3, lost_decay: float = 0.9, lost_window_px: float = 60.0, **options):
         super().__init__(**{**self.map_defaults, **options})
         self.options.update(init_median_depth=init_median_depth, init_window_px=init_window_px,
                             init_max_age_s=init_max_age_s, init_min_points=init_min_points,
@@ -110,9 +111,6 @@ class MonoSlam(KeyframeSlam):
         if lost_decay > 0 or lost_window_px > 0:  # listed only where on: the kept replays' keys stay valid
             self.options.update(lost_decay=lost_decay, lost_window_px=lost_window_px)
         self.lost_decay, self.lost_window_px = lost_decay, lost_window_px
-        if ba_fixed_kfs != 4:
-            self.options["ba_fixed_kfs"] = ba_fixed_kfs
-        self.ba_fixed_kfs = ba_fixed_kfs  # covisible keyframes held fixed around the local BA's window
         self.cull_min_obs = cull_min_obs
         self.init_median_depth, self.init_window_px, self.init_max_age_s = init_median_depth, init_window_px, init_max_age_s
         self.init_min_points, self.init_min_parallax_deg = init_min_points, init_min_parallax_deg
@@ -146,12 +144,10 @@ class MonoSlam(KeyframeSlam):
         self._cv_rotvec, self._cv_trans = np.zeros(3), np.zeros(3)  # smoothed motion per frame (camera frame)
         self._dr_since: float | None = None  # the loss _dead_reckon is carrying the pose through
         self._dr_gain = 1.0
-        self._T_good = np.eye(4)  # the last tracked pose before the loss
         self._prev_feats: Features | None = None  # the previous frame's and this frame's, for _frame_rotation
         self._cur_feats: Features | None = None
         self.stats.update(initializations=[], loop_scale=[], map_merges=0, loop_sim3_failed=0,
-                          loop_scale_rejected=0, wide_relocalizations=0,
-                          lost_rotation_frames=0)
+                          loop_scale_rejected=0, lost_rotation_frames=0)
 
     def finish(self) -> Trajectory:
         """keyframe_slam's final trajectory, with the frames lost between two posed ones (held at the
@@ -238,9 +234,6 @@ class MonoSlam(KeyframeSlam):
             self._link_weak = False
         return kf_id
 
-    def _ba_problem(self, window: list[int]):
-        return self.ba.snapshot(self.map, window, n_fixed=self.ba_fixed_kfs)
-
     def _apply_ba(self, res) -> None:
         super()._apply_ba(res)
         if self.cull_min_obs > 2:
@@ -285,7 +278,7 @@ class MonoSlam(KeyframeSlam):
         if self.lost_decay <= 0:
             return
         if self._dr_since != self._lost_since:  # a new loss: self._T is the last tracked pose
-            self._dr_since, self._dr_gain, self._T_good = self._lost_since, 1.0, self._T.copy()
+            self._dr_since, self._dr_gain = self._lost_since, 1.0
         self._dr_gain *= self.lost_decay
         step = np.eye(4)
         R = self._frame_rotation()
@@ -314,17 +307,6 @@ class MonoSlam(KeyframeSlam):
         status = super()._track_and_map(frame, feats)
         self._prev_feats = feats
         return status
-
-    def _search_wide(self, feats: Features) -> tuple | None:
-        """The local map searched in a wider window (lost_window_px) around the prediction, then
-        around the pose tracked last (the head may have turned back): the tracking answer, or None."""
-        if self.lost_window_px <= 0:
-            return None
-        for T_guess in (self._T, self._T_good):
-            res = self._track_local_map(feats, T_guess, self._ref_kf, self.lost_window_px, T_last=T_guess)
-            if res is not None:
-                return res
-        return None
 
     # ------------------------------------------------------------------------- initialization
     def _initialize(self, frame: Frame, feats: Features) -> TrackingStatus:
@@ -470,14 +452,13 @@ class MonoSlam(KeyframeSlam):
     def _recover_mono(self, frame: Frame, feats: Features) -> TrackingStatus:
         if self._reinit_from is not None:  # restarting: a relocalization into the old map still wins
             self._dead_reckon()
-            res, via = self._search_wide(feats), "wide"
-            if res is None:
-                res, via = self._relocalize(frame, feats), "place"
+            res = self._relocalize(frame, feats)
             if res is None:
                 return self._initialize(frame, feats)
             self._reinit_from, self._init_ref = None, None
-            self._relocalized(res, via)
-            self._link_weak = self.weak_reloc_links and via == "place"
+            self.stats["relocalizations"] += 1
+            self._lost_since, self._velocity, self._T, self._frames_since_kf = None, np.eye(4), res[0], 0
+            self._link_weak = self.weak_reloc_links
             return TrackingStatus.RELOCALIZED
         lost_for = frame.t - self._lost_since
         reinit, self.reinit_after_s = self.reinit_after_s, np.inf  # keyframe_slam's restart needs depth
@@ -487,22 +468,10 @@ class MonoSlam(KeyframeSlam):
             self.reinit_after_s = reinit
         if status == TrackingStatus.RELOCALIZED and self._via == "place" and self.weak_reloc_links:
             self._link_weak = True
-        if status == TrackingStatus.LOST:
-            res = self._search_wide(feats)
-            if res is not None:
-                self._relocalized(res, "wide")
-                return TrackingStatus.RELOCALIZED
         if status == TrackingStatus.LOST and lost_for >= self.reinit_after_s:
             self._reinit_from = (self._T.copy(), self._map_unit())
             self._start_init(frame, feats)
         return status
-
-    def _relocalized(self, res: tuple, via: str) -> None:
-        """Tracking again at res's pose (found by `via`), as keyframe_slam's _recover ends a loss."""
-        self._n_tracked, self._via = res[2], via
-        self.stats["relocalizations"] += 1
-        self.stats["wide_relocalizations"] += via == "wide"
-        self._lost_since, self._velocity, self._T, self._frames_since_kf = None, np.eye(4), res[0], 0
 
     # ------------------------------------------------------------------------------ loops
     def _match_masked(self, desc_a: np.ndarray, desc_b: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
