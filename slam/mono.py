@@ -43,12 +43,13 @@ recognition and relocalization are theirs, unchanged):
   (matches searched within `lost_window_px` of where the last rotation puts the previous frame's
   features); each lost frame tries the local map at that pose, then the whole map by place
   recognition. (A search of the local map in that 60 px window, at the carried pose and at the last
-  tracked one, relocalized no frame on office s1, apartment s1 and warehouse s3: deleted.) Measured on office s1 (frames
-  34-82 lost in a turn of 79 deg): the rotation since frame 22 is 2.1 deg off the truth at frame 82,
-  where version 3's held pose is off by the whole turn. After `reinit_after_s` without a relocalization it initializes
-  again from two views at least `init_min_frames` apart, at the pose carried to the reference frame,
-  with the unit of the old map (the median depth of its last keyframe's landmarks), joined to it by a
-  weak chain edge. finish() places the frames lost between two posed ones on the straight line
+  tracked one, relocalized no frame on office s1, apartment s1 and warehouse s3: deleted.) Measured
+  on office s1 (frames 34-82 lost in a turn of 79 deg): the rotation since frame 22 is 2.1 deg off
+  the truth at frame 82, where version 3's held pose is off by the whole turn; on warehouse s3 the
+  map restarted after a loss in a turn lies 6.3 deg from the rest (version 3: 139.6 deg), final ATE
+  1.577 -> 0.427 m. After `reinit_after_s` without a relocalization it initializes again from two
+  views at least `init_min_frames` apart, at the pose carried to the reference frame, with the unit of
+  the old map (the median depth of its last keyframe's landmarks), joined to it by a weak chain edge. finish() places the frames lost between two posed ones on the straight line
   between those (`bridge_lost`).
 """
 
@@ -64,10 +65,10 @@ from harness.types import Frame, RigInfo, TrackingStatus, Trajectory
 from slam.frontend import Features, closest_per_train, match_in_window
 from slam.keyframe_slam import KeyframeSlam, inv_T
 from slam.map import Keyframe
-from slam.pnp import draw_seed
 from slam.mono_init import (_CHI2_1DOF, _CHI2_2DOF, check_points, epipolar_mask, initialize_two_view,
                             rotation_between, triangulate)
 from slam.mono_sim3 import optimize_sim3_graph, sim3_inv, sim3_scale
+from slam.pnp import draw_seed
 
 # keyframe_slam's defaults that mean something else without metric depth (see each comment)
 _MONO_DEFAULTS = {
@@ -108,8 +109,7 @@ class MonoSlam(KeyframeSlam):
                             bridge_lost=bridge_lost, weak_reloc_links=weak_reloc_links,
                             loop_max_scale=loop_max_scale, merge_max_scale=merge_max_scale,
                             loop_scale_min_pairs=loop_scale_min_pairs, cull_min_obs=cull_min_obs)
-        if lost_decay > 0 or lost_window_px > 0:  # listed only where on: the kept replays' keys stay valid
-            self.options.update(lost_decay=lost_decay, lost_window_px=lost_window_px)
+        self.options.update(lost_decay=lost_decay, lost_window_px=lost_window_px)
         self.lost_decay, self.lost_window_px = lost_decay, lost_window_px
         self.cull_min_obs = cull_min_obs
         self.init_median_depth, self.init_window_px, self.init_max_age_s = init_median_depth, init_window_px, init_max_age_s
