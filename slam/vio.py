@@ -65,6 +65,12 @@ window 0.6-1.8 m as a block, and the map pose with it (online error 1.0 -> 7.2 m
 local BA answer that moves a keyframe more than `ba_max_move_m` (0.5 m) is not applied
 (stats["ba_refused"]); on corridor s3 the first such refusal kept the cascade from starting.
 
+Version 9 (session 11): stereo 7's two-view loop gate (`loop_two_view_deg` 2.5 deg, slam.keyframe_slam
+_two_view_pose: the candidate keyframe's own stereo points PnP'd to the loop keyframe's pixels). On
+apartment s1 --dynamic 3 it refused vio 8's wrong loop 228 -> 3757 (two-view 7.0 deg from the map's
+loop pose); the other (217 -> 3112, 6-8 deg off the truth) agrees with its two-view pose to 0.8 deg and
+passes. Office s1 replays to vio 8's figures (its closing loop kept).
+
 IMU samples with a non-finite value or a stamp not after the last accepted one are dropped and
 counted in stats["imu_rejected"] (metrics.json slam.imu_rejected). Frame stamps are taken as the IMU's
 clock plus `camera_imu_time_offset_s` (the offset, when known, is compensated).
@@ -94,21 +100,24 @@ _R_CAM_FORWARD = np.array([[0.0, -1.0, 0.0], [0.0, 0.0, -1.0], [1.0, 0.0, 0.0]])
 class VioSlam(StereoSlam):
     name = "vio"
     streams: frozenset[str] = frozenset({"left", "right", "imu"})
-    version = "8"  # 2: the visual-inertial local BA; 3: steps held to the IMU, landmarks to 8 m, accel bias priors, MAP_DEFAULTS;
+    version = "9"  # 2: the visual-inertial local BA; 3: steps held to the IMU, landmarks to 8 m, accel bias priors, MAP_DEFAULTS;
     # 4: reinitialization at once at the IMU's pose, the walking velocity while blind, loops across reinits, the gyro's loop check;
     # 5: no IMU factor between keyframes across an outage beyond max_blind_s, the blind walking velocity turned with the heading;
     # 6: a restart's pose snapped to a rotation once measurably non-rigid (5 wherever no snap happens);
     # 7: the smoother keeps the nearest rotation of every start pose itself (no snap gate), round-off;
-    # 8: a local BA answer that moves a keyframe more than ba_max_move_m is not applied
+    # 8: a local BA answer that moves a keyframe more than ba_max_move_m is not applied;
+    # 9: stereo 7's two-view loop gate (loop_two_view_deg 2.5)
     # stereo's map settings (loop fusion, the global BA in finish()) but not its smoothed report: on
     # office/apartment/warehouse s1 the raw map pose had fewer bad frames (14.8/6.7/5.8 %) than the
     # smoothed one (28.8 % on office); landmarks to the stereo range's 8 m, not 6: warehouse s1's aisles
     # left 40-55 features nearer than 6 m at 24 s (200+ with depth) and vio v2 lost the map there
     # (version 4) a new keyframe at the IMU's pose as soon as a lost frame cannot be placed (stereo waits
     # 1 s, dead-reckoning), and loops across those reinitializations held for 3 agreeing keyframes:
-    # office s1's closing loop (1.66 m of correction after 10 reinitializations, 2-6 cm off the truth)
+    # office s1's closing loop (1.66 m of correction after 10 reinitializations, 2-6 cm off the truth);
+    # (version 9) stereo's two-view loop gate: on --dynamic 3 it refused one of vio 8's two wrong loops
     map_defaults: ClassVar[dict] = {**MAP_DEFAULTS, "smooth_report": False, "max_depth_m": 8.0, "reinit_after_s": 0.0,
-                                    "loop_reinit_corr_m": 0.5, "loop_reinit_confirm": 3}
+                                    "loop_reinit_corr_m": 0.5, "loop_reinit_confirm": 3,
+                                    "loop_two_view_deg": 2.5}
 
     def __init__(self, init_window_s: float = 2.0, smoother_lag_s: float = 2.0, imu_noise_scale: float = 5.0,
                  visual_rot_sigma_deg: float = 0.3, visual_pos_sigma_m: float = 0.03, max_blind_s: float = 3.0,

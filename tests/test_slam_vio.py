@@ -321,6 +321,8 @@ def test_vio_takes_its_own_map_defaults():
     assert not VioSlam(global_ba=False).global_ba
     # version 4: a lost frame starts a new keyframe at once at the IMU's pose (stereo waits 1 s)
     assert vio.reinit_after_s == 0.0 and stereo.reinit_after_s == 1.0 and vio.loop_reinit_corr_m == 0.5
+    # version 9: stereo 7's two-view loop gate
+    assert vio.loop_two_view_deg == stereo.loop_two_view_deg == 2.5
 
 
 def test_the_walking_velocity_holds_the_imu_alone_through_an_outage():
