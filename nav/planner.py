@@ -18,6 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from harness.metrics.navigation import path_length_m
+
 PLANNERS = ("rrtconnect", "rrtstar", "informedrrtstar", "bitstar", "prmstar")
 DEFAULT_PLANNER = "rrtconnect"
 
@@ -293,9 +295,9 @@ class GridPlanner:
             if xy is False:  # nothing in the whole budget: more tries would only spend it again
                 break
             found = True
-            if xy is not None and (best is None or _length(xy) < _length(best)):
+            if xy is not None and (best is None or path_length_m(xy) < path_length_m(best)):
                 best = xy
-            if best is not None and (optimal or _length(best) <= 1.02 * float(np.linalg.norm(goal - start))):
+            if best is not None and (optimal or path_length_m(best) <= 1.02 * float(np.linalg.norm(goal - start))):
                 break  # as short as the straight line allows (or an optimal planner's): another try cannot do better
         if best is not None:  # string-pulled on the checker grid, so it keeps the checker's clearance
             pulled = shortcut(check, origin + np.array([c0, r0]) * res, res, best)
@@ -400,10 +402,6 @@ def _connected(check: np.ndarray, c0: int, r0: int, origin: np.ndarray, res: flo
         return True  # an end the box does not hold as free: let the search and its checks say
     labels, _ = ndimage.label(box, structure=np.ones((3, 3), dtype=bool))
     return bool(labels[sr, sc] == labels[gr, gc])
-
-
-def _length(path_xy: np.ndarray) -> float:
-    return float(np.sum(np.linalg.norm(np.diff(path_xy, axis=0), axis=1)))
 
 
 def _states_xy(path, start: np.ndarray, goal: np.ndarray) -> np.ndarray:

@@ -32,6 +32,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from harness.metrics.navigation import path_length_m
 from harness.types import wrap_angle
 
 
@@ -179,7 +180,7 @@ def _corner_plan(run_in: np.ndarray, run_out: np.ndarray, lim: MotionLimits) -> 
     d_out = dy / math.sin(turn)
     d_in = dx - d_out * math.cos(turn)
     cut = float(np.min(np.linalg.norm(xy - [d_in, 0.0], axis=1)))  # inside the vertex, per unit speed
-    room = 0.45 * min(_length(run_in), _length(run_out))
+    room = 0.45 * min(path_length_m(run_in), path_length_m(run_out))
     v = min(lim.v_max, lim.corner_deviation_m / max(cut, 1e-9), room / max(d_in, d_out, 1e-9))
     if v < lim.corner_v_min:
         return None
@@ -194,7 +195,7 @@ def _build(runs, corners, path, yaw0, lim, final_yaw, v0, keep_going_rad, yaw_ra
         c_in = corners[k - 1] if k > 0 else None
         c_out = corners[k] if k < len(corners) else None
         s_start = c_in.d_out if c_in else 0.0
-        s_end = _length(run) - (c_out.d_in if c_out else 0.0)
+        s_end = path_length_m(run) - (c_out.d_in if c_out else 0.0)
         v_out = c_out.speed if c_out else 0.0
         if c_in is not None:
             v_start = c_in.speed  # the curve ended on this run's heading at its speed
@@ -304,10 +305,6 @@ def _collinear_runs(path: np.ndarray, tol_rad: float) -> list[np.ndarray]:
             start = i
     runs.append(path[start:])
     return runs
-
-
-def _length(path: np.ndarray) -> float:
-    return float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1)))
 
 
 def _point_along(vertices: np.ndarray, s: float) -> np.ndarray:
