@@ -12,11 +12,8 @@ Modes, one per camera tick:
 - plan: plan on the inflated grid from the current pose to the goal, time the path, follow it;
 - follow: track the trajectory; replan when the map blocks the rest of the path (someone walked in,
   a wall came into view) or the robot strays from it; stop when within `arrive_radius_m` of the goal;
-  (off by default, `commit_shorter` > 0: a replan that the map did not force keeps the current route
-  while it is free unless the new one is clearly shorter);
-- lost: the SLAM status says lost: stop translating (off by default, `lost_stand_s` > 0: stand still
-  that long first) and turn in place slowly until it tracks again (a rotating camera re-finds mapped
-  texture), then replan;
+- lost: the SLAM status says lost: stop translating and turn in place slowly until it tracks again (a
+  rotating camera re-finds mapped texture), then replan;
 - backoff: stuck (no progress while commanded forward) or the pose inside an inflated obstacle: step
   back for a moment, forget the map near the robot (it may hold stale or wrong cells) and replan.
 A failed plan is retried: the first failure of a goal forgets the sensed map beyond `clear_outside_m`
@@ -34,9 +31,8 @@ events.jsonl).
 
 SLAM in the loop: a jump of the estimate (more than `jump_m` or `jump_rad` beyond what the last command
 moved in one tick) walks at `jump_speed_scale` of the speed for `jump_slow_s`; a big one (`big_jump_m`,
-`big_jump_rad`, or a relocalization: a loop closure's correction; off by default, `reloc_needs_motion`:
-only a relocalization that moved it beyond `jump_m` / `jump_rad`) also decays the map (it was built
-where the old estimate put it) and replans.
+`big_jump_rad`, or a relocalization: a loop closure's correction) also decays the map (it was built
+where the old estimate put it: believed less, walls kept until seen through, nav/grid.py) and replans.
 Arrival: the navigator stops when the estimate is within `arrive_centre_m` of the goal, or within
 `arrive_radius_m` once `settle_s` have passed since it first came that close (so it stops near the
 goal's centre, not on the edge of a radius, leaving the estimate's error the most room).
@@ -54,7 +50,7 @@ from harness.types import Frame, NavTask, Pose2D, WalkCommand, wrap_angle
 from nav.follower import CommandLimits, StuckDetector, TrajectoryFollower
 from nav.grid import GridConfig, OccupancyGrid
 from nav.interface import NavDisplay
-from nav.planner import GridPlanner, PlannerConfig, PlanningError, densify, path_is_free, seed_ompl
+from nav.planner import GridPlanner, PlannerConfig, PlanningError, densify, seed_ompl
 from nav.trajectory import MotionLimits, time_path, turn_in_place
 
 LOST_STATUSES = frozenset({"lost"})
@@ -69,10 +65,6 @@ class NavConfig:
     max_plan_failures: int = 6
     plan_retry_s: float = 1.0  # after a failed plan, the next try this much later (looking around meanwhile)
     lost_turn_rate: float = 0.3  # rad/s while re-acquiring tracking
-    # lost: stand still this long before turning (the camera keeps the view it lost on, and turning in
-    # place is where both rgbd and vio go wrong most: session 8's window table, 7-46 % bad windows).
-    # 0: off (turn at once). Session 10 measured it with commit_shorter and reloc_needs_motion, not better.
-    lost_stand_s: float = 0.0
     backoff_s: float = 2.0
     backoff_speed_mps: float = 0.12
     clear_radius_m: float = 1.0  # forgotten around the robot after getting stuck
@@ -110,17 +102,9 @@ class NavConfig:
     # Slower for a moment after a jump. Of 73 jumps with vio 5 on apartment + office s2-s4 (the lead's
     # session 9 runs) the estimate's error fell at 41 and rose at 22 (|change| > 1 cm): most are
     # corrections; these 3 s at half speed slowed 2-19 % of those episodes (1.5 s at 0.7 was measured
-    # in session 10 with the options below: not better).
+    # in session 10: not better).
     jump_slow_s: float = 3.0
     jump_speed_scale: float = 0.5
-    # A relocalization that moved the pose no more than jitter is no jump (vio 5 says "relocalized" at
-    # loop closures that move it 1-4 cm, mid-scan on apartment s2, s3: the map decayed during the first
-    # look around). False: every relocalization is a big jump (the default, measured best so far).
-    reloc_needs_motion: bool = False
-    # Route commitment (> 0 on): a replan that the map did not force (after an estimate jump, tracking
-    # again, the trajectory ended short) keeps the rest of the current route while it is free, unless the
-    # new plan is shorter than this share of it (RRT-Connect's random routes switch at replans). 0: off.
-    commit_shorter: float = 0.0
 
 
 class OmplNavigator:
@@ -216,7 +200,9 @@ class OmplNavigator:
             self._slow_until = t + self.cfg.jump_slow_s
         jumped = jump == "big"
         if jumped:
+            before = int(self.grid.occupied.sum())
             self.grid.decay(self.cfg.jump_decay)
+            self.events[-1]["occupied_cells"] = [before, int(self.grid.occupied.sum())]  # the jump's event: what the decay left
         if frame is not None and frame.depth is not None and not lost:
             import time
 
@@ -247,7 +233,7 @@ class OmplNavigator:
         moved = math.hypot(pose.x - p0.x, pose.y - p0.y) - dt * math.hypot(c.vx, c.vy)
         turned = abs(float(wrap_angle(pose.yaw - p0.yaw))) - dt * abs(c.yaw_rate)
         relocalized = status == "relocalized" and self._last_status != "relocalized"
-        if moved <= self.cfg.jump_m and turned <= self.cfg.jump_rad and (self.cfg.reloc_needs_motion or not relocalized):
+        if moved <= self.cfg.jump_m and turned <= self.cfg.jump_rad and not relocalized:
             return None
         big = relocalized or moved > self.cfg.big_jump_m or turned > self.cfg.big_jump_rad
         self._event(t, "nav_pose_jump", moved_m=round(float(moved), 3), turned_rad=round(float(turned), 3),
@@ -265,11 +251,8 @@ class OmplNavigator:
             return WalkCommand(stop=True)
         if lost:
             if self.mode != "lost":
-                self._event(t, "nav_lost", reason="SLAM lost: " + ("standing, then " if self.cfg.lost_stand_s > 0 else "")
-                            + "turning in place to re-acquire")
+                self._event(t, "nav_lost", reason="SLAM lost: turning in place to re-acquire")
                 self._set_mode("lost", t)
-            if t - self._mode_since < self.cfg.lost_stand_s:
-                return WalkCommand(0.0, 0.0, 0.0)
             return WalkCommand(0.0, 0.0, self.cfg.lost_turn_rate)
         if self.mode == "lost":
             self._event(t, "nav_replan", reason="SLAM tracking again")
@@ -421,7 +404,6 @@ class OmplNavigator:
         if res.path_xy is None:
             return res.reason, True
         path = res.path_xy if start is here else np.vstack([here, res.path_xy])
-        path = path if through_people else self._committed(t, here, path, blocked)
         self._last_plan_t = t
         traj = time_path(path, pose.yaw, self.limits, v0=max(self._last_cmd.vx, 0.0), keep_going_rad=self.cfg.keep_going_rad,
                          yaw_rate0=self._last_cmd.yaw_rate if abs(self._last_cmd.vx) < 0.05 else 0.0)
@@ -438,20 +420,6 @@ class OmplNavigator:
                     length_m=round(path_length_m(path), 3),
                     **({"through_people": True} if through_people else {}))
         return None
-
-    def _committed(self, t: float, here: np.ndarray, new_path: np.ndarray, blocked: np.ndarray) -> np.ndarray:
-        """The route to follow: the rest of the current one (from here) while every cell it crosses is
-        free on `blocked` and new_path is not shorter than `commit_shorter` of it, else new_path."""
-        if self.cfg.commit_shorter <= 0 or self.path is None or self._through_people:
-            return new_path
-        old = np.vstack([here, _rest_of_path(self.path, here)])
-        old_m, new_m = path_length_m(old), path_length_m(new_path)
-        if new_m < self.cfg.commit_shorter * old_m or not path_is_free(blocked, self.grid.origin_xy,
-                                                                     self.grid_cfg.resolution_m, old):
-            return new_path
-        if abs(new_m - old_m) > 0.05:
-            self._event(t, "nav_keep_route", length_m=round(old_m, 3), new_length_m=round(new_m, 3))
-        return old
 
     def _free_ends(self, here: np.ndarray, blocked: np.ndarray):
         """(start, goal, None) to plan between on `blocked`: the pose and the goal, each moved to the
@@ -543,6 +511,29 @@ class OmplNavigator:
 
     def stats(self) -> dict:
         return {"plan_ms": list(self.plan_ms)}
+
+    def snapshot(self) -> dict[str, np.ndarray]:
+        """What it believes now, as arrays for np.savez (a fall's diagnosis: were the wall and the chair
+        on the map, where did the plan go): the log-odds and the planner's blocked cells over the known
+        box plus the inflation (start frame; cell (0, 0) of the crop at `origin_xy`, m), the path
+        followed, the pose and goal it steered by, the mode; empty before reset()."""
+        g = getattr(self, "grid", None)
+        if g is None:
+            return {}
+        r0, r1, c0, c1 = g._touched
+        pad = int(math.ceil(g.cfg.inflation_m / g.cfg.resolution_m)) + 2
+        r0, c0 = max(r0 - pad, 0), max(c0 - pad, 0)
+        r1, c1 = max(min(r1 + pad, g.shape[0]), r0), max(min(c1 + pad, g.shape[1]), c0)
+        t, x, y, yaw, status = self.poses[-1] if self.poses else (np.nan, np.nan, np.nan, np.nan, "")
+        blocked = g.inflated_for_planning(np.array([x, y]) if self.poses else np.zeros(2), self.cfg.people_near_m)
+        goal = getattr(self, "goal", None)
+        return {"logodds": g.logodds[r0:r1, c0:c1].copy(), "blocked": blocked[r0:r1, c0:c1].copy(),
+                "origin_xy": g.cell_to_world(r0, c0), "resolution_m": np.float64(g.cfg.resolution_m),
+                "occupied_logodds": np.float64(g.cfg.occupied_logodds),
+                "path_xy": np.zeros((0, 2)) if getattr(self, "path", None) is None else np.asarray(self.path, dtype=float),
+                "pose": np.array([t, x, y, yaw]), "status": np.array(status),
+                "goal_xy": np.full(2, np.nan) if goal is None else np.asarray(goal, dtype=float),
+                "goal_index": np.int64(self.goal_index), "mode": np.array(self.mode)}
 
     def display_state(self, grid: bool = True) -> NavDisplay | None:
         """Its plan and (grid=True) its occupancy grid, start frame, for the recording (read only)."""

@@ -51,6 +51,8 @@ def run_one(scene: str, seed: int, goals: int, slam: str, planner: str, dynamic:
     with open(ep.dir / "nav_poses.csv", "w") as f:
         f.write("t,x,y,yaw,status\n")
         f.writelines(f"{t:.4f},{x:.4f},{y:.4f},{yaw:.4f},{st}\n" for t, x, y, yaw, st in getattr(nav, "poses", []))
+    if m["status"] == "fell" and hasattr(nav, "snapshot"):  # what it saw and planned when it fell
+        np.savez_compressed(ep.dir / "nav_at_fall.npz", **nav.snapshot())
     log = getattr(ep.slam.system, "frame_log", None)  # keyframe systems: per frame status, features, how tracked
     if log:
         (ep.dir / "slam_frames.jsonl").write_text("".join(json.dumps(list(map(_plain, r))) + "\n" for r in log))
@@ -136,6 +138,7 @@ def offline(scenes_: list[str], seeds: list[int], goals: int, planners: list[str
     """The planners on the known maps (see the module docstring); the table as text."""
     import scenes
     from harness.tasks import RNG_GOALS
+    from harness.metrics.navigation import path_length_m
     from harness.tasks.pointnav import geodesic_m, sample_goals
     from nav.grid import GridConfig
     from nav.planner import GridPlanner, PlannerConfig, path_is_free, seed_ompl
@@ -158,7 +161,7 @@ def offline(scenes_: list[str], seeds: list[int], goals: int, planners: list[str
                     cell["legs"] += 1
                     cell["ms"].append(r.plan_ms)
                     ok = r.path_xy is not None and path_is_free(blocked, fm.origin_xy, fm.resolution_m, r.path_xy)
-                    length = float(np.sum(np.linalg.norm(np.diff(r.path_xy, axis=0), axis=1))) if ok else np.inf
+                    length = path_length_m(r.path_xy) if ok else np.inf
                     cell["ok"] += ok
                     cell["spl"].append(geo / max(length, geo) if ok else 0.0)
     lines = ["planner          legs  planned  plan SPL  plan p50/p95 ms   (offline: known maps, no walking)"]

@@ -79,26 +79,6 @@ def test_slam_lost_turns_in_place_then_replans_when_tracking_again():
     assert nav.mode == "follow"
 
 
-def test_lost_stand_s_stands_before_turning_and_reloc_needs_motion_ignores_a_still_relocalization():
-    nav = navigator([[7.5, -0.5]], rooms_grid(), tuning={"lost_stand_s": 2.0, "reloc_needs_motion": True})
-    nav._t = 0.0
-    pose, _ = drive(nav, Pose2D(0.0, -1.0, 0.0), steps=30)
-    pose, lost = drive(nav, pose, status="lost", steps=15 * 3)
-    stand = int(nav.cfg.lost_stand_s * 15)
-    assert all(c.vx == 0.0 and c.vy == 0.0 and c.yaw_rate == 0.0 for c in lost[:stand])  # stands first ...
-    assert all(c.vx == 0.0 and c.vy == 0.0 and c.yaw_rate > 0.0 for c in lost[stand + 1:])  # ... then turns
-    drive(nav, pose, status="tracking", steps=15)
-    nav.drain_events()
-    drive(nav, nav._last_pose[1], status="relocalized", steps=1)  # relocalized where it was: no jump
-    assert not any(e["type"] == "nav_pose_jump" for e in nav.drain_events())
-    drive(nav, nav._last_pose[1], status="tracking", steps=1)
-    assert not nav.drain_events()
-    p = nav._last_pose[1]
-    drive(nav, Pose2D(p.x + 0.1, p.y, p.yaw), status="relocalized", steps=1)  # ... 0.1 m away: a big one
-    jumps = [e for e in nav.drain_events() if e["type"] == "nav_pose_jump"]
-    assert len(jumps) == 1 and "map decayed" in jumps[0]["reason"]
-
-
 def test_unreachable_goal_ends_as_failed_with_a_reason():
     g = rooms_grid()
     g.mark_occupied(np.array([[3.0, y] for y in np.arange(1.4, 2.6, 0.025)]))  # the door closed
@@ -142,30 +122,11 @@ def test_an_estimate_jump_decays_the_map_replans_and_slows_down():
     jumped = Pose2D(pose.x + 0.25, pose.y, pose.yaw)  # a loop closure moves the estimate 0.25 m
     _, after = drive(nav, jumped, steps=15)
     kinds = [e["type"] for e in nav.drain_events()]
-    assert kinds[0] == "nav_pose_jump" and "nav_plan" in kinds[1:3]  # (nav_keep_route before it: same route)
+    assert kinds[0] == "nav_pose_jump" and kinds[1] == "nav_plan"
     assert abs(nav.grid.logodds[seen] - 3.0 * nav.cfg.jump_decay) < 1e-6  # the old sensed map is believed less
     assert nav.grid.occupied[nav.grid.world_to_cell(np.array([3.0, 0.0]))]  # the given map is kept
     slow = int(nav.cfg.jump_slow_s * 15)
     assert max(c.vx for c in after[:slow]) <= nav.cfg.jump_speed_scale * 0.5 + 1e-9  # below the 0.5 m/s cap a while
-
-
-def test_commit_shorter_keeps_the_route_at_a_replan_the_map_did_not_force_not_at_one_it_did():
-    from nav.planner import path_is_free
-
-    nav = navigator([[7.5, -0.5]], rooms_grid(), tuning={"commit_shorter": 0.85})
-    nav._t = 0.0
-    pose, _ = drive(nav, Pose2D(0.0, -1.0, 0.0), steps=15 * 3)
-    old = nav.path.copy()
-    nav._set_mode("plan", nav._t)  # as after a jump or a loss: the map is the same
-    drive(nav, pose, steps=1)
-    assert nav.mode == "follow" and np.allclose(nav.path[-len(old) + 1:], old[1:])  # the rest of the same route
-    mid = 0.5 * (old[-2] + old[-1])
-    nav.grid.mark_occupied(np.array([mid + [dx, dy] for dx in (-0.05, 0, 0.05) for dy in (-0.05, 0, 0.05)]))
-    blocked = nav.grid.inflated_for_planning(np.array([pose.x, pose.y]), nav.cfg.people_near_m)
-    assert not path_is_free(blocked, nav.grid.origin_xy, nav.grid.cfg.resolution_m, old[1:])
-    nav._set_mode("plan", nav._t)
-    drive(nav, pose, steps=1)
-    assert nav.mode == "follow" and path_is_free(blocked, nav.grid.origin_xy, nav.grid.cfg.resolution_m, nav.path)
 
 
 def test_arrives_near_the_goal_with_a_jittering_estimate_once_it_has_settled():
@@ -313,3 +274,16 @@ def test_a_held_reference_stands_still_so_the_base_does_not_turn_on_the_spot_tow
     assert max(abs(c.yaw_rate) for c in cmds) < 1e-9 and max(abs(c.vx) for c in cmds) < 1e-9
     moving = [f.command(10 + k / 15, pose) for k in range(1, 15)]  # released: the reference runs again
     assert f.tau > 0.5 and moving[-1].vx > 0.1
+
+
+def test_snapshot_holds_the_map_the_plan_and_the_pose_it_steered_by(tmp_path):
+    nav = navigator([[7.5, -0.5]], rooms_grid())
+    nav._t = 0.0
+    pose, _ = drive(nav, Pose2D(0.0, -1.0, 0.0), steps=30)
+    np.savez_compressed(tmp_path / "nav_at_fall.npz", **nav.snapshot())  # as bench_nav writes it at a fall
+    z = np.load(tmp_path / "nav_at_fall.npz")
+    assert np.array_equal(z["path_xy"], nav.path) and str(z["mode"]) == "follow" and int(z["goal_index"]) == 0
+    assert np.allclose(z["pose"][1:3], nav.poses[-1][1:3])
+    c, r = np.rint((np.array([5.51, -0.49]) - z["origin_xy"]) / z["resolution_m"]).astype(int)
+    assert z["logodds"][r, c] > z["occupied_logodds"] and z["blocked"][r, c]  # the box in room 2, in the crop
+    assert z["logodds"].size < nav.grid.logodds.size / 4  # the known part only
