@@ -82,6 +82,9 @@ class GridConfig:
     # an obstacle hit above this is seen by a level camera from 0.6 m on (1.58 m up, 30 deg half view):
     # rays may clear it when it has gone; one never hit above it may be low and unseen when near
     tall_m: float = 1.2
+    # where decay() leaves an occupied cell: above occupied_logodds by half a miss, so that one miss
+    # clears it and one hit brings it back to well occupied
+    decayed_occupied_logodds: float = 0.8
     robot_radius_m: float = ROBOT_RADIUS_M
     safety_margin_m: float = SAFETY_MARGIN_M
 
@@ -244,8 +247,16 @@ class OccupancyGrid:
 
     def decay(self, factor: float) -> None:
         """Scale every log-odds by factor in [0, 1] (after a jump of the pose estimate the old map is
-        misplaced by the jump: it is believed less, and what is seen from now on wins)."""
+        misplaced by the jump: it is believed less, and what is seen from now on wins), but an occupied
+        cell stays occupied, at `decayed_occupied_logodds`, until a ray sees through it: one miss then
+        clears it. Scaling alone took every wall below occupied after two decays (3.5 x 0.3 x 0.3 = 0.32
+        < 0.6), also those out of view and, for good, the low ones in the camera's blind zone (rays
+        there never clear them, nothing re-marks them either); rgbd relocalized three times in 0.7 s
+        on office s3 before its fall."""
+        occ = self.occupied & ~self.static
+        floor = np.minimum(self.logodds[occ], np.float32(self.cfg.decayed_occupied_logodds))
         self.logodds[~self.static] *= np.float32(factor)
+        self.logodds[occ] = np.maximum(self.logodds[occ], floor)
         self.free_seen &= self.logodds <= self.cfg.free_seen_logodds
         self._inflated = None
 

@@ -117,3 +117,20 @@ def test_known_box_and_inflation_match_a_scan_of_the_whole_grid():
 
     full = ndimage.distance_transform_edt(~g.occupied) <= g.cfg.inflation_m / g.cfg.resolution_m
     assert np.array_equal(g.inflated(), full) and g.inflated().any()
+
+
+def test_decay_keeps_walls_until_a_ray_sees_through_them():
+    # after estimate jumps the map is believed less, but three decays in a row (rgbd relocalizing three
+    # times in 0.7 s on office s3) must not erase a wall out of view: it stays until a ray crosses it
+    g = OccupancyGrid()
+    g.integrate_depth(wall_depth(3.0), K, Pose2D(0.0, 0.0, 0.0), CAM_H)  # a wall ahead, once
+    for _ in range(6):
+        g.integrate_depth(wall_depth(2.0), K, Pose2D(0.0, 0.0, np.pi), CAM_H)  # one behind, well seen
+    ahead, behind, floor = g.world_to_cell([3.0, 0.0]), g.world_to_cell([-2.0, 0.0]), g.world_to_cell([-1.0, 0.0])
+    assert g.logodds[floor] < g.cfg.free_seen_logodds
+    for _ in range(3):
+        g.decay(0.3)
+    assert g.occupied[ahead] and g.occupied[behind] and g.logodds[behind] <= g.cfg.decayed_occupied_logodds
+    assert -0.1 < g.logodds[floor] < 0.0  # the floor's evidence is scaled down as before
+    g.integrate_depth(wall_depth(4.0), K, Pose2D(0.0, 0.0, 0.0), CAM_H)  # now seen through: one miss clears it
+    assert not g.occupied[ahead] and g.occupied[behind]
