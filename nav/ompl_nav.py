@@ -520,10 +520,12 @@ class OmplNavigator:
         g = getattr(self, "grid", None)
         if g is None:
             return {}
-        r0, r1, c0, c1 = g._touched
-        pad = int(math.ceil(g.cfg.inflation_m / g.cfg.resolution_m)) + 2
-        r0, c0 = max(r0 - pad, 0), max(c0 - pad, 0)
-        r1, c1 = max(min(r1 + pad, g.shape[0]), r0), max(min(c1 + pad, g.shape[1]), c0)
+        r0 = r1 = c0 = c1 = 0
+        box = g.known_box()
+        if box is not None:  # the known part and its inflation, with a cell to spare
+            pad_m = g.cfg.inflation_m + 2 * g.cfg.resolution_m
+            (r0, c0), (r1, c1) = g.world_to_cell(box[0] - pad_m), g.world_to_cell(box[1] + pad_m)
+            r0, c0, r1, c1 = max(int(r0), 0), max(int(c0), 0), min(int(r1) + 1, g.shape[0]), min(int(c1) + 1, g.shape[1])
         t, x, y, yaw, status = self.poses[-1] if self.poses else (np.nan, np.nan, np.nan, np.nan, "")
         blocked = g.inflated_for_planning(np.array([x, y]) if self.poses else np.zeros(2), self.cfg.people_near_m)
         goal = getattr(self, "goal", None)
