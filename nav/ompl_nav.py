@@ -97,8 +97,8 @@ class NavConfig:
     jump_rad: float = 0.10  # ... or rad (the trunk's gait wobble turns it ~0.03 rad a tick)
     big_jump_m: float = 0.2  # a jump this large (a loop closure's correction) also decays the map and replans
     big_jump_rad: float = 0.15
-    jump_decay: float = 0.3  # the map's log-odds scaled by this after a jump (a wall at the clamp needs
-    #                          two misses to clear instead of fourteen)
+    jump_decay: float = 0.3  # the map's log-odds scaled by this after a big jump; occupied cells stay
+    #                          occupied, one miss from clear (nav/grid.py decay)
     # Slower for a moment after a jump. Of 73 jumps with vio 5 on apartment + office s2-s4 (the lead's
     # session 9 runs) the estimate's error fell at 41 and rose at 22 (|change| > 1 cm): most are
     # corrections; these 3 s at half speed slowed 2-19 % of those episodes (1.5 s at 0.7 was measured
