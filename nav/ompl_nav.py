@@ -109,6 +109,9 @@ class NavConfig:
 
 class OmplNavigator:
     name = "ompl"
+    # recorded as versions.nav; runs before session 11 recorded none. 2.0: a decay after an estimate jump
+    # keeps occupied cells occupied (nav/grid.py decayed_occupied_logodds). Bump when what it commands changes.
+    version = "2.0"
     streams: frozenset[str] = frozenset({"depth"})
     oracle = False
 

@@ -8,6 +8,7 @@ import numpy as np
 
 from harness.episode import Episode
 from harness.spec import EpisodeSpec
+from nav.ompl_nav import OmplNavigator
 from robots.walker import COMMAND_RANGES
 
 _WALKER = COMMAND_RANGES["steady"]  # the default gait's proven range (all gaits share it today)
@@ -43,6 +44,7 @@ def test_reaches_a_goal_3_m_away_with_oracle_slam(tmp_path, monkeypatch):
     assert m["nav"]["final_dist_to_goal_m"] < 0.36
     assert m["robot"]["falls"] == 0 and m["robot"]["collisions"] == 0
     assert m["nav"]["spl"] > 0.8
+    assert m["versions"]["nav"] == OmplNavigator.version
     events = [json.loads(line) for line in (tmp_path / "ep" / "events.jsonl").read_text().splitlines()]
     kinds = [e["type"] for e in events]
     assert "nav_plan" in kinds and "nav_arrived" in kinds and kinds[-3:] == ["goal", "stop", "end"]
