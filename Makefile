@@ -13,11 +13,11 @@ export OPENBLAS_NUM_THREADS ?= 1
 system-deps:
 	@bash scripts/install_system_deps.sh
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml constraints.txt
 	@$(MAKE) --no-print-directory system-deps
 	python3 -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e '.[test,ray]'
+	$(PY) -m pip install -q -c constraints.txt -e '.[test,ray]'
 	@touch $(STAMP)
 
 install: $(STAMP)
