@@ -262,8 +262,8 @@ class MonoSlam(KeyframeSlam):
             if self.map.keyframes[c].lm_ids[cf] < 0:
                 self.map.add_observation(int(lm), c, cf)
 
-    def _accept(self, T_world_cam: np.ndarray) -> None:
-        super()._accept(T_world_cam)
+    def _accept(self, T_world_cam: np.ndarray, walk: bool = True) -> None:
+        super()._accept(T_world_cam, walk)
         # the camera's motion per frame, averaged over about 3 frames (the head's step jitter), for
         # the constant-velocity prediction while lost
         a = 0.3
