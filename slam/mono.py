@@ -108,8 +108,8 @@ class MonoSlam(KeyframeSlam):
                             merge_min_inliers=merge_min_inliers,
                             bridge_lost=bridge_lost, weak_reloc_links=weak_reloc_links,
                             loop_max_scale=loop_max_scale, merge_max_scale=merge_max_scale,
-                            loop_scale_min_pairs=loop_scale_min_pairs, cull_min_obs=cull_min_obs)
-        self.options.update(lost_decay=lost_decay, lost_window_px=lost_window_px)
+                            loop_scale_min_pairs=loop_scale_min_pairs, cull_min_obs=cull_min_obs,
+                            lost_decay=lost_decay, lost_window_px=lost_window_px)
         self.lost_decay, self.lost_window_px = lost_decay, lost_window_px
         self.cull_min_obs = cull_min_obs
         self.init_median_depth, self.init_window_px, self.init_max_age_s = init_median_depth, init_window_px, init_max_age_s
@@ -297,7 +297,8 @@ class MonoSlam(KeyframeSlam):
             return None
         R_pc = Rotation.from_rotvec(self._cv_rotvec).as_matrix()
         ray = np.hstack([prev.uv, np.ones((len(prev), 1))]) @ np.linalg.inv(self.K).T @ R_pc  # R_pc^T ray
-        uv_pred = (ray @ self.K.T)[:, :2] / np.maximum(ray @ self.K.T, 1e-9)[:, 2:]
+        px = ray @ self.K.T
+        uv_pred = px[:, :2] / np.maximum(px, 1e-9)[:, 2:]
         pi, fi = match_in_window(cur, uv_pred, prev.desc, self.lost_window_px)
         res = rotation_between(prev.uv[pi], cur.uv[fi], self.K, seed=draw_seed(self.replay_draw, cur.uv[fi]))
         return None if res is None else res[0].T  # bearing_cur = R_cur_prev bearing_prev
